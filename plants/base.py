@@ -1,0 +1,64 @@
+"""The Plant protocol: what every plant (finger, generic MJCF, face, toy) offers the stages.
+
+Units are SI inside plants (metres, seconds); tables convert to centimetres.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+
+class PlantError(RuntimeError):
+    """Base class of plant failures."""
+
+
+class UnstableSimulation(PlantError):
+    """The simulation diverged (NaN/Inf state, MuJoCo instability warning)."""
+
+
+class ConvergenceError(PlantError):
+    """A solver (e.g. the face membrane's Newton iteration) failed to converge."""
+
+
+@dataclass(frozen=True)
+class Equilibria:
+    """Result of settling a batch of constant activations.
+
+    Attributes
+    ----------
+    q : (n, dim_q) float array — configuration (e.g. fingertip position, m) at the end.
+    converged : (n,) bool — the settling criterion was met before the cap.
+    steps : (n,) int — simulator steps taken.
+    """
+
+    q: np.ndarray
+    converged: np.ndarray
+    steps: np.ndarray
+
+
+@runtime_checkable
+class Plant(Protocol):
+    """Minimal interface used by every stage.
+
+    ``muscles`` names the actuators (activation order); ``config_names`` names the
+    configuration variable's components. ``timestep`` is the simulator step (s); plants without
+    dynamics (the face) use 0.
+    """
+
+    muscles: tuple[str, ...]
+    config_names: tuple[str, ...]
+    timestep: float
+
+    def activation_bounds(self) -> tuple[np.ndarray, np.ndarray]: ...
+    def reset(self) -> None: ...
+    def get_state(self) -> np.ndarray: ...
+    def set_state(self, state: np.ndarray) -> None: ...
+    def config(self) -> np.ndarray: ...
+    def config_velocity(self) -> np.ndarray: ...
+    def step(self, u: np.ndarray, duration: float) -> None: ...
+    def settle(self, u: np.ndarray) -> tuple[np.ndarray, bool, int]: ...
+    def settle_batch(self, U: np.ndarray, progress=None) -> Equilibria: ...
+    def model_files(self) -> list[Path]: ...
