@@ -1,0 +1,27 @@
+# Motorlab root config. Groups are the swap points; experiments (conf/experiment/) are override files.
+defaults:
+  - plant: toy
+  - design: uniform
+  - learner: knn
+  - scale: quick
+  - pipeline: reaching
+  - _self_
+  - experiment: null
+
+name: ${hydra:job.config_name}
+seed: 0
+cache_salt: ""
+store: null        # null: $MOTORLAB_STORE, else artifacts/ beside the code
+outputs: null      # stage names to produce; null: the pipeline's report stage
+
+hydra:
+  job:
+    chdir: false
+  run:
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}-${motorlab_uid:}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}-${motorlab_uid:}
+    subdir: ${hydra.job.num}
+  callbacks:
+    motorlab:
+      _target_: pipeline.app.MotorlabCallback

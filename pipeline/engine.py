@@ -1,0 +1,308 @@
+"""Keys, plans and execution of a stage graph against a store."""
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import socket
+import sys
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Any, Iterator
+
+import numpy as np
+
+from pipeline import canonical
+from pipeline.fingerprint import code_fingerprint, file_hashes, library_versions
+from pipeline.graph import Graph, Node
+from pipeline.serialize import NonFiniteOutput, decode, encode
+from pipeline.store import CorruptEntry, Store, StoreError
+
+log = logging.getLogger("motorlab")
+
+
+class StageFailed(RuntimeError):
+    def __init__(self, stage: str, err: BaseException):
+        super().__init__(f"stage {stage} failed: {type(err).__name__}: {err}")
+        self.stage, self.err = stage, err
+
+
+@dataclass
+class PlanItem:
+    stage: str
+    key: str
+    status: str      # "cached" | "run"
+    reason: str
+    components: dict[str, Any]
+
+    def as_json(self) -> dict[str, Any]:
+        return {"stage": self.stage, "key": self.key, "status": self.status, "reason": self.reason}
+
+
+def _targets_in(v: Any) -> list[str]:
+    out: list[str] = []
+    if isinstance(v, dict):
+        t = v.get("_target_")
+        if isinstance(t, str):
+            out.append(t.rpartition(".")[0] or t)
+            out.append(t)
+        for x in v.values():
+            out.extend(_targets_in(x))
+    elif isinstance(v, list):
+        for x in v:
+            out.extend(_targets_in(x))
+    return out
+
+
+def _diff(a: Any, b: Any, path: str) -> list[str]:
+    if isinstance(a, dict) and isinstance(b, dict):
+        out = []
+        for k in sorted(set(a) | set(b)):
+            out += _diff(a.get(k), b.get(k), f"{path}.{k}" if path else k)
+        return out
+    return [] if a == b else [path]
+
+
+def explain(new: dict[str, Any], old: dict[str, Any] | None) -> str:
+    """Why a key differs from the last one committed for the stage (e.g. 'config learner.k')."""
+    if old is None:
+        return "new"
+    reasons: list[str] = []
+    if new.get("version") != old.get("version") or new.get("run") != old.get("run"):
+        reasons.append("version")
+    reasons += [f"config {p}" for p in _diff(new.get("config"), old.get("config"), "")]
+    reasons += [f"input {p}" for p in _diff(new.get("inputs"), old.get("inputs"), "")]
+    reasons += [f"code {p}" for p in _diff(new.get("code"), old.get("code"), "")]
+    reasons += [f"file {p}" for p in _diff(new.get("files"), old.get("files"), "")]
+    reasons += [f"library {p}" for p in _diff(new.get("libs"), old.get("libs"), "")]
+    if new.get("seed") != old.get("seed"):
+        reasons.append("seed")
+    if new.get("salt") != old.get("salt"):
+        reasons.append("cache_salt")
+    if not reasons:
+        return "entry missing or invalid"
+    if len(reasons) > 4:
+        reasons = reasons[:4] + [f"+{len(reasons) - 4} more"]
+    return "; ".join(reasons)
+
+
+def stage_seed(root_seed: int, base: str) -> np.random.SeedSequence:
+    h = int(hashlib.sha256(base.encode()).hexdigest()[:16], 16)
+    return np.random.SeedSequence([int(root_seed), h])
+
+
+def tqdm_progress(stage: str):
+    from tqdm.auto import tqdm
+
+    tty = sys.stderr.isatty()
+
+    @contextmanager
+    def progress(total: int | None = None, desc: str = "") -> Iterator[Any]:
+        bar = tqdm(total=total, desc=f"{stage}{': ' + desc if desc else ''}", file=sys.stderr,
+                   mininterval=0.5 if tty else 10.0, leave=False, dynamic_ncols=True,
+                   disable=os.environ.get("MOTORLAB_PROGRESS") == "0")
+        try:
+            yield bar
+        finally:
+            bar.close()
+
+    return progress
+
+
+def _count(node: Node, key: str) -> None:
+    """Execution counter for tests: one line per executed stage in $MOTORLAB_COUNTER_DIR."""
+    d = os.environ.get("MOTORLAB_COUNTER_DIR")
+    if not d:
+        return
+    line = f"{node.name}\t{key}\t{os.getpid()}\n".encode()
+    fd = os.open(os.path.join(d, "executions.log"), os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+    try:
+        os.write(fd, line)
+    finally:
+        os.close(fd)
+
+
+class Engine:
+    """Computes keys for a graph, decides what is cached, runs the rest, commits results."""
+
+    def __init__(self, graph: Graph, store: Store, *, seed: int = 0, cache_salt: str = "",
+                 instantiate=None):
+        self.graph, self.store, self.seed, self.salt = graph, store, int(seed), str(cache_salt)
+        self._instantiate = instantiate
+        self._keys: dict[str, str] = {}
+        self._components: dict[str, dict[str, Any]] = {}
+        self.values: dict[str, Any] = {}
+        self.timings: dict[str, dict[str, Any]] = {}
+        self.executed: list[str] = []
+
+    # -- keys --------------------------------------------------------------------------------------
+    def components(self, name: str) -> dict[str, Any]:
+        if name in self._components:
+            return self._components[name]
+        node = self.graph.nodes[name]
+        modules = [node.run.rpartition(".")[0]] + _targets_in(node.params)
+        comp = {
+            "stage": node.base,
+            "label": node.label,
+            "version": node.version,
+            "run": node.run,
+            "config": canonical.canonical(node.params, f"stage {node.base}"),
+            "inputs": {kw: [self.key(u) for u in ups] if kw in node.gathered else self.key(ups[0])
+                       for kw, ups in sorted(node.inputs.items())},
+            "code": code_fingerprint(modules),
+            "files": file_hashes(node.params),
+            "libs": library_versions(),
+            "seed": self.seed if node.uses_rng else None,
+            "salt": self.salt,
+        }
+        if node.labels is not None:
+            comp["labels"] = node.labels
+        self._components[name] = comp
+        return comp
+
+    def key(self, name: str) -> str:
+        if name not in self._keys:
+            self._keys[name] = canonical.digest(self.components(name))
+        return self._keys[name]
+
+    def _cached(self, key: str, name: str) -> bool:
+        try:
+            return self.store.has(key)
+        except CorruptEntry as e:
+            if self.store.strict:
+                raise
+            if self.store.writable:
+                self.store.quarantine(key, e.reason)
+            log.warning("%s: cached entry %s is bad (%s); will recompute", name, key[:12], e.reason)
+            return False
+
+    def plan(self, targets: list[str]) -> list[PlanItem]:
+        items = []
+        for name in self.graph.needed(targets):
+            key = self.key(name)
+            comp = self.components(name)
+            if self._cached(key, name):
+                items.append(PlanItem(name, key, "cached", "cached", comp))
+            else:
+                prev = self.store.latest(name)
+                reason = explain(comp, prev.get("components") if prev and prev.get("key") != key else None) \
+                    if prev else "new"
+                items.append(PlanItem(name, key, "run", reason, comp))
+        # an upstream rerun makes downstream 'input X' even if index says otherwise
+        return items
+
+    # -- execution -----------------------------------------------------------------------------------
+    def _load(self, name: str) -> Any:
+        if name in self.values:
+            return self.values[name]
+        key = self.key(name)
+        try:
+            v = self.store.load(key)
+        except CorruptEntry as e:
+            if self.store.strict:
+                raise
+            if self.store.writable:
+                self.store.quarantine(key, e.reason)
+            log.warning("%s: entry %s failed verification (%s); recomputing", name, key[:12], e.reason)
+            v = self._execute(name)
+        except KeyError:
+            log.warning("%s: entry %s vanished (garbage-collected?); recomputing", name, key[:12])
+            v = self._execute(name)
+        self.values[name] = v
+        return v
+
+    def _kwargs(self, node: Node) -> dict[str, Any]:
+        kwargs: dict[str, Any] = {}
+        for kw, v in node.params.items():
+            kwargs[kw] = self._instantiate(v) if self._instantiate is not None else v
+        for kw, ups in node.inputs.items():
+            vals = [self._load(u) for u in ups]
+            kwargs[kw] = vals if kw in node.gathered else vals[0]
+        if node.labels is not None and "labels" in _sig_params(node):
+            kwargs["labels"] = node.labels
+        if node.uses_rng:
+            kwargs["rng"] = np.random.default_rng(stage_seed(self.seed, node.base))
+        if node.uses_progress:
+            kwargs["progress"] = tqdm_progress(node.name)
+        return kwargs
+
+    def _execute(self, name: str) -> Any:
+        node = self.graph.nodes[name]
+        key = self.key(name)
+        t0 = time.perf_counter()
+        try:
+            kwargs = self._kwargs(node)
+        except StageFailed:
+            raise
+        except Exception as e:
+            raise StageFailed(name, e) from e
+        t1 = time.perf_counter()
+        log.info("%s: running (key %s)", name, key[:12])
+        try:
+            value = node.func(**kwargs)
+            kind, parts = encode(value, allow_nonfinite=node.allow_nonfinite)
+        except Exception as e:
+            raise StageFailed(name, e) from e
+        t2 = time.perf_counter()
+        _count(node, key)
+        self.executed.append(name)
+        value = decode(kind, [(p.name, p.format, p.data) for p in parts])
+        meta = {"stage": name, "components": self.components(name), "host": socket.gethostname(),
+                "created": time.time(), "timings": {"inputs_s": t1 - t0, "compute_s": t2 - t1},
+                "libs": library_versions()}
+        if self.store.writable:
+            try:
+                self.store.commit(key, kind, parts, meta)
+            except StoreError as e:
+                if self.store._readonly_mode == "fail":
+                    raise StageFailed(name, e) from e
+                log.error("%s: %s", name, e)
+        else:
+            if self.store._readonly_mode == "fail":
+                raise StageFailed(name, StoreError(f"store {self.store.root} is read-only and "
+                                                   f"{name} is not cached"))
+            log.warning("%s: store %s is read-only; result not cached", name, self.store.root)
+        self.timings[name] = {"compute_s": t2 - t1, "cached": False}
+        log.info("%s: done in %.2f s (key %s)", name, t2 - t1, key[:12])
+        return value
+
+    def _wait_or_compute(self, name: str) -> Any:
+        key = self.key(name)
+        while True:
+            lease = self.store.acquire(key)
+            if lease is not None:
+                with lease:
+                    if self._cached(key, name):   # committed while we waited
+                        log.info("%s: hit %s (committed by another job)", name, key[:12])
+                        return self._load(name)
+                    return self._execute(name)
+            log.info("%s: another job is computing %s; waiting", name, key[:12])
+            while self.store.lease_holder_alive(key) and not self._cached(key, name):
+                time.sleep(0.2)
+            if self._cached(key, name):
+                return self._load(name)
+
+    def run(self, targets: list[str]) -> dict[str, Any]:
+        self.store.clean_tmp()
+        needed = self.graph.needed(targets)
+        # Decide hits first: only stages that must run (and their missing inputs) are computed.
+        status = {n: self._cached(self.key(n), n) for n in needed}
+        for name in needed:
+            if status[name]:
+                log.info("%s: hit %s", name, self.key(name)[:12])
+                self.timings[name] = {"compute_s": 0.0, "cached": True}
+        for name in needed:
+            if not status[name]:
+                self.values[name] = self._wait_or_compute(name)
+        out = {}
+        for t in needed:
+            if t in targets or self.graph.nodes[t].base in targets:
+                out[t] = self._load(t)
+        return out
+
+
+def _sig_params(node: Node) -> set[str]:
+    import inspect
+
+    return set(inspect.signature(node.func).parameters)

@@ -1,0 +1,264 @@
+"""The stage graph, read from a pipeline config (data, not code).
+
+A pipeline config looks like::
+
+    name: toy
+    report: report            # the stage whose output feeds report/<experiment>.*
+    stages:
+      train_design:
+        run: stages.design.sample          # module.function
+        with: [${design}, {n: ${scale.n_train}, dim: 6}]   # kwargs: a mapping or a list merged in order
+      train_data:
+        run: stages.simulate.equilibria
+        inputs: {design: train_design}     # kwarg name -> upstream stage
+        with: {plant: ${plant}}            # subtrees with _target_ are instantiated
+      predictor:
+        run: stages.fit.inverse
+        inputs: {data: train_data}
+        with: {learner: ${learner}}
+        foreach: {param: learner.n_neighbors, values: [1, 4], label: k}   # optional fan-out
+      table:
+        run: stages.report.sweep_table
+        inputs: {results: reaching}
+        gather: true                       # receives lists over the fan-out, plus `labels`
+
+Each stage may also set ``version`` (int, part of the key) and ``allow_nonfinite`` (bool).
+"""
+from __future__ import annotations
+
+import copy
+import importlib
+import inspect
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+STAGE_KEYS = {"run", "inputs", "with", "version", "foreach", "gather", "allow_nonfinite", "doc"}
+
+
+class GraphError(ValueError):
+    """The pipeline config is not a valid stage graph (the message names the culprit)."""
+
+
+@dataclass
+class Node:
+    name: str             # expanded name, e.g. "predictor[k=4]"
+    base: str             # name in the config
+    run: str
+    func: Callable[..., Any]
+    params: dict[str, Any]        # resolved kwargs config (plain containers)
+    inputs: dict[str, list[str]]  # kwarg -> upstream expanded names (list when gathered)
+    gathered: set[str] = field(default_factory=set)
+    labels: list[dict[str, Any]] | None = None   # for gather stages: one per gathered variant
+    label: dict[str, Any] = field(default_factory=dict)  # this variant's label
+    version: int = 1
+    allow_nonfinite: bool = False
+    uses_rng: bool = False
+    uses_progress: bool = False
+
+
+def resolve_function(path: str, stage: str) -> Callable[..., Any]:
+    mod_name, _, fn_name = path.rpartition(".")
+    if not mod_name:
+        raise GraphError(f"stage {stage!r}: run must be 'module.function', got {path!r}")
+    try:
+        mod = importlib.import_module(mod_name)
+    except ImportError as e:
+        raise GraphError(f"stage {stage!r}: cannot import module {mod_name!r} ({e})") from None
+    fn = getattr(mod, fn_name, None)
+    if not callable(fn):
+        raise GraphError(f"stage {stage!r}: unknown function {path!r}")
+    return fn
+
+
+def _merge_with(spec: Any, stage: str) -> dict[str, Any]:
+    if spec is None:
+        return {}
+    if isinstance(spec, dict):
+        return dict(spec)
+    if isinstance(spec, list):
+        out: dict[str, Any] = {}
+        for part in spec:
+            if part is None:
+                continue
+            if not isinstance(part, dict):
+                raise GraphError(f"stage {stage!r}: every item of 'with' must be a mapping")
+            out.update(part)
+        return out
+    raise GraphError(f"stage {stage!r}: 'with' must be a mapping or a list of mappings")
+
+
+def _set_path(d: dict[str, Any], path: str, value: Any, stage: str) -> None:
+    parts = path.split(".")
+    cur = d
+    for p in parts[:-1]:
+        if not isinstance(cur.get(p), dict):
+            raise GraphError(f"stage {stage!r}: foreach param {path!r} does not name a config entry")
+        cur = cur[p]
+    cur[parts[-1]] = copy.deepcopy(value)
+
+
+def _fmt(v: Any) -> str:
+    return str(v) if not isinstance(v, dict) else str(v.get("name", v.get("_target_", "cfg")))
+
+
+class Graph:
+    """Validated, expanded stage graph."""
+
+    def __init__(self, nodes: dict[str, Node], order: list[str], report: str | None, name: str):
+        self.nodes, self.order, self.report, self.name = nodes, order, report, name
+
+    @classmethod
+    def from_spec(cls, spec: dict[str, Any]) -> "Graph":
+        if not isinstance(spec, dict) or not isinstance(spec.get("stages"), dict) or not spec["stages"]:
+            raise GraphError("pipeline config must have a non-empty 'stages' mapping")
+        stages: dict[str, dict[str, Any]] = spec["stages"]
+        for name, s in stages.items():
+            if not isinstance(s, dict):
+                raise GraphError(f"stage {name!r} must be a mapping")
+            unknown = set(s) - STAGE_KEYS
+            if unknown:
+                raise GraphError(f"stage {name!r}: unknown field(s) {sorted(unknown)} (allowed: {sorted(STAGE_KEYS)})")
+            if "run" not in s:
+                raise GraphError(f"stage {name!r} has no 'run'")
+            for up in _inputs_of(s, name).values():
+                if up not in stages:
+                    raise GraphError(f"stage {name!r} reads unknown stage {up!r}")
+        base_order = _toposort({n: list(_inputs_of(s, n).values()) for n, s in stages.items()})
+        nodes: dict[str, Node] = {}
+        variants: dict[str, list[tuple[dict[str, Any], str]]] = {}   # base -> [(label, expanded name)]
+        order: list[str] = []
+        for base in base_order:
+            s = stages[base]
+            fn = resolve_function(str(s["run"]), base)
+            sig = inspect.signature(fn)
+            params = _merge_with(s.get("with"), base)
+            inputs = _inputs_of(s, base)
+            gather = bool(s.get("gather", False))
+            accepts_any = any(p.kind == p.VAR_KEYWORD for p in sig.parameters.values())
+            for kw in list(params) + list(inputs):
+                if kw not in sig.parameters and not accepts_any:
+                    raise GraphError(f"stage {base!r}: {s['run']} has no parameter {kw!r} "
+                                     f"(it takes: {', '.join(sig.parameters)})")
+            dup = set(params) & set(inputs)
+            if dup:
+                raise GraphError(f"stage {base!r}: {sorted(dup)} given both as input and in 'with'")
+            common = dict(run=str(s["run"]), func=fn, version=int(s.get("version", 1)),
+                          allow_nonfinite=bool(s.get("allow_nonfinite", False)),
+                          uses_rng="rng" in sig.parameters, uses_progress="progress" in sig.parameters)
+            # fan-out inherited from inputs (zip) or introduced by foreach
+            fan = [variants[u] for u in inputs.values() if len(variants[u]) > 1]
+            fe = s.get("foreach")
+            if gather:
+                ins = {kw: [n for _, n in variants[u]] for kw, u in inputs.items()}
+                labels = None
+                for u in inputs.values():
+                    if len(variants[u]) > 1:
+                        labels = [lab for lab, _ in variants[u]]
+                node = Node(name=base, base=base, params=params, inputs=ins,
+                            gathered={kw for kw, u in inputs.items()}, labels=labels, **common)
+                nodes[base] = node
+                order.append(base)
+                variants[base] = [({}, base)]
+                continue
+            if fe is not None:
+                if fan:
+                    raise GraphError(f"stage {base!r}: foreach on a stage whose inputs already fan out")
+                if not isinstance(fe, dict) or "param" not in fe or not isinstance(fe.get("values"), list) or not fe["values"]:
+                    raise GraphError(f"stage {base!r}: foreach needs 'param' and a non-empty list 'values'")
+                label_key = fe.get("label", fe["param"].split(".")[-1])
+                labels = fe.get("labels") or [_fmt(v) for v in fe["values"]]
+                if len(labels) != len(fe["values"]):
+                    raise GraphError(f"stage {base!r}: foreach 'labels' and 'values' differ in length")
+                vs = []
+                for val, lab in zip(fe["values"], labels):
+                    p = copy.deepcopy(params)
+                    _set_path(p, fe["param"], val, base)
+                    name = f"{base}[{label_key}={lab}]"
+                    nodes[name] = Node(name=name, base=base, params=p,
+                                       inputs={kw: [variants[u][0][1]] for kw, u in inputs.items()},
+                                       label={label_key: lab}, **common)
+                    order.append(name)
+                    vs.append(({label_key: lab}, name))
+                variants[base] = vs
+                continue
+            if fan:
+                n = len(fan[0])
+                if any(len(f) != n for f in fan):
+                    raise GraphError(f"stage {base!r}: inputs fan out over different foreach stages")
+                vs = []
+                for i in range(n):
+                    lab = fan[0][i][0]
+                    suffix = ",".join(f"{k}={v}" for k, v in lab.items())
+                    name = f"{base}[{suffix}]"
+                    ins = {kw: [variants[u][i][1] if len(variants[u]) > 1 else variants[u][0][1]]
+                           for kw, u in inputs.items()}
+                    nodes[name] = Node(name=name, base=base, params=copy.deepcopy(params), inputs=ins,
+                                       label=dict(lab), **common)
+                    order.append(name)
+                    vs.append((lab, name))
+                variants[base] = vs
+                continue
+            nodes[base] = Node(name=base, base=base, params=params,
+                               inputs={kw: [variants[u][0][1]] for kw, u in inputs.items()}, **common)
+            order.append(base)
+            variants[base] = [({}, base)]
+        report = spec.get("report")
+        if report is not None and report not in nodes:
+            raise GraphError(f"pipeline 'report' names unknown stage {report!r}")
+        g = cls(nodes, order, report, str(spec.get("name", "pipeline")))
+        g.variants = variants  # type: ignore[attr-defined]
+        return g
+
+    def needed(self, targets: list[str]) -> list[str]:
+        """Expanded stage names needed for ``targets`` (base or expanded names), in run order."""
+        want: set[str] = set()
+        todo: list[str] = []
+        for t in targets:
+            if t in self.nodes:
+                todo.append(t)
+            elif t in getattr(self, "variants", {}):
+                todo.extend(n for _, n in self.variants[t])  # type: ignore[attr-defined]
+            else:
+                raise GraphError(f"unknown stage {t!r} (stages: {', '.join(sorted(self.variants))})")  # type: ignore[attr-defined]
+        while todo:
+            n = todo.pop()
+            if n in want:
+                continue
+            want.add(n)
+            for ups in self.nodes[n].inputs.values():
+                todo.extend(ups)
+        return [n for n in self.order if n in want]
+
+    def sinks(self) -> list[str]:
+        used = {u for n in self.nodes.values() for ups in n.inputs.values() for u in ups}
+        return [n for n in self.order if n not in used]
+
+
+def _inputs_of(s: dict[str, Any], name: str) -> dict[str, str]:
+    ins = s.get("inputs") or {}
+    if isinstance(ins, list):
+        ins = {i: i for i in ins}
+    if not isinstance(ins, dict) or not all(isinstance(v, str) for v in ins.values()):
+        raise GraphError(f"stage {name!r}: 'inputs' must map parameter names to stage names")
+    return dict(ins)
+
+
+def _toposort(deps: dict[str, list[str]]) -> list[str]:
+    order: list[str] = []
+    state: dict[str, int] = {}
+
+    def visit(n: str, path: list[str]) -> None:
+        if state.get(n) == 2:
+            return
+        if state.get(n) == 1:
+            cyc = path[path.index(n):] + [n]
+            raise GraphError(f"stage graph has a cycle: {' -> '.join(cyc)}")
+        state[n] = 1
+        for d in deps[n]:
+            visit(d, path + [n])
+        state[n] = 2
+        order.append(n)
+
+    for n in deps:
+        visit(n, [])
+    return order

@@ -1,0 +1,36 @@
+"""Where things are: the project root, the config directory, the store."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+#: Top-level packages whose code is fingerprinted into cache keys.
+FIRST_PARTY = ("pipeline", "stages", "plants", "learners", "controllers")
+
+
+def project_root() -> Path:
+    """The checkout (or installed tree) that holds the first-party packages."""
+    return Path(__file__).resolve().parent.parent
+
+
+def conf_dir() -> Path:
+    """The Hydra config directory: ``$MOTORLAB_CONF``, else ``conf/`` beside the packages
+    (editable install or checkout), else the copy installed under ``<prefix>/share/motorlab``."""
+    env = os.environ.get("MOTORLAB_CONF")
+    if env:
+        return Path(env).resolve()
+    here = project_root() / "conf"
+    if here.is_dir():
+        return here
+    import sys
+
+    shared = Path(sys.prefix) / "share" / "motorlab" / "conf"
+    if shared.is_dir():
+        return shared
+    raise FileNotFoundError(f"cannot find Motorlab's conf/ (looked at {here} and {shared}); "
+                            "set MOTORLAB_CONF")
+
+
+def default_store() -> Path:
+    env = os.environ.get("MOTORLAB_STORE")
+    return Path(env) if env else project_root() / "artifacts"

@@ -1,0 +1,53 @@
+"""Simulate stage: equilibria of a plant for a design of constant activations."""
+from __future__ import annotations
+
+import numpy as np
+
+from stages.common import null_progress
+
+
+def _bounds(plant, U: np.ndarray) -> np.ndarray:
+    lo, hi = plant.activation_bounds()
+    if U.ndim != 2 or U.shape[1] != len(plant.muscles):
+        raise ValueError(f"design has shape {U.shape}, but the plant has {len(plant.muscles)} "
+                         f"actuators ({', '.join(plant.muscles)}); set plant._muscles_ to match")
+    return lo + np.clip(U, 0.0, 1.0) * (hi - lo)
+
+
+def equilibria(*, design: np.ndarray, plant, chunk: int = 2000, progress=null_progress) -> dict:
+    """Settle every activation of ``design`` (n, m) in [0,1] (scaled to the plant's bounds).
+
+    Returns a dict of arrays: ``u`` (n, m), ``q`` (n, dim q) in metres, ``converged`` (n,) bool,
+    ``steps`` (n,) int. Unconverged samples are kept but flagged; stages downstream use
+    ``converged`` to select. A sample whose state is not finite raises (the stage fails and is
+    not cached) — NaNs never enter the data set.
+    """
+    U = _bounds(plant, np.asarray(design, dtype=float))
+    n = U.shape[0]
+    qs, conv, steps = [], [], []
+    with progress(total=n, desc="settle") as bar:
+        for i in range(0, n, chunk):
+            eq = plant.settle_batch(U[i:i + chunk])
+            if not np.all(np.isfinite(eq.q)):
+                bad = int(np.count_nonzero(~np.all(np.isfinite(eq.q), axis=1)))
+                from plants.base import UnstableSimulation
+
+                raise UnstableSimulation(f"{bad} sample(s) in rows {i}..{i + len(eq.q) - 1} gave a non-finite state")
+            qs.append(eq.q)
+            conv.append(eq.converged)
+            steps.append(eq.steps)
+            bar.update(len(eq.q))
+    return {"u": U, "q": np.concatenate(qs), "converged": np.concatenate(conv).astype(bool),
+            "steps": np.concatenate(steps).astype(np.int64),
+            "summary": {"n": n, "converged": int(np.count_nonzero(np.concatenate(conv)))}}
+
+
+def targets(*, data: dict, n: int, rng: np.random.Generator) -> dict:
+    """Test targets as the thesis builds them: the mean of a random training configuration and the
+    three that follow it in sampling order (converged samples only)."""
+    from stages.design import test_targets
+
+    ok = np.asarray(data["converged"], dtype=bool)
+    q = np.asarray(data["q"])[ok]
+    out = test_targets(q=q, n=n, rng=rng)
+    return {"q": np.asarray(out["q"], dtype=float), "start": np.asarray(out["start"], dtype=np.int64)}

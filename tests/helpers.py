@@ -1,0 +1,53 @@
+"""Shared test helpers: run the real CLI in a subprocess against a temporary store."""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def env_for(store: Path, counter: Path | None = None, **extra: str) -> dict[str, str]:
+    env = dict(os.environ)
+    env["MOTORLAB_STORE"] = str(store)
+    env["MOTORLAB_PROGRESS"] = "0"
+    env.pop("MOTORLAB_CONF", None)
+    if counter is not None:
+        counter.mkdir(parents=True, exist_ok=True)
+        env["MOTORLAB_COUNTER_DIR"] = str(counter)
+    env.update(extra)
+    return env
+
+
+def motorlab(*args: str, env: dict[str, str], cwd: Path, root: Path = ROOT, timeout: float = 600,
+             check: bool = True) -> subprocess.CompletedProcess:
+    env = dict(env)
+    env["PYTHONPATH"] = str(root) + os.pathsep + env.get("PYTHONPATH", "")
+    p = subprocess.run([sys.executable, "-m", "pipeline", *args], cwd=cwd, env=env,
+                       capture_output=True, text=True, timeout=timeout)
+    if check and p.returncode != 0:
+        raise AssertionError(f"motorlab {' '.join(args)} exited {p.returncode}\nSTDOUT:\n{p.stdout}\nSTDERR:\n{p.stderr}")
+    return p
+
+
+def plan(*overrides: str, env, cwd, root: Path = ROOT) -> dict[str, dict]:
+    p = motorlab("plan", "--json", *overrides, env=env, cwd=cwd, root=root)
+    return {s["stage"]: s for s in json.loads(p.stdout)["stages"]}
+
+
+def executions(counter: Path) -> list[tuple[str, str]]:
+    f = counter / "executions.log"
+    if not f.exists():
+        return []
+    return [tuple(line.split("\t")[:2]) for line in f.read_text().splitlines() if line]
+
+
+def copy_checkout(dst: Path) -> Path:
+    """A second checkout of the project at another path (code + conf only)."""
+    for name in ("pipeline", "stages", "plants", "learners", "controllers", "conf"):
+        shutil.copytree(ROOT / name, dst / name, ignore=shutil.ignore_patterns("__pycache__"))
+    return dst
