@@ -5,6 +5,7 @@ defaults:
   - learner: knn
   - scale: quick
   - pipeline: reaching
+  - executor: local
   - _self_
   - experiment: null
 

@@ -75,7 +75,9 @@ def instantiate(v: Any) -> Any:
 
 
 def build(plain: dict[str, Any]) -> tuple[Graph, Engine, list[str]]:
-    validate(plain)
+    store = make_store(plain)
+    stamps = store.root / "validated"
+    new_stamps = validate(plain, stamps if stamps.is_dir() else None)
     pipe = plain.get("pipeline")
     if not isinstance(pipe, dict):
         from pipeline.graph import GraphError
@@ -83,9 +85,17 @@ def build(plain: dict[str, Any]) -> tuple[Graph, Engine, list[str]]:
         raise GraphError("no pipeline selected (pipeline=...)")
     graph = Graph.from_spec(pipe)
     targets = plain.get("outputs") or ([graph.report] if graph.report else graph.sinks())
-    engine = Engine(graph, make_store(plain), seed=plain.get("seed", 0),
-                    cache_salt=plain.get("cache_salt", ""), instantiate=instantiate)
+    engine = Engine(graph, store, seed=plain.get("seed", 0),
+                    cache_salt=plain.get("cache_salt", ""), instantiate=instantiate,
+                    executor=plain.get("executor"))
     graph.needed(targets)  # validates target names
+    if new_stamps and store.writable:  # only a config that passed every check leaves a trace
+        try:
+            stamps.mkdir(parents=True, exist_ok=True)
+            for d in new_stamps:
+                (stamps / d).touch()
+        except OSError:
+            pass
     return graph, engine, targets
 
 
@@ -115,45 +125,92 @@ def _md_table(df) -> str:
     return "\n".join(lines) + "\n"
 
 
+def table_files(df, name: str) -> dict[str, bytes]:
+    import io
+
+    buf = io.BytesIO()
+    df.to_parquet(buf, index=False)
+    return {f"{name}.csv": df.to_csv(index=False).encode(), f"{name}.md": _md_table(df).encode(),
+            f"{name}.parquet": buf.getvalue()}
+
+
 def write_table(df, directory: Path, name: str) -> list[Path]:
     directory.mkdir(parents=True, exist_ok=True)
-    out = [directory / f"{name}.csv", directory / f"{name}.md", directory / f"{name}.parquet"]
-    df.to_csv(out[0], index=False)
-    out[1].write_text(_md_table(df))
-    df.to_parquet(out[2], index=False)
+    out = []
+    for rel, data in table_files(df, name).items():
+        (directory / rel).write_bytes(data)
+        out.append(directory / rel)
     return out
 
 
-def write_report(value: Any, run_dir: Path, name: str) -> dict[str, Any]:
-    """Write a report stage's value under run_dir/report; return its metrics."""
+def render_report(value: Any, name: str) -> tuple[dict[str, bytes], dict[str, Any]]:
+    """A report stage's value as files (relative path -> bytes) under report/, plus its metrics."""
     import pandas as pd
 
-    rep = run_dir / "report"
-    rep.mkdir(parents=True, exist_ok=True)
+    files: dict[str, bytes] = {}
     metrics: dict[str, Any] = {}
     if isinstance(value, pd.DataFrame):
-        write_table(value, rep, name)
-        return metrics
+        value = {"table": value}
     if not isinstance(value, dict):
-        return metrics
+        return files, metrics
     for k, v in value.items():
         if isinstance(v, pd.DataFrame):
-            write_table(v, rep, name if k == "table" else f"{name}_{k}" if not k.startswith("table_") else k[6:])
+            files.update(table_files(v, name if k == "table" else k[6:] if k.startswith("table_") else f"{name}_{k}"))
         elif isinstance(v, (bytes, bytearray)):
             ext = "png" if v[:4] == b"\x89PNG" else "mcap" if v[:5] == b"\x89MCAP" else "svg"
-            sub = rep / ("figures" if ext != "mcap" else "rollouts")
-            sub.mkdir(exist_ok=True)
-            (sub / f"{k}.{ext}").write_bytes(v)
+            files[f"{'rollouts' if ext == 'mcap' else 'figures'}/{k}.{ext}"] = bytes(v)
         elif k == "metrics" and isinstance(v, dict):
             metrics = v
         elif k == "files" and isinstance(v, dict):
             for fname, text in v.items():
-                p = (rep / fname).resolve()
-                if rep.resolve() not in p.parents:
-                    raise ValueError(f"report file {fname!r} escapes the report directory")
-                p.parent.mkdir(parents=True, exist_ok=True)
-                p.write_text(text)
-    return metrics
+                files[str(fname)] = text.encode() if isinstance(text, str) else bytes(text)
+    return files, metrics
+
+
+def write_files(directory: Path, files: dict[str, bytes]) -> None:
+    root = directory.resolve()
+    for rel, data in files.items():
+        p = (directory / rel).resolve()
+        if root not in p.parents:
+            raise ValueError(f"report file {rel!r} escapes the report directory")
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_bytes(data)
+
+
+def rendered_report(engine: Engine, graph: Graph, name: str) -> tuple[dict[str, bytes], dict[str, Any]]:
+    """Report files for the report stage, from a cached rendering when there is one (a cached
+    rerun then needs neither pandas nor the stage code)."""
+    import base64
+
+    from pipeline import canonical
+    from pipeline.serialize import encode
+
+    store = engine.store
+    rkey = canonical.digest({"render_of": engine.key(graph.report), "name": name, "v": 1})
+    try:
+        if store.has(rkey):
+            v = store.load(rkey)
+            files = {rel: base64.b64decode(b) for rel, b in v["b64"].items()}
+            files.update({rel: v[part] for rel, part in v["bins"].items()})
+            return files, v["metrics"]
+    except Exception as e:  # a bad rendering is just re-rendered
+        log.warning("report rendering %s unusable (%s); re-rendering", rkey[:12], e)
+        store.quarantine(rkey, str(e)) if store.writable else None
+    files, metrics = render_report(engine._load(graph.report), name)
+    entry: dict[str, Any] = {"metrics": metrics, "b64": {}, "bins": {}}
+    for i, (rel, data) in enumerate(files.items()):
+        if data[:4] == b"\x89PNG" or data[:5] == b"\x89MCAP":
+            entry["bins"][rel] = f"f{i}"
+            entry[f"f{i}"] = data
+        else:
+            entry["b64"][rel] = base64.b64encode(data).decode()
+    if store.writable:
+        try:
+            kind, parts = encode(entry)
+            store.commit(rkey, kind, parts, {"stage": f"{graph.report}#render", "components": {"render_of": engine.key(graph.report)}})
+        except Exception as e:
+            log.warning("could not cache the report rendering: %s", e)
+    return files, metrics
 
 
 # -- one job -------------------------------------------------------------------------------------
@@ -177,23 +234,20 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
         graph, engine, targets = build(plain)
         store = engine.store
         t0 = time.perf_counter()
-        out = engine.run(targets)
-        record["wall_s"] = time.perf_counter() - t0
+        engine.run(targets, load=False)
         record["keys"] = {n: engine.key(n) for n in graph.needed(targets)}
         record["executed"] = engine.executed
         metrics: dict[str, Any] = {}
-        if graph.report and graph.report in out:
-            metrics = write_report(out[graph.report], run_dir, name)
+        if graph.report and graph.report in targets:
+            files, metrics = rendered_report(engine, graph, name)
+            write_files(run_dir / "report", files)
+        record["wall_s"] = time.perf_counter() - t0
         record.update(status="ok", metrics=metrics)
         prov = {"experiment": name, "overrides": overrides, "keys": record["keys"],
                 "timings": engine.timings, "libs": library_versions(), "host": record["host"],
                 "wall_s": record["wall_s"], "store": str(engine.store.root)}
         (run_dir / "report").mkdir(parents=True, exist_ok=True)
         (run_dir / "report" / "provenance.json").write_text(json.dumps(prov, indent=1, default=str))
-        if not is_multi and metrics:
-            import pandas as pd
-
-            write_table(pd.DataFrame([metrics]), run_dir / "report", f"{name}_metrics")
         log.info("report written to %s", run_dir / "report")
         return record
     except Exception as e:

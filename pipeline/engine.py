@@ -127,7 +127,8 @@ class Engine:
     """Computes keys for a graph, decides what is cached, runs the rest, commits results."""
 
     def __init__(self, graph: Graph, store: Store, *, seed: int = 0, cache_salt: str = "",
-                 instantiate=None):
+                 instantiate=None, executor: dict[str, Any] | None = None):
+        self.executor_cfg = executor
         self.graph, self.store, self.seed, self.salt = graph, store, int(seed), str(cache_salt)
         self._instantiate = instantiate
         self._keys: dict[str, str] = {}
@@ -219,7 +220,7 @@ class Engine:
         for kw, ups in node.inputs.items():
             vals = [self._load(u) for u in ups]
             kwargs[kw] = vals if kw in node.gathered else vals[0]
-        if node.labels is not None and "labels" in _sig_params(node):
+        if node.labels is not None and "labels" in node.param_names:
             kwargs["labels"] = node.labels
         if node.uses_rng:
             kwargs["rng"] = np.random.default_rng(stage_seed(self.seed, node.base))
@@ -239,8 +240,12 @@ class Engine:
             raise StageFailed(name, e) from e
         t1 = time.perf_counter()
         log.info("%s: running (key %s)", name, key[:12])
+        chunk_keys: list[str] = []
         try:
-            value = node.func(**kwargs)
+            if node.shard is not None:
+                value, chunk_keys = self._run_sharded(node, kwargs)
+            else:
+                value = node.func(**kwargs)
             kind, parts = encode(value, allow_nonfinite=node.allow_nonfinite)
         except Exception as e:
             raise StageFailed(name, e) from e
@@ -251,6 +256,8 @@ class Engine:
         meta = {"stage": name, "components": self.components(name), "host": socket.gethostname(),
                 "created": time.time(), "timings": {"inputs_s": t1 - t0, "compute_s": t2 - t1},
                 "libs": library_versions()}
+        if chunk_keys:
+            meta["chunks"] = chunk_keys
         if self.store.writable:
             try:
                 self.store.commit(key, kind, parts, meta)
@@ -266,6 +273,61 @@ class Engine:
         self.timings[name] = {"compute_s": t2 - t1, "cached": False}
         log.info("%s: done in %.2f s (key %s)", name, t2 - t1, key[:12])
         return value
+
+    # -- sharding --------------------------------------------------------------------------------
+    def chunk_keys(self, name: str, arr: np.ndarray) -> list[tuple[slice, str]]:
+        node = self.graph.nodes[name]
+        assert node.shard is not None
+        comp = dict(self.components(name))
+        comp["inputs"] = {k: v for k, v in comp["inputs"].items() if k != node.shard["input"]}
+        size = int(node.shard["size"])
+        out = []
+        for i in range(0, len(arr), size):
+            rows = np.ascontiguousarray(arr[i:i + size])
+            rd = hashlib.sha256(rows.tobytes()).hexdigest()
+            out.append((slice(i, i + size), canonical.digest({"chunk_of": comp, "rows": rd,
+                                                             "shape": list(rows.shape), "dtype": str(rows.dtype)})))
+        return out
+
+    def _run_sharded(self, node: Node, kwargs: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
+        from pipeline.executors import make_executor, run_chunk
+
+        kw = node.shard["input"]  # type: ignore[index]
+        arr = np.asarray(kwargs[kw])
+        chunks = self.chunk_keys(node.name, arr)
+        results: dict[int, dict[str, Any]] = {}
+        todo = []
+        for i, (sl, ck) in enumerate(chunks):
+            try:
+                if self.store.has(ck):
+                    results[i] = self.store.load(ck)
+                    continue
+            except CorruptEntry as e:
+                self.store.quarantine(ck, e.reason)
+            todo.append(i)
+        log.info("%s: %d chunk(s), %d cached, %d to compute", node.name, len(chunks), len(chunks) - len(todo), len(todo))
+        fixed = {k: v for k, v in kwargs.items() if k in node.inputs and k != kw}
+        jobs = [(i, (node.run, node.params, fixed, kw, arr[chunks[i][0]])) for i in todo]
+        executor = make_executor(self.executor_cfg)
+        with tqdm_progress(node.name)(total=len(arr), desc="chunks") as bar:
+            bar.update(sum(len(arr[chunks[i][0]]) for i in results))
+            for i, value in executor.map(run_chunk, jobs):
+                kind, parts = encode(value, allow_nonfinite=node.allow_nonfinite)
+                ck = chunks[i][1]
+                meta = {"stage": f"{node.name}#chunk", "components": {"chunk_of": node.name, "index": i},
+                        "host": socket.gethostname(), "created": time.time(), "libs": library_versions()}
+                if self.store.writable:
+                    try:
+                        self.store.commit(ck, kind, parts, meta)
+                    except StoreError as e:
+                        log.error("%s: chunk %d not cached: %s", node.name, i, e)
+                _count(Node(name=f"{node.name}#chunk{i}", base=node.base, run=node.run,
+                            func_path=node.func_path, params={}, inputs={}), ck)
+                results[i] = decode(kind, [(p.name, p.format, p.data) for p in parts])
+                bar.update(len(arr[chunks[i][0]]))
+        names = list(results[0]) if results else []
+        merged = {k: np.concatenate([results[i][k] for i in range(len(chunks))]) for k in names}
+        return merged, [ck for _, ck in chunks]
 
     def _wait_or_compute(self, name: str) -> Any:
         key = self.key(name)
@@ -283,7 +345,7 @@ class Engine:
             if self._cached(key, name):
                 return self._load(name)
 
-    def run(self, targets: list[str]) -> dict[str, Any]:
+    def run(self, targets: list[str], load: bool = True) -> dict[str, Any]:
         self.store.clean_tmp()
         needed = self.graph.needed(targets)
         # Decide hits first: only stages that must run (and their missing inputs) are computed.
@@ -295,14 +357,11 @@ class Engine:
         for name in needed:
             if not status[name]:
                 self.values[name] = self._wait_or_compute(name)
-        out = {}
+        out: dict[str, Any] = {}
+        if not load:
+            return out
         for t in needed:
             if t in targets or self.graph.nodes[t].base in targets:
                 out[t] = self._load(t)
         return out
 
-
-def _sig_params(node: Node) -> set[str]:
-    import inspect
-
-    return set(inspect.signature(node.func).parameters)

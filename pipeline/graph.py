@@ -32,7 +32,7 @@ import inspect
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
-STAGE_KEYS = {"run", "inputs", "with", "version", "foreach", "gather", "allow_nonfinite", "doc"}
+STAGE_KEYS = {"run", "inputs", "with", "version", "foreach", "gather", "allow_nonfinite", "doc", "shard"}
 
 
 class GraphError(ValueError):
@@ -44,7 +44,7 @@ class Node:
     name: str             # expanded name, e.g. "predictor[k=4]"
     base: str             # name in the config
     run: str
-    func: Callable[..., Any]
+    func_path: str
     params: dict[str, Any]        # resolved kwargs config (plain containers)
     inputs: dict[str, list[str]]  # kwarg -> upstream expanded names (list when gathered)
     gathered: set[str] = field(default_factory=set)
@@ -54,6 +54,54 @@ class Node:
     allow_nonfinite: bool = False
     uses_rng: bool = False
     uses_progress: bool = False
+    shard: dict[str, Any] | None = None   # {"input": kwarg, "size": rows per chunk}
+    param_names: frozenset = frozenset()
+
+    @property
+    def func(self) -> Callable[..., Any]:
+        """The stage function, imported on first use (plans never import stage code)."""
+        return resolve_function(self.func_path, self.base)
+
+
+@dataclass(frozen=True)
+class Param:
+    name: str
+    kind: str   # "keyword", "var_keyword", "var_positional"
+
+
+def _ast_signature(path: str, stage: str) -> list[Param] | None:
+    """Parameter list of a first-party function read from its source (no import: fast plans)."""
+    import ast
+
+    from pipeline.fingerprint import module_file
+
+    mod_name, _, fn_name = path.rpartition(".")
+    f = module_file(mod_name) if mod_name else None
+    if f is None:
+        return None
+    tree = ast.parse(f.read_text(encoding="utf-8"))
+    for node in tree.body:
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.name == fn_name:
+            a = node.args
+            ps = [Param(x.arg, "keyword") for x in a.posonlyargs + a.args + a.kwonlyargs]
+            if a.vararg:
+                ps.append(Param(a.vararg.arg, "var_positional"))
+            if a.kwarg:
+                ps.append(Param(a.kwarg.arg, "var_keyword"))
+            return ps
+    raise GraphError(f"stage {stage!r}: unknown function {path!r}")
+
+
+def signature_of(path: str, stage: str) -> list[Param]:
+    ps = _ast_signature(path, stage)
+    if ps is not None:
+        return ps
+    fn = resolve_function(path, stage)
+    out = []
+    for p in inspect.signature(fn).parameters.values():
+        kind = {p.VAR_KEYWORD: "var_keyword", p.VAR_POSITIONAL: "var_positional"}.get(p.kind, "keyword")
+        out.append(Param(p.name, kind))
+    return out
 
 
 def resolve_function(path: str, stage: str) -> Callable[..., Any]:
@@ -129,22 +177,30 @@ class Graph:
         order: list[str] = []
         for base in base_order:
             s = stages[base]
-            fn = resolve_function(str(s["run"]), base)
-            sig = inspect.signature(fn)
+            sig = {p.name: p for p in signature_of(str(s["run"]), base)}
             params = _merge_with(s.get("with"), base)
             inputs = _inputs_of(s, base)
             gather = bool(s.get("gather", False))
-            accepts_any = any(p.kind == p.VAR_KEYWORD for p in sig.parameters.values())
+            accepts_any = any(p.kind == "var_keyword" for p in sig.values())
             for kw in list(params) + list(inputs):
-                if kw not in sig.parameters and not accepts_any:
+                if kw not in sig and not accepts_any:
                     raise GraphError(f"stage {base!r}: {s['run']} has no parameter {kw!r} "
-                                     f"(it takes: {', '.join(sig.parameters)})")
+                                     f"(it takes: {', '.join(sig)})")
             dup = set(params) & set(inputs)
             if dup:
                 raise GraphError(f"stage {base!r}: {sorted(dup)} given both as input and in 'with'")
-            common = dict(run=str(s["run"]), func=fn, version=int(s.get("version", 1)),
-                          allow_nonfinite=bool(s.get("allow_nonfinite", False)),
-                          uses_rng="rng" in sig.parameters, uses_progress="progress" in sig.parameters)
+            shard = s.get("shard")
+            if shard is not None:
+                if not isinstance(shard, dict) or shard.get("input") not in inputs or \
+                        not isinstance(shard.get("size"), int) or shard["size"] < 1:
+                    raise GraphError(f"stage {base!r}: shard needs 'input' (one of its inputs: "
+                                     f"{sorted(inputs)}) and a positive integer 'size'")
+                if "rng" in sig:
+                    raise GraphError(f"stage {base!r}: a sharded stage cannot take rng")
+            common = dict(run=str(s["run"]), func_path=str(s["run"]), version=int(s.get("version", 1)),
+                          shard=shard, allow_nonfinite=bool(s.get("allow_nonfinite", False)),
+                          uses_rng="rng" in sig, uses_progress="progress" in sig,
+                          param_names=frozenset(sig))
             # fan-out inherited from inputs (zip) or introduced by foreach
             fan = [variants[u] for u in inputs.values() if len(variants[u]) > 1]
             fe = s.get("foreach")

@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import importlib
+from pathlib import Path
 import inspect
 import math
 from typing import Any
@@ -132,21 +133,44 @@ def _tuplify(v: Any) -> Any:
     return tuple(v) if isinstance(v, list) else v
 
 
-def _walk_targets(v: Any, where: str) -> None:
+def _walk_targets(v: Any, where: str, found: list[tuple[str, dict]]) -> None:
     if isinstance(v, dict):
         if isinstance(v.get("_target_"), str):
-            check_target(where, v)
+            found.append((where, v))
         for k, x in v.items():
             if not str(k).startswith("_"):
-                _walk_targets(x, f"{where}.{k}")
+                _walk_targets(x, f"{where}.{k}", found)
     elif isinstance(v, list):
         for i, x in enumerate(v):
-            _walk_targets(x, f"{where}[{i}]")
+            _walk_targets(x, f"{where}[{i}]", found)
 
 
-def validate(cfg: dict[str, Any]) -> None:
-    """Raise ConfigError naming the first bad key. ``cfg`` is the resolved container without hydra."""
+def _stamp(where: str, node: dict[str, Any]) -> str:
+    """Digest of a target config + the code it names: a passed check need not be repeated."""
+    from pipeline import canonical
+    from pipeline.fingerprint import code_fingerprint, library_versions
+
+    mod = node["_target_"].rpartition(".")[0]
+    return canonical.digest({"where": where, "node": node, "code": code_fingerprint([mod]),
+                             "libs": library_versions(), "v": 1})
+
+
+def validate(cfg: dict[str, Any], stamps: "Path | None" = None) -> list[str]:
+    """Raise ConfigError naming the first bad key. ``cfg`` is the resolved container without hydra.
+
+    Target checks import the target's module; a check that passed before for the same config and
+    code is skipped when ``stamps`` (a directory) holds its digest. Returns the digests checked now.
+    """
     _check_root(cfg)
+    found: list[tuple[str, dict]] = []
     for group in ("plant", "learner", "controller", "task", "design", "executor"):
         if cfg.get(group) is not None:
-            _walk_targets(cfg[group], group)
+            _walk_targets(cfg[group], group, found)
+    new = []
+    for where, node in found:
+        d = _stamp(where, node)
+        if stamps is not None and (stamps / d).exists():
+            continue
+        check_target(where, node)
+        new.append(d)
+    return new

@@ -38,8 +38,7 @@ def equilibria(*, design: np.ndarray, plant, chunk: int = 2000, progress=null_pr
             steps.append(eq.steps)
             bar.update(len(eq.q))
     return {"u": U, "q": np.concatenate(qs), "converged": np.concatenate(conv).astype(bool),
-            "steps": np.concatenate(steps).astype(np.int64),
-            "summary": {"n": n, "converged": int(np.count_nonzero(np.concatenate(conv)))}}
+            "steps": np.concatenate(steps).astype(np.int64)}
 
 
 def targets(*, data: dict, n: int, rng: np.random.Generator) -> dict:

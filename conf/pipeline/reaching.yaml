@@ -9,6 +9,7 @@ stages:
     run: stages.simulate.equilibria
     inputs: {design: train_design}
     with: {plant: "${plant}"}
+    shard: {input: design, size: "${scale.chunk}"}
   test_targets:
     run: stages.simulate.targets
     inputs: {data: train_data}

@@ -2,3 +2,4 @@
 name: quick
 n_train: 2000
 n_test: 100
+chunk: 2000      # rows per cached simulate chunk

@@ -2,3 +2,4 @@
 name: thesis
 n_train: 39000
 n_test: 500
+chunk: 2000      # rows per cached simulate chunk

@@ -1,0 +1,136 @@
+"""Benchmarks: every number is a ratio against a reference measured in the same run.
+
+    python benchmarks/run.py                 # all quick benchmarks
+    python benchmarks/run.py cached_rerun store_io
+    python benchmarks/run.py --list
+
+Results are printed as a table and written to benchmarks/results/<name>.json.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+BENCHES: dict[str, Callable[[], dict[str, Any]]] = {}
+
+
+def bench(fn):
+    BENCHES[fn.__name__] = fn
+    return fn
+
+
+def _timeit(cmd: list[str], env: dict[str, str], cwd: Path, repeat: int = 3) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        subprocess.run(cmd, env=env, cwd=cwd, check=True, capture_output=True)
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def _env(store: Path) -> dict[str, str]:
+    env = dict(os.environ, MOTORLAB_STORE=str(store), MOTORLAB_PROGRESS="0",
+               PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    return env
+
+
+@bench
+def cached_rerun() -> dict[str, Any]:
+    """A fully cached rerun of a 10-stage toy pipeline vs bare `python -c 'import pipeline'`."""
+    with tempfile.TemporaryDirectory() as d:
+        d = Path(d)
+        env = _env(d / "store")
+        run = [sys.executable, "-m", "pipeline", "run", "experiment=bench10"]
+        subprocess.run(run, env=env, cwd=d, check=True, capture_output=True)
+        plan = subprocess.run([sys.executable, "-m", "pipeline", "plan", "--json", "experiment=bench10"],
+                              env=env, cwd=d, check=True, capture_output=True, text=True)
+        stages = json.loads(plan.stdout)["stages"]
+        assert all(s["status"] == "cached" for s in stages), stages
+        base = _timeit([sys.executable, "-c", "import pipeline"], env, d, repeat=5)
+        cached = _timeit(run, env, d, repeat=3)
+    over = cached - base
+    return {"stages": len(stages), "startup_s": base, "cached_run_s": cached, "overhead_s": over,
+            "target": "overhead <= 1.5 s", "ok": over <= 1.5}
+
+
+@bench
+def store_io() -> dict[str, Any]:
+    """Store write+read (fsync, digest, verification included) of a 100 MB array vs np.save/np.load."""
+    from pipeline.serialize import encode, decode
+    from pipeline.store import Store
+
+    a = np.random.default_rng(0).random(100 * 2**20 // 8)
+    with tempfile.TemporaryDirectory(dir=ROOT) as d:
+        d = Path(d)
+        ref, ours, full = [], [], []
+        for r in range(3):
+            t0 = time.perf_counter()
+            np.save(d / f"plain{r}.npy", a)
+            b = np.load(d / f"plain{r}.npy")
+            ref.append(time.perf_counter() - t0)
+            assert b.shape == a.shape
+            store = Store(d / f"store{r}")
+            key = f"{r:064x}"
+            t0 = time.perf_counter()
+            kind, parts = encode({"a": a})
+            store.commit(key, kind, parts, {"stage": "bench"})
+            v = Store(d / f"store{r}").load(key)
+            ours.append(time.perf_counter() - t0)
+            assert np.array_equal(v["a"], a)
+            t0 = time.perf_counter()
+            v = Store(d / f"store{r}").load(key, full_verify=True)
+            full.append(time.perf_counter() - t0)
+    ratio = min(ref) / min(ours)
+    return {"numpy_s": min(ref), "store_s": min(ours), "throughput_ratio": ratio,
+            "full_digest_read_s": min(full),
+            "note": "store write = encode + sha256 + write + fsync + rename; read = manifest, size, "
+                    "magic and the writer's digest stamp (full_digest_read_s: sha256 re-check as verify does)",
+            "target": "ratio >= 0.5", "ok": ratio >= 0.5}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("names", nargs="*")
+    ap.add_argument("--list", action="store_true")
+    a = ap.parse_args()
+    extra = ROOT / "benchmarks" / "chapters.py"
+    if extra.exists():
+        import importlib.util
+
+        spec = importlib.util.spec_from_file_location("bench_chapters", extra)
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)  # type: ignore[union-attr]
+        for k, v in getattr(mod, "BENCHES", {}).items():
+            BENCHES.setdefault(k, v)
+    if a.list:
+        for k, v in BENCHES.items():
+            print(f"{k:24s} {(v.__doc__ or '').strip().splitlines()[0]}")
+        return 0
+    names = a.names or [k for k, v in BENCHES.items() if not getattr(v, "slow", False)]
+    out_dir = ROOT / "benchmarks" / "results"
+    out_dir.mkdir(exist_ok=True)
+    failed = 0
+    for n in names:
+        t0 = time.perf_counter()
+        r = BENCHES[n]()
+        r["bench_wall_s"] = time.perf_counter() - t0
+        (out_dir / f"{n}.json").write_text(json.dumps(r, indent=1, default=str))
+        failed += not r.get("ok", True)
+        print(f"{n}: " + ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in r.items()),
+              flush=True)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

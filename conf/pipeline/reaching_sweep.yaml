@@ -1,0 +1,32 @@
+# Chapter 4 with a fan-out over one learner parameter (tables 4.1-4.4): the learner stage and
+# everything after it run once per value; upstream data is shared; one table gathers the rows.
+name: reaching_sweep
+report: report
+stages:
+  train_design:
+    run: stages.design.sample
+    with: ["${design}", {n: "${scale.n_train}", dim: "${plant._muscles_}"}]
+  train_data:
+    run: stages.simulate.equilibria
+    inputs: {design: train_design}
+    with: {plant: "${plant}"}
+    shard: {input: design, size: "${scale.chunk}"}
+  test_targets:
+    run: stages.simulate.targets
+    inputs: {data: train_data}
+    with: {n: "${scale.n_test}"}
+  predictor:
+    run: stages.fit.inverse
+    inputs: {data: train_data}
+    with: {learner: "${learner}"}
+    foreach: {param: "${params.sweep_param}", values: "${params.sweep_values}", label: "${params.sweep_label}",
+              labels: "${oc.select:params.sweep_labels,null}"}
+  reaching:
+    run: stages.evaluate.reaching
+    inputs: {predictor: predictor, targets: test_targets}
+    with: {plant: "${plant}"}
+  report:
+    run: stages.report.table
+    inputs: {results: reaching}
+    gather: true
+    with: {columns: "${params.columns}", thesis: "${params.thesis}"}
