@@ -21,6 +21,9 @@ commands:
   gc [--yes] [--keep-days N] [--store PATH]   remove entries unreachable from recent runs and pins
   pin NAME [overrides]        pin the keys of a run (GC roots)
   show [--sweep ID | KEY | FILE] [--store PATH]   print a stored table
+  export --to FILE [overrides]   pack the store entries a run needs (for CI caches)
+  import FILE [--store PATH]     unpack a pack after verifying every digest (all or nothing)
+  key [overrides]             one digest of every stage key of a run (a CI cache key)
 """
 
 
@@ -353,7 +356,47 @@ def cmd_show(argv: list[str]) -> int:
     return 0
 
 
-COMMANDS = {"run": cmd_run, "plan": cmd_plan, "verify": cmd_verify, "gc": cmd_gc,
+def cmd_export(argv: list[str]) -> int:
+    ap = argparse.ArgumentParser(prog="motorlab export")
+    ap.add_argument("--to", required=True, help="pack file to write (.tar.gz)")
+    ap.add_argument("overrides", nargs="*")
+    a = ap.parse_args(argv)
+    from pipeline import canonical
+    from pipeline.app import build, compose, to_plain
+    from pipeline.pack import export
+
+    try:
+        plain = to_plain(compose(a.overrides))
+        graph, engine, targets = build(plain)
+        keys = [engine.key(n) for n in graph.needed(targets)]
+        if graph.report:
+            keys.append(canonical.digest({"render_of": engine.key(graph.report),
+                                          "name": plain.get("name") or "run", "v": 1}))
+        missing = [n for n in graph.needed(targets) if engine.store.manifest(engine.key(n)) is None]
+        info = export(engine.store, keys, Path(a.to))
+    except Exception as e:
+        return _err(_friendly(e))
+    print(f"exported {info['entries']} entries ({info['files']} files, {info['bytes'] / 1e6:.1f} MB) to {a.to}"
+          + (f"; {len(missing)} stage(s) not in the store: {', '.join(missing)}" if missing else ""))
+    return 0
+
+
+def cmd_import(argv: list[str]) -> int:
+    ap = argparse.ArgumentParser(prog="motorlab import")
+    ap.add_argument("pack")
+    ap.add_argument("--store")
+    a = ap.parse_args(argv)
+    from pipeline.pack import PackError, import_pack
+
+    try:
+        info = import_pack(_store(a.store), Path(a.pack))
+    except (PackError, OSError) as e:
+        return _err(f"import refused, nothing imported: {e}")
+    print(f"imported {info['entries']} entries ({info['added']} new, {info['objects']} objects), all digests verified")
+    return 0
+
+
+COMMANDS = {"run": cmd_run, "export": cmd_export, "import": cmd_import, "plan": cmd_plan, "verify": cmd_verify, "gc": cmd_gc,
             "show": cmd_show, "pin": cmd_pin, "key": cmd_key}
 
 

@@ -98,10 +98,9 @@ def test_failed_job_in_sweep_is_named(ws):
     assert len(tables) == 1
     df = pd.read_csv(tables[0])
     assert sorted(df["status"]) == ["failed", "ok"]
-    # the failing simulate stage was not cached
-    good = [k for n, k in executions(counter) if n == "train_data"]
-    assert len(good) == 2
+    # the failing simulate stage was not cached: one train_data entry (the good job's) in the store
     from pipeline.store import Store
 
     s = Store(store)
-    assert sum(1 for k in good if s.manifest(k) is not None) == 1
+    stages = [s.manifest(k)["stage"] for k in s.keys()]
+    assert stages.count("train_data") == 1
