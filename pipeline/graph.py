@@ -205,13 +205,13 @@ class Graph:
             fan = [variants[u] for u in inputs.values() if len(variants[u]) > 1]
             fe = s.get("foreach")
             if gather:
+                fanned = {kw for kw, u in inputs.items() if any(lab for lab, _ in variants[u])}
                 ins = {kw: [n for _, n in variants[u]] for kw, u in inputs.items()}
                 labels = None
-                for u in inputs.values():
-                    if len(variants[u]) > 1:
-                        labels = [lab for lab, _ in variants[u]]
+                for kw in fanned:
+                    labels = [lab for lab, _ in variants[inputs[kw]]]
                 node = Node(name=base, base=base, params=params, inputs=ins,
-                            gathered={kw for kw, u in inputs.items()}, labels=labels, **common)
+                            gathered=fanned, labels=labels, **common)
                 nodes[base] = node
                 order.append(base)
                 variants[base] = [({}, base)]

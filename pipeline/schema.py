@@ -163,7 +163,7 @@ def validate(cfg: dict[str, Any], stamps: "Path | None" = None) -> list[str]:
     """
     _check_root(cfg)
     found: list[tuple[str, dict]] = []
-    for group in ("plant", "learner", "controller", "task", "design", "executor"):
+    for group in ("plant", "learner", "controller", "task", "design", "executor", "params"):
         if cfg.get(group) is not None:
             _walk_targets(cfg[group], group, found)
     new = []

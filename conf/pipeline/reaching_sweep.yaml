@@ -25,8 +25,12 @@ stages:
     run: stages.evaluate.reaching
     inputs: {predictor: predictor, targets: test_targets}
     with: {plant: "${plant}"}
+  figures:
+    run: stages.report.reaching_figures
+    inputs: {data: train_data, results: reaching}
+    gather: true
   report:
     run: stages.report.table
-    inputs: {results: reaching}
+    inputs: {results: reaching, figures: figures}
     gather: true
     with: {columns: "${params.columns}", thesis: "${params.thesis}"}

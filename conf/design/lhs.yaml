@@ -1,0 +1,3 @@
+# Plain random Latin hypercube (thesis §5.4: "500 activations in a Latin hypercube").
+kind: lhs
+centered: false

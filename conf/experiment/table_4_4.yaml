@@ -1,0 +1,24 @@
+# @package _global_
+# Thesis table 4.4: the best predictor of each family (1-NN, NN with 10 hidden units, RF with 100
+# trees). The thesis's 1-NN used LSH; the exact KD-tree 1-NN is added as a fourth row.
+defaults:
+  - override /plant: finger
+  - override /design: grid
+  - override /learner: lsh
+  - override /pipeline: reaching_sweep
+  - /learner@params.family.lsh: lsh
+  - /learner@params.family.knn: knn
+  - /learner@params.family.mlp: mlp
+  - /learner@params.family.rf: rf
+
+name: table_4_4
+params:
+  sweep_param: learner
+  sweep_values: ["${params.family.lsh}", "${params.family.mlp}", "${params.family.rf}", "${params.family.knn}"]
+  sweep_labels: [1-NN, NN(10), RF(100), 1-NN (KD-tree)]
+  sweep_label: predictor
+  columns: [error_cm, build_time_s, query_time_s, activation_size]
+  thesis:
+    1-NN: {error_cm: 0.19, build_time_s: 2.20, query_time_s: 0.0058}
+    NN(10): {error_cm: 1.05, build_time_s: 3266, query_time_s: 0.027}
+    RF(100): {error_cm: 0.44, build_time_s: 36.87, query_time_s: 1.01}

@@ -1,0 +1,14 @@
+# The MuJoCo index finger (plants/finger/): 4 DoF, six muscles DI, EDC, FDP, FDS, LU, PI; q = fingertip (m).
+_target_: plants.finger.Finger
+_muscles_: 6
+_files_: [plants/finger/finger.xml, plants/finger/scene.xml, plants/finger/tablet.xml]
+variant: free
+speed_tol: 5.0e-4
+act_tol: 1.0e-3
+hold_time: 0.02
+min_time: 0.05
+max_time: 3.0
+chunk_time: 0.05
+limit_margin: 0.01
+n_threads: 2
+extra_gain_activations: [{EDC: 1.0}, {EDC: 1.0, LU: 1.0}]
