@@ -74,7 +74,22 @@ def instantiate(v: Any) -> Any:
     return v
 
 
-def build(plain: dict[str, Any]) -> tuple[Graph, Engine, list[str]]:
+def _part_overrides(overrides: list[str], part: str) -> list[str]:
+    def own(o: str) -> bool:  # overrides that belong to the composite, not to its parts
+        k = o.lstrip("+~").split("=")[0]
+        return k in ("experiment", "outputs", "name") or k.startswith(("params", "hydra"))
+
+    keep = [o for o in overrides if not own(o)]
+    return [f"experiment={part}"] + keep
+
+
+def build(plain: dict[str, Any], overrides: list[str] | None = None) -> tuple[Graph, Engine, list[str]]:
+    """Validate a composed config and build its graph and engine.
+
+    A composite pipeline (``parts: [experiment, …]``, e.g. the thesis) composes each part as its
+    own experiment with the same overrides and merges their graphs: keys are those of the parts
+    run alone, so the thesis and the single tables share every artifact.
+    """
     store = make_store(plain)
     stamps = store.root / "validated"
     new_stamps = validate(plain, stamps if stamps.is_dir() else None)
@@ -83,7 +98,15 @@ def build(plain: dict[str, Any]) -> tuple[Graph, Engine, list[str]]:
         from pipeline.graph import GraphError
 
         raise GraphError("no pipeline selected (pipeline=...)")
-    graph = Graph.from_spec(pipe)
+    parts = None
+    if pipe.get("parts"):
+        parts = {}
+        for part in pipe["parts"]:
+            sub = to_plain(compose(_part_overrides(overrides or [], part)))
+            g, _, _ = build(sub)
+            parts[part] = g
+        pipe = {k: v for k, v in pipe.items() if k != "parts"}
+    graph = Graph.from_spec(pipe, parts=parts)
     targets = plain.get("outputs") or ([graph.report] if graph.report else graph.sinks())
     engine = Engine(graph, store, seed=plain.get("seed", 0),
                     cache_salt=plain.get("cache_salt", ""), instantiate=instantiate,
@@ -100,10 +123,23 @@ def build(plain: dict[str, Any]) -> tuple[Graph, Engine, list[str]]:
 
 
 def compose(overrides: list[str]) -> DictConfig:
+    """Compose the root config with overrides (also from inside a running Hydra job)."""
     from hydra import compose as hcompose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.core.hydra_config import HydraConfig
 
-    with initialize_config_dir(config_dir=str(conf_dir()), version_base=None, job_name="motorlab"):
-        return hcompose(config_name="config", overrides=overrides)
+    gh = GlobalHydra.instance()
+    saved = gh.hydra if gh.is_initialized() else None
+    saved_hc = HydraConfig.instance().cfg
+    if saved is not None:
+        gh.clear()
+    try:
+        with initialize_config_dir(config_dir=str(conf_dir()), version_base=None, job_name="motorlab"):
+            return hcompose(config_name="config", overrides=overrides)
+    finally:
+        if saved is not None:
+            GlobalHydra.instance().initialize(saved)
+        HydraConfig.instance().cfg = saved_hc
 
 
 def experiment_name(plain: dict[str, Any]) -> str:
@@ -213,6 +249,57 @@ def rendered_report(engine: Engine, graph: Graph, name: str) -> tuple[dict[str, 
     return files, metrics
 
 
+def fill_provenance(files: dict[str, bytes], engine: Engine, graph: Graph, targets: list[str],
+                    plain: dict[str, Any], wall_s: float) -> dict[str, bytes]:
+    """Replace ``<!--PROVENANCE-->`` in HTML/Markdown report files with where every number came
+    from: the store key of every stage, its original compute time, what ran now, versions, host."""
+    import html
+
+    mark = b"<!--PROVENANCE-->"
+    if not any(mark in v for k, v in files.items() if k.endswith((".html", ".md"))):
+        return files
+    rows, total = [], 0.0
+    for n in graph.needed(targets):
+        key = engine.key(n)
+        try:
+            m = engine.store.manifest(key) or {}
+        except Exception:
+            m = {}
+        t = float((m.get("timings") or {}).get("compute_s", 0.0))
+        total += t
+        rows.append((n, key, "computed now" if n in engine.executed else "cached", t, m.get("host", "?")))
+    cfg = {k: v for k, v in plain.items() if k not in ("pipeline",)}
+    import json as _json
+
+    cfg_txt = _json.dumps(cfg, indent=1, default=str)
+    libs = library_versions()
+    h = ["<h2>Provenance</h2>",
+         f"<p>Total compute time of all artifacts behind this report: <b>{total:.1f} s</b> "
+         f"({total / 60:.1f} min, summed over stages as first computed); this run took {wall_s:.1f} s "
+         f"({len(engine.executed)} of {len(rows)} stages computed now). Host {html.escape(socket.gethostname())}; "
+         + ", ".join(f"{k} {v}" for k, v in libs.items()) + ".</p>",
+         "<details><summary>Store key of every artifact</summary><table><tr><th>stage</th><th>key</th>"
+         "<th>this run</th><th>compute (s)</th><th>computed on</th></tr>"]
+    for n, key, st, t, host in rows:
+        h.append(f"<tr><td style='text-align:left'>{html.escape(n)}</td><td><code>{key}</code></td>"
+                 f"<td>{st}</td><td>{t:.2f}</td><td>{html.escape(str(host))}</td></tr>")
+    h.append("</table></details>")
+    h.append(f"<details><summary>Config</summary><pre>{html.escape(cfg_txt)}</pre></details>")
+    md = ["## Provenance", "",
+          f"Total compute time behind this report: {total:.1f} s ({total / 60:.1f} min); this run: {wall_s:.1f} s, "
+          f"{len(engine.executed)} of {len(rows)} stages computed now. Host {socket.gethostname()}; "
+          + ", ".join(f"{k} {v}" for k, v in libs.items()) + ".", "",
+          "| stage | key | this run | compute (s) |", "|---|---|---|---|"]
+    md += [f"| {n} | `{key[:16]}` | {st} | {t:.2f} |" for n, key, st, t, _ in rows]
+    out = dict(files)
+    for k, v in files.items():
+        if k.endswith(".html"):
+            out[k] = v.replace(mark, "\n".join(h).encode())
+        elif k.endswith(".md"):
+            out[k] = v.replace(mark, "\n".join(md).encode())
+    return out
+
+
 # -- one job -------------------------------------------------------------------------------------
 def run_job(cfg: DictConfig) -> dict[str, Any]:
     """Hydra task function: run the pipeline for one composed config."""
@@ -231,7 +318,7 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
                               "job": job_num, "sweep": sweep_id}
     store = None
     try:
-        graph, engine, targets = build(plain)
+        graph, engine, targets = build(plain, overrides)
         store = engine.store
         t0 = time.perf_counter()
         engine.run(targets, load=False)
@@ -240,6 +327,8 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
         metrics: dict[str, Any] = {}
         if graph.report and graph.report in targets:
             files, metrics = rendered_report(engine, graph, name)
+            record["wall_s"] = time.perf_counter() - t0
+            files = fill_provenance(files, engine, graph, targets, plain, record["wall_s"])
             write_files(run_dir / "report", files)
         record["wall_s"] = time.perf_counter() - t0
         record.update(status="ok", metrics=metrics)

@@ -57,7 +57,7 @@ def prevalidate(overrides: list[str], multirun: bool) -> int:
 
     jobs = _job_overrides(overrides, multirun)
     for job in jobs:
-        build(to_plain(compose(job)))
+        build(to_plain(compose(job)), job)
     return len(jobs)
 
 
@@ -148,7 +148,7 @@ def cmd_plan(argv: list[str]) -> int:
     try:
         from pipeline.app import build, compose, to_plain
 
-        graph, engine, targets = build(to_plain(compose(a.overrides)))
+        graph, engine, targets = build(to_plain(compose(a.overrides)), a.overrides)
         items = engine.plan(targets)
     except Exception as e:
         return _err(_friendly(e))
@@ -167,7 +167,7 @@ def cmd_key(argv: list[str]) -> int:
     import hashlib
 
     try:
-        graph, engine, targets = build(to_plain(compose(argv)))
+        graph, engine, targets = build(to_plain(compose(argv)), argv)
     except Exception as e:
         return _err(_friendly(e))
     keys = [engine.key(n) for n in graph.needed(targets)]
@@ -300,7 +300,7 @@ def cmd_pin(argv: list[str]) -> int:
     name, overrides = argv[0], argv[1:]
     from pipeline.app import build, compose, to_plain
 
-    graph, engine, targets = build(to_plain(compose(overrides)))
+    graph, engine, targets = build(to_plain(compose(overrides)), overrides)
     keys = [engine.key(n) for n in graph.needed(targets)]
     p = engine.store.root / "pins" / name
     p.parent.mkdir(parents=True, exist_ok=True)
@@ -367,7 +367,7 @@ def cmd_export(argv: list[str]) -> int:
 
     try:
         plain = to_plain(compose(a.overrides))
-        graph, engine, targets = build(plain)
+        graph, engine, targets = build(plain, a.overrides)
         keys = [engine.key(n) for n in graph.needed(targets)]
         if graph.report:
             keys.append(canonical.digest({"render_of": engine.key(graph.report),

@@ -155,11 +155,37 @@ class Graph:
     def __init__(self, nodes: dict[str, Node], order: list[str], report: str | None, name: str):
         self.nodes, self.order, self.report, self.name = nodes, order, report, name
 
+    def prefixed(self, prefix: str) -> tuple[dict[str, Node], list[str]]:
+        """This graph's nodes renamed ``prefix/name`` (keys are unchanged: ``base`` stays)."""
+        ren = {n: f"{prefix}/{n}" for n in self.nodes}
+        out = {}
+        for n, node in self.nodes.items():
+            c = copy.copy(node)
+            c.name = ren[n]
+            c.inputs = {kw: [ren[u] for u in ups] for kw, ups in node.inputs.items()}
+            out[ren[n]] = c
+        return out, [ren[n] for n in self.order]
+
     @classmethod
-    def from_spec(cls, spec: dict[str, Any]) -> "Graph":
+    def from_spec(cls, spec: dict[str, Any], parts: dict[str, "Graph"] | None = None) -> "Graph":
+        """Build from a pipeline config. ``parts`` (for composite pipelines such as the thesis)
+        are whole sub-graphs merged in under ``<part>/``; a stage reads their report stages as
+        the gathered input ``parts``."""
         if not isinstance(spec, dict) or not isinstance(spec.get("stages"), dict) or not spec["stages"]:
             raise GraphError("pipeline config must have a non-empty 'stages' mapping")
         stages: dict[str, dict[str, Any]] = spec["stages"]
+        ext_nodes: dict[str, Node] = {}
+        ext_order: list[str] = []
+        ext_variants: dict[str, list[tuple[dict[str, Any], str]]] = {}
+        if parts:
+            ext_variants["parts"] = []
+            for pname, g in parts.items():
+                if not g.report:
+                    raise GraphError(f"part {pname!r} has no report stage")
+                nodes, order = g.prefixed(pname)
+                ext_nodes.update(nodes)
+                ext_order.extend(order)
+                ext_variants["parts"].append(({"part": pname}, f"{pname}/{g.report}"))
         for name, s in stages.items():
             if not isinstance(s, dict):
                 raise GraphError(f"stage {name!r} must be a mapping")
@@ -169,12 +195,13 @@ class Graph:
             if "run" not in s:
                 raise GraphError(f"stage {name!r} has no 'run'")
             for up in _inputs_of(s, name).values():
-                if up not in stages:
+                if up not in stages and up not in ext_variants:
                     raise GraphError(f"stage {name!r} reads unknown stage {up!r}")
-        base_order = _toposort({n: list(_inputs_of(s, n).values()) for n, s in stages.items()})
-        nodes: dict[str, Node] = {}
-        variants: dict[str, list[tuple[dict[str, Any], str]]] = {}   # base -> [(label, expanded name)]
-        order: list[str] = []
+        base_order = _toposort({n: [u for u in _inputs_of(s, n).values() if u in stages]
+                                for n, s in stages.items()})
+        nodes: dict[str, Node] = dict(ext_nodes)
+        variants: dict[str, list[tuple[dict[str, Any], str]]] = dict(ext_variants)
+        order: list[str] = list(ext_order)
         for base in base_order:
             s = stages[base]
             sig = {p.name: p for p in signature_of(str(s["run"]), base)}

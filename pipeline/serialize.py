@@ -23,7 +23,16 @@ MAGIC = {
     "skops": b"PK\x03\x04",
 }
 #: Type prefixes skops may rebuild. Nothing else is ever constructed from the store.
-TRUSTED_PREFIXES = ("sklearn.", "numpy.", "scipy.", "learners.", "builtins.", "collections.")
+TRUSTED_PREFIXES = ("sklearn.", "numpy.", "scipy.", "learners.", "collections.")
+#: The only ``builtins`` skops may rebuild (``builtins.eval`` & co. would run code).
+TRUSTED_BUILTINS = {f"builtins.{t}" for t in ("dict", "list", "tuple", "set", "frozenset", "int",
+                                              "float", "complex", "str", "bytes", "bytearray",
+                                              "bool", "slice", "range", "NoneType")}
+#: Classes under trusted prefixes that touch files or run code when constructed.
+DENIED_TYPES = ("numpy.memmap", "numpy.lib", "numpy.load", "numpy.save", "numpy.testing",
+                "numpy.distutils", "numpy.f2py", "scipy.io", "scipy.weave", "sklearn.externals",
+                "sklearn.utils._joblib", "sklearn.datasets", "sklearn.utils._testing",
+                "collections.abc", "numpy.ctypeslib")
 
 
 class FormatError(ValueError):
@@ -154,11 +163,30 @@ def check_magic(fmt: str, head: bytes) -> bool:
     return m is not None and head.startswith(m)
 
 
+def _trusted_type(name: str) -> bool:
+    """A type skops may construct: a class (never a function: skops calls what it rebuilds)
+    under a trusted prefix, not on the deny list; only plain data types from builtins."""
+    if name in TRUSTED_BUILTINS:
+        return True
+    if not name.startswith(TRUSTED_PREFIXES) or any(name == d or name.startswith(d + ".") for d in DENIED_TYPES):
+        return False
+    mod, _, attr = name.rpartition(".")
+    if not mod or not attr.isidentifier() or any(not p.isidentifier() for p in mod.split(".")):
+        return False
+    import importlib
+
+    try:
+        obj = getattr(importlib.import_module(mod), attr)
+    except Exception:
+        return False
+    return isinstance(obj, type)
+
+
 def _load_skops(data: bytes) -> Any:
     import skops.io as sio
 
     untrusted = sio.get_untrusted_types(data=data)
-    bad = [t for t in untrusted if not t.startswith(TRUSTED_PREFIXES)]
+    bad = [t for t in untrusted if not _trusted_type(t)]
     if bad:
         raise FormatError(f"stored model names untrusted types {bad}; refusing to load")
     return sio.loads(data, trusted=untrusted)

@@ -16,6 +16,17 @@ Commit protocol: write parts into ``tmp/<unique>/``, fsync each, move each into 
 rename, write the manifest into the temp dir, fsync, then hard-link it to its final name (which
 fails if another writer got there first: the first complete writer wins; the loser verifies the
 winner and uses it), fsync the directory. A key without a valid manifest does not exist.
+
+Safety rules (RELIABILITY.md promises 5 and 9):
+
+* Nothing is read or written through a symlink inside the store: every path below the root is
+  checked component by component (``_safe``) and files are opened with ``O_NOFOLLOW``.
+* Every temporary file (commits, stamps, index and run records, the writability probe) lives in
+  ``tmp/`` and is named ``<label>.<host>.<pid>.<random>``, so ``clean_tmp`` can remove what a
+  killed writer left behind.
+* An object that already exists is reused only after its digest is checked (or its stamp is
+  valid); a bad one is replaced. Reusing an object or reading an entry refreshes its mtime, so
+  ``motorlab gc`` (which keeps recent manifests and objects) keeps what running jobs use.
 """
 from __future__ import annotations
 
@@ -44,6 +55,7 @@ HEX64 = re.compile(r"^[0-9a-f]{64}$")
 NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 FORMATS = {"npz", "parquet", "json", "png", "svg", "mcap", "skops"}
 KINDS = {"dict", "dataframe", "ndarray"}
+MAX_MANIFEST = 16 << 20   # a manifest is small JSON; refuse to slurp anything bigger
 
 
 class StoreError(RuntimeError):
@@ -93,6 +105,56 @@ def _write_file(path: Path, data: bytes) -> None:
         os.close(fd)
 
 
+class _NotRegular(OSError):
+    """The path is not a regular file (a FIFO, a device, a directory, a symlink)."""
+
+
+def _read_nofollow(path: Path, limit: int) -> tuple[bytes, os.stat_result]:
+    """Read at most ``limit`` bytes of a regular file without following a final symlink and
+    without blocking on a FIFO; returns (data, fstat of the opened file)."""
+    flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0) \
+        | getattr(os, "O_CLOEXEC", 0)
+    try:
+        fd = os.open(path, flags)
+    except OSError as e:
+        if e.errno == errno.ELOOP:
+            raise _NotRegular(errno.ELOOP, "is a symlink", str(path)) from None
+        raise
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise _NotRegular(errno.EINVAL, "not a regular file", str(path))
+        chunks, n = [], 0
+        while n < limit:
+            b = os.read(fd, min(1 << 22, limit - n))
+            if not b:
+                break
+            chunks.append(b)
+            n += len(b)
+        return b"".join(chunks), st
+    finally:
+        os.close(fd)
+
+
+def _file_digest(path: Path) -> str | None:
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0))
+    except OSError:
+        return None
+    h = hashlib.sha256()
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            return None
+        while True:
+            b = os.read(fd, 1 << 22)
+            if not b:
+                break
+            h.update(b)
+    finally:
+        os.close(fd)
+    return h.hexdigest()
+
+
 def _pid_alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -128,30 +190,80 @@ class Store:
             raise StoreError(f"{key!r} is not a store key (64 hex digits)")
         return self.root / "manifests" / key[:2] / f"{key}.json"
 
-    def _safe(self, path: Path) -> Path:
-        """Refuse paths that leave the store or pass through symlinks."""
-        rel = path.relative_to(self.root)
+    def _safe(self, path: Path, key: str = "?" * 64, stage: str = "?") -> Path:
+        """Refuse paths that leave the store or pass through symlinks (checked per component)."""
+        try:
+            rel = path.relative_to(self.root)
+        except ValueError:
+            raise CorruptEntry(key, f"path {path} is outside the store", stage) from None
+        if any(p in ("..", "") for p in rel.parts):
+            raise CorruptEntry(key, f"path {rel} leaves the store", stage)
         cur = self.root
         for part in rel.parts:
             cur = cur / part
             try:
                 st = os.lstat(cur)
-            except FileNotFoundError:
+            except (FileNotFoundError, NotADirectoryError):
                 return path
             if stat.S_ISLNK(st.st_mode):
-                raise CorruptEntry("?" * 64, f"{cur.relative_to(self.root)} is a symlink")
+                raise CorruptEntry(key, f"{cur.relative_to(self.root)} is a symlink", stage)
         return path
+
+    def _first_link(self, path: Path) -> Path | None:
+        """The first component of ``path`` below the root that is a symlink, if any."""
+        cur = self.root
+        for part in path.relative_to(self.root).parts:
+            cur = cur / part
+            try:
+                if stat.S_ISLNK(os.lstat(cur).st_mode):
+                    return cur
+            except OSError:
+                return None
+        return None
+
+    def _mkdirs(self, d: Path) -> Path:
+        """mkdir -p below the root, refusing symlinked components; fsyncs parents of new dirs."""
+        self._safe(d)
+        missing = []
+        cur = d
+        while not cur.exists() and cur != self.root and self.root in cur.parents:
+            missing.append(cur)
+            cur = cur.parent
+        d.mkdir(parents=True, exist_ok=True)
+        self._safe(d)
+        for m in reversed(missing):
+            _fsync_dir(m.parent)
+        return d
+
+    def _tmp_name(self, label: str) -> Path:
+        """A fresh path in tmp/ named so that clean_tmp can tell whether its writer is alive."""
+        label = re.sub(r"[^A-Za-z0-9_-]", "_", label)[:24] or "t"
+        return self._mkdirs(self.root / "tmp") / f"{label}.{self.host}.{os.getpid()}.{uuid.uuid4().hex[:12]}"
+
+    def _atomic_write(self, path: Path, data: bytes) -> None:
+        """Write a small file atomically (temp in tmp/, fsync, rename); refuses symlinks."""
+        self._mkdirs(path.parent)
+        tmp = self._tmp_name(path.stem)
+        try:
+            _write_file(tmp, data)
+            self._safe(path)
+            os.replace(tmp, path)
+        finally:
+            try:
+                os.unlink(tmp)
+            except FileNotFoundError:
+                pass
 
     @property
     def writable(self) -> bool:
         if self._writable is None:
             try:
                 self.root.mkdir(parents=True, exist_ok=True)
-                probe = self.root / f".probe-{uuid.uuid4().hex}"
-                probe.write_bytes(b"")
+                probe = self._tmp_name("probe")
+                _write_file(probe, b"")
                 probe.unlink()
                 self._writable = True
-            except OSError:
+            except (OSError, CorruptEntry):
                 self._writable = False
         return self._writable
 
@@ -160,20 +272,57 @@ class Store:
         """The manifest of ``key`` after schema checks, or None if absent. Raises CorruptEntry."""
         path = self._man(key)
         try:
-            self._safe(path)
+            self._safe(path, key)
             st = os.lstat(path)
         except FileNotFoundError:
             return None
         if not stat.S_ISREG(st.st_mode):
             raise CorruptEntry(key, "manifest is not a regular file")
+        if st.st_size > MAX_MANIFEST:
+            raise CorruptEntry(key, f"manifest has {st.st_size} bytes (limit {MAX_MANIFEST})")
         try:
-            m = json.loads(path.read_bytes())
+            raw = _read_nofollow(path, MAX_MANIFEST + 1)[0]
         except FileNotFoundError:
             return None
+        except _NotRegular:
+            raise CorruptEntry(key, "manifest is not a regular file") from None
+        try:
+            m = json.loads(raw)
         except (ValueError, UnicodeDecodeError) as e:
-            raise CorruptEntry(key, f"manifest is not valid JSON ({e})") from None
+            raise CorruptEntry(key, f"manifest is not valid JSON ({e})", self._guess_stage(key, raw)) from None
+        if isinstance(m, dict) and not isinstance(m.get("stage"), str):
+            m = dict(m, stage=self._guess_stage(key, b""))
         self._check_manifest(key, m)
         return m
+
+    def _guess_stage(self, key: str, raw: bytes) -> str:
+        """The stage of an entry whose manifest is unreadable: from its bytes, else the index."""
+        hit = re.search(rb'"stage":\s*"([^"\\]{1,200})"', raw)
+        if hit:
+            return hit.group(1).decode("utf-8", "replace")
+        d = self.root / "index"
+        try:
+            if stat.S_ISDIR(os.lstat(d).st_mode):
+                for f in d.glob("*.json"):
+                    try:
+                        rec = json.loads(_read_nofollow(f, MAX_MANIFEST)[0])
+                    except (OSError, ValueError):
+                        continue
+                    if isinstance(rec, dict) and rec.get("key") == key and isinstance(rec.get("stage"), str):
+                        return rec["stage"]
+        except OSError:
+            pass
+        return "?"
+
+    def _touch(self, path: Path, min_age: float = 600.0) -> None:
+        """Refresh the mtime of a used manifest/object so GC's recency rule keeps it."""
+        if not self.writable:
+            return
+        try:
+            if time.time() - os.lstat(path).st_mtime > min_age:
+                os.utime(path, follow_symlinks=False)
+        except OSError:
+            pass
 
     @staticmethod
     def _check_manifest(key: str, m: Any) -> None:
@@ -203,7 +352,7 @@ class Store:
                 bad("has a bad size")
 
     def _read_object(self, key: str, stage: str, o: dict[str, Any], *, full: bool) -> bytes:
-        path = self._safe(self._obj(o["digest"]))
+        path = self._safe(self._obj(o["digest"]), key, stage)
         try:
             st = os.lstat(path)
         except FileNotFoundError:
@@ -212,11 +361,12 @@ class Store:
             raise CorruptEntry(key, f"object {o['digest'][:12]} is not a regular file", stage)
         if st.st_size != o["size"]:
             raise CorruptEntry(key, f"object {o['name']} has {st.st_size} bytes, manifest says {o['size']}", stage)
-        try:
-            with open(path, "rb") as f:
-                data = f.read()
+        try:  # O_NOFOLLOW + fstat: the file checked is the file read (no swap for a symlink/FIFO)
+            data, st = _read_nofollow(path, o["size"] + 1)
         except FileNotFoundError:
-            raise CorruptEntry(key, f"object {o['digest'][:12]} vanished", stage) from None
+            raise CorruptEntry(key, f"object {o['digest'][:12]} ({o['name']}) vanished", stage) from None
+        except _NotRegular:
+            raise CorruptEntry(key, f"object {o['digest'][:12]} is not a regular file", stage) from None
         if len(data) != o["size"]:
             raise CorruptEntry(key, f"object {o['name']} was truncated while reading", stage)
         if not check_magic(o["format"], data[:64]):
@@ -234,8 +384,9 @@ class Store:
         if digest in self._verified_here:
             return True
         try:
-            return self._stamp_path(digest).read_text() == f"{st.st_size} {st.st_mtime_ns} {st.st_ino}"
-        except (OSError, UnicodeDecodeError):
+            p = self._safe(self._stamp_path(digest))
+            return _read_nofollow(p, 256)[0].decode() == f"{st.st_size} {st.st_mtime_ns} {st.st_ino}"
+        except (OSError, UnicodeDecodeError, CorruptEntry, _NotRegular):
             return False
 
     def _stamp(self, digest: str, st: os.stat_result) -> None:
@@ -243,12 +394,8 @@ class Store:
         if not self.writable:
             return
         try:
-            p = self._stamp_path(digest)
-            p.parent.mkdir(parents=True, exist_ok=True)
-            tmp = p.with_name(f".{digest}.{uuid.uuid4().hex}")
-            tmp.write_text(f"{st.st_size} {st.st_mtime_ns} {st.st_ino}")
-            os.replace(tmp, p)
-        except OSError:
+            self._atomic_write(self._stamp_path(digest), f"{st.st_size} {st.st_mtime_ns} {st.st_ino}".encode())
+        except (OSError, CorruptEntry):
             pass
 
     def load(self, key: str, *, full_verify: bool = False) -> Any:
@@ -259,9 +406,11 @@ class Store:
         parts = [(o["name"], o["format"], self._read_object(key, m.get("stage", "?"), o, full=full_verify))
                  for o in m["outputs"]]
         try:
-            return decode(m["kind"], parts)
+            value = decode(m["kind"], parts)
         except FormatError as e:
             raise CorruptEntry(key, str(e), m.get("stage", "?")) from None
+        self._touch(self._man(key))
+        return value
 
     def check(self, key: str, *, full: bool = True) -> None:
         """Raise CorruptEntry unless ``key``'s manifest and objects are intact (and decodable)."""
@@ -272,27 +421,39 @@ class Store:
         m = self.manifest(key)
         if m is None:
             return False
+        stage = m.get("stage", "?")
         for o in m["outputs"]:
             try:
-                st = os.lstat(self._safe(self._obj(o["digest"])))
+                st = os.lstat(self._safe(self._obj(o["digest"]), key, stage))
             except FileNotFoundError:
-                raise CorruptEntry(key, f"object {o['digest'][:12]} ({o['name']}) is missing", m.get("stage", "?"))
+                raise CorruptEntry(key, f"object {o['digest'][:12]} ({o['name']}) is missing", stage) from None
             if not stat.S_ISREG(st.st_mode) or st.st_size != o["size"]:
-                raise CorruptEntry(key, f"object {o['name']} has the wrong size or type", m.get("stage", "?"))
+                raise CorruptEntry(key, f"object {o['name']} has the wrong size or type", stage)
+        self._touch(self._man(key))  # in use: GC's recency rule keeps it while jobs run
         return True
 
     # -- quarantine ------------------------------------------------------------------------------
     def quarantine(self, key: str, reason: str) -> Path | None:
-        """Move a bad manifest aside (its objects stay; GC removes unreferenced ones)."""
+        """Move a bad manifest aside (its objects stay; GC removes unreferenced ones).
+
+        Never follows a symlink: if a component of the manifest's path is a symlink (planted
+        ``manifests/ab -> /elsewhere``), that symlink itself is moved aside, not its target.
+        """
         src = self._man(key)
+        if not self.writable:
+            return None
+        link = self._first_link(src)
+        if link is not None and link != src:
+            src = link            # move the symlinked directory entry, never what it points at
         dst_dir = self.root / "quarantine" / f"{key}.{int(time.time())}.{uuid.uuid4().hex[:6]}"
         try:
-            dst_dir.mkdir(parents=True, exist_ok=True)
-            (dst_dir / "reason.txt").write_text(reason + "\n")
-            os.replace(src, dst_dir / "manifest.json")
+            self._mkdirs(dst_dir)
+            _write_file(dst_dir / "reason.txt", (reason + "\n").encode())
+            os.replace(src, dst_dir / ("manifest.json" if src.name.endswith(".json") else src.name))
+            _fsync_dir(src.parent)
         except FileNotFoundError:
             pass
-        except OSError as e:
+        except (OSError, CorruptEntry) as e:
             log.error("could not quarantine %s: %s", key[:12], e)
             return None
         log.warning("quarantined store entry %s: %s", key[:12], reason)
@@ -300,103 +461,151 @@ class Store:
 
     # -- writing -----------------------------------------------------------------------------
     def _tmpdir(self, key: str) -> Path:
-        d = self.root / "tmp" / f"{key[:16]}.{self.host}.{os.getpid()}.{uuid.uuid4().hex[:8]}"
-        d.mkdir(parents=True)
+        d = self._tmp_name(key[:16])
+        d.mkdir()
         return d
+
+    def _place_object(self, digest: str, staged: Path) -> None:
+        """Move a staged, fsynced blob to objects/; reuse an existing one only if it is intact."""
+        dst = self._obj(digest)
+        self._mkdirs(dst.parent)   # refuses a symlinked objects/ or objects/ab/
+        try:
+            st = os.lstat(dst)
+        except FileNotFoundError:
+            st = None
+        if st is not None and stat.S_ISREG(st.st_mode) and st.st_size == staged.stat().st_size:
+            if self._stamped(digest, st) or _file_digest(dst) == digest:
+                try:  # refresh: GC only removes unreferenced objects older than its window
+                    os.utime(dst, follow_symlinks=False)
+                except OSError:
+                    pass
+                return
+            log.warning("object %s in %s does not match its digest; replacing it", digest[:12], self.root)
+        if st is not None and stat.S_ISDIR(st.st_mode):
+            raise CorruptEntry("?" * 64, f"objects/{digest[:2]}/{digest} is a directory")
+        os.replace(staged, dst)   # atomic; also replaces a truncated / flipped / symlinked object
+        _fsync_dir(dst.parent)
+        try:
+            self._stamp(digest, os.lstat(dst))
+        except OSError:
+            pass
 
     def commit(self, key: str, kind: str, parts: list[Part], meta: dict[str, Any]) -> dict[str, Any]:
         """Atomically commit parts under ``key``; returns the manifest that is in the store."""
+        stage = meta.get("stage", "?")
         if not self.writable:
-            raise StoreError(f"store {self.root} is read-only")
+            raise StoreError(f"store {self.root} is read-only; stage {stage} was not cached")
+        if kind not in KINDS:
+            raise StoreError(f"unknown kind {kind!r}")
         tmp = None
         try:
             tmp = self._tmpdir(key)
             outputs = []
             staged = []
             for p in parts:
+                if not NAME.match(p.name) or p.format not in FORMATS:
+                    raise StoreError(f"stage {stage}: bad output name/format {p.name!r}/{p.format!r}")
                 d = hashlib.sha256(p.data).hexdigest()
                 f = tmp / d
                 if not f.exists():
                     _write_file(f, p.data)
-                staged.append((d, f))
+                    staged.append((d, f))
                 outputs.append({"name": p.name, "format": p.format, "digest": d, "size": len(p.data)})
+            _fsync_dir(tmp)
             for d, f in staged:
-                dst = self._obj(d)
-                dst.parent.mkdir(parents=True, exist_ok=True)
-                if dst.exists() and dst.stat().st_size == f.stat().st_size and not dst.is_symlink():
-                    continue
-                if f.exists():
-                    os.replace(f, dst)
-                _fsync_dir(dst.parent)
+                self._place_object(d, f)
             manifest = {"schema": SCHEMA, "key": key, "kind": kind, "outputs": outputs, **meta}
             mtmp = tmp / "manifest.json"
             _write_file(mtmp, json.dumps(manifest, sort_keys=True, indent=1).encode())
             final = self._man(key)
-            final.parent.mkdir(parents=True, exist_ok=True)
-            try:
-                os.link(mtmp, final)
-            except FileExistsError:
-                return self._adopt_winner(key, manifest)
-            except OSError as e:
-                if e.errno in (errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP, errno.EXDEV):
-                    os.replace(mtmp, final)  # no hard links here: last complete writer wins
-                else:
-                    raise
-            _fsync_dir(final.parent)
-            self._update_index(manifest)
-            return manifest
+            self._mkdirs(final.parent)
+            for _attempt in range(3):
+                self._safe(final, key, stage)
+                try:
+                    os.link(mtmp, final)
+                except FileExistsError:
+                    winner = self._adopt_winner(key, manifest)
+                    if winner is not None:
+                        return winner
+                    continue      # the winner was bad and is quarantined: try to commit ours
+                except OSError as e:
+                    if e.errno in (errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP, errno.EXDEV, errno.EMLINK):
+                        os.replace(mtmp, final)  # no hard links here: last complete writer wins
+                    else:
+                        raise
+                _fsync_dir(final.parent)
+                self._update_index(manifest)
+                return manifest
+            raise StoreError(f"stage {stage}: could not commit {key[:12]} to store {self.root} "
+                             "(concurrent writers kept leaving bad entries)")
+        except CorruptEntry as e:
+            raise StoreError(f"stage {stage}: refusing to write into store {self.root}: {e.reason}") from None
         except OSError as e:
             if e.errno in (errno.ENOSPC, errno.EDQUOT):
-                raise StoreError(f"disk full writing stage {meta.get('stage', '?')} to store {self.root}; "
+                raise StoreError(f"disk full writing stage {stage} to store {self.root}; "
                                  "nothing was committed") from None
             if e.errno in (errno.EROFS, errno.EACCES, errno.EPERM):
                 self._writable = False
                 raise StoreError(f"store {self.root} is not writable ({e.strerror}); "
-                                 f"stage {meta.get('stage', '?')} was not cached") from None
-            raise
+                                 f"stage {stage} was not cached") from None
+            raise StoreError(f"stage {stage}: could not write to store {self.root}: "
+                             f"{type(e).__name__}: {e}") from None
         finally:
             if tmp is not None:
                 shutil.rmtree(tmp, ignore_errors=True)
 
-    def _adopt_winner(self, key: str, mine: dict[str, Any]) -> dict[str, Any]:
+    def _adopt_winner(self, key: str, mine: dict[str, Any]) -> dict[str, Any] | None:
+        """Another writer committed ``key`` first: verify and use its entry; None if it was bad
+        (then it is quarantined and the caller may commit its own)."""
         try:
             self.check(key, full=True)
             m = self.manifest(key)
-            assert m is not None
+            if m is None:
+                return None
             log.info("key %s was committed by another writer first; using it", key[:12])
             return m
+        except KeyError:
+            return None
         except CorruptEntry as e:
             self.quarantine(key, f"replaced: {e.reason}")
-            raise StoreError(f"a concurrent writer left a bad entry for {key[:12]}; it was quarantined, rerun") from None
+            return None
 
     def _update_index(self, manifest: dict[str, Any]) -> None:
         stage = manifest.get("stage")
         if not isinstance(stage, str) or not NAME.match(stage.replace("[", "_").replace("]", "_").replace("=", "_").replace(",", "_").replace(".", "_").replace("-", "_")):
             return
         try:
-            d = self.root / "index"
-            d.mkdir(parents=True, exist_ok=True)
             fname = hashlib.sha256(stage.encode()).hexdigest()[:24] + ".json"
-            tmp = d / f".{fname}.{uuid.uuid4().hex}"
-            tmp.write_text(json.dumps({"stage": stage, "key": manifest["key"],
-                                       "components": manifest.get("components", {})}))
-            os.replace(tmp, d / fname)
-        except OSError:
+            self._atomic_write(self.root / "index" / fname,
+                               json.dumps({"stage": stage, "key": manifest["key"],
+                                           "components": manifest.get("components", {})}).encode())
+        except (OSError, CorruptEntry):
             pass
 
     def latest(self, stage: str) -> dict[str, Any] | None:
         """The components of the latest key committed for a stage name, if any."""
         fname = hashlib.sha256(stage.encode()).hexdigest()[:24] + ".json"
         try:
-            return json.loads((self.root / "index" / fname).read_text())
-        except (OSError, ValueError):
+            p = self._safe(self.root / "index" / fname)
+            return json.loads(_read_nofollow(p, MAX_MANIFEST)[0])
+        except (OSError, ValueError, CorruptEntry):
             return None
 
     # -- temp cleanup ------------------------------------------------------------------------------
     def clean_tmp(self, max_age: float = 86400.0) -> int:
-        """Remove temp dirs of dead writers on this host (or older than max_age). Returns count."""
+        """Remove temp dirs/files of dead writers on this host (or older than max_age).
+
+        Returns the count. Never follows symlinks: a symlinked ``tmp/`` is refused (and
+        reported), a symlink inside it is unlinked, not followed."""
         d = self.root / "tmp"
-        if not d.is_dir() or not self.writable:
+        if not self.writable:
+            return 0
+        try:
+            st = os.lstat(d)
+        except FileNotFoundError:
+            return 0
+        if not stat.S_ISDIR(st.st_mode):
+            log.error("%s is not a directory (a symlink?); not cleaning it", d)
             return 0
         n = 0
         for p in d.iterdir():
@@ -405,16 +614,25 @@ class Store:
                 host, pid = ".".join(parts[1:-2]), int(parts[-2])
             except (ValueError, IndexError):
                 host, pid = "", -1
+            if host == self.host and pid == os.getpid():
+                continue
             try:
-                age = time.time() - p.lstat().st_mtime
+                pst = os.lstat(p)
+                age = time.time() - pst.st_mtime
             except OSError:
                 continue
-            dead = (host == self.host and not _pid_alive(pid)) or age > max_age
+            dead = (host == self.host and pid > 0 and not _pid_alive(pid)) or age > max_age
             if dead:
-                shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink(missing_ok=True)
+                if stat.S_ISDIR(pst.st_mode):
+                    shutil.rmtree(p, ignore_errors=True)
+                else:
+                    try:
+                        os.unlink(p)
+                    except OSError:
+                        pass
                 n += 1
         if n:
-            log.warning("removed %d leftover temp dir(s) of interrupted writers in %s", n, d)
+            log.warning("removed %d leftover temp file(s) of interrupted writers in %s", n, d)
         return n
 
     # -- leases ----------------------------------------------------------------------------------
@@ -422,13 +640,17 @@ class Store:
         """Try to take the lease for computing ``key``; None if someone live holds it."""
         if not self.locking or not self.writable:
             return Lease(None)
-        d = self.root / "locks"
-        d.mkdir(parents=True, exist_ok=True)
+        if not HEX64.match(key):
+            raise StoreError(f"{key!r} is not a store key (64 hex digits)")
+        try:
+            d = self._mkdirs(self.root / "locks")
+        except (OSError, CorruptEntry):
+            return Lease(None)
         path = d / f"{key}.lease"
         body = json.dumps({"host": self.host, "pid": os.getpid(), "started": time.time()})
         for _ in range(2):
             try:
-                fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+                fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0), 0o644)
             except FileExistsError:
                 if self._stale(path):
                     try:
@@ -446,8 +668,8 @@ class Store:
 
     def _stale(self, path: Path) -> bool:
         try:
-            info = json.loads(path.read_text())
-            age = time.time() - path.stat().st_mtime
+            info = json.loads(_read_nofollow(path, 4096)[0])
+            age = time.time() - os.lstat(path).st_mtime
         except (OSError, ValueError):
             return True
         if info.get("host") == self.host and not _pid_alive(int(info.get("pid", -1))):
@@ -456,7 +678,7 @@ class Store:
 
     def lease_holder_alive(self, key: str) -> bool:
         path = self.root / "locks" / f"{key}.lease"
-        return path.exists() and not self._stale(path)
+        return os.path.lexists(path) and not self._stale(path)
 
     # -- enumeration -----------------------------------------------------------------------------
     def keys(self) -> Iterable[str]:
@@ -464,9 +686,10 @@ class Store:
         if not d.is_dir():
             return
         for sub in sorted(d.iterdir()):
-            if sub.is_dir():
+            if len(sub.name) == 2 and sub.is_dir():
                 for f in sorted(sub.glob("*.json")):
-                    yield f.stem
+                    if HEX64.match(f.stem) and f.stem[:2] == sub.name:
+                        yield f.stem
 
     def write_record(self, relpath: str, record: dict[str, Any]) -> Path | None:
         """Write a small JSON record (run or sweep job) atomically; never raises."""
@@ -474,12 +697,9 @@ class Store:
             return None
         p = self.root / relpath
         try:
-            p.parent.mkdir(parents=True, exist_ok=True)
-            tmp = p.with_name(f".{p.name}.{uuid.uuid4().hex}")
-            tmp.write_text(json.dumps(record, sort_keys=True, indent=1, default=str))
-            os.replace(tmp, p)
+            self._atomic_write(p, json.dumps(record, sort_keys=True, indent=1, default=str).encode())
             return p
-        except OSError as e:
+        except (OSError, CorruptEntry) as e:
             log.warning("could not write record %s: %s", relpath, e)
             return None
 

@@ -79,3 +79,158 @@ def reaching_figures(*, data: dict, results: list, labels: list[dict] | None = N
     ax.legend()
     out["error_vs_param"] = fig_to_png(fig)
     return out
+
+
+# -- the thesis report --------------------------------------------------------------------------
+def _label_col(df: pd.DataFrame) -> str:
+    return str(df.columns[0])
+
+
+def with_differences(df: pd.DataFrame) -> pd.DataFrame:
+    """Insert ``diff_<col>`` = ours − thesis after each column that has a ``thesis_<col>``."""
+    out = df.copy()
+    for c in list(df.columns):
+        t = f"thesis_{c}"
+        if t in df.columns:
+            ours = pd.to_numeric(df[c], errors="coerce")
+            ref = pd.to_numeric(df[t], errors="coerce")
+            out[f"diff_{c}"] = ours - ref
+    return out
+
+
+def check_claim(claim: dict, tables: dict[str, pd.DataFrame]) -> dict:
+    """Evaluate one qualitative claim on our tables.
+
+    ``{"text", "part", "column", "chain": [labels]}`` holds when the column strictly increases
+    along the chain of row labels; ``{"best": label}`` holds when that row has the minimum;
+    ``"columns"`` (a list) checks each column.
+    """
+    part = claim["part"]
+    df = tables.get(part)
+    res = {"claim": claim["text"], "part": part}
+    if df is None or df.empty:
+        return {**res, "holds": None, "detail": f"{part} not in this run"}
+    lab = _label_col(df)
+    cols = claim.get("columns") or [claim["column"]]
+    details, ok = [], True
+    for col in cols:
+        vals = {str(k): float(v) for k, v in zip(df[lab], pd.to_numeric(df[col], errors="coerce"))}
+        if "chain" in claim:
+            chain = [str(x) for x in claim["chain"]]
+            missing = [c for c in chain if c not in vals]
+            if missing:
+                return {**res, "holds": None, "detail": f"rows {missing} missing"}
+            steps = []
+            for a, b in zip(chain, chain[1:]):
+                good = vals[a] < vals[b]
+                ok &= good
+                steps.append(f"{a} {vals[a]:.4g} {'<' if good else '≥'} {b} {vals[b]:.4g}")
+            details.append(f"{col}: " + "; ".join(steps))
+        else:
+            best = str(claim["best"])
+            if best not in vals:
+                return {**res, "holds": None, "detail": f"row {best} missing"}
+            winner = min(vals, key=vals.get)
+            good = winner == best
+            ok &= good
+            details.append(f"{col}: lowest is {winner} ({vals[winner]:.4g})" + ("" if good else f"; {best} has {vals[best]:.4g}"))
+    return {**res, "holds": bool(ok), "detail": " | ".join(details)}
+
+
+_CSS = """body{font-family:system-ui,sans-serif;margin:2em auto;max-width:1100px;color:#222}
+table{border-collapse:collapse;margin:0.6em 0 1.4em;font-size:0.85em}
+td,th{border:1px solid #ccc;padding:3px 7px;text-align:right}th{background:#f0f0f0}
+.holds{color:#176a17;font-weight:600}.fails{color:#a31515;font-weight:600}
+img{max-width:48%;margin:4px;border:1px solid #ddd}h2{border-bottom:2px solid #ddd;margin-top:2em}
+code{background:#f5f5f5;padding:1px 4px}"""
+
+
+def thesis_report(*, tables: list, labels: list[dict] | None = None, claims: list | None = None,
+                  thesis_times: dict | None = None) -> dict:
+    """One report for all thesis tables: ours, the thesis's, the difference; claims; figures.
+
+    Writes ``files`` (``index.html``, ``thesis.md``), every part's figures (``<part>__<fig>``),
+    and a long ``table`` (part, row, metric, ours, thesis, diff). The engine's provenance
+    (keys, timings, versions) is filled in by the runner at the ``<!--PROVENANCE-->`` mark.
+    """
+    import html
+
+    labels = labels or [{"part": f"part{i}"} for i in range(len(tables))]
+    parts = {lab["part"]: t for lab, t in zip(labels, tables)}
+    dfs = {p: t["table"] for p, t in parts.items() if isinstance(t.get("table"), pd.DataFrame)}
+    out: dict[str, Any] = {}
+    long_rows = []
+    html_parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>Motorlab: thesis reproduction</title>"
+                  f"<style>{_CSS}</style></head><body>",
+                  "<h1>Reproducing Bradley (2015), <i>Applications of Machine Learning in Sensorimotor Control</i></h1>",
+                  "<p>Every table regenerated from config by Motorlab; ours beside the thesis's values "
+                  "(<code>thesis_*</code>) and the difference (<code>diff_*</code> = ours − thesis).</p>"]
+    md = ["# Thesis reproduction (Bradley 2015)", "",
+          "Ours beside the thesis's values (`thesis_*`) and the difference (`diff_*` = ours − thesis).", ""]
+    checked = [check_claim(c, dfs) for c in (claims or [])]
+    html_parts.append("<h2>Claims of the thesis</h2><table><tr><th>claim</th><th>table</th><th>holds here</th><th>detail</th></tr>")
+    md += ["## Claims of the thesis", "", "| claim | table | holds here | detail |", "|---|---|---|---|"]
+    for c in checked:
+        word = {True: "yes", False: "no", None: "not run"}[c["holds"]]
+        cls = {True: "holds", False: "fails", None: ""}[c["holds"]]
+        html_parts.append(f"<tr><td style='text-align:left'>{html.escape(c['claim'])}</td><td>{c['part']}</td>"
+                          f"<td class='{cls}'>{word}</td><td style='text-align:left'>{html.escape(c['detail'])}</td></tr>")
+        md.append(f"| {c['claim']} | {c['part']} | {word} | {c['detail']} |")
+    html_parts.append("</table>")
+    md.append("")
+    for part, t in parts.items():
+        html_parts.append(f"<h2 id='{part}'>{part.replace('_', ' ').title()}</h2>")
+        md += [f"## {part}", ""]
+        for k, v in t.items():
+            if isinstance(v, pd.DataFrame):
+                d = with_differences(v)
+                title = "" if k == "table" else f"<h3>{html.escape(k)}</h3>"
+                html_parts.append(title + d.to_html(index=False, float_format=lambda x: f"{x:.4g}", na_rep="—", border=0))
+                md.append(d.to_markdown(index=False, floatfmt=".4g") if _has_tabulate() else d.to_csv(index=False))
+                md.append("")
+                if k == "table":
+                    lab = _label_col(v)
+                    for _, row in v.iterrows():
+                        for c in v.columns:
+                            if c == lab or str(c).startswith("thesis_"):
+                                continue
+                            val = pd.to_numeric(pd.Series([row[c]]), errors="coerce").iloc[0]
+                            if pd.isna(val):
+                                continue
+                            ref = row.get(f"thesis_{c}")
+                            ref = float(ref) if ref is not None and not pd.isna(ref) else float("nan")
+                            long_rows.append({"part": part, "row": str(row[lab]), "metric": str(c),
+                                              "ours": float(val), "thesis": ref, "diff": float(val) - ref})
+        figs = [(k, v) for k, v in t.items() if isinstance(v, (bytes, bytearray))]
+        for k, v in figs:
+            ext = "png" if v[:4] == b"\x89PNG" else "svg"
+            if ext not in ("png", "svg"):
+                continue
+            name = f"{part}__{k}"
+            out[name] = bytes(v)
+            html_parts.append(f"<img src='figures/{name}.{ext}' alt='{part} {k}' title='{part}: {k}'>")
+            md.append(f"![{part} {k}](figures/{name}.{ext})")
+        for k, v in t.items():
+            if k == "notes" and isinstance(v, (list, str)):
+                notes = v if isinstance(v, list) else [v]
+                html_parts.append("<ul>" + "".join(f"<li>{html.escape(str(n))}</li>" for n in notes) + "</ul>")
+                md += [f"- {n}" for n in notes]
+        md.append("")
+    if thesis_times:
+        html_parts.append("<h2>Compute time</h2><p>The thesis's reported times (MATLAB, Core i5-3570):</p><ul>"
+                          + "".join(f"<li>{html.escape(k)}: {html.escape(str(v))}</li>" for k, v in thesis_times.items())
+                          + "</ul>")
+        md += ["## Compute time", "", "The thesis's reported times:", ""] + [f"- {k}: {v}" for k, v in thesis_times.items()] + [""]
+    html_parts.append("<!--PROVENANCE-->")
+    html_parts.append("</body></html>")
+    md.append("<!--PROVENANCE-->")
+    out["files"] = {"index.html": "\n".join(html_parts), "thesis.md": "\n".join(md) + "\n"}
+    out["table"] = pd.DataFrame(long_rows, columns=["part", "row", "metric", "ours", "thesis", "diff"])
+    out["claims"] = [{k: v for k, v in c.items()} for c in checked]
+    return out
+
+
+def _has_tabulate() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("tabulate") is not None

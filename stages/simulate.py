@@ -18,16 +18,21 @@ def equilibria(*, design: np.ndarray, plant, chunk: int = 2000, progress=null_pr
     """Settle every activation of ``design`` (n, m) in [0,1] (scaled to the plant's bounds).
 
     Returns a dict of arrays: ``u`` (n, m), ``q`` (n, dim q) in metres, ``converged`` (n,) bool,
-    ``steps`` (n,) int. Unconverged samples are kept but flagged; stages downstream use
+    ``steps`` (n,) int, and ``at_limit`` (n,) bool where the plant can tell (MJCF plants). Unconverged samples are kept but flagged; stages downstream use
     ``converged`` to select. A sample whose state is not finite raises (the stage fails and is
     not cached) — NaNs never enter the data set.
     """
     U = _bounds(plant, np.asarray(design, dtype=float))
     n = U.shape[0]
-    qs, conv, steps = [], [], []
+    qs, conv, steps, limits = [], [], [], []
+    has_limits = hasattr(plant, "settle_states") and hasattr(plant, "limit_mask")
     with progress(total=n, desc="settle") as bar:
         for i in range(0, n, chunk):
-            eq = plant.settle_batch(U[i:i + chunk])
+            if has_limits:
+                eq, states = plant.settle_states(U[i:i + chunk])
+                limits.append(np.asarray(plant.limit_mask(states), dtype=bool))
+            else:
+                eq = plant.settle_batch(U[i:i + chunk])
             if not np.all(np.isfinite(eq.q)):
                 bad = int(np.count_nonzero(~np.all(np.isfinite(eq.q), axis=1)))
                 from plants.base import UnstableSimulation
@@ -37,8 +42,11 @@ def equilibria(*, design: np.ndarray, plant, chunk: int = 2000, progress=null_pr
             conv.append(eq.converged)
             steps.append(eq.steps)
             bar.update(len(eq.q))
-    return {"u": U, "q": np.concatenate(qs), "converged": np.concatenate(conv).astype(bool),
-            "steps": np.concatenate(steps).astype(np.int64)}
+    out = {"u": U, "q": np.concatenate(qs), "converged": np.concatenate(conv).astype(bool),
+           "steps": np.concatenate(steps).astype(np.int64)}
+    if has_limits:
+        out["at_limit"] = np.concatenate(limits)   # equilibrium rests on a joint limit
+    return out
 
 
 def targets(*, data: dict, n: int, rng: np.random.Generator) -> dict:

@@ -2,14 +2,14 @@
 # Thesis table 4.4: the best predictor of each family (1-NN, NN with 10 hidden units, RF with 100
 # trees). The thesis's 1-NN used LSH; the exact KD-tree 1-NN is added as a fourth row.
 defaults:
-  - override /plant: finger
-  - override /design: grid
-  - override /learner: lsh
-  - override /pipeline: reaching_sweep
   - /learner@params.family.lsh: lsh
   - /learner@params.family.knn: knn
   - /learner@params.family.mlp: mlp
   - /learner@params.family.rf: rf
+  - override /plant: finger
+  - override /design: grid
+  - override /learner: lsh
+  - override /pipeline: reaching_sweep
 
 name: table_4_4
 params:

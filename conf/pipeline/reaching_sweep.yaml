@@ -33,4 +33,5 @@ stages:
     run: stages.report.table
     inputs: {results: reaching, figures: figures}
     gather: true
+    allow_nonfinite: true   # rows without a thesis value have NaN there
     with: {columns: "${params.columns}", thesis: "${params.thesis}"}

@@ -1,0 +1,12 @@
+# The whole thesis: every chapter experiment composed as its own part (same keys as running it
+# alone, so single-table runs and the thesis share artifacts), then one report.
+name: thesis
+report: report
+parts: ${params.parts}
+stages:
+  report:
+    run: stages.report.thesis_report
+    inputs: {tables: parts}
+    gather: true
+    allow_nonfinite: true
+    with: {claims: "${params.claims}", thesis_times: "${params.thesis_times}"}
