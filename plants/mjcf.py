@@ -1,0 +1,679 @@
+"""Generic MuJoCo plant: any MJCF with muscle (or general) actuators and a named end-effector site.
+
+The configuration variable ``q`` is the world position (m) of one site; the activation ``u`` is
+the control of the chosen actuators (model order by default). Everything is read by name.
+
+Settling criterion (:meth:`MjcfPlant.settle`, :meth:`MjcfPlant.settle_batch`)
+---------------------------------------------------------------------------------
+Starting from the initial state (:meth:`MjcfPlant.reset`: ``mj_resetData``, or the keyframe
+``keyframe``), the constant activation is applied and the model is stepped with ``mj_step``.
+After step ``k`` (time ``t = k·timestep``) a step is *quiet* when
+
+* the site's linear speed ``|v_site| < speed_tol`` (m/s), and
+* every actuator with an activation state is within ``act_tol`` of its control
+  (``|act − ctrl| < act_tol``; muscles' activation dynamics have finished).
+
+A row has *converged* at the first step ``k`` with ``t >= min_time`` that ends a run of quiet
+steps lasting ``hold_time`` (s) — the hold rules out a velocity zero-crossing at a turning point.
+Its result is the site position of the state after step ``k``; ``steps = k``. Rows that never
+converge stop at ``max_time`` (``converged = False``, the last position is returned).
+
+Batches run in C threads with :func:`mujoco.rollout.rollout` in chunks of ``chunk_time``;
+after each chunk only unconverged rows continue. Every row starts from the same initial state
+with a zero constraint warm start, and chunk boundaries are at fixed times, so each row's result
+depends only on its own activation: bit-identical between a single :meth:`settle`, any batch
+composition and any ``n_threads``. Settling never changes the plant's current state.
+
+Defaults: ``speed_tol`` 0.5 mm/s, ``act_tol`` 1e-3, ``hold_time`` 20 ms, ``min_time`` 50 ms,
+``max_time`` 3 s, ``chunk_time`` 50 ms.
+"""
+from __future__ import annotations
+
+import inspect
+import math
+import xml.etree.ElementTree as ET
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, Callable, Iterator, Sequence
+
+import mujoco
+import numpy as np
+from mujoco import rollout as mj_rollout
+
+from plants.base import Equilibria, UnstableSimulation
+
+_FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
+# get_state/set_state also carry the constraint warm start, so that set_state → step is
+# reproducible regardless of what ran before (AVM identification relies on it).
+_STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS | mujoco.mjtState.mjSTATE_WARMSTART
+_MAX_ROWS_PER_CALL = 2048  # bounds the rollout output buffers (rows × chunk steps × nstate)
+_SENSOR_PREFIX = "_motorlab_"
+_REAL = (int, float, np.integer, np.floating)
+
+
+def repo_root() -> Path:
+    """The repository root (parent of the ``plants`` package)."""
+    import plants
+
+    return Path(plants.__file__).resolve().parent.parent
+
+
+def resolve_model_path(model: str | Path) -> Path:
+    """Absolute path of an MJCF: absolute as given; relative against the repo root, then cwd."""
+    p = Path(model)
+    if p.is_absolute():
+        candidates = [p]
+    else:
+        candidates = [repo_root() / p, Path.cwd() / p]
+    for c in candidates:
+        if c.is_file():
+            return c.resolve()
+    raise FileNotFoundError(
+        f"MJCF model {str(model)!r} not found (tried {', '.join(str(c) for c in candidates)})")
+
+
+def _state_offsets(m: mujoco.MjModel, spec: int) -> dict[int, tuple[int, int]]:
+    """(start, size) of each state element inside a state vector of the given spec."""
+    out, pos = {}, 0
+    for member in mujoco.mjtState.__members__.values():
+        bit = int(member)
+        if bit == 0 or bit & (bit - 1) or bit >= (1 << int(mujoco.mjtState.mjNSTATE)):
+            continue  # composite specs and the count
+        if spec & bit:
+            size = mujoco.mj_stateSize(m, bit)
+            out[bit] = (pos, size)
+            pos += size
+    return out
+
+
+def _warning_counts(d: mujoco.MjData) -> np.ndarray:
+    return np.array(d.warning.number, copy=True)
+
+
+def _warning_names(delta: np.ndarray) -> list[str]:
+    return [mujoco.mjtWarning(i).name for i in np.flatnonzero(delta)]
+
+
+def model_files(path: str | Path) -> list[Path]:
+    """The MJCF at ``path`` and every file it uses: recursive ``<include file>``, meshes,
+    textures, height fields and skins (resolved with the ``<compiler>`` asset directories).
+    Files that do not exist are left out. Sorted, absolute."""
+    main = Path(path).resolve()
+    found: set[Path] = set()
+    dirs = {"meshdir": None, "texturedir": None, "assetdir": None}
+    assets: list[tuple[str, str]] = []  # (kind, file attribute)
+
+    def visit(f: Path) -> None:
+        if f in found or not f.is_file():
+            return
+        found.add(f)
+        root = ET.parse(f).getroot()
+        for el in root.iter():
+            if el.tag == "compiler":
+                for k in dirs:
+                    if el.get(k) is not None:
+                        dirs[k] = el.get(k)
+            elif el.tag == "include" and el.get("file"):
+                inc = Path(el.get("file"))
+                for cand in (f.parent / inc, main.parent / inc):
+                    if cand.is_file():
+                        visit(cand.resolve())
+                        break
+            elif el.tag in ("mesh", "skin", "hfield", "texture") and el.get("file"):
+                assets.append((el.tag, el.get("file")))
+            if el.tag == "texture":
+                for attr in ("fileright", "fileleft", "fileup", "filedown", "filefront",
+                             "fileback"):
+                    if el.get(attr):
+                        assets.append((el.tag, el.get(attr)))
+
+    visit(main)
+    for kind, name in assets:
+        sub = dirs["texturedir"] if kind == "texture" else dirs["meshdir"]
+        sub = sub if sub is not None else dirs["assetdir"]
+        cands = [main.parent / (sub or "") / name, main.parent / name]
+        for c in cands:
+            if c.is_file():
+                found.add(c.resolve())
+                break
+    return sorted(found)
+
+
+class _NullBar:
+    def update(self, n: int = 1) -> None:
+        pass
+
+
+@contextmanager
+def _null_progress(total: int | None = None, desc: str = "") -> Iterator[_NullBar]:
+    yield _NullBar()
+
+
+def _rebuild(cls, params):
+    return cls(**params)
+
+
+class MjcfPlant:
+    """A MuJoCo model driven by constant activations; configuration = one site's position.
+
+    Parameters
+    ----------
+    model : str — MJCF path; relative paths resolve against the repo root, then the cwd.
+    site : str — name of the end-effector site (the configuration variable, m, world frame).
+    actuators : list of str or None — actuators driven by ``u``, in this order; None = all, in
+        model order. Actuators not listed get control 0.
+    keyframe : str or None — name of the keyframe :meth:`reset` starts from (None = ``qpos0``).
+    speed_tol : float — settled when the site speed is below this (m/s) …
+    act_tol : float — … and every activation state is within this of its control …
+    hold_time : float — … continuously for this long (s) …
+    min_time : float — … but never before this time (s).
+    max_time : float — settling cap (s); rows still moving are returned unconverged.
+    chunk_time : float — simulated time per batched rollout call (s). Part of the result's
+        definition only through the warm start reset at chunk boundaries (tiny); keep fixed.
+    limit_margin : float — a joint "is at its limit" within this distance of a range end
+        (rad for hinges, m for slides).
+    n_threads : int — C threads for :meth:`settle_batch` (results do not depend on it).
+    extra_gain_activations : list of dict — named activations (e.g. ``[{"EDC": 1.0}]``) used by
+        gain scheduling; unnamed muscles are 0. See :meth:`extra_activation_matrix`.
+
+    See the module docstring for the settling criterion.
+    """
+
+    _parameter_constraints: dict[str, tuple] = {
+        "model": ("str",),
+        "site": ("str",),
+        "actuators": ("list[str]?",),
+        "keyframe": ("str?",),
+        "speed_tol": ("float", 1e-9, 10.0),
+        "act_tol": ("float", 1e-9, 1.0),
+        "hold_time": ("float", 0.0, 10.0),
+        "min_time": ("float", 0.0, 100.0),
+        "max_time": ("float", 1e-4, 1000.0),
+        "chunk_time": ("float", 1e-4, 100.0),
+        "limit_margin": ("float", 0.0, 1.0),
+        "n_threads": ("int", 1, 256),
+        "extra_gain_activations": ("list[dict[str,float]]",),
+    }
+
+    config_names: tuple[str, ...] = ("x", "y", "z")
+
+    def __init__(self, *, model: str, site: str, actuators: list[str] | None = None,
+                 keyframe: str | None = None, speed_tol: float = 5e-4, act_tol: float = 1e-3,
+                 hold_time: float = 0.02, min_time: float = 0.05, max_time: float = 3.0,
+                 chunk_time: float = 0.05, limit_margin: float = 0.01, n_threads: int = 2,
+                 extra_gain_activations: list[dict[str, float]] = []):  # noqa: B006 (stored only)
+        self.model = model
+        self.site = site
+        self.actuators = actuators
+        self.keyframe = keyframe
+        self.speed_tol = speed_tol
+        self.act_tol = act_tol
+        self.hold_time = hold_time
+        self.min_time = min_time
+        self.max_time = max_time
+        self.chunk_time = chunk_time
+        self.limit_margin = limit_margin
+        self.n_threads = n_threads
+        self.extra_gain_activations = extra_gain_activations
+        self._check_params()
+        self._load()
+
+    # -- construction ----------------------------------------------------------------------
+    @classmethod
+    def _get_param_names(cls) -> list[str]:
+        sig = inspect.signature(cls.__init__)
+        return [p for p in sig.parameters if p != "self"]
+
+    def get_params(self, deep: bool = False) -> dict[str, Any]:
+        """Constructor arguments, as stored (scikit-learn style)."""
+        return {k: getattr(self, k) for k in self._get_param_names()}
+
+    def __reduce__(self):
+        # MjModel/MjData are rebuilt from the parameters in the receiving process.
+        return (_rebuild, (self.__class__, self.get_params()))
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
+        return f"{type(self).__name__}({args})"
+
+    def _check_params(self) -> None:
+        name = type(self).__name__
+        for key, spec in self._parameter_constraints.items():
+            v = getattr(self, key)
+            kind = spec[0]
+            optional = kind.endswith("?")
+            kind = kind.rstrip("?")
+            if kind == "choice":
+                if v not in spec[1]:
+                    raise ValueError(f"{name}: {key}={v!r} is not one of {list(spec[1])}")
+                continue
+            if v is None:
+                if optional:
+                    continue
+                raise ValueError(f"{name}: {key} must not be None")
+            if kind == "str":
+                ok = isinstance(v, (str, Path))
+            elif kind == "int":
+                ok = isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+            elif kind == "float":
+                ok = isinstance(v, _REAL) and not isinstance(v, bool)
+            elif kind == "list[str]":
+                ok = isinstance(v, Sequence) and not isinstance(v, str) and all(
+                    isinstance(x, str) for x in v)
+            elif kind == "list[dict[str,float]]":
+                ok = isinstance(v, Sequence) and not isinstance(v, str) and all(
+                    hasattr(x, "items") and all(isinstance(a, str) and isinstance(b, _REAL)
+                                                for a, b in x.items()) for x in v)
+            else:  # pragma: no cover - a constraint typo
+                raise TypeError(f"unknown constraint kind {kind!r}")
+            if not ok:
+                raise TypeError(f"{name}: {key} must be {spec[0]}, got {type(v).__name__} {v!r}")
+            if kind in ("int", "float") and len(spec) == 3:
+                lo, hi = spec[1], spec[2]
+                if not (lo <= v <= hi) or (kind == "float" and not math.isfinite(v)):
+                    raise ValueError(
+                        f"{name}: {key}={v!r} is outside the allowed range [{lo}, {hi}]")
+        if self.min_time > self.max_time:
+            raise ValueError(f"{name}: min_time={self.min_time} exceeds max_time={self.max_time}")
+
+    def _load(self) -> None:
+        self.model_path_ = resolve_model_path(self.model)
+        spec = mujoco.MjSpec.from_file(str(self.model_path_))
+        # Site position and velocity are recorded at every step of a rollout by two sensors
+        # added here (the MJCF on disk is unchanged).
+        site_names = [s.name for s in spec.sites]
+        if self.site not in site_names:
+            raise ValueError(f"unknown site {self.site!r} in {self.model_path_.name}; "
+                             f"sites: {[s for s in site_names if s]}")
+        for stype, suffix in ((mujoco.mjtSensor.mjSENS_FRAMEPOS, "pos"),
+                              (mujoco.mjtSensor.mjSENS_FRAMELINVEL, "vel")):
+            spec.add_sensor(name=f"{_SENSOR_PREFIX}site_{suffix}", type=stype,
+                            objtype=mujoco.mjtObj.mjOBJ_SITE, objname=self.site)
+        m = spec.compile()
+        self._m = m
+        self.timestep = float(m.opt.timestep)
+        self._site_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, self.site)
+
+        all_act = [m.actuator(i).name for i in range(m.nu)]
+        if self.actuators is None:
+            names = all_act
+        else:
+            names = list(self.actuators)
+            unknown = [a for a in names if a not in all_act]
+            if unknown:
+                raise ValueError(f"unknown actuator(s) {unknown} in {self.model_path_.name}; "
+                                 f"actuators: {all_act}")
+            if len(set(names)) != len(names):
+                raise ValueError(f"actuators listed twice: {names}")
+        if not names:
+            raise ValueError(f"{self.model_path_.name} has no actuators")
+        self.muscles = tuple(names)
+        self._act_ids = np.array([m.actuator(a).id for a in names], dtype=int)
+
+        lo = np.zeros(len(names))
+        hi = np.ones(len(names))
+        for k, i in enumerate(self._act_ids):
+            if m.actuator_ctrllimited[i]:
+                lo[k], hi[k] = m.actuator_ctrlrange[i]
+            elif int(m.actuator_dyntype[i]) != int(mujoco.mjtDyn.mjDYN_MUSCLE):
+                raise ValueError(f"actuator {all_act[i]!r} has no ctrlrange; activation bounds "
+                                 "are needed (set ctrlrange in the MJCF)")
+        self._lo, self._hi = lo, hi
+
+        # activation states to watch: actuators with dynamics (act) and their control index
+        adr = m.actuator_actadr
+        self._act_watch = np.array([i for i in range(m.nu) if adr[i] >= 0], dtype=int)
+        self._act_adr = np.array([adr[i] + m.actuator_actnum[i] - 1 for i in self._act_watch],
+                                 dtype=int)
+
+        if self.keyframe is not None:
+            keys = [m.key(i).name for i in range(m.nkey)]
+            if self.keyframe not in keys:
+                raise ValueError(f"unknown keyframe {self.keyframe!r} in "
+                                 f"{self.model_path_.name}; keyframes: {keys}")
+            self._key_id = keys.index(self.keyframe)
+        else:
+            self._key_id = -1
+
+        scalar = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+        limited = [j for j in range(m.njnt) if m.jnt_limited[j] and int(m.jnt_type[j]) in scalar]
+        self.limited_joints = tuple(m.joint(j).name for j in limited)
+        self._lim_qadr = np.array([m.jnt_qposadr[j] for j in limited], dtype=int)
+        self._lim_range = np.array([m.jnt_range[j] for j in limited]).reshape(-1, 2)
+
+        for i, row in enumerate(self.extra_gain_activations):
+            bad = [k for k in row if k not in self.muscles]
+            if bad:
+                raise ValueError(f"extra_gain_activations[{i}] names unknown muscle(s) {bad}; "
+                                 f"muscles: {list(self.muscles)}")
+
+        self._offsets = _state_offsets(m, _FULL)
+        self._nstate_full = mujoco.mj_stateSize(m, _FULL)
+        sens_pos = m.sensor(f"{_SENSOR_PREFIX}site_pos")
+        sens_vel = m.sensor(f"{_SENSOR_PREFIX}site_vel")
+        self._sens_pos = int(sens_pos.adr[0])
+        self._sens_vel = int(sens_vel.adr[0])
+        self._d = mujoco.MjData(m)
+        self._scratch = mujoco.MjData(m)  # for kinematics of settled states
+        self._thread_data: list[mujoco.MjData] = []
+        self.reset()
+        self._initial_state = self._get(self._d, _FULL)
+
+    # -- small helpers ---------------------------------------------------------------------
+    @property
+    def mj_model(self) -> mujoco.MjModel:
+        """The compiled MuJoCo model (with two added site sensors)."""
+        return self._m
+
+    @property
+    def mj_data(self) -> mujoco.MjData:
+        return self._d
+
+    def _get(self, d: mujoco.MjData, spec: int) -> np.ndarray:
+        out = np.empty(mujoco.mj_stateSize(self._m, spec))
+        mujoco.mj_getState(self._m, d, out, spec)
+        return out
+
+    def _check_u(self, u: np.ndarray) -> np.ndarray:
+        u = np.asarray(u, dtype=float)
+        if u.ndim == 0 or u.shape[-1] != len(self.muscles):
+            raise ValueError(f"activation must have {len(self.muscles)} entries "
+                             f"({', '.join(self.muscles)}), got shape {u.shape}")
+        if not np.isfinite(u).all():
+            raise ValueError("activation contains NaN or Inf")
+        return u
+
+    def _ctrl(self, U: np.ndarray) -> np.ndarray:
+        """Full control vectors (…, nu) from activations (…, n_muscles), clipped to bounds."""
+        U = np.clip(U, self._lo, self._hi)
+        C = np.zeros(U.shape[:-1] + (self._m.nu,))
+        C[..., self._act_ids] = U
+        return C
+
+    def extra_activation_matrix(self) -> np.ndarray:
+        """``extra_gain_activations`` as an (n, n_muscles) array in :attr:`muscles` order."""
+        A = np.zeros((len(self.extra_gain_activations), len(self.muscles)))
+        for i, row in enumerate(self.extra_gain_activations):
+            for k, v in row.items():
+                A[i, self.muscles.index(k)] = v
+        return A
+
+    # -- protocol --------------------------------------------------------------------------
+    def activation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper activation bounds, shape (n_muscles,) each (the ctrlrange)."""
+        return self._lo.copy(), self._hi.copy()
+
+    def reset(self) -> None:
+        """Back to the initial state (keyframe ``keyframe`` or qpos0, at rest, zero controls)."""
+        if self._key_id >= 0:
+            mujoco.mj_resetDataKeyframe(self._m, self._d, self._key_id)
+        else:
+            mujoco.mj_resetData(self._m, self._d)
+        self._d.ctrl[:] = 0.0
+        mujoco.mj_forward(self._m, self._d)
+
+    def get_state(self) -> np.ndarray:
+        """Full physics state + constraint warm start (``mj_getState``), shape (nstate,)."""
+        return self._get(self._d, _STATE_SPEC)
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Restore a state from :meth:`get_state` (or a full-physics state from settle)."""
+        state = np.asarray(state, dtype=float)
+        n_ws = mujoco.mj_stateSize(self._m, _STATE_SPEC)
+        if state.shape == (n_ws,):
+            mujoco.mj_setState(self._m, self._d, state, _STATE_SPEC)
+        elif state.shape == (self._nstate_full,):
+            mujoco.mj_setState(self._m, self._d, state, _FULL)
+            self._d.qacc_warmstart[:] = 0.0
+        else:
+            raise ValueError(f"state must have shape ({n_ws},) (get_state) or "
+                             f"({self._nstate_full},) (full physics), got {state.shape}")
+        mujoco.mj_forward(self._m, self._d)
+
+    def config(self) -> np.ndarray:
+        """Site position (m, world frame), shape (3,)."""
+        return self._d.site_xpos[self._site_id].copy()
+
+    def config_velocity(self) -> np.ndarray:
+        """Site linear velocity (m/s, world frame), shape (3,)."""
+        res = np.zeros(6)
+        mujoco.mj_objectVelocity(self._m, self._d, mujoco.mjtObj.mjOBJ_SITE, self._site_id,
+                                 res, 0)
+        return res[3:].copy()
+
+    def step(self, u: np.ndarray, duration: float) -> None:
+        """Hold activation u for round(duration / timestep) (at least 1) steps of ``mj_step``.
+
+        Raises UnstableSimulation on a non-finite state or any MuJoCo warning.
+        """
+        u = self._check_u(u)
+        n = max(1, int(round(duration / self.timestep)))
+        m, d = self._m, self._d
+        d.ctrl[self._act_ids] = np.minimum(np.maximum(u, self._lo), self._hi)
+        before = _warning_counts(d)
+        for _ in range(n):
+            mujoco.mj_step(m, d)
+        mujoco.mj_forward(m, d)  # positions/velocities of the state after the last step
+        delta = _warning_counts(d) - before
+        if delta.any() or not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+            raise UnstableSimulation(
+                f"{self.model_path_.name}: simulation unstable under u={u.tolist()} "
+                f"(warnings: {_warning_names(delta) or 'none'}; finite state: "
+                f"{bool(np.all(np.isfinite(d.qpos)))})")
+
+    def at_joint_limits(self) -> bool:
+        """Whether any limited joint is within ``limit_margin`` of a range end (current state)."""
+        return bool(self.joints_at_limits(self._get(self._d, _FULL)[None, :])[0].any())
+
+    def joints_at_limits(self, states: np.ndarray) -> np.ndarray:
+        """(n, n_limited) bool: joint :attr:`limited_joints`[j] of full-physics state i is within
+        ``limit_margin`` of (or beyond) an end of its range."""
+        states = np.atleast_2d(np.asarray(states, dtype=float))
+        q0, _ = self._offsets[int(mujoco.mjtState.mjSTATE_QPOS)]
+        qpos = states[:, q0 + self._lim_qadr]
+        lo, hi = self._lim_range[:, 0], self._lim_range[:, 1]
+        return (qpos <= lo + self.limit_margin) | (qpos >= hi - self.limit_margin)
+
+    def limit_mask(self, states: np.ndarray) -> np.ndarray:
+        """(n,) bool: sample i ends with at least one joint at a limit (see joints_at_limits)."""
+        return self.joints_at_limits(states).any(axis=1)
+
+    def joint_positions(self, states: np.ndarray) -> np.ndarray:
+        """(n, nq) qpos of full-physics states (e.g. from :meth:`settle_states`)."""
+        states = np.atleast_2d(np.asarray(states, dtype=float))
+        q0, nq = self._offsets[int(mujoco.mjtState.mjSTATE_QPOS)]
+        return states[:, q0:q0 + nq].copy()
+
+    def settle(self, u: np.ndarray) -> tuple[np.ndarray, bool, int]:
+        """Settle one activation from the initial state; (q (3,), converged, steps).
+
+        Does not change the plant's current state. Identical to the matching row of
+        :meth:`settle_batch`.
+        """
+        u = self._check_u(u)
+        if u.ndim != 1:
+            raise ValueError(f"settle takes one activation of shape ({len(self.muscles)},), "
+                             f"got {u.shape}; use settle_batch")
+        eq, _ = self.settle_states(u[None, :])
+        return eq.q[0], bool(eq.converged[0]), int(eq.steps[0])
+
+    def settle_batch(self, U: np.ndarray, progress: Callable | None = None) -> Equilibria:
+        """Settle every row of U (n, n_muscles) from the initial state (see module docstring).
+
+        ``progress``: optional factory ``progress(total=n, desc=...)`` → context manager with
+        ``.update(k)``; advanced as rows finish.
+        """
+        return self.settle_states(U, progress)[0]
+
+    def settle_states(self, U: np.ndarray, progress: Callable | None = None,
+                      ) -> tuple[Equilibria, np.ndarray]:
+        """As :meth:`settle_batch`, also returning the final full-physics states (n, nstate)
+        (feed them to :meth:`limit_mask`, :meth:`joint_positions` or :meth:`set_state`)."""
+        U = self._check_u(np.atleast_2d(U))
+        if U.ndim != 2:
+            raise ValueError(f"U must be 2-D (n, {len(self.muscles)}), got {U.shape}")
+        n = U.shape[0]
+        Q = np.zeros((n, 3))
+        conv = np.zeros(n, dtype=bool)
+        steps = np.zeros(n, dtype=np.int64)
+        final = np.zeros((n, self._nstate_full))
+        if progress is None:
+            progress = _null_progress
+        threads = self.n_threads if (self.n_threads > 1 and n > 1) else 0  # 0: calling thread
+        with progress(total=n, desc=f"settle {self.model_path_.stem}") as bar:
+            with mj_rollout.Rollout(nthread=threads) as ro:
+                for start in range(0, n, _MAX_ROWS_PER_CALL):
+                    rows = np.arange(start, min(n, start + _MAX_ROWS_PER_CALL))
+                    self._settle_rows(ro, U[rows], rows, Q, conv, steps, final, bar)
+        return Equilibria(q=Q, converged=conv, steps=steps), final
+
+    # -- batched settling ------------------------------------------------------------------
+    def _data_pool(self) -> list[mujoco.MjData]:
+        while len(self._thread_data) < self.n_threads:
+            self._thread_data.append(mujoco.MjData(self._m))
+        return self._thread_data[: self.n_threads]
+
+    def _settle_rows(self, ro, U, rows, Q, conv, steps, final, bar) -> None:
+        m = self._m
+        dt = self.timestep
+        cap = max(1, int(round(self.max_time / dt)))
+        chunk = max(1, int(round(self.chunk_time / dt)))
+        hold = max(1, int(round(self.hold_time / dt)))
+        kmin = int(math.ceil(self.min_time / dt - 1e-9))
+        a0, na = self._offsets[int(mujoco.mjtState.mjSTATE_ACT)]
+        sv = self._sens_vel
+        ctrl_all = self._ctrl(U)  # (r, nu)
+        ctrl_watch = ctrl_all[:, self._act_watch]
+        act_cols = a0 + self._act_adr
+
+        active = np.arange(len(rows))  # local indices still running
+        state = np.tile(self._initial_state, (len(rows), 1))
+        quiet_run = np.zeros(len(rows), dtype=np.int64)
+        k0 = 0
+        datas = self._data_pool()[: max(1, ro.nthread)]
+        while active.size and k0 < cap:
+            T = min(chunk, cap - k0)
+            before = [_warning_counts(d) for d in datas]
+            st, sd = ro.rollout(
+                m, datas, state[active], ctrl_all[active][:, None, :], nstep=T,
+                initial_warmstart=np.zeros((active.size, m.nv)))
+            delta = sum((_warning_counts(d) - b for d, b in zip(datas, before)),
+                        np.zeros_like(before[0]))
+            bad = ~np.all(np.isfinite(st), axis=(1, 2))
+            if delta.any() or bad.any():
+                self._raise_unstable(U, rows, active, state, ctrl_all, T, delta, bad)
+            # sensordata of step j is computed at the start of that step, i.e. for the state
+            # before it: sd[:, j] describes st[:, j - 1]. Shift by one; the state after the
+            # chunk's last step is not sensed yet, so its speed is computed directly.
+            speed = np.linalg.norm(sd[:, 1:, sv:sv + 3], axis=2)  # (a, T - 1)
+            q_state = np.empty((active.size, T), dtype=bool)
+            q_state[:, :-1] = speed < self.speed_tol
+            q_state[:, -1] = self._speed_quiet(st[:, -1, :])
+            if act_cols.size:
+                q_state &= np.all(np.abs(st[:, :, act_cols] - ctrl_watch[active][:, None, :])
+                                  < self.act_tol, axis=2)
+            done_at = np.full(active.size, -1)
+            run = quiet_run[active].copy()
+            for j in range(T):
+                run = np.where(q_state[:, j], run + 1, 0)
+                k = k0 + j + 1
+                hit = (done_at < 0) & (run >= hold) & (k >= kmin)
+                done_at[hit] = j
+            quiet_run[active] = run
+            finished = done_at >= 0
+            last = T - 1
+            idx = np.where(finished, done_at, last)
+            fin_state = st[np.arange(active.size), idx, :]
+            state[active] = st[:, last, :]
+            g = rows[active]
+            steps[g] = k0 + idx + 1
+            final[g] = fin_state
+            conv[g] = finished
+            k0 += T
+            ended = finished | (k0 >= cap)
+            if ended.any():
+                Q[g[ended]] = self._site_positions(fin_state[ended])
+                bar.update(int(ended.sum()))
+            active = active[~finished]
+
+    def _speed_quiet(self, states: np.ndarray) -> np.ndarray:
+        """(n,) bool: site speed below ``speed_tol`` for full-physics states (exact)."""
+        m, d = self._m, self._scratch
+        out = np.zeros(len(states), dtype=bool)
+        res = np.zeros(6)
+        for i, s in enumerate(states):
+            mujoco.mj_setState(m, d, s, _FULL)
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            mujoco.mj_comVel(m, d)
+            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, self._site_id, res, 0)
+            out[i] = np.linalg.norm(res[3:]) < self.speed_tol
+        return out
+
+    def _site_positions(self, states: np.ndarray) -> np.ndarray:
+        """Site positions (n, 3) of full-physics states (forward kinematics, exact)."""
+        m, d = self._m, self._scratch
+        out = np.empty((len(states), 3))
+        for i, s in enumerate(states):
+            mujoco.mj_setState(m, d, s, _FULL)
+            mujoco.mj_kinematics(m, d)
+            out[i] = d.site_xpos[self._site_id]
+        return out
+
+    def _raise_unstable(self, U, rows, active, state, ctrl_all, T, delta, bad) -> None:
+        # Find the culprit rows by re-running the chunk one row at a time (rare path).
+        culprits = [int(rows[a]) for a, b in zip(active, bad) if b]
+        if not culprits:
+            d = mujoco.MjData(self._m)
+            for a in active:
+                w0 = _warning_counts(d)
+                st, _ = mj_rollout.rollout(self._m, d, state[a][None, :],
+                                           ctrl_all[a][None, None, :], nstep=T,
+                                           initial_warmstart=np.zeros((1, self._m.nv)))
+                if (_warning_counts(d) - w0).any() or not np.all(np.isfinite(st)):
+                    culprits.append(int(rows[a]))
+        shown = culprits[:5]
+        first = U[rows.tolist().index(culprits[0])].tolist() if culprits else "?"
+        err = UnstableSimulation(
+            f"{self.model_path_.name}: simulation unstable while settling rows {shown}"
+            f"{' …' if len(culprits) > 5 else ''} (MuJoCo warnings: "
+            f"{_warning_names(delta) or 'none'}; non-finite rows: {int(bad.sum())}); "
+            f"first activation: {first}")
+        err.rows = culprits  # type: ignore[attr-defined]
+        raise err
+
+    def model_files(self) -> list[Path]:
+        """The MJCF and every file it includes (recursively) or loads (meshes, textures)."""
+        return model_files(self.model_path_)
+
+
+def workspace_figure(q: np.ndarray, at_limit: np.ndarray | None = None, *,
+                     title: str = "Equilibrium fingertip positions") -> bytes:
+    """PNG bytes of a 3-D scatter of configurations ``q`` (n, 3) in metres, drawn in cm (like
+    thesis Fig. 4.3). ``at_limit`` (n,) bool marks samples that end at a joint limit."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    from stages.common import fig_to_png
+
+    q = np.asarray(q, dtype=float) * 100.0
+    fig = plt.figure(figsize=(6.0, 5.0))
+    ax = fig.add_subplot(111, projection="3d")
+    if at_limit is None:
+        ax.scatter(q[:, 0], q[:, 1], q[:, 2], s=2, alpha=0.5, c="tab:blue", linewidths=0)
+    else:
+        at_limit = np.asarray(at_limit, dtype=bool)
+        ax.scatter(q[~at_limit, 0], q[~at_limit, 1], q[~at_limit, 2], s=2, alpha=0.5,
+                   c="tab:blue", linewidths=0, label=f"free ({int((~at_limit).sum())})")
+        ax.scatter(q[at_limit, 0], q[at_limit, 1], q[at_limit, 2], s=2, alpha=0.6,
+                   c="tab:red", linewidths=0, label=f"at a joint limit ({int(at_limit.sum())})")
+        ax.legend(loc="upper left", fontsize=8, markerscale=4)
+    span = np.ptp(q, axis=0) if len(q) else np.ones(3)
+    ax.set_box_aspect(np.maximum(span, 0.25 * max(span.max(), 1e-9)))  # true proportions
+    ax.set_xlabel("x (cm)")
+    ax.set_ylabel("y (cm)")
+    ax.set_zlabel("z (cm)")
+    ax.set_title(title, fontsize=10)
+    return fig_to_png(fig)
