@@ -1,0 +1,336 @@
+"""The hierarchical trajectory-tracking controller of thesis chapter 5 — one class, five presets.
+
+High level (eq. 5.1, §5.5)::
+
+    v_b = K_P (q_r − q_t) + K_D·(Δt/2)·(q̇_r − q̇_t)        # kd given "before ×Δt/2"
+    v_t = v_b + v_p,     v_p = R(q_t)·u_eq(q_r)  if passive else 0
+
+Low level (eq. 5.4 / 5.7)::
+
+    u_t = argmin α‖R(q_t) u − v_t‖² + β‖u‖² + γ‖u − u_{t−1}‖²,   lo ≤ u ≤ hi
+
+Units: q in m, q̇ in m/s, v in m/s (velocity change over one controller step Δt), R in
+(m/s) per unit activation. ``kp`` therefore maps a position error (m) to a velocity change
+(m/s) per step; the effective velocity gain is ``kd·dt/2`` (dimensionless).
+
+The thesis's five controllers are parameter sets:
+
+============== ========= ============ ======= ===================== ===========
+preset          avm       gains        passive alpha, beta, gamma   kp, kd
+============== ========= ============ ======= ===================== ===========
+baseline        fixed     fixed        False   1, 0, 0               1.9, 7.6
+variable_avm    variable  fixed        False   1, 0, 0               1.9, 7.6
+smoothed        variable  fixed        False   .984, .014, .002      1.9, 7.6
+gain_scheduled  variable  scheduled    False   .984, .014, .002      (table)
+passive         variable  scheduled    True    .984, .014, .002      (table)
+============== ========= ============ ======= ===================== ===========
+
+(see :data:`PRESETS`). Tables are attached with :meth:`HierarchicalController.attach`.
+"""
+from __future__ import annotations
+
+import inspect
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from controllers.interp import IDWInterpolator, gains_features
+from controllers.qp import solve_qp
+
+__all__ = ["HierarchicalController", "ControlStep", "PRESETS", "validate_params"]
+
+
+#: The thesis's controllers as constructor keyword sets (Tables 5.1 / 5.2, cumulative).
+PRESETS: dict[str, dict[str, Any]] = {
+    "baseline": dict(avm="fixed", gains="fixed", kp=1.9, kd=7.6, passive=False,
+                     alpha=1.0, beta=0.0, gamma=0.0),
+    "variable_avm": dict(avm="variable", gains="fixed", kp=1.9, kd=7.6, passive=False,
+                         alpha=1.0, beta=0.0, gamma=0.0),
+    "smoothed": dict(avm="variable", gains="fixed", kp=1.9, kd=7.6, passive=False,
+                     alpha=0.984, beta=0.014, gamma=0.002),
+    "gain_scheduled": dict(avm="variable", gains="scheduled", kp=1.9, kd=7.6, passive=False,
+                           alpha=0.984, beta=0.014, gamma=0.002),
+    "passive": dict(avm="variable", gains="scheduled", kp=1.9, kd=7.6, passive=True,
+                    alpha=0.984, beta=0.014, gamma=0.002),
+}
+
+
+@dataclass(frozen=True)
+class ControlStep:
+    """One controller evaluation: activation u (m,), total command v (d,), feedback v_b,
+    passive term v_p, gains kp and kd (kd before ×Δt/2), AVM R (d, m)."""
+
+    u: np.ndarray
+    v: np.ndarray
+    v_b: np.ndarray
+    v_p: np.ndarray
+    kp: float
+    kd: float
+    R: np.ndarray
+
+
+def validate_params(constraints: dict, params: dict, owner: str) -> None:
+    """Check params against ``_parameter_constraints``; raise ValueError naming the key."""
+    for key, spec in constraints.items():
+        val = params[key]
+        kind = spec[0]
+        if kind == "choice":
+            if val not in spec[1]:
+                raise ValueError(f"{owner}: {key}={val!r} is not allowed; choose one of "
+                                 f"{list(spec[1])}")
+        elif kind == "bool":
+            if not isinstance(val, (bool, np.bool_)):
+                raise ValueError(f"{owner}: {key} must be a bool (True/False), got {val!r}")
+        elif kind in ("int", "float"):
+            ok_type = isinstance(val, (int, np.integer)) if kind == "int" else (
+                isinstance(val, (int, float, np.integer, np.floating))
+                and not isinstance(val, bool))
+            if not ok_type or not math.isfinite(float(val)) or not spec[1] <= val <= spec[2]:
+                raise ValueError(f"{owner}: {key}={val!r} must be a{'n' if kind == 'int' else ''}"
+                                 f" {kind} in [{spec[1]}, {spec[2]}]")
+        else:  # pragma: no cover - programming error
+            raise TypeError(f"unknown constraint kind {kind!r} for {key}")
+
+
+class HierarchicalController:
+    """Hierarchical PD + constrained-least-squares controller (thesis ch. 5).
+
+    Parameters
+    ----------
+    avm : "fixed" | "variable" — one AVM identified at the plant's initial state (§5.1), or the
+        IDW mean of the ``avm_k`` nearest tabulated AVMs by position (§5.2).
+    avm_k : int — neighbours for the variable AVM (thesis: 3).
+    gains : "fixed" | "scheduled" — constant (kp, kd), or the IDW mean of the ``gains_k``
+        nearest entries of the gains table in position-velocity space (§5.4).
+    kp : float ≥ 0 — position gain (used when gains="fixed"). Thesis: 1.9.
+    kd : float ≥ 0 — velocity gain *before* ×Δt/2 (thesis convention; the applied coefficient
+        is kd·dt/2). Thesis: 7.6.
+    gains_k : int — neighbours for scheduled gains (thesis: 30).
+    gains_scale : float > 0 — multiplies the scheduled (kp, kd) (default 1 = Algorithm 3 as
+        is). Not in the thesis: Algorithm 3's one-step "ideal" gains are near-deadbeat on a
+        plant with muscle activation dynamics, and this single factor lets the §5.1.1
+        automatic selection tune them like the fixed gains.
+    passive : bool — add the passive-dynamics term v_p = R(q_t)·u_eq(q_r) (§5.5), u_eq by
+        1-NN over the converged equilibrium pairs.
+    alpha, beta, gamma : float ≥ 0 with α + β + γ = 1 (±1e-6), α > 0 — QP blending weights.
+    dt : float — controller step Δt (s). Thesis: 0.003.
+    """
+
+    _parameter_constraints = {
+        "avm": ("choice", ("fixed", "variable")),
+        "avm_k": ("int", 1, 10_000),
+        "gains": ("choice", ("fixed", "scheduled")),
+        "kp": ("float", 0.0, 1e9),
+        "kd": ("float", 0.0, 1e9),
+        "gains_k": ("int", 1, 100_000),
+        "gains_scale": ("float", 1e-9, 1e9),
+        "passive": ("bool",),
+        "alpha": ("float", 0.0, 1.0),
+        "beta": ("float", 0.0, 1.0),
+        "gamma": ("float", 0.0, 1.0),
+        "dt": ("float", 1e-6, 1.0),
+    }
+
+    def __init__(self, *, avm: str = "variable", avm_k: int = 3, gains: str = "fixed",
+                 kp: float = 1.9, kd: float = 7.6, gains_k: int = 30,
+                 gains_scale: float = 1.0, passive: bool = False,
+                 alpha: float = 1.0, beta: float = 0.0, gamma: float = 0.0,
+                 dt: float = 0.003):
+        self.avm = avm
+        self.avm_k = avm_k
+        self.gains = gains
+        self.kp = kp
+        self.kd = kd
+        self.gains_k = gains_k
+        self.gains_scale = gains_scale
+        self.passive = passive
+        self.alpha = alpha
+        self.beta = beta
+        self.gamma = gamma
+        self.dt = dt
+        self._validate()
+
+    # -- sklearn-style parameter handling ---------------------------------------------------
+    @classmethod
+    def _param_names(cls) -> list[str]:
+        sig = inspect.signature(cls.__init__)
+        return [p for p in sig.parameters if p != "self"]
+
+    def get_params(self, deep: bool = False) -> dict[str, Any]:
+        return {k: getattr(self, k) for k in self._param_names()}
+
+    def set_params(self, **params) -> "HierarchicalController":
+        unknown = set(params) - set(self._param_names())
+        if unknown:
+            raise ValueError(f"HierarchicalController: unknown parameter(s) {sorted(unknown)}; "
+                             f"valid: {self._param_names()}")
+        old = self.get_params()
+        for k, v in params.items():
+            setattr(self, k, v)
+        try:
+            self._validate()
+        except ValueError:
+            for k, v in old.items():
+                setattr(self, k, v)
+            raise
+        self._build_lookups()
+        return self
+
+    def clone(self) -> "HierarchicalController":
+        """Same hyperparameters and attached tables, independent object."""
+        new = type(self)(**self.get_params())
+        if getattr(self, "tables_", None) is not None:
+            new.attach(**self.tables_)
+        return new
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
+        return f"HierarchicalController({args})"
+
+    def _validate(self) -> None:
+        validate_params(self._parameter_constraints, self.get_params(), "HierarchicalController")
+        s = self.alpha + self.beta + self.gamma
+        if abs(s - 1.0) > 1e-6:
+            raise ValueError(f"HierarchicalController: alpha + beta + gamma must equal 1, got "
+                             f"alpha={self.alpha}, beta={self.beta}, gamma={self.gamma} "
+                             f"(sum {s:.6g})")
+        if self.alpha <= 0:
+            raise ValueError("HierarchicalController: alpha must be > 0 (with alpha=0 the "
+                             "activation ignores the velocity command)")
+
+    # -- tables -----------------------------------------------------------------------------
+    def attach(self, *, avm_table: dict, gains_table: dict | None = None,
+               equilibria: dict | None = None,
+               bounds: tuple[np.ndarray, np.ndarray] | None = None) -> "HierarchicalController":
+        """Give the controller its identified tables; returns self.
+
+        Parameters
+        ----------
+        avm_table : dict with ``q`` (n, d) and ``R`` (n, d, m) (variable AVM) and/or
+            ``R_init`` (d, m) (fixed AVM; the AVM at the plant's initial state). A bare
+            ``{"R": (d, m)}`` is accepted as a fixed AVM.
+        gains_table : dict with ``q`` (n, d), ``qd`` (n, d), ``kp`` (n,), ``kd`` (n,) (kd before
+            ×Δt/2); required when gains="scheduled".
+        equilibria : dict with ``u`` (n, m), ``q`` (n, d), optional ``converged`` (n,);
+            required when passive=True.
+        bounds : (lo, hi) activation bounds (m,); default [0, 1]^m.
+        """
+        if avm_table is None:
+            raise ValueError("HierarchicalController.attach: avm_table is required")
+        self.tables_ = dict(avm_table=avm_table, gains_table=gains_table,
+                            equilibria=equilibria, bounds=bounds)
+        R = np.asarray(avm_table.get("R_init", avm_table.get("R")), dtype=float)
+        m = R.shape[-1]
+        if bounds is None:
+            lo, hi = np.zeros(m), np.ones(m)
+        else:
+            lo, hi = (np.broadcast_to(np.asarray(b, float), (m,)).copy() for b in bounds)
+        self.lo_, self.hi_ = lo, hi
+        self.n_muscles_ = m
+        self._build_lookups()
+        return self
+
+    def _build_lookups(self) -> None:
+        self._ueq_cache: dict[bytes, np.ndarray] = {}
+        tables = getattr(self, "tables_", None)
+        if tables is None:
+            return
+        at, gt, eq = tables["avm_table"], tables["gains_table"], tables["equilibria"]
+        if self.avm == "fixed":
+            R = at.get("R_init")
+            if R is None:
+                R = at["R"]
+                if np.ndim(R) == 3:
+                    raise ValueError("HierarchicalController(avm='fixed') needs avm_table "
+                                     "['R_init'] (d, m) (the AVM at the initial state)")
+            self.R_fixed_ = np.asarray(R, dtype=float)
+            self.avm_interp_ = None
+        else:
+            if "q" not in at or np.ndim(at["R"]) != 3:
+                raise ValueError("HierarchicalController(avm='variable') needs avm_table with "
+                                 "'q' (n, d) and 'R' (n, d, m)")
+            self.avm_interp_ = IDWInterpolator(k=self.avm_k).fit(at["q"], at["R"])
+            self.R_fixed_ = None
+        if self.gains == "scheduled":
+            if gt is None:
+                raise ValueError("HierarchicalController(gains='scheduled') needs a gains_table "
+                                 "(q, qd, kp, kd)")
+            X = gains_features(gt["q"], gt["qd"], self.dt)
+            Y = np.column_stack([gt["kp"], gt["kd"]])
+            self.gains_interp_ = IDWInterpolator(k=self.gains_k).fit(X, Y)
+        else:
+            self.gains_interp_ = None
+        if self.passive:
+            if eq is None:
+                raise ValueError("HierarchicalController(passive=True) needs equilibria "
+                                 "(u, q, converged)")
+            ok = np.asarray(eq.get("converged", np.ones(len(eq["q"]), bool)), dtype=bool)
+            qe = np.asarray(eq["q"], float)
+            ok &= np.all(np.isfinite(qe), axis=1)
+            if not ok.any():
+                raise ValueError("HierarchicalController(passive=True): no converged "
+                                 "equilibrium pairs")
+            self.eq_interp_ = IDWInterpolator(k=1).fit(qe[ok], np.asarray(eq["u"], float)[ok])
+        else:
+            self.eq_interp_ = None
+
+    # -- control ----------------------------------------------------------------------------
+    def avm_at(self, q: np.ndarray) -> np.ndarray:
+        """AVM R(q) (d, m)."""
+        if self.avm_interp_ is None:
+            return self.R_fixed_
+        return self.avm_interp_.predict_one(q)
+
+    def gains_at(self, q: np.ndarray, qd: np.ndarray) -> tuple[float, float]:
+        """(kp, kd) at state (q, q̇), kd before ×Δt/2."""
+        if self.gains_interp_ is None:
+            return float(self.kp), float(self.kd)
+        kp, kd = self.gains_interp_.predict_one(gains_features(q, qd, self.dt))
+        return float(kp) * self.gains_scale, float(kd) * self.gains_scale
+
+    def compute(self, q, qd, q_ref, qd_ref, u_prev=None) -> ControlStep:
+        """Evaluate the controller at one step (see module docstring)."""
+        if getattr(self, "tables_", None) is None:
+            raise RuntimeError("HierarchicalController: call attach(avm_table=...) before use")
+        q = np.asarray(q, float)
+        qd = np.asarray(qd, float)
+        R = self.avm_at(q)
+        kp, kd = self.gains_at(q, qd)
+        v_b = kp * (np.asarray(q_ref, float) - q) + kd * (self.dt / 2.0) * (
+            np.asarray(qd_ref, float) - qd)
+        if self.eq_interp_ is not None:
+            qr = np.asarray(q_ref, float)
+            u_eq = self._ueq_cache.get(qr.tobytes())
+            if u_eq is None:
+                u_eq = self.eq_interp_.predict_one(qr)
+            v_p = R @ u_eq
+        else:
+            v_p = np.zeros_like(v_b)
+        v = v_b + v_p
+        up = np.clip(np.zeros(self.n_muscles_) if u_prev is None else np.asarray(u_prev, float),
+                     self.lo_, self.hi_)
+        u = solve_qp(R, v, alpha=self.alpha, beta=self.beta, gamma=self.gamma, u_prev=up,
+                     lo=self.lo_, hi=self.hi_)
+        return ControlStep(u=u, v=v, v_b=v_b, v_p=v_p, kp=kp, kd=kd, R=R)
+
+    def prepare(self, q_refs: np.ndarray) -> "HierarchicalController":
+        """Precompute the passive term's 1-NN equilibrium activations for known targets
+        (T, d) in one batched query — an exact cache, the same values compute() would find."""
+        if getattr(self, "eq_interp_", None) is not None:
+            q_refs = np.asarray(q_refs, float)
+            U = self.eq_interp_.predict(q_refs)
+            self._ueq_cache = {q.tobytes(): u for q, u in zip(q_refs, U)}
+        return self
+
+    def act(self, q, qd, q_ref, qd_ref, u_prev=None) -> np.ndarray:
+        """Activation u_t (m,) for state (q, q̇), reference (q_r, q̇_r) and previous u."""
+        return self.compute(q, qd, q_ref, qd_ref, u_prev).u
+
+    @classmethod
+    def preset(cls, name: str, **overrides) -> "HierarchicalController":
+        """One of the thesis's five controllers (:data:`PRESETS`), with overrides."""
+        if name not in PRESETS:
+            raise ValueError(f"unknown controller preset {name!r}; choose one of {list(PRESETS)}")
+        return cls(**{**PRESETS[name], **overrides})

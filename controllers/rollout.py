@@ -1,0 +1,234 @@
+"""Closed-loop rollout of a controller on a plant, metrics, and MCAP export.
+
+Loop (one iteration per controller step Δt = trajectory.dt)::
+
+    observe (q, q̇)  →  u = controller.compute(q_obs, q̇_obs, q_r[k], q̇_r[k], u_{k−1})
+    →  u_applied = clip(u + motor noise)  →  plant.step(u_applied, Δt)
+
+Row k of the record holds the time t_k, the target at t_k, the true fingertip state read at
+t_k (before the step), the activation applied during [t_k, t_k+Δt], the velocity command and
+the gains. Errors are ‖q_k − q_r,k‖ over the ``scored`` rows, reported in centimetres.
+
+Deterministic: the same plant state, controller, trajectory and Generator seed give the same
+record (wall-clock timings live only in ``record["timing"]``).
+"""
+from __future__ import annotations
+
+import json
+import time
+from collections import deque
+
+import numpy as np
+
+from plants.base import PlantError
+
+__all__ = ["rollout", "metrics", "rollout_to_mcap", "initial_state"]
+
+
+def initial_state(plant, trajectory, *, start: str = "equilibrium",
+                  equilibria: dict | None = None, settle_time: float = 2.0,
+                  tol: float | None = None) -> np.ndarray:
+    """Put the plant at rest where the task begins; returns the starting activation (m,).
+
+    ``start="equilibrium"``: settle under the activation of the equilibrium pair whose
+    configuration is nearest (1-NN) the first target (needs ``equilibria``); ``"reset"``: the
+    plant's reset state with zero activation.
+    """
+    from controllers.identify import settle
+
+    lo, hi = (np.asarray(b, float) for b in plant.activation_bounds())
+    if start == "reset" or equilibria is None:
+        if start not in ("reset", "equilibrium"):
+            raise ValueError(f"start must be 'reset' or 'equilibrium', got {start!r}")
+        plant.reset()
+        return lo.copy()
+    if start != "equilibrium":
+        raise ValueError(f"start must be 'reset' or 'equilibrium', got {start!r}")
+    q = np.asarray(equilibria["q"], float)
+    ok = np.asarray(equilibria.get("converged", np.ones(len(q), bool)), bool)
+    ok &= np.all(np.isfinite(q), axis=1)
+    idx = np.flatnonzero(ok)
+    j = idx[np.argmin(np.linalg.norm(q[idx] - trajectory.q[0], axis=1))]
+    u0 = np.clip(np.asarray(equilibria["u"], float)[j], lo, hi)
+    settle(plant, u0, max_time=settle_time, tol=tol)
+    return u0
+
+
+def rollout(plant, controller, trajectory, *, rng: np.random.Generator | None = None,
+            start: str = "equilibrium", equilibria: dict | None = None,
+            settle_time: float = 2.0) -> dict:
+    """Run ``controller`` on ``plant`` along ``trajectory`` (see module docstring).
+
+    Parameters
+    ----------
+    plant : Plant. controller : object with ``compute(q, qd, q_ref, qd_ref, u_prev)``
+        returning a :class:`controllers.hierarchical.ControlStep`.
+    trajectory : :class:`controllers.tasks.Trajectory`.
+    rng : Generator for the disturbances (required only if any is active).
+    start, equilibria, settle_time : see :func:`initial_state`.
+
+    Returns
+    -------
+    record : dict of arrays ``t`` (T,), ``target`` (T, d), ``target_velocity``, ``fingertip``
+        (T, d), ``velocity`` (T, d), ``observed`` (T, d), ``activation`` (T, m) (applied),
+        ``command`` (T, m) (before motor noise), ``velocity_command`` (T, d), ``passive_command``
+        (T, d), ``kp`` (T,), ``kd`` (T,) (kd before ×Δt/2), ``error`` (T,) m, ``scored`` (T,);
+        ``metrics`` (dict), ``timing`` (dict), ``muscles``, ``config_names`` (lists),
+        ``diverged`` (bool). T is shorter than the trajectory if the plant diverged.
+    """
+    traj = trajectory
+    dist = traj.disturbances
+    if dist.active and rng is None:
+        raise ValueError("rollout with sensory/motor disturbances needs rng (np.random.Generator)")
+    lo, hi = (np.asarray(b, float) for b in plant.activation_bounds())
+    u_prev = initial_state(plant, traj, start=start, equilibria=equilibria,
+                           settle_time=settle_time)
+    if hasattr(controller, "prepare"):
+        controller.prepare(traj.q)
+    T, d, m = len(traj), traj.q.shape[1], lo.size
+    dt = traj.dt
+    rec = {k: np.full((T, d), np.nan) for k in
+           ("fingertip", "velocity", "observed", "velocity_command", "passive_command")}
+    rec.update(activation=np.full((T, m), np.nan), command=np.full((T, m), np.nan),
+               kp=np.full(T, np.nan), kd=np.full(T, np.nan))
+    delay = int(round(dist.sensory_delay_ms / 1000.0 / dt))
+    buf: deque = deque(maxlen=delay + 1)
+    sigma = dist.sensory_noise_cm / 100.0
+    t_ctrl = t_plant = 0.0
+    diverged = False
+    n_done = 0
+    wall0 = time.perf_counter()
+    for k in range(T):
+        q = np.asarray(plant.config(), float).copy()
+        qd = np.asarray(plant.config_velocity(), float).copy()
+        rec["fingertip"][k], rec["velocity"][k] = q, qd
+        buf.append((q, qd))
+        qo, qdo = buf[0]  # oldest entry = the observation `delay` steps ago (or the first)
+        if sigma > 0:
+            qo = qo + rng.normal(0.0, sigma, size=d)
+        rec["observed"][k] = qo
+        c0 = time.perf_counter()
+        step = controller.compute(qo, qdo, traj.q[k], traj.qd[k], u_prev)
+        c1 = time.perf_counter()
+        u = step.u
+        ua = u
+        if dist.motor_noise > 0:
+            ua = np.clip(u + rng.normal(0.0, dist.motor_noise, size=m), lo, hi)
+        rec["command"][k], rec["activation"][k] = u, ua
+        rec["velocity_command"][k], rec["passive_command"][k] = step.v, step.v_p
+        rec["kp"][k], rec["kd"][k] = step.kp, step.kd
+        try:
+            plant.step(ua, dt)
+        except PlantError:
+            diverged = True
+            n_done = k + 1
+            break
+        t_plant += time.perf_counter() - c1
+        t_ctrl += c1 - c0
+        u_prev = u
+        n_done = k + 1
+    wall = time.perf_counter() - wall0
+    sl = slice(0, n_done)
+    out = {k: v[sl] for k, v in rec.items()}
+    out["t"] = traj.t[sl].copy()
+    out["target"] = traj.q[sl].copy()
+    out["target_velocity"] = traj.qd[sl].copy()
+    out["scored"] = traj.scored[sl].copy()
+    out["error"] = np.linalg.norm(out["fingertip"] - out["target"], axis=1)
+    out["diverged"] = diverged
+    out["muscles"] = list(getattr(plant, "muscles", [f"u{i}" for i in range(m)]))
+    out["config_names"] = list(getattr(plant, "config_names", [f"q{i + 1}" for i in range(d)]))
+    out["dt"] = float(dt)
+    sim = n_done * dt
+    # None (JSON null) where a ratio is undefined: stage outputs must stay finite.
+    out["timing"] = {"wall_s": wall, "sim_s": sim, "controller_s": t_ctrl, "plant_s": t_plant,
+                     "real_time_factor": sim / wall if wall > 0 else None,
+                     "plant_real_time_factor": sim / t_plant if t_plant > 0 else None,
+                     "controller_us_per_step": 1e6 * t_ctrl / max(n_done, 1)}
+    out["metrics"] = metrics(out)
+    return out
+
+
+def metrics(record: dict) -> dict:
+    """Tracking metrics of a rollout record (JSON-able dict).
+
+    avg_error_cm, max_error_cm : mean / max ‖q − q_r‖ over scored rows (cm; over all rows
+        that ran if the plant diverged before the scored part, None if no step ran);
+    smoothness : mean |Δu| over consecutive scored rows and muscles (activation smoothness,
+        lower is smoother); mean_activation : mean u; diverged : bool; n_scored : int;
+    real_time_factor : simulated s / wall s of the loop.
+    """
+    sc = np.asarray(record["scored"], bool)
+    if not sc.any():  # diverged before the scored part: report what ran (flagged diverged)
+        sc = np.ones_like(sc)
+    e = np.asarray(record["error"])[sc] * 100.0
+    u = np.asarray(record["activation"])[sc]
+    du = np.abs(np.diff(u, axis=0)) if len(u) > 1 else np.zeros((1, u.shape[1]))
+    rtf = record["timing"]["real_time_factor"]
+    return {  # None (JSON null) = undefined (no step completed); never NaN/Inf
+        "avg_error_cm": float(e.mean()) if e.size else None,
+        "max_error_cm": float(e.max()) if e.size else None,
+        "smoothness": float(du.mean()),
+        "mean_activation": float(u.mean()) if u.size else None,
+        "diverged": bool(record["diverged"]),
+        "n_scored": int(np.asarray(record["scored"], bool).sum()),
+        "real_time_factor": None if rtf is None else float(rtf),
+    }
+
+
+def _vec_schema(title: str, names: list[str]) -> bytes:
+    props = {"timestamp": {"type": "object", "properties": {
+        "sec": {"type": "integer"}, "nsec": {"type": "integer"}}}}
+    props.update({n: {"type": "number"} for n in names})
+    return json.dumps({"title": title, "type": "object", "properties": props}).encode()
+
+
+def rollout_to_mcap(record: dict) -> bytes:
+    """Write a rollout record (or a ``track`` stage output) as an MCAP file (bytes) for Foxglove.
+
+    Channels (JSON messages, JSON-schema schemas, log_time = publish_time = t in ns):
+    ``/target`` and ``/fingertip`` (one field per configuration name, m), ``/activation``
+    (one field per muscle), ``/velocity_command`` (per configuration name, m/s), ``/gains``
+    (``kp``, ``kd`` — kd before ×Δt/2). Each message also has ``timestamp {sec, nsec}``.
+    """
+    import io
+
+    from mcap.writer import CompressionType, Writer
+
+    try:
+        import zstandard  # noqa: F401
+
+        comp = CompressionType.ZSTD
+    except ImportError:  # pragma: no cover
+        comp = CompressionType.NONE
+    buf = io.BytesIO()
+    w = Writer(buf, compression=comp)
+    w.start(profile="", library="motorlab")
+    info = record.get("info", {})  # a track-stage output carries the names under "info"
+    d, m = np.shape(record["target"])[1], np.shape(record["activation"])[1]
+    cn = list(record.get("config_names", info.get("config_names",
+                                                  [f"q{i + 1}" for i in range(d)])))
+    mus = list(record.get("muscles", info.get("muscles", [f"u{i}" for i in range(m)])))
+    topics = {
+        "/target": (cn, record["target"]),
+        "/fingertip": (cn, record["fingertip"]),
+        "/activation": (mus, record["activation"]),
+        "/velocity_command": (cn, record["velocity_command"]),
+        "/gains": (["kp", "kd"], np.column_stack([record["kp"], record["kd"]])),
+    }
+    chans = {}
+    for topic, (names, _) in topics.items():
+        sid = w.register_schema(name="motorlab" + topic.replace("/", "."), encoding="jsonschema",
+                                data=_vec_schema(topic, names))
+        chans[topic] = w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
+    t_ns = np.round(np.asarray(record["t"]) * 1e9).astype(np.int64)
+    for k, tn in enumerate(t_ns):
+        ts = {"sec": int(tn // 1_000_000_000), "nsec": int(tn % 1_000_000_000)}
+        for topic, (names, arr) in topics.items():
+            row = arr[k]
+            msg = {"timestamp": ts}
+            msg.update({n: (float(x) if np.isfinite(x) else None) for n, x in zip(names, row)})
+            w.add_message(chans[topic], log_time=int(tn), publish_time=int(tn),
+                          data=json.dumps(msg).encode(), sequence=k)
+    w.finish()
+    return buf.getvalue()

@@ -1,0 +1,78 @@
+"""Automatic selection of controller hyperparameters on a trial task (thesis §5.1.1, §5.3.1).
+
+The thesis picks (K_P, K_D) "from a user-specified set of possibilities, based on which values
+gave the best performance on a trial task", and (α, β, γ) "using the same automatic selection
+procedure". Here: every candidate is a dict of constructor overrides; each is run closed-loop on
+the trial trajectory from the same start state; the best is the one with the lowest average
+tracking error (cm) among those that did not diverge (ties → the earlier candidate);
+diverged candidates are kept in the table, flagged, and never win.
+"""
+from __future__ import annotations
+
+import itertools
+from typing import Callable, Sequence
+
+import numpy as np
+import pandas as pd
+
+from controllers.rollout import rollout
+
+__all__ = ["select_parameters", "gain_candidates", "smoothing_candidates", "FAILED_CM"]
+
+#: Error recorded for a candidate whose rollout failed before its first step.
+FAILED_CM = 1e9
+
+
+def gain_candidates(kp: Sequence[float], kd: Sequence[float]) -> list[dict]:
+    """Grid of {kp, kd} candidates (kd before ×Δt/2)."""
+    return [{"kp": float(a), "kd": float(b)} for a, b in itertools.product(kp, kd)]
+
+
+def smoothing_candidates(weights: Sequence[Sequence[float]]) -> list[dict]:
+    """[(α, β, γ), …] → [{alpha, beta, gamma}, …] (each triple must sum to 1)."""
+    return [{"alpha": float(a), "beta": float(b), "gamma": float(g)} for a, b, g in weights]
+
+
+def select_parameters(*, plant, controller, trajectory, candidates: list[dict],
+                      tables: dict, equilibria: dict | None = None,
+                      rng: np.random.Generator | None = None, start: str = "equilibrium",
+                      progress: Callable | None = None) -> tuple[dict, pd.DataFrame]:
+    """Evaluate each candidate override on the trial trajectory; return (best, table).
+
+    Parameters
+    ----------
+    plant, controller : the plant and an (unattached or attached) HierarchicalController whose
+        other hyperparameters are kept.
+    trajectory : trial :class:`controllers.tasks.Trajectory`.
+    candidates : list of dicts of constructor overrides.
+    tables : kwargs for ``controller.attach`` (avm_table, gains_table, equilibria, bounds).
+    equilibria : start-state equilibrium data (see :func:`controllers.rollout.initial_state`).
+    rng : Generator; every candidate gets a child with the same seed (common random numbers).
+
+    Returns
+    -------
+    best : dict — the winning overrides; table : DataFrame with one row per candidate
+        (override columns, avg_error_cm, max_error_cm, smoothness, mean_activation, diverged,
+        rank) in candidate order.
+    """
+    if not candidates:
+        raise ValueError("select_parameters: candidates is empty")
+    seed = None if rng is None else int(rng.integers(2**63 - 1))
+    rows = []
+    for cand in candidates:
+        c = type(controller)(**{**controller.get_params(), **cand}).attach(**tables)
+        sub = None if seed is None else np.random.default_rng(seed)
+        rec = rollout(plant, c, trajectory, rng=sub, start=start, equilibria=equilibria)
+        met = rec["metrics"]
+        rows.append({**cand, **{k: met[k] for k in ("avg_error_cm", "max_error_cm", "smoothness",
+                                                      "mean_activation", "diverged")}})
+        if progress is not None:
+            progress(1)
+    df = pd.DataFrame(rows)
+    # A candidate that failed before any step has no error: 1e9 cm keeps the table finite.
+    for col in ("avg_error_cm", "max_error_cm", "mean_activation"):
+        df[col] = pd.to_numeric(df[col], errors="coerce").fillna(FAILED_CM)
+    score = df["avg_error_cm"].where(~df["diverged"], np.inf)
+    df["rank"] = score.rank(method="first").astype(int)
+    best = dict(candidates[int(np.argmin(score.to_numpy()))])
+    return best, df

@@ -1,0 +1,124 @@
+"""Stages of thesis ch. 5 identification: the AVM table (§5.2) and the gains table (§5.4).
+
+Pure functions per the contract in :mod:`stages.common`: keyword-only, the plant arrives
+instantiated, randomness from ``rng``, progress via the ``progress`` factory, no I/O.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from controllers.identify import (DURATIONS_MS, avm_interpolator, avm_locations,
+                                  estimate_gains, extra_gain_activations, gains_locations,
+                                  identify_avm, maximin_lhs, state_config)
+from stages.common import fig_to_png, null_progress
+
+__all__ = ["avm_table", "gains_table", "location_figures"]
+
+
+def avm_table(*, plant, n_locations: int = 154, dt: float = 0.003, max_time: float = 2.0,
+              settle_tol: float | None = None, rng: np.random.Generator,
+              progress=null_progress) -> dict:
+    """AVMs by Algorithm 2 at ``n_locations`` stationary configurations (+ the initial state).
+
+    Locations: a maximin Latin hypercube of activations, each settled from the reset state
+    (:func:`controllers.identify.avm_locations`). The baseline's fixed AVM is identified at
+    the plant's reset (initial) state.
+
+    Returns
+    -------
+    dict — ``q`` (n, d) m, ``qd`` (n, d) m/s (≈0), ``R`` (n, d, m) (m/s per unit activation per
+    step Δt), ``u`` (n, m) settling activations, ``converged`` (n,) bool, ``q_init`` (d,),
+    ``R_init`` (d, m), ``dt`` (float, s).
+    """
+    with progress(total=n_locations, desc="AVM locations") as bar:
+        U, states, conv = avm_locations(plant, n=n_locations, rng=rng, max_time=max_time,
+                                        tol=settle_tol, progress=bar.update)
+    Q, QD, R = [], [], []
+    for s in states:
+        q, qd = state_config(plant, s)
+        Q.append(q)
+        QD.append(qd)
+        R.append(identify_avm(plant, s, dt))
+    plant.reset()
+    s0 = plant.get_state()
+    q0, _ = state_config(plant, s0)
+    R0 = identify_avm(plant, s0, dt)
+    plant.reset()
+    return {"q": np.asarray(Q), "qd": np.asarray(QD), "R": np.asarray(R), "u": U,
+            "converged": conv, "q_init": q0, "R_init": R0, "dt": float(dt)}
+
+
+def gains_table(*, plant, avm: dict | None = None, n_lhs: int = 500, n_extra: int = 100,
+                durations_ms: Sequence[float] = DURATIONS_MS, dt: float = 0.003,
+                avm_k: int = 3, settle_tol: float | None = None, rng: np.random.Generator,
+                progress=null_progress) -> dict:
+    """Optimal PD gains by Algorithm 3 at position-velocity locations (thesis §5.4).
+
+    Locations: ``n_lhs`` maximin-LHS activations + ``n_extra`` activations built from
+    ``plant.extra_gain_activations`` (random levels, see
+    :func:`controllers.identify.extra_gain_activations`; none if the plant lacks it), each
+    applied from rest for the cumulative ``durations_ms`` and abandoned once stable.
+    R(q) in Algorithm 3 is the controller's variable AVM: the IDW mean of the ``avm_k`` nearest
+    entries of ``avm`` (the thesis's "assume a variable AVM"); without ``avm`` the AVM is
+    identified at each location itself (Algorithm 2).
+
+    Returns
+    -------
+    dict — ``q`` (N, d), ``qd`` (N, d), ``kp`` (N,), ``kd`` (N,) (before ×Δt/2), ``kd_eff`` (N,)
+    (= kd·Δt/2), ``residual`` (N,) and ``rel_residual`` (N,) of the NNLS fit, ``u`` (N, m)
+    activation that reached the location, ``t_ms`` (N,) checkpoint, ``dt`` (float).
+    """
+    lo, hi = plant.activation_bounds()
+    U = np.vstack([maximin_lhs(n_lhs, lo, hi, rng) if n_lhs > 0 else np.zeros((0, len(lo))),
+                   extra_gain_activations(plant, n_extra, rng)])
+    with progress(total=len(U), desc="gains locations") as bar:
+        states, src, tms = gains_locations(plant, U=U, durations_ms=durations_ms,
+                                           tol=settle_tol, progress=bar.update)
+    interp = avm_interpolator(avm["q"], avm["R"], k=avm_k) if avm is not None else None
+    out = {k: [] for k in ("q", "qd", "kp", "kd", "kd_eff", "residual", "rel_residual")}
+    with progress(total=len(states), desc="gains (Algorithm 3)") as bar:
+        for s in states:
+            q, qd = state_config(plant, s)
+            R = interp.predict_one(q) if interp is not None else identify_avm(plant, s, dt)
+            g = estimate_gains(plant, s, R, dt)
+            out["q"].append(q)
+            out["qd"].append(qd)
+            for k in ("kp", "kd", "kd_eff", "residual", "rel_residual"):
+                out[k].append(getattr(g, k))
+            bar.update(1)
+    plant.reset()
+    res = {k: np.asarray(v, dtype=float) for k, v in out.items()}
+    res["u"] = U[src] if len(src) else np.zeros((0, len(lo)))
+    res["t_ms"] = tms
+    res["dt"] = float(dt)
+    return res
+
+
+def location_figures(*, avm: dict, gains: dict | None = None) -> dict:
+    """3-D scatter plots (cm) of the AVM locations (Fig. 5.3) and gains positions (Fig. 5.8).
+
+    Returns dict of PNG bytes: ``fig_avm_locations`` and, with gains, ``fig_gains_locations``.
+    """
+    import matplotlib.pyplot as plt
+
+    figs = {}
+    for key, table, title in (("fig_avm_locations", avm, "AVM locations"),
+                              ("fig_gains_locations", gains, "gains locations")):
+        if table is None:
+            continue
+        q = np.asarray(table["q"]) * 100.0
+        fig = plt.figure(figsize=(5, 4.5))
+        if q.shape[1] >= 3:
+            ax = fig.add_subplot(projection="3d")
+            ax.scatter(q[:, 0], q[:, 1], q[:, 2], s=4)
+            ax.set_zlabel("q3 (cm)")
+        else:
+            ax = fig.add_subplot()
+            ax.scatter(q[:, 0], q[:, 1], s=4)
+        ax.set_xlabel("q1 (cm)")
+        ax.set_ylabel("q2 (cm)")
+        ax.set_title(f"{title} (n={len(q)})")
+        figs[key] = fig_to_png(fig)
+    return figs

@@ -1,0 +1,199 @@
+"""Stages of thesis ch. 5 tracking: automatic gain / smoothing selection and closed-loop runs.
+
+Pure functions per :mod:`stages.common`. ``controller`` arrives as an instantiated
+:class:`controllers.hierarchical.HierarchicalController` (unattached; the stage attaches the
+tables), ``task`` as a :class:`controllers.tasks.CircleTask` / ``WaypointTask``, ``avm`` /
+``gains`` as the dicts of :mod:`stages.identify`, and ``equilibria`` as the simulate stage's
+dict (``u`` (n, m), ``q`` (n, d), ``converged`` (n,)).
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from controllers.rollout import rollout, rollout_to_mcap
+from controllers.selection import gain_candidates, select_parameters, smoothing_candidates
+from controllers.tasks import PLANES
+from stages.common import fig_to_png, null_progress
+
+__all__ = ["select_gains", "select_smoothing", "track", "trajectory_figure",
+           "activation_figure", "gains_polar_figure"]
+
+_RECORD_ARRAYS = ("t", "target", "target_velocity", "fingertip", "velocity", "observed",
+                  "activation", "command", "velocity_command", "passive_command", "kp", "kd",
+                  "error", "scored")
+
+
+def _tables(plant, avm, gains, equilibria) -> dict:
+    return dict(avm_table=avm, gains_table=gains, equilibria=equilibria,
+                bounds=plant.activation_bounds())
+
+
+def _with(task, **over):
+    return type(task)(**{**task.get_params(), **{k: v for k, v in over.items() if v is not None}})
+
+
+def _best(sel: dict | None) -> dict:
+    if sel is None:
+        return {}
+    return dict(sel.get("best", sel))
+
+
+def select_gains(*, plant, controller, task, avm: dict, gains: dict | None = None,
+                 equilibria: dict | None = None, kp: Sequence[float] = (1.0, 1.9, 4.0),
+                 kd: Sequence[float] = (3.8, 7.6, 15.2), trial_laps: float | None = None,
+                 start: str = "equilibrium", rng: np.random.Generator | None = None,
+                 progress=null_progress) -> dict:
+    """§5.1.1: choose (kp, kd) from the grid kp × kd by average error on a trial task.
+
+    ``task`` is the trial task (``trial_laps`` overrides a CircleTask's laps). kd is before
+    ×Δt/2. Every candidate starts from the same state; ``rng`` only matters if the task has
+    disturbances (all candidates then see the same noise sequence).
+
+    Returns
+    -------
+    dict — ``best`` {kp, kd}; ``table`` DataFrame (kp, kd, avg_error_cm, max_error_cm,
+    smoothness, mean_activation, diverged, rank).
+    """
+    cands = gain_candidates(kp, kd)
+    traj = _with(task, laps=trial_laps).trajectory(equilibria)
+    with progress(total=len(cands), desc="gain selection") as bar:
+        best, df = select_parameters(plant=plant, controller=controller, trajectory=traj,
+                                     candidates=cands,
+                                     tables=_tables(plant, avm, gains, equilibria),
+                                     equilibria=equilibria, rng=rng, start=start,
+                                     progress=bar.update)
+    return {"best": best, "table": df}
+
+
+def select_smoothing(*, plant, controller, task, avm: dict, gains: dict | None = None,
+                     equilibria: dict | None = None,
+                     weights: Sequence[Sequence[float]] = ((1.0, 0.0, 0.0),
+                                                           (0.984, 0.014, 0.002),
+                                                           (0.95, 0.04, 0.01),
+                                                           (0.9, 0.05, 0.05)),
+                     selected_gains: dict | None = None, trial_laps: float | None = None,
+                     start: str = "equilibrium", rng: np.random.Generator | None = None,
+                     progress=null_progress) -> dict:
+    """§5.3.1: choose (α, β, γ) from ``weights`` by average error on a trial task.
+
+    ``selected_gains`` (the output of :func:`select_gains`, or its ``best``) is applied first.
+
+    Returns
+    -------
+    dict — ``best`` {alpha, beta, gamma}; ``table`` DataFrame (alpha, beta, gamma, metrics…).
+    """
+    base = type(controller)(**{**controller.get_params(), **_best(selected_gains)})
+    cands = smoothing_candidates(weights)
+    traj = _with(task, laps=trial_laps).trajectory(equilibria)
+    with progress(total=len(cands), desc="smoothing selection") as bar:
+        best, df = select_parameters(plant=plant, controller=base, trajectory=traj,
+                                     candidates=cands,
+                                     tables=_tables(plant, avm, gains, equilibria),
+                                     equilibria=equilibria, rng=rng, start=start,
+                                     progress=bar.update)
+    return {"best": best, "table": df}
+
+
+def track(*, plant, controller, task, avm: dict, gains: dict | None = None,
+          equilibria: dict | None = None, selected_gains: dict | None = None,
+          selected_smoothing: dict | None = None, start: str = "equilibrium",
+          mcap: bool = True, figures: bool = True, rng: np.random.Generator | None = None,
+          progress=null_progress) -> dict:
+    """Closed-loop tracking of ``task`` by ``controller`` on ``plant`` (Tables 5.1 / 5.2).
+
+    ``selected_gains`` / ``selected_smoothing`` (outputs of the selection stages) override the
+    controller's kp, kd / alpha, beta, gamma when given.
+
+    Returns
+    -------
+    dict — ``metrics`` (avg_error_cm, max_error_cm, smoothness, mean_activation, diverged,
+    n_scored, real_time_factor), ``timing`` (wall_s, sim_s, controller_s, plant_s,
+    real_time_factor, plant_real_time_factor, controller_us_per_step), ``params`` (controller
+    hyperparameters used), ``info`` (muscles, config_names, dt, task name); record arrays
+    ``t`` (T,) s, ``target``, ``target_velocity``, ``fingertip``, ``velocity``, ``observed``
+    (T, d) SI, ``activation``, ``command`` (T, m), ``velocity_command``, ``passive_command``
+    (T, d) m/s, ``kp``, ``kd`` (T,), ``error`` (T,) m, ``scored`` (T,) bool; ``mcap`` (bytes)
+    and PNG bytes ``fig_trajectory``, ``fig_activations``, ``fig_gains_polar`` when enabled.
+    """
+    params = {**controller.get_params(), **_best(selected_gains), **_best(selected_smoothing)}
+    ctrl = type(controller)(**params).attach(**_tables(plant, avm, gains, equilibria))
+    traj = task.trajectory(equilibria)
+    with progress(total=1, desc=f"track {traj.name}") as bar:
+        rec = rollout(plant, ctrl, traj, rng=rng, start=start, equilibria=equilibria)
+        bar.update(1)
+    out = {k: np.asarray(rec[k]) for k in _RECORD_ARRAYS}
+    out["metrics"] = rec["metrics"]
+    out["timing"] = rec["timing"]
+    out["params"] = {k: (v.item() if hasattr(v, "item") else v) for k, v in params.items()}
+    out["info"] = {"muscles": rec["muscles"], "config_names": rec["config_names"],
+                   "dt": rec["dt"], "task": traj.name}
+    if mcap:
+        out["mcap"] = rollout_to_mcap(rec)
+    if figures:
+        plane = getattr(task, "plane", "q1q2")
+        out["fig_trajectory"] = trajectory_figure(rec, plane=plane)
+        out["fig_activations"] = activation_figure(rec)
+        if ctrl.gains == "scheduled":
+            out["fig_gains_polar"] = gains_polar_figure(rec, plane=plane)
+    return out
+
+
+def trajectory_figure(rec: dict, *, plane: str = "q1q2") -> bytes:
+    """Target (dashed blue) vs actual (solid red) in the task plane, cm (Figs. 5.2a/c):
+    q1q2 = viewed from above, q1q3 = viewed from the side."""
+    import matplotlib.pyplot as plt
+
+    a, b = PLANES.get(plane, (0, 1))
+    sc = np.asarray(rec["scored"], bool)
+    tq = np.asarray(rec["target"])[sc] * 100
+    fq = np.asarray(rec["fingertip"])[sc] * 100
+    fig, ax = plt.subplots(figsize=(4.5, 4.5))
+    ax.plot(tq[:, a], tq[:, b], "b--", lw=1.2, label="target")
+    ax.plot(fq[:, a], fq[:, b], "r-", lw=1.0, label="actual")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel(f"q{a + 1} (cm)")
+    ax.set_ylabel(f"q{b + 1} (cm)")
+    m = rec.get("metrics", {})
+    ax.set_title(f"avg {m.get('avg_error_cm', float('nan')):.4f} cm, "
+                 f"max {m.get('max_error_cm', float('nan')):.4f} cm")
+    ax.legend(loc="best", fontsize=8)
+    return fig_to_png(fig)
+
+
+def activation_figure(rec: dict) -> bytes:
+    """Muscle activations over time (Figs. 5.2b/d)."""
+    import matplotlib.pyplot as plt
+
+    t = np.asarray(rec["t"])
+    U = np.asarray(rec["activation"])
+    fig, ax = plt.subplots(figsize=(7, 3))
+    for i, name in enumerate(rec.get("muscles", [f"u{i}" for i in range(U.shape[1])])):
+        ax.plot(t, U[:, i], lw=0.9, label=name)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("activation")
+    ax.set_ylim(-0.02, 1.02)
+    ax.legend(loc="upper right", fontsize=7, ncol=3)
+    return fig_to_png(fig)
+
+
+def gains_polar_figure(rec: dict, *, plane: str = "q1q3") -> bytes:
+    """Polar plots of K_P and K_D along the circle (Fig. 5.11): angle = target phase about the
+    circle centre, radius = 1 + (value − mean)/range (mean-shifted and range-scaled, as the
+    thesis plots them). Titles give the raw ranges (kd before ×Δt/2)."""
+    import matplotlib.pyplot as plt
+
+    a, b = PLANES.get(plane, (0, 2))
+    sc = np.asarray(rec["scored"], bool)
+    tq = np.asarray(rec["target"])[sc]
+    c = tq.mean(axis=0)
+    th = np.arctan2(tq[:, b] - c[b], tq[:, a] - c[a])
+    fig, axes = plt.subplots(1, 2, subplot_kw={"projection": "polar"}, figsize=(8, 4))
+    for ax, key in zip(axes, ("kp", "kd")):
+        x = np.asarray(rec[key])[sc]
+        rng_ = float(x.max() - x.min())
+        r = 1.0 + (x - x.mean()) / (rng_ if rng_ > 0 else 1.0)
+        ax.plot(th, r, lw=1.0)
+        ax.set_title(f"{key.upper()} {x.min():.4g}–{x.max():.4g}", fontsize=9)
+    return fig_to_png(fig)

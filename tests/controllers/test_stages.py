@@ -1,0 +1,70 @@
+import numpy as np
+
+from controllers.hierarchical import HierarchicalController
+from controllers.tasks import CircleTask
+from stages.identify import location_figures
+from stages.tracking import select_gains, select_smoothing, track
+
+PNG = b"\x89PNG"
+
+
+def test_avm_and_gains_tables(toy, toy_tables):
+    avm, gains = toy_tables["avm"], toy_tables["gains"]
+    assert avm["R"].shape == (30, 3, 6) and avm["q"].shape == (30, 3)
+    assert avm["converged"].all()
+    np.testing.assert_allclose(avm["R"], np.broadcast_to(toy.true_avm(0.003), (30, 3, 6)),
+                               atol=1e-14)
+    n = len(gains["kp"])
+    assert 40 <= n <= 40 * 11
+    for k in ("q", "qd", "kp", "kd", "kd_eff", "residual", "u", "t_ms"):
+        assert len(gains[k]) == n, k
+    assert np.all(gains["kp"] >= 0) and np.all(gains["kd"] >= 0)
+    figs = location_figures(avm=avm, gains=gains)
+    assert figs["fig_avm_locations"][:4] == PNG and figs["fig_gains_locations"][:4] == PNG
+
+
+def test_selection_and_track_stages(toy, toy_tables):
+    kw = dict(plant=toy, avm=toy_tables["avm"], gains=toy_tables["gains"],
+              equilibria=toy_tables["equilibria"])
+    task = CircleTask(plane="q1q3", radius_fraction=0.1, period=1.0, hold=0.1)
+    sg = select_gains(controller=HierarchicalController.preset("variable_avm"), task=task,
+                      kp=[1.9, 60.0], kd=[7.6, 100.0], trial_laps=0.5,
+                      rng=np.random.default_rng(0), **kw)
+    assert len(sg["table"]) == 4 and sg["best"]["kp"] == 60.0
+    assert sg["table"].loc[sg["table"]["rank"] == 1, "kp"].item() == 60.0
+    ss = select_smoothing(controller=HierarchicalController.preset("smoothed"), task=task,
+                          weights=[(1, 0, 0), (0.998, 0.0015, 0.0005)], selected_gains=sg,
+                          trial_laps=0.5, rng=np.random.default_rng(0), **kw)
+    assert set(ss["best"]) == {"alpha", "beta", "gamma"} and len(ss["table"]) == 2
+    out = track(controller=HierarchicalController.preset("passive"), task=task,
+                rng=np.random.default_rng(0), **kw)
+    for k in ("metrics", "timing", "params", "info", "t", "target", "fingertip", "velocity",
+              "activation", "velocity_command", "kp", "kd", "error", "scored", "mcap"):
+        assert k in out, k
+    assert out["mcap"][:5] == b"\x89MCAP"
+    from controllers.rollout import rollout_to_mcap
+    assert rollout_to_mcap(out) == out["mcap"]  # the stage output re-exports identically
+    for k in ("fig_trajectory", "fig_activations", "fig_gains_polar"):
+        assert out[k][:4] == PNG
+    assert out["metrics"]["avg_error_cm"] < 0.2
+    out2 = track(controller=HierarchicalController.preset("smoothed"), task=task,
+                 selected_gains=sg, selected_smoothing=ss, rng=np.random.default_rng(0),
+                 mcap=False, figures=False, **kw)
+    assert out2["params"]["kp"] == 60.0 and "mcap" not in out2
+
+
+def test_stage_outputs_encode_with_the_pipeline_serializer(toy, toy_tables):
+    import pytest
+
+    serialize = pytest.importorskip("pipeline.serialize")
+    task = CircleTask(plane="q1q2", radius_fraction=0.1, period=1.0, laps=0.5, hold=0.1)
+    kw = dict(plant=toy, avm=toy_tables["avm"], gains=toy_tables["gains"],
+              equilibria=toy_tables["equilibria"])
+    outs = [toy_tables["avm"], toy_tables["gains"],
+            location_figures(avm=toy_tables["avm"], gains=toy_tables["gains"]),
+            select_gains(controller=HierarchicalController(), task=task, kp=[30.0], kd=[100.0],
+                         **kw),
+            track(controller=HierarchicalController.preset("passive"), task=task, **kw)]
+    for out in outs:
+        kind, parts = serialize.encode(out)
+        assert kind == "dict" and parts
