@@ -1,0 +1,334 @@
+"""Sample designs in activation space, and the thesis's reaching test targets.
+
+Stage functions (see :mod:`stages.common` for the contract): pure, keyword-only, seeded by an
+explicit ``numpy.random.Generator``; no I/O, no global RNG.
+
+:func:`sample` draws an ``(n, dim)`` design in the box ``[lower, upper]`` (activation space,
+unitless; usually ``[0, 1]^m``). Every kind is built in the unit cube and mapped affinely onto
+the box, so distances used by ``maximin_lhs`` are in box-normalised units. Kinds:
+
+``grid``
+    Regular grid, vertices included (axis values ``linspace(0, 1, levels_j)``), returned in
+    sampling order = :func:`itertools.product` order (the last axis changes fastest), so
+    consecutive rows are neighbours in activation space -- :func:`test_targets` relies on that.
+    Per-axis counts: ``levels`` (an int for every axis, or one int per axis), or, if omitted,
+    ``ceil(n ** (1 / dim))`` on every axis. When the grid has more than ``n`` points, ``subset``
+    says which ``n`` are kept, always in product order: ``"first"`` keeps the first ``n`` (a
+    truncated sweep: the top of the first axis is missing), ``"even"`` keeps ``n`` evenly spaced
+    product-order indices (``round(linspace(0, size - 1, n))``: the whole box stays covered and
+    consecutive rows are at most two grid steps apart).
+
+    Thesis (§4.2): 39,000 samples "from a uniform grid" over 6 muscles. 39,000 is not a
+    6th power and the thesis gives no levels; with ``n = 39000`` and no ``levels`` we use
+    6 levels per axis (0, 0.2, …, 1; 6^6 = 46,656 points) and keep 39,000 of them
+    (``subset: even`` by default). A complete grid of about that size is ``levels:
+    [6, 6, 6, 6, 6, 5]`` with ``n = 38880``.
+``uniform``
+    Independent uniform random points (simple random sample).
+``stratified``
+    One uniform random point in each of ``n`` cells of a grid of ``levels`` (as for ``grid``,
+    default ``ceil(n ** (1 / dim))`` per axis) equal cells. If the grid has more than ``n``
+    cells, ``n`` distinct cells are drawn at random; rows follow the cells' product order.
+``lhs``
+    Plain random Latin hypercube: each column an independent random permutation of the ``n``
+    strata (the design of :class:`scipy.stats.qmc.LatinHypercube`, drawn from ``rng``).
+``maximin_lhs``
+    Maximin Latin hypercube (thesis ch. 3: 350 points in the 7-D activation space, "generated
+    with the maximin criterion", Joseph & Hung 2008). Best of ``n_starts`` random LHS by minimum
+    pairwise distance (what MATLAB's ``lhsdesign(..., 'criterion', 'maximin')`` does, with
+    ``n_starts = 5``), then ``n_iter`` greedy coordinate swaps within a column (Morris &
+    Mitchell 1995): a swap keeps the Latin property and is accepted when it lowers the
+    Morris–Mitchell criterion ``phi_p = (sum_{i<j} d_ij^-p)^(1/p)`` with ``p = 50``, a smooth
+    surrogate of ``-min d_ij`` that also counts how many pairs sit at the minimum. One row of
+    each tried swap is the row with the largest share of ``phi_p`` (an end of the closest
+    pair). Costs O(n * dim) per swap and O(n^2) memory.
+
+For ``lhs`` and ``maximin_lhs``, ``centered`` puts the points at the centres of their cells
+(values ``(k + 0.5) / n``) instead of uniformly inside them (the default, like MATLAB's
+``'smooth', 'on'`` and scipy's ``scramble=True``).
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from numbers import Integral
+from typing import Literal
+
+import numpy as np
+from scipy.spatial.distance import pdist
+
+Kind = Literal["grid", "uniform", "stratified", "lhs", "maximin_lhs"]
+KINDS: tuple[str, ...] = ("grid", "uniform", "stratified", "lhs", "maximin_lhs")
+
+#: Options that only some kinds read; passing one to another kind is an error (it would do nothing).
+_OPTIONS_OF: dict[str, frozenset[str]] = {
+    "grid": frozenset({"levels", "subset"}),
+    "uniform": frozenset(),
+    "stratified": frozenset({"levels"}),
+    "lhs": frozenset({"centered"}),
+    "maximin_lhs": frozenset({"centered", "n_starts", "n_iter"}),
+}
+
+_MAXIMIN_P = 50.0       # Morris–Mitchell exponent: large enough to act like maximin
+_MAXIMIN_MAX_N = 20_000  # the swap search keeps an (n, n) matrix
+
+
+# -- validation ---------------------------------------------------------------------------------
+def _check_int(name: str, value, low: int, high: int | None = None) -> int:
+    if isinstance(value, bool) or not isinstance(value, Integral):
+        raise TypeError(f"{name} must be an integer, got {value!r} ({type(value).__name__})")
+    value = int(value)
+    if value < low or (high is not None and value > high):
+        rng_txt = f">= {low}" if high is None else f"in [{low}, {high}]"
+        raise ValueError(f"{name} must be {rng_txt}, got {value}")
+    return value
+
+
+def _check_rng(rng) -> np.random.Generator:
+    if not isinstance(rng, np.random.Generator):
+        raise TypeError(
+            f"rng must be a numpy.random.Generator (e.g. numpy.random.default_rng(seed)), "
+            f"got {type(rng).__name__}")
+    return rng
+
+
+def _check_bounds(lower, upper, dim: int) -> tuple[np.ndarray, np.ndarray]:
+    lo = np.asarray(lower, dtype=float)
+    hi = np.asarray(upper, dtype=float)
+    try:
+        lo = np.broadcast_to(lo, (dim,)).copy()
+        hi = np.broadcast_to(hi, (dim,)).copy()
+    except ValueError:
+        raise ValueError(
+            f"lower and upper must be scalars or have {dim} entries (dim), got shapes "
+            f"{np.shape(lower)} and {np.shape(upper)}") from None
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+        raise ValueError("lower and upper must be finite")
+    if np.any(hi <= lo):
+        bad = np.flatnonzero(hi <= lo).tolist()
+        raise ValueError(f"upper must exceed lower on every axis; fails on axes {bad}")
+    return lo, hi
+
+
+def _grid_levels(n: int, dim: int, levels) -> tuple[int, ...]:
+    """Per-axis counts: the given ``levels`` (int or one per axis) or ceil(n^(1/dim))."""
+    if levels is None:
+        per_axis = max(1, round(n ** (1.0 / dim)))
+        while per_axis ** dim < n:  # robust integer ceil of the dim-th root
+            per_axis += 1
+        while per_axis > 1 and (per_axis - 1) ** dim >= n:
+            per_axis -= 1
+        return (per_axis,) * dim
+    if isinstance(levels, Integral) and not isinstance(levels, bool):
+        levels = [levels] * dim
+    if not isinstance(levels, Sequence) or isinstance(levels, str) or len(levels) != dim:
+        raise ValueError(f"levels must be an int or a list of {dim} ints (one per axis), "
+                         f"got {levels!r}")
+    out = tuple(_check_int(f"levels[{j}]", v, 1) for j, v in enumerate(levels))
+    size = math.prod(out)
+    if size < n:
+        raise ValueError(f"a grid with levels {list(out)} has {size} points, fewer than n={n}")
+    return out
+
+
+def _product_rows(levels: tuple[int, ...], flat: np.ndarray) -> np.ndarray:
+    """Grid multi-indices (len(flat), dim) of product-order positions ``flat``."""
+    return np.stack(np.unravel_index(flat, levels), axis=1)
+
+
+# -- kinds (all in the unit cube) ----------------------------------------------------------------
+def _grid(n: int, dim: int, levels, subset: str) -> np.ndarray:
+    lv = _grid_levels(n, dim, levels)
+    size = math.prod(lv)
+    if subset == "first":
+        flat = np.arange(n)
+    elif subset == "even":
+        flat = np.round(np.linspace(0, size - 1, n)).astype(np.int64) if n > 1 else np.zeros(1, np.int64)
+    else:
+        raise ValueError(f"subset must be one of ['first', 'even'], got {subset!r}")
+    idx = _product_rows(lv, flat)
+    denom = np.maximum(np.asarray(lv) - 1, 1)
+    # a single level sits in the middle of the axis
+    return np.where(np.asarray(lv) > 1, idx / denom, 0.5)
+
+
+def _stratified(n: int, dim: int, rng: np.random.Generator, levels) -> np.ndarray:
+    lv = _grid_levels(n, dim, levels)
+    size = math.prod(lv)
+    flat = np.arange(n) if size == n else np.sort(rng.choice(size, size=n, replace=False))
+    idx = _product_rows(lv, flat)
+    return (idx + rng.random((n, dim))) / np.asarray(lv)
+
+
+def _lhs(n: int, dim: int, rng: np.random.Generator, centered: bool) -> np.ndarray:
+    perms = rng.permuted(np.tile(np.arange(n), (dim, 1)), axis=1).T  # (n, dim)
+    jitter = 0.5 if centered else rng.random((n, dim))
+    return (perms + jitter) / n
+
+
+def _maximin_lhs(n: int, dim: int, rng: np.random.Generator, centered: bool, n_starts: int,
+                 n_iter: int) -> np.ndarray:
+    if n > _MAXIMIN_MAX_N:
+        raise ValueError(f"maximin_lhs keeps an (n, n) distance matrix; n={n} exceeds "
+                         f"{_MAXIMIN_MAX_N} -- use kind 'lhs' for designs this large")
+    starts = [_lhs(n, dim, rng, centered) for _ in range(n_starts)]
+    if n < 3 or n_iter == 0:
+        return max(starts, key=lambda x: pdist(x).min() if n > 1 else 0.0)
+    X = max(starts, key=lambda x: pdist(x).min()).copy()
+
+    p = _MAXIMIN_P
+    D = np.sqrt(((X[:, None, :] - X[None, :, :]) ** 2).sum(-1))
+    scale = D[np.triu_indices(n, 1)].min()
+    # E[i, j] = (d_ij / scale)^-p, 0 on the diagonal; row sums = each row's share of phi_p^p.
+    with np.errstate(divide="ignore", over="ignore"):
+        E = (D / scale) ** -p
+    np.fill_diagonal(E, 0.0)
+    E = np.minimum(E, 1e300)
+    share = E.sum(axis=1)
+    # Half of the tries move the worst row (greedy on the bottleneck), half a random row (so
+    # the search does not stall on a row that no swap can improve).
+    worst = rng.random(n_iter) < 0.5
+    firsts = rng.integers(0, n, size=n_iter)
+    others = rng.integers(0, n - 1, size=n_iter)
+    cols = rng.integers(0, dim, size=n_iter)
+    for t in range(n_iter):
+        i = int(np.argmax(share)) if worst[t] else int(firsts[t])
+        j = int(others[t])
+        j += j >= i  # any row but i
+        c = int(cols[t])
+        xi, xj = X[i].copy(), X[j].copy()
+        xi[c], xj[c] = X[j, c], X[i, c]
+        di = np.sqrt(((X - xi) ** 2).sum(axis=1))
+        dj = np.sqrt(((X - xj) ** 2).sum(axis=1))
+        di[j] = dj[i] = D[i, j]  # the pair's own distance does not change under the swap
+        di[i] = dj[j] = np.inf
+        with np.errstate(divide="ignore", over="ignore"):
+            ei = np.minimum((di / scale) ** -p, 1e300)
+            ej = np.minimum((dj / scale) ** -p, 1e300)
+        ei[i] = ej[j] = 0.0
+        # change of sum_{k<l} E_kl: only rows i and j change (their shared entry E_ij does not)
+        delta = (ei.sum() - E[i].sum()) + (ej.sum() - E[j].sum())
+        if delta < 0.0:
+            share += (ei - E[i]) + (ej - E[j])
+            share[i] = ei.sum()
+            share[j] = ej.sum()
+            X[i, c], X[j, c] = xi[c], xj[c]
+            di[i] = dj[j] = 0.0
+            D[i, :] = D[:, i] = di
+            D[j, :] = D[:, j] = dj
+            E[i, :] = E[:, i] = ei
+            E[j, :] = E[:, j] = ej
+    return X
+
+
+# -- stage functions -------------------------------------------------------------------------------
+def sample(*, kind: Kind, n: int, dim: int, rng: np.random.Generator,
+           lower: float | Sequence[float] = 0.0, upper: float | Sequence[float] = 1.0,
+           levels: int | Sequence[int] | None = None,
+           subset: Literal["first", "even"] | None = None,
+           centered: bool | None = None,
+           n_starts: int | None = None,
+           n_iter: int | None = None) -> np.ndarray:
+    """Draw an ``(n, dim)`` sample design in the box ``[lower, upper]`` (see module docstring).
+
+    Parameters
+    ----------
+    kind : {"grid", "uniform", "stratified", "lhs", "maximin_lhs"}
+    n : int >= 1 -- number of points (rows).
+    dim : int >= 1 -- number of inputs (e.g. muscles).
+    rng : numpy.random.Generator -- the only source of randomness (``grid`` draws nothing).
+    lower, upper : float or (dim,) floats -- box bounds, ``upper > lower`` on every axis.
+    levels : int or (dim,) ints, optional -- ``grid`` / ``stratified``: points (cells) per axis;
+        default ``ceil(n ** (1/dim))`` per axis. The grid must have at least ``n`` points.
+    subset : {"first", "even"}, optional -- ``grid``: which ``n`` points of a larger grid to
+        keep, in product order (default ``"even"``).
+    centered : bool, optional -- ``lhs`` / ``maximin_lhs``: points at cell centres (default False).
+    n_starts : int >= 1, optional -- ``maximin_lhs``: random LHS drawn, best kept (default 5).
+    n_iter : int >= 0, optional -- ``maximin_lhs``: coordinate swaps tried (default ``20 * n``).
+
+    Returns
+    -------
+    (n, dim) float array, rows in sampling order, every entry in ``[lower, upper]``.
+
+    Raises
+    ------
+    ValueError -- unknown ``kind``, non-positive ``n``/``dim``, bad bounds, an option that the
+        kind does not read, a grid smaller than ``n``.
+    TypeError -- non-integer counts, ``rng`` not a Generator.
+    """
+    if kind not in KINDS:
+        raise ValueError(f"unknown design kind {kind!r}; allowed kinds: {list(KINDS)}")
+    n = _check_int("n", n, 1)
+    dim = _check_int("dim", dim, 1)
+    rng = _check_rng(rng)
+    lo, hi = _check_bounds(lower, upper, dim)
+    given = {k for k, v in dict(levels=levels, subset=subset, centered=centered,
+                                 n_starts=n_starts, n_iter=n_iter).items() if v is not None}
+    unused = sorted(given - _OPTIONS_OF[kind])
+    if unused:
+        raise ValueError(f"design kind {kind!r} does not take option(s) {unused}; it takes "
+                         f"{sorted(_OPTIONS_OF[kind]) or 'none'}")
+    if centered is not None and not isinstance(centered, (bool, np.bool_)):
+        raise TypeError(f"centered must be a bool, got {centered!r}")
+
+    if kind == "grid":
+        U = _grid(n, dim, levels, "even" if subset is None else subset)
+    elif kind == "uniform":
+        U = rng.random((n, dim))
+    elif kind == "stratified":
+        U = _stratified(n, dim, rng, levels)
+    elif kind == "lhs":
+        U = _lhs(n, dim, rng, bool(centered))
+    else:
+        U = _maximin_lhs(n, dim, rng, bool(centered),
+                         _check_int("n_starts", 5 if n_starts is None else n_starts, 1),
+                         _check_int("n_iter", 20 * n if n_iter is None else n_iter, 0))
+    return np.clip(lo + (hi - lo) * U, lo, hi)
+
+
+def test_targets(*, q, n: int, rng: np.random.Generator, window: int = 4,
+                 replace: bool = False) -> dict[str, np.ndarray]:
+    """Reaching test targets as in the thesis (§4.2).
+
+    Each target is the mean of a random training configuration and the ``window - 1``
+    configurations that follow it in sampling order (thesis: the three that follow, 500 targets).
+    Consecutive design points are close in activation space (grid order), so the mean is likely
+    reachable even though the configuration space is not convex.
+
+    Parameters
+    ----------
+    q : (N, d) array -- training configurations in sampling order (e.g. fingertip positions, m).
+    n : int >= 1 -- number of targets.
+    rng : numpy.random.Generator
+    window : int >= 1 -- configurations averaged per target (thesis: 4).
+    replace : bool -- draw start indices with replacement (default False: distinct starts, which
+        needs ``n <= N - window + 1``).
+
+    Returns
+    -------
+    dict with ``"q"``: (n, d) float targets (units of ``q``) and ``"start"``: (n,) int64 start
+    indices ``i`` (target = ``q[i : i + window].mean(0)``, ``i + window - 1 < N``), in draw order.
+    """
+    q = np.asarray(q, dtype=float)
+    if q.ndim != 2:
+        raise ValueError(f"q must be a 2-D (N, d) array of configurations, got shape {q.shape}")
+    if not np.all(np.isfinite(q)):
+        raise ValueError("q contains NaN or Inf; drop failed samples first")
+    n = _check_int("n", n, 1)
+    window = _check_int("window", window, 1)
+    rng = _check_rng(rng)
+    n_starts = q.shape[0] - window + 1
+    if n_starts < 1:
+        raise ValueError(f"q has {q.shape[0]} rows; need at least window={window}")
+    if not replace and n > n_starts:
+        raise ValueError(f"cannot draw n={n} distinct start indices from {n_starts} "
+                         f"(N={q.shape[0]}, window={window}); pass replace=True or lower n")
+    start = rng.choice(n_starts, size=n, replace=bool(replace)).astype(np.int64)
+    targets = q[start[:, None] + np.arange(window)].mean(axis=1)
+    return {"q": targets, "start": start}
+
+
+test_targets.__test__ = False  # its name starts with "test_": tell pytest it is not a test
+
+
+__all__ = ["KINDS", "Kind", "sample", "test_targets"]
