@@ -6,6 +6,8 @@ defaults:
   - scale: quick
   - pipeline: reaching
   - executor: local
+  - controller: null
+  - task: null
   - _self_
   - experiment: null
 

@@ -136,13 +136,23 @@ def _merge_with(spec: Any, stage: str) -> dict[str, Any]:
 
 
 def _set_path(d: dict[str, Any], path: str, value: Any, stage: str) -> None:
+    """Set ``a.b.0.c`` inside nested dicts/lists (list items by index)."""
     parts = path.split(".")
-    cur = d
+    cur: Any = d
     for p in parts[:-1]:
-        if not isinstance(cur.get(p), dict):
+        if isinstance(cur, list) and p.isdigit() and int(p) < len(cur):
+            cur = cur[int(p)]
+        elif isinstance(cur, dict) and isinstance(cur.get(p), (dict, list)):
+            cur = cur[p]
+        else:
             raise GraphError(f"stage {stage!r}: foreach param {path!r} does not name a config entry")
-        cur = cur[p]
-    cur[parts[-1]] = copy.deepcopy(value)
+    last = parts[-1]
+    if isinstance(cur, list):
+        if not (last.isdigit() and int(last) < len(cur)):
+            raise GraphError(f"stage {stage!r}: foreach param {path!r} does not name a config entry")
+        cur[int(last)] = copy.deepcopy(value)
+    else:
+        cur[last] = copy.deepcopy(value)
 
 
 def _fmt(v: Any) -> str:
@@ -255,7 +265,13 @@ class Graph:
                 vs = []
                 for val, lab in zip(fe["values"], labels):
                     p = copy.deepcopy(params)
-                    _set_path(p, fe["param"], val, base)
+                    if fe.get("merge"):   # each value is a mapping of overrides inside `param`
+                        if not isinstance(val, dict):
+                            raise GraphError(f"stage {base!r}: foreach with merge needs mapping values")
+                        for k, v in val.items():
+                            _set_path(p, f"{fe['param']}.{k}", v, base)
+                    else:
+                        _set_path(p, fe["param"], val, base)
                     name = f"{base}[{label_key}={lab}]"
                     nodes[name] = Node(name=name, base=base, params=p,
                                        inputs={kw: [variants[u][0][1]] for kw, u in inputs.items()},

@@ -1,6 +1,7 @@
 """Report stage: comparison tables (ours beside the thesis's) from evaluated results."""
 from __future__ import annotations
 
+import re
 from typing import Any
 
 import pandas as pd
@@ -234,3 +235,41 @@ def _has_tabulate() -> bool:
     import importlib.util
 
     return importlib.util.find_spec("tabulate") is not None
+
+
+def tracking_table(*, results: list, labels: list[dict] | None = None, locations: dict | None = None,
+                   selected_gains: dict | None = None, selected_smoothing: dict | None = None,
+                   thesis: dict | None = None, plane: str = "q1q2") -> dict:
+    """Tables 5.1 / 5.2: one row per controller, figures, MCAP rollouts, the automatic choices."""
+    base = table(results=results, labels=labels,
+                 columns=["avg_error_cm", "max_error_cm", "smoothness", "mean_activation",
+                          "real_time_factor", "diverged"], thesis=thesis)
+    out: dict[str, Any] = {"table": base["table"]}
+    res = _as_list(results)
+    labels = labels or [{"controller": str(i)} for i in range(len(res))]
+    for lab, r in zip(labels, res):
+        name = re.sub(r"\W+", "_", str(next(iter(lab.values())))).strip("_")
+        for k in ("fig_trajectory", "fig_activations", "fig_gains_polar"):
+            if isinstance(r.get(k), (bytes, bytearray)):
+                out[f"{name}_{k[4:]}"] = r[k]
+        if isinstance(r.get("mcap"), (bytes, bytearray)):
+            out[f"{name}_rollout"] = r["mcap"]
+    for k, v in (locations or {}).items():
+        if isinstance(v, (bytes, bytearray)):
+            out[k[4:] if k.startswith("fig_") else k] = v
+    notes = []
+    if selected_gains:
+        b = selected_gains.get("best", {})
+        notes.append(f"Automatic gain selection (§5.1.1) chose kp={b.get('kp')}, kd={b.get('kd')} "
+                     f"(kd before ×Δt/2) from {len(selected_gains.get('table', []))} candidates; "
+                     "the thesis chose kp=1.9, kd=7.6.")
+        if isinstance(selected_gains.get("table"), pd.DataFrame):
+            out["table_gain_selection"] = selected_gains["table"]
+    if selected_smoothing:
+        b = selected_smoothing.get("best", {})
+        notes.append(f"Automatic smoothing selection (§5.3.1) chose α={b.get('alpha')}, β={b.get('beta')}, "
+                     f"γ={b.get('gamma')}; the thesis chose 0.984, 0.014, 0.002.")
+        if isinstance(selected_smoothing.get("table"), pd.DataFrame):
+            out["table_smoothing_selection"] = selected_smoothing["table"]
+    out["notes"] = notes
+    return out

@@ -104,7 +104,8 @@ def track(*, plant, controller, task, avm: dict, gains: dict | None = None,
     """Closed-loop tracking of ``task`` by ``controller`` on ``plant`` (Tables 5.1 / 5.2).
 
     ``selected_gains`` / ``selected_smoothing`` (outputs of the selection stages) override the
-    controller's kp, kd / alpha, beta, gamma when given.
+    controller's kp, kd / alpha, beta, gamma when given; the smoothing only for controllers whose
+    own weights are not (1, 0, 0) (the thesis's smoothed, gain-scheduled and passive controllers).
 
     Returns
     -------
@@ -117,7 +118,10 @@ def track(*, plant, controller, task, avm: dict, gains: dict | None = None,
     (T, d) m/s, ``kp``, ``kd`` (T,), ``error`` (T,) m, ``scored`` (T,) bool; ``mcap`` (bytes)
     and PNG bytes ``fig_trajectory``, ``fig_activations``, ``fig_gains_polar`` when enabled.
     """
-    params = {**controller.get_params(), **_best(selected_gains), **_best(selected_smoothing)}
+    own = controller.get_params()
+    smoothing_on = (own["alpha"], own["beta"], own["gamma"]) != (1.0, 0.0, 0.0)
+    # the selected smoothing replaces the preset's weights only where the preset smooths at all
+    params = {**own, **_best(selected_gains), **(_best(selected_smoothing) if smoothing_on else {})}
     ctrl = type(controller)(**params).attach(**_tables(plant, avm, gains, equilibria))
     traj = task.trajectory(equilibria)
     with progress(total=1, desc=f"track {traj.name}") as bar:

@@ -3,3 +3,6 @@ name: thesis
 n_train: 39000
 n_test: 500
 chunk: 2000      # rows per cached simulate chunk
+avm_locations: 154
+gains_lhs: 500
+gains_extra: 100

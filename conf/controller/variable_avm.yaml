@@ -1,0 +1,14 @@
+# Thesis §5.2: configuration-dependent AVM (IDW mean of the 3 nearest of the AVM table).
+_target_: controllers.hierarchical.HierarchicalController
+avm: variable
+avm_k: 3
+gains: fixed
+kp: 1.9          # the thesis's selected baseline gains; the pipeline's select_gains stage overrides them
+kd: 7.6          # thesis convention: before x dt/2
+gains_k: 30
+gains_scale: 1.0
+passive: false
+alpha: 1.0
+beta: 0.0
+gamma: 0.0
+dt: 0.003

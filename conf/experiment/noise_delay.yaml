@@ -1,0 +1,36 @@
+# @package _global_
+# Beyond the thesis (its §6.2): how the full controller (passive) degrades with sensory noise
+# (cm, Gaussian on the observed fingertip), sensory delay (ms) and motor noise (Gaussian on the
+# activations), on the 3-D circle. Identification and selection are shared with table_5_2.
+defaults:
+  - /controller@params.controllers.baseline: baseline
+  - /controller@params.controllers.smoothed: smoothed
+  - /controller@params.controllers.passive: passive
+  - override /plant: finger
+  - override /design: grid
+  - override /task: circle_3d
+  - override /pipeline: tracking_disturbance
+
+name: noise_delay
+params:
+  dt: 0.003
+  durations_ms: [50, 100, 200, 300, 400, 600, 800, 1000, 1300, 1600, 2000]
+  select:
+    kp: [1.9, 10, 30, 100, 300]
+    kd: [7.6, 30, 100, 300]
+    weights: [[1.0, 0.0, 0.0], [0.984, 0.014, 0.002], [0.998, 0.0015, 0.0005], [0.9995, 0.0004, 0.0001]]
+    trial_laps: 0.5
+  disturbances:
+    - {sensory_noise_cm: 0.0, sensory_delay_ms: 0.0, motor_noise: 0.0}
+    - {sensory_noise_cm: 0.01}
+    - {sensory_noise_cm: 0.05}
+    - {sensory_noise_cm: 0.1}
+    - {sensory_delay_ms: 3.0}
+    - {sensory_delay_ms: 9.0}
+    - {sensory_delay_ms: 30.0}
+    - {motor_noise: 0.01}
+    - {motor_noise: 0.05}
+    - {motor_noise: 0.1}
+  disturbance_labels: [none, noise 0.01 cm, noise 0.05 cm, noise 0.1 cm, delay 3 ms, delay 9 ms, delay 30 ms,
+                       motor 0.01, motor 0.05, motor 0.1]
+  thesis: {}

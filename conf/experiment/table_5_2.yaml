@@ -1,0 +1,28 @@
+# @package _global_
+# Thesis table 5.2: tracing a circle in free space (3-D, q1q3 plane), five controllers.
+defaults:
+  - /controller@params.controllers.baseline: baseline
+  - /controller@params.controllers.variable_avm: variable_avm
+  - /controller@params.controllers.smoothed: smoothed
+  - /controller@params.controllers.gain_scheduled: gain_scheduled
+  - /controller@params.controllers.passive: passive
+  - override /plant: finger
+  - override /design: grid
+  - override /task: circle_3d
+  - override /pipeline: tracking
+
+name: table_5_2
+params:
+  dt: 0.003
+  durations_ms: [50, 100, 200, 300, 400, 600, 800, 1000, 1300, 1600, 2000]
+  select:                       # §5.1.1 / §5.3.1 automatic selection on a half-lap trial
+    kp: [1.9, 10, 30, 100, 300]
+    kd: [7.6, 30, 100, 300]
+    weights: [[1.0, 0.0, 0.0], [0.984, 0.014, 0.002], [0.998, 0.0015, 0.0005], [0.9995, 0.0004, 0.0001]]
+    trial_laps: 0.5
+  thesis:
+    baseline: {avg_error_cm: 0.168, max_error_cm: 0.549}
+    variable_avm: {avg_error_cm: 0.0849, max_error_cm: 0.280}
+    smoothed: {avg_error_cm: 0.0621, max_error_cm: 0.306}
+    gain_scheduled: {avg_error_cm: 0.0378, max_error_cm: 0.215}
+    passive: {avg_error_cm: 0.0296, max_error_cm: 0.160}

@@ -1,0 +1,48 @@
+# Beyond the thesis (§6.2): the full (passive) controller under sensory noise, sensory delay and motor noise.
+# Same identification and selection stages as tracking.yaml (shared keys); the track stage fans out over disturbances.
+name: tracking_disturbance
+report: report
+stages:
+  train_design:          # the equilibrium pairs (shared with chapter 4 when the plant is the same)
+    run: stages.design.sample
+    with: ["${design}", {n: "${scale.n_train}", dim: "${plant._muscles_}"}]
+  train_data:
+    run: stages.simulate.equilibria
+    inputs: {design: train_design}
+    with: {plant: "${plant}"}
+    shard: {input: design, size: "${scale.chunk}"}
+  avm:
+    run: stages.identify.avm_table
+    with: {plant: "${plant}", n_locations: "${scale.avm_locations}", dt: "${params.dt}"}
+  gains:
+    run: stages.identify.gains_table
+    inputs: {avm: avm}
+    with: {plant: "${plant}", n_lhs: "${scale.gains_lhs}", n_extra: "${scale.gains_extra}",
+           durations_ms: "${params.durations_ms}", dt: "${params.dt}"}
+  locations:
+    run: stages.identify.location_figures
+    inputs: {avm: avm, gains: gains}
+  select_gains:
+    run: stages.tracking.select_gains
+    inputs: {avm: avm, gains: gains, equilibria: train_data}
+    with: {plant: "${plant}", controller: "${params.controllers.baseline}", task: "${task}",
+           kp: "${params.select.kp}", kd: "${params.select.kd}", trial_laps: "${params.select.trial_laps}"}
+  select_smoothing:
+    run: stages.tracking.select_smoothing
+    inputs: {avm: avm, gains: gains, equilibria: train_data, selected_gains: select_gains}
+    with: {plant: "${plant}", controller: "${params.controllers.smoothed}", task: "${task}",
+           weights: "${params.select.weights}", trial_laps: "${params.select.trial_laps}"}
+  track:
+    run: stages.tracking.track
+    inputs: {avm: avm, gains: gains, equilibria: train_data, selected_gains: select_gains,
+             selected_smoothing: select_smoothing}
+    with: {plant: "${plant}", task: "${task}", controller: "${params.controllers.passive}"}
+    foreach: {param: task, merge: true, values: "${params.disturbances}", labels: "${params.disturbance_labels}",
+              label: disturbance}
+  report:
+    run: stages.report.tracking_table
+    inputs: {results: track, locations: locations, selected_gains: select_gains,
+             selected_smoothing: select_smoothing}
+    gather: true
+    allow_nonfinite: true
+    with: {thesis: "${params.thesis}", plane: "${task.plane}"}

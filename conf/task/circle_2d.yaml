@@ -1,0 +1,16 @@
+# The thesis's 2-D task: a circle in the q1q2 plane, fingertip held on the tablet (plant=finger_tablet).
+# Radius and period are not given by the thesis: centre = workspace centre (median of the
+# equilibria), radius = 15 % of the smaller 5-95 % workspace extent of the plane's axes, 2 s per lap.
+_target_: controllers.tasks.CircleTask
+plane: q1q2
+centre: null
+radius: null
+radius_fraction: 0.15
+period: 2.0
+laps: 1.0
+phase: 0.0
+dt: 0.003
+hold: 0.3
+sensory_noise_cm: 0.0
+sensory_delay_ms: 0.0
+motor_noise: 0.0

@@ -1,0 +1,341 @@
+"""Chapter-3 stages (mid-face skin): pose range, forward/inverse kriging, boundary cases, local
+search, figures. Pure functions under the contract of stages/common.py.
+
+Poses travel flattened: (n, 326) arrays in (x0, y0, x1, y1, …) order, atlas units (face ≈ 1 wide).
+Errors are the thesis's relative per-point errors (eqs. 3.8–3.10, plants/face/metrics.py).
+"""
+from __future__ import annotations
+
+import itertools
+import time
+from typing import Literal
+
+import numpy as np
+import pandas as pd
+from sklearn.base import clone
+
+from plants.face.metrics import activation_error, moving_mask, point_range, pose_errors
+from stages.common import fig_to_png, null_progress
+
+
+# -- data ---------------------------------------------------------------------------------------
+def uniform_activations(*, n_samples: int, rng: np.random.Generator, n_muscles: int = 7) -> np.ndarray:
+    """(n_samples, n_muscles) i.i.d. uniform activations in [0, 1] (the thesis's random test sets)."""
+    return rng.uniform(0.0, 1.0, size=(int(n_samples), int(n_muscles)))
+
+
+def _poses(plant, U: np.ndarray, progress, desc: str, chunk: int = 100) -> tuple[np.ndarray, np.ndarray]:
+    U = np.asarray(U, dtype=float)
+    if U.ndim != 2 or U.shape[1] != len(plant.muscles):
+        raise ValueError(f"activations must have shape (n, {len(plant.muscles)}), got {U.shape}")
+    out = np.empty((len(U), len(plant.config_names)))
+    iters = np.zeros(len(U), dtype=np.int64)
+    with progress(total=len(U), desc=desc) as bar:
+        for i in range(0, len(U), chunk):
+            eq = plant.settle_batch(U[i:i + chunk])
+            out[i:i + len(eq.q)] = eq.q
+            iters[i:i + len(eq.q)] = eq.steps
+            bar.update(len(eq.q))
+    return out, iters
+
+
+def pose_range(*, plant, n_samples: int, rng: np.random.Generator, threshold: float = 0.05,
+               progress=null_progress) -> dict:
+    """Per-point range r(p_i) from ``n_samples`` uniform random activations (thesis: 500,000).
+
+    Returns ``range`` (163,) atlas units, ``moving`` (163,) bool (r > threshold), ``n_moving``,
+    ``threshold``, ``n_samples``, ``wall_s``.
+    """
+    t0 = time.perf_counter()
+    U = uniform_activations(n_samples=n_samples, rng=rng, n_muscles=len(plant.muscles))
+    P, _ = _poses(plant, U, progress, "pose range")
+    r = point_range(P)
+    mask = moving_mask(r, threshold)
+    return {"range": r, "moving": mask, "n_moving": int(mask.sum()), "threshold": float(threshold),
+            "n_samples": int(n_samples), "wall_s": time.perf_counter() - t0}
+
+
+def forward_data(*, plant, design: np.ndarray, progress=null_progress) -> dict:
+    """Poses of a design (n, 7) in [0, 1]: ``U`` (n, 7), ``poses`` (n, 326), ``newton_iters`` (n,),
+    ``wall_s``."""
+    t0 = time.perf_counter()
+    U = np.clip(np.asarray(design, dtype=float), 0.0, 1.0)
+    P, iters = _poses(plant, U, progress, "face poses")
+    return {"U": U, "poses": P, "newton_iters": iters, "wall_s": time.perf_counter() - t0}
+
+
+def boundary_poses(*, plant) -> dict:
+    """The 28 boundary cases of §3.2.3: 7 single-muscle and 21 two-muscle full activations.
+
+    Returns ``U`` (28, 7), ``poses`` (28, 326), ``labels`` (list of "m" or "m1+m2").
+    """
+    m = len(plant.muscles)
+    rows, labels = [], []
+    for k in (1, 2):
+        for combo in itertools.combinations(range(m), k):
+            u = np.zeros(m)
+            u[list(combo)] = 1.0
+            rows.append(u)
+            labels.append("+".join(plant.muscles[i] for i in combo))
+    U = np.array(rows)
+    P, _ = _poses(plant, U, null_progress, "boundary poses")
+    return {"U": U, "poses": P, "labels": labels}
+
+
+# -- forward model ------------------------------------------------------------------------------
+def fit_forward(*, train: dict, learner) -> dict:
+    """Fit a clone of ``learner`` on U (n, 7) → poses (n, 326).
+
+    Returns ``model``, ``build_time_s``, ``n_train``."""
+    est = clone(learner)
+    t0 = time.perf_counter()
+    est.fit(np.asarray(train["U"]), np.asarray(train["poses"]))
+    return {"model": est, "build_time_s": time.perf_counter() - t0, "n_train": int(len(train["U"]))}
+
+
+def evaluate_forward(*, model, test: dict, pose_range: dict, method: str = "") -> dict:
+    """Forward prediction errors on a test set (table 3.1).
+
+    Returns ``table`` (one row: method, avg_pose_error, max_pose_error, predict_time_s, n_test;
+    errors are means over the test poses) and ``per_case`` (avg/max error per test pose) and
+    ``predicted`` (n_test, 326).
+    """
+    est = model["model"] if isinstance(model, dict) else model
+    t0 = time.perf_counter()
+    P_hat = np.asarray(est.predict(np.asarray(test["U"])))
+    dt = time.perf_counter() - t0
+    a, mx = pose_errors(P_hat, np.asarray(test["poses"]), pose_range["range"], pose_range["moving"])
+    table = pd.DataFrame([{"method": method, "avg_pose_error": float(a.mean()),
+                           "max_pose_error": float(mx.mean()), "predict_time_s": dt,
+                           "n_test": int(len(a))}])
+    return {"table": table, "per_case": pd.DataFrame({"avg_pose_error": a, "max_pose_error": mx}),
+            "predicted": P_hat}
+
+
+# -- inverse model ------------------------------------------------------------------------------
+def _moving_inputs(poses: np.ndarray, moving: np.ndarray) -> np.ndarray:
+    P = np.asarray(poses, dtype=float).reshape(len(poses), -1, 2)
+    return P[:, np.asarray(moving, bool)].reshape(len(poses), -1)
+
+
+def fit_inverse(*, train: dict, learner, pose_range: dict) -> dict:
+    """Fit a clone of ``learner`` on the moving points' coordinates (n, 2·n_moving) → U (n, 7).
+
+    The thesis's inverse model (§3.2.3) is a KrigingRegressor with input_scaling="minmax",
+    theta_mode="shared", output_params="per_output", clip=(0, 1). Returns ``model``,
+    ``build_time_s``, ``n_train``, ``moving`` (the mask used)."""
+    moving = np.asarray(pose_range["moving"], bool)
+    X = _moving_inputs(train["poses"], moving)
+    est = clone(learner)
+    t0 = time.perf_counter()
+    est.fit(X, np.asarray(train["U"]))
+    return {"model": est, "build_time_s": time.perf_counter() - t0, "n_train": int(len(X)),
+            "moving": moving}
+
+
+def predict_inverse(inverse_model: dict, poses: np.ndarray) -> np.ndarray:
+    """Activations (n, 7) in [0, 1] for target poses (n, 326) with a fit_inverse output."""
+    X = _moving_inputs(poses, inverse_model["moving"])
+    return np.clip(np.asarray(inverse_model["model"].predict(X)).reshape(len(X), -1), 0.0, 1.0)
+
+
+def evaluate_inverse(*, inverse_model: dict, plant, targets: dict, pose_range: dict,
+                     method: str = "regression only", progress=null_progress) -> dict:
+    """Inverse prediction on targets (``U`` (n,7), ``poses`` (n,326)): predict û, clamp to [0,1],
+    re-simulate, compare poses (and activations).
+
+    Returns ``table`` (one row: method, activation_error, avg_pose_error, max_pose_error,
+    predict_time_s, n_test — means over targets), ``per_case`` (per target, with u_hat_* columns)
+    and ``u_hat`` (n, 7).
+    """
+    t0 = time.perf_counter()
+    u_hat = predict_inverse(inverse_model, targets["poses"])
+    dt = time.perf_counter() - t0
+    P_hat, _ = _poses(plant, u_hat, progress, "inverse poses")
+    a, mx = pose_errors(P_hat, np.asarray(targets["poses"]), pose_range["range"], pose_range["moving"])
+    ae = activation_error(u_hat, np.asarray(targets["U"]))
+    per = pd.DataFrame({"activation_error": ae, "avg_pose_error": a, "max_pose_error": mx})
+    if "labels" in targets:
+        per.insert(0, "case", list(targets["labels"]))
+    for j, name in enumerate(plant.muscles):
+        per[f"u_hat_{name}"] = u_hat[:, j]
+    table = pd.DataFrame([{"method": method, "activation_error": float(ae.mean()),
+                           "avg_pose_error": float(a.mean()), "max_pose_error": float(mx.mean()),
+                           "predict_time_s": dt, "n_test": int(len(a))}])
+    return {"table": table, "per_case": per, "u_hat": u_hat}
+
+
+# -- local search -------------------------------------------------------------------------------
+def local_search(*, plant, targets: dict, pose_range: dict, rng: np.random.Generator,
+                 starts: Literal["random", "kriging"] = "random", inverse_model: dict | None = None,
+                 controller=None, exact_tol: float = 1e-2, max_cases: int | None = None,
+                 progress=null_progress) -> dict:
+    """Algorithm 1 on each target pose (table 3.2 rows 2 and 3).
+
+    Parameters
+    ----------
+    targets : dict with ``U`` (n, 7), ``poses`` (n, 326), optional ``labels``.
+    starts : "random" (uniform u0 from ``rng``) or "kriging" (u0 = clamped inverse prediction).
+    inverse_model : fit_inverse output, required for starts="kriging".
+    controller : a controllers.local_search.KohlStoneLocalSearch (None → thesis defaults).
+    exact_tol : a case "converged exactly" when max_j |û_j − u_j| < exact_tol.
+    max_cases : evaluate only the first max_cases targets (quick runs).
+
+    Returns ``table`` (one row per case: case, start, activation_error, avg_pose_error,
+    max_pose_error, value, iterations, evaluations, wall_s, exact, stopped_by, u0_*, u_hat_*),
+    ``summary`` (one row of means: method, activation_error, avg_pose_error, max_pose_error,
+    iterations, evaluations, wall_s, n_exact, n_cases) and ``histories`` (dict of per-case lists:
+    value, activation_error per iteration — thesis Fig. 3.6).
+    """
+    from controllers.local_search import KohlStoneLocalSearch
+
+    ctrl = controller if controller is not None else KohlStoneLocalSearch()
+    U_true = np.asarray(targets["U"], dtype=float)
+    P_true = np.asarray(targets["poses"], dtype=float)
+    n = len(U_true) if max_cases is None else min(int(max_cases), len(U_true))
+    labels = list(targets.get("labels", [str(i) for i in range(len(U_true))]))
+    r, moving = pose_range["range"], pose_range["moving"]
+    if starts == "kriging":
+        if inverse_model is None:
+            raise ValueError("starts='kriging' needs inverse_model (a fit_inverse output)")
+        U0 = predict_inverse(inverse_model, P_true[:n])
+    elif starts == "random":
+        U0 = rng.uniform(0.0, 1.0, size=(n, U_true.shape[1]))
+    else:
+        raise ValueError(f"starts must be 'random' or 'kriging', got {starts!r}")
+    rows, hv, ha = [], [], []
+
+    def pose_fn(u):
+        return plant.pose(u)
+
+    def pose_batch_fn(W):
+        return plant.pose_batch(W)
+
+    with progress(total=n, desc=f"local search ({starts})") as bar:
+        for i in range(n):
+            target = P_true[i]
+
+            def error_fn(pose, target=target):
+                a, m = pose_errors(pose, target, r, moving)
+                return float(a), float(m)
+
+            res = ctrl.run(U0[i], pose_fn=pose_fn, error_fn=error_fn, rng=rng,
+                           pose_batch_fn=pose_batch_fn)
+            a, m = error_fn(plant.pose(res.u))
+            ae = float(activation_error(res.u, U_true[i]))
+            row = {"case": labels[i], "start": starts, "activation_error": ae,
+                   "avg_pose_error": a, "max_pose_error": m, "value": res.value,
+                   "iterations": res.iterations, "evaluations": res.evaluations,
+                   "wall_s": res.wall_s,
+                   "exact": bool(np.max(np.abs(res.u - U_true[i])) < exact_tol),
+                   "stopped_by": res.stopped_by}
+            for j, name in enumerate(plant.muscles):
+                row[f"u0_{name}"] = float(U0[i, j])
+            for j, name in enumerate(plant.muscles):
+                row[f"u_hat_{name}"] = float(res.u[j])
+            rows.append(row)
+            hv.append(res.value_history.tolist())
+            ha.append(activation_error(res.u_history, U_true[i][None]).tolist())
+            bar.update(1)
+    table = pd.DataFrame(rows)
+    summary = pd.DataFrame([{
+        "method": f"local search ({starts} starts)",
+        "activation_error": float(table["activation_error"].mean()),
+        "avg_pose_error": float(table["avg_pose_error"].mean()),
+        "max_pose_error": float(table["max_pose_error"].mean()),
+        "iterations": float(table["iterations"].mean()),
+        "evaluations": float(table["evaluations"].mean()),
+        "wall_s": float(table["wall_s"].mean()),
+        "n_exact": int(table["exact"].sum()), "n_cases": int(n)}])
+    return {"table": table, "summary": summary,
+            "histories": {"value": hv, "activation_error": ha, "case": labels[:n]}}
+
+
+# -- figures ------------------------------------------------------------------------------------
+_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2")
+
+
+def _draw_mesh(ax, plant, pos: np.ndarray, *, colour="k", lw=0.5, regions=False, alpha=0.55):
+    from matplotlib.collections import PolyCollection
+    from matplotlib.patches import Patch
+
+    mesh = plant.mesh
+    tri = pos.reshape(-1, 2)[mesh.tris]
+    if regions:
+        fc = [(_COLOURS[k] if k >= 0 else "white") for k in mesh.tri_muscle]
+        ax.add_collection(PolyCollection(tri, facecolors=fc, edgecolors="0.3", linewidths=lw,
+                                         alpha=alpha))
+        ax.legend(handles=[Patch(color=_COLOURS[k], label=name, alpha=alpha)
+                           for k, name in enumerate(plant.muscles)],
+                  loc="upper center", bbox_to_anchor=(0.5, -0.05), ncol=4, fontsize=7, frameon=False)
+    else:
+        ax.add_collection(PolyCollection(tri, facecolors="none", edgecolors=colour, linewidths=lw))
+    ax.set_aspect("equal")
+    ax.set_xlim(-0.53, 0.53)
+    ax.set_ylim(-0.29, 0.39)
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
+def figures(*, plant, pose_range: dict | None = None) -> dict:
+    """Fig. 3.1 (mesh with muscle sheets, fixed nodes) and, with a pose range, Fig. 3.3 (moving
+    points sized by range). Returns PNG bytes ``fig_face_mesh`` and ``fig_moving_points``."""
+    import matplotlib.pyplot as plt
+
+    out = {}
+    rest = plant.rest_pose.ravel()
+    nodes = plant.mesh.nodes
+    fig, ax = plt.subplots(figsize=(7, 4.6))
+    _draw_mesh(ax, plant, rest, regions=True)
+    ax.plot(*nodes[plant.mesh.fixed].T, "ks", ms=2.5, label="fixed")
+    ax.set_title(f"face mesh: {len(nodes)} nodes, {len(plant.mesh.tris)} triangles (■ fixed)")
+    out["fig_face_mesh"] = fig_to_png(fig)
+    if pose_range is not None:
+        r, mv = np.asarray(pose_range["range"]), np.asarray(pose_range["moving"], bool)
+        fig, ax = plt.subplots(figsize=(7, 4.6))
+        _draw_mesh(ax, plant, rest, regions=True, alpha=0.3)
+        ax.scatter(*nodes[mv].T, s=300 * r[mv] / max(r.max(), 1e-12), facecolors="none",
+                   edgecolors="k", linewidths=0.8)
+        ax.set_title(f"{int(mv.sum())} moving points (r > {pose_range.get('threshold', 0.05)}), "
+                     "circle size ∝ range")
+        out["fig_moving_points"] = fig_to_png(fig)
+    return out
+
+
+def pose_overlay_figure(*, plant, target: np.ndarray, predicted: np.ndarray, title: str = "") -> dict:
+    """Target (black) vs predicted (red) pose overlay (Figs. 3.4, 3.5). Returns ``fig_pose_overlay``."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.6))
+    _draw_mesh(ax, plant, np.asarray(target, float), colour="k", lw=0.8)
+    _draw_mesh(ax, plant, np.asarray(predicted, float), colour="r", lw=0.6)
+    ax.set_title(title or "target (black) vs predicted (red)")
+    return {"fig_pose_overlay": fig_to_png(fig)}
+
+
+def forward_example_figure(*, plant, test: dict, evaluation: dict, index: int | None = None,
+                           method: str = "") -> dict:
+    """Fig. 3.4: one test pose (default: the median-error case) vs its forward prediction."""
+    per = evaluation["per_case"]
+    i = int(np.argsort(per["avg_pose_error"].to_numpy())[len(per) // 2]) if index is None else index
+    a, m = per["avg_pose_error"].iloc[i], per["max_pose_error"].iloc[i]
+    return pose_overlay_figure(plant=plant, target=np.asarray(test["poses"])[i],
+                               predicted=np.asarray(evaluation["predicted"])[i],
+                               title=f"{method} forward prediction: avg {a:.4f}, max {m:.4f}")
+
+
+def local_search_history_figure(*, search: dict, case: int = 0) -> dict:
+    """Fig. 3.6: activation error and −V per iteration for one case. Returns ``fig_local_search``."""
+    import matplotlib.pyplot as plt
+
+    h = search["histories"]
+    fig, axs = plt.subplots(1, 2, figsize=(9, 3.2))
+    axs[0].plot(h["activation_error"][case])
+    axs[0].set_xlabel("iteration")
+    axs[0].set_ylabel("relative activation error")
+    axs[1].plot(-np.asarray(h["value"][case]))
+    axs[1].set_xlabel("iteration")
+    axs[1].set_ylabel("½(avg + max) pose error")
+    axs[1].set_yscale("log")
+    fig.suptitle(f"local search: {h['case'][case]}")
+    return {"fig_local_search": fig_to_png(fig)}
