@@ -128,13 +128,14 @@ def check_claim(claim: dict, tables: dict[str, pd.DataFrame]) -> dict:
                 steps.append(f"{a} {vals[a]:.4g} {'<' if good else '≥'} {b} {vals[b]:.4g}")
             details.append(f"{col}: " + "; ".join(steps))
         else:
-            best = str(claim["best"])
-            if best not in vals:
-                return {**res, "holds": None, "detail": f"row {best} missing"}
+            bests = [str(b) for b in (claim["best"] if isinstance(claim["best"], list) else [claim["best"]])]
+            if not any(b in vals for b in bests):
+                return {**res, "holds": None, "detail": f"rows {bests} missing"}
             winner = min(vals, key=vals.get)
-            good = winner == best
+            good = winner in bests
             ok &= good
-            details.append(f"{col}: lowest is {winner} ({vals[winner]:.4g})" + ("" if good else f"; {best} has {vals[best]:.4g}"))
+            details.append(f"{col}: lowest is {winner} ({vals[winner]:.4g})" + ("" if good else "; " + ", ".join(
+                f"{b} has {vals[b]:.4g}" for b in bests if b in vals)))
     return {**res, "holds": bool(ok), "detail": " | ".join(details)}
 
 

@@ -11,7 +11,7 @@ params:
   sweep_param: learner.n_neighbors
   sweep_values: [1, 4, 7, 10, 13, 16, 19, 22, 25, 28, 31, 34]
   sweep_label: k
-  columns: [error_cm, query_time_s, activation_size, build_time_s]
+  columns: [error_cm, query_time_s, query_time_single_s, activation_size, build_time_s]
   thesis:
     "1": {error_cm: 0.19, query_time_s: 0.0058, activation_size: 0.948}
     "4": {error_cm: 0.41, query_time_s: 0.0059, activation_size: 0.939}

@@ -1,18 +1,30 @@
 # @package _global_
 # Thesis table 4.2: feed-forward nets with 1..12 hidden units in one layer (MATLAB fitnet(n); see
-# conf/learner/mlp.yaml for why "hidden layers" is read as hidden units).
+# conf/learner/mlp.yaml for why "hidden layers" is read as hidden units), inputs standardised as
+# MATLAB's fitnet does (mlp_scaled). The thesis stopped training at 3 h; we stop at
+# scale.mlp_max_iter L-BFGS iterations.
 defaults:
   - override /plant: finger
   - override /design: grid
-  - override /learner: mlp
+  - override /learner: mlp_scaled
   - override /pipeline: reaching_sweep
 
 name: table_4_2
+learner:
+  _args_:
+    - _target_: sklearn.preprocessing.StandardScaler
+    - _target_: sklearn.neural_network.MLPRegressor
+      hidden_layer_sizes: 10
+      activation: tanh
+      solver: lbfgs
+      alpha: 0.0001
+      max_iter: ${scale.mlp_max_iter}
+      random_state: 0
 params:
-  sweep_param: learner.hidden_layer_sizes
+  sweep_param: learner._args_.1.hidden_layer_sizes
   sweep_values: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12]
   sweep_label: hidden
-  columns: [error_cm, build_time_s, query_time_s, activation_size]
+  columns: [error_cm, build_time_s, query_time_s, query_time_single_s, activation_size]
   thesis:
     "1": {error_cm: 4.64, build_time_s: 2035, query_time_s: 0.012, activation_size: 0.820}
     "2": {error_cm: 2.26, build_time_s: 3631, query_time_s: 0.016, activation_size: 0.921}

@@ -11,7 +11,7 @@ params:
   sweep_param: learner.n_estimators
   sweep_values: [10, 20, 30, 40, 50, 60, 70, 80, 90, 100, 110, 120]
   sweep_label: trees
-  columns: [error_cm, build_time_s, query_time_s, activation_size]
+  columns: [error_cm, build_time_s, query_time_s, query_time_single_s, activation_size]
   thesis:
     "10": {error_cm: 0.55, build_time_s: 4.39, query_time_s: 0.11, activation_size: 0.736}
     "20": {error_cm: 0.50, build_time_s: 7.30, query_time_s: 0.18, activation_size: 0.737}

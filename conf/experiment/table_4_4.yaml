@@ -4,7 +4,7 @@
 defaults:
   - /learner@params.family.lsh: lsh
   - /learner@params.family.knn: knn
-  - /learner@params.family.mlp: mlp
+  - /learner@params.family.mlp: mlp_scaled
   - /learner@params.family.rf: rf
   - override /plant: finger
   - override /design: grid
@@ -13,11 +13,22 @@ defaults:
 
 name: table_4_4
 params:
+  family:
+    mlp:
+      _args_:
+        - _target_: sklearn.preprocessing.StandardScaler
+        - _target_: sklearn.neural_network.MLPRegressor
+          hidden_layer_sizes: 10
+          activation: tanh
+          solver: lbfgs
+          alpha: 0.0001
+          max_iter: ${scale.mlp_max_iter}
+          random_state: 0
   sweep_param: learner
   sweep_values: ["${params.family.lsh}", "${params.family.mlp}", "${params.family.rf}", "${params.family.knn}"]
   sweep_labels: [1-NN, NN(10), RF(100), 1-NN (KD-tree)]
   sweep_label: predictor
-  columns: [error_cm, build_time_s, query_time_s, activation_size]
+  columns: [error_cm, build_time_s, query_time_s, query_time_single_s, activation_size]
   thesis:
     1-NN: {error_cm: 0.19, build_time_s: 2.20, query_time_s: 0.0058}
     NN(10): {error_cm: 1.05, build_time_s: 3266, query_time_s: 0.027}

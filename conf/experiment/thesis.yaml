@@ -18,8 +18,9 @@ params:
     - {text: "Kriging starts need fewer local-search iterations than random starts", part: table_3_2,
        column: iterations, chain: [regression + local search, local search (random starts)]}
     - {text: "1-nearest-neighbour is the most accurate reaching predictor", part: table_4_4,
-       column: error_cm, best: 1-NN}
-    - {text: "1-nearest-neighbour is the fastest to query", part: table_4_4, column: query_time_s, best: 1-NN}
+       column: error_cm, best: [1-NN, 1-NN (KD-tree)]}
+    - {text: "1-nearest-neighbour is the fastest to query (batched, and one target per call)", part: table_4_4,
+       columns: [query_time_s, query_time_single_s], best: [1-NN, 1-NN (KD-tree)]}
     - {text: "Each chapter-5 component improves 2-D tracking (average error)", part: table_5_1,
        column: avg_error_cm, chain: [passive, gain_scheduled, smoothed, variable_avm, baseline]}
     - {text: "Each chapter-5 component improves 3-D tracking (average error)", part: table_5_2,

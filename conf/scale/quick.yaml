@@ -6,3 +6,4 @@ chunk: 2000      # rows per cached simulate chunk
 avm_locations: 30     # chapter 5 AVM table (thesis: 154)
 gains_lhs: 40         # chapter 5 gains table: LHS activations (thesis: 500)
 gains_extra: 10       # ... plus EDC / EDC+LU activations (thesis: 100)
+mlp_max_iter: 200   # L-BFGS iterations for the chapter-4 nets
