@@ -61,6 +61,10 @@ class KohlStoneLocalSearch:
     eta0 : float — η₀, initial / reset step length (thesis 0.1).
     max_fails : int — stop after this many consecutive rejections (thesis 10).
     max_iter : int — iteration cap (thesis: maxIter, unspecified).
+    accept_ties : bool — Algorithm 1 accepts a candidate unless V(U') < V(U), i.e. ties are
+        accepted (True, the thesis). On a plant with exact plateaus (our face: a slack, weakly
+        activated fibre has no effect) a converged policy can then wander on V = 0 until
+        max_iter; False rejects ties (V(U') ≤ V(U)) and stops after max_fails instead.
     """
 
     _parameter_constraints = {
@@ -69,15 +73,17 @@ class KohlStoneLocalSearch:
         "eta0": ("float", 1e-9, 10.0),
         "max_fails": ("int", 1, 100000),
         "max_iter": ("int", 1, 10 ** 7),
+        "accept_ties": ("bool",),
     }
 
     def __init__(self, *, n_perturbations: int = 30, epsilon: float = 0.01, eta0: float = 0.1,
-                 max_fails: int = 10, max_iter: int = 1000):
+                 max_fails: int = 10, max_iter: int = 1000, accept_ties: bool = True):
         self.n_perturbations = n_perturbations
         self.epsilon = epsilon
         self.eta0 = eta0
         self.max_fails = max_fails
         self.max_iter = max_iter
+        self.accept_ties = accept_ties
 
     def get_params(self, deep: bool = True) -> dict:
         return {k: getattr(self, k) for k in self._parameter_constraints}
@@ -147,7 +153,8 @@ class KohlStoneLocalSearch:
                 evals += 1
                 # a step that clipping reduced to nothing is not an update (else a policy at a
                 # corner would "accept" the null step forever, since ties are accepted)
-                accepted = not (Vc < V) and not np.array_equal(cand, U)
+                better = (Vc >= V) if self.accept_ties else (Vc > V)
+                accepted = bool(better) and not np.array_equal(cand, U)
             if accepted:
                 U, V = cand, Vc
                 n_fails = 0

@@ -39,7 +39,7 @@ import numpy as np
 from scipy.linalg import cho_solve, cholesky, solve_triangular
 from scipy.optimize import minimize
 from sklearn.base import BaseEstimator, RegressorMixin
-from sklearn.utils.validation import check_is_fitted
+from sklearn.utils.validation import check_is_fitted, validate_data
 
 
 def _trend_matrix(X: np.ndarray, trend: str) -> np.ndarray:
@@ -257,18 +257,13 @@ class KrigingRegressor(RegressorMixin, BaseEstimator):
     def fit(self, X, y):
         """Fit on X (n, d) and y (n,) or (n, m). Returns self."""
         self._validate_params_()
-        X = np.asarray(X, dtype=float)
-        y = np.asarray(y, dtype=float)
-        if X.ndim != 2:
-            raise ValueError(f"X must be 2-D, got shape {X.shape}")
-        if not (np.all(np.isfinite(X)) and np.all(np.isfinite(y))):
-            raise ValueError("X and y must be finite")
+        X, y = validate_data(self, X, y, multi_output=True, y_numeric=True, dtype=np.float64,
+                             ensure_min_samples=2)
         self.single_output_ = y.ndim == 1
         Y = y[:, None] if y.ndim == 1 else y
         if len(Y) != len(X):
             raise ValueError(f"X has {len(X)} rows but y has {len(Y)}")
         n, d = X.shape
-        self.n_features_in_ = d
         if self.input_scaling == "minmax":
             lo, hi = X.min(axis=0), X.max(axis=0)
             self.x_offset_ = lo
@@ -301,10 +296,16 @@ class KrigingRegressor(RegressorMixin, BaseEstimator):
             self.gamma_[:, cols] = solve_triangular(res["L"].T, res["res"], lower=False)
             self.sigma2_[cols] = res["sigma2"]
             self.neg_log_likelihood_[k] = res["f"]
-            self.n_iter_[k] = nit
+            self.n_iter_[k] = max(nit, 1)      # "manual" counts as one evaluation
             self.output_group_[cols] = k
         self.X_train_ = Xs
         return self
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.target_tags.multi_output = True
+        tags.target_tags.single_output = True
+        return tags
 
     def correlation(self, X: np.ndarray, group: int = 0) -> np.ndarray:
         """r(x) (n_query, n_train) for already-scaled inputs X and correlation group ``group``."""
@@ -319,9 +320,7 @@ class KrigingRegressor(RegressorMixin, BaseEstimator):
     def predict(self, X) -> np.ndarray:
         """Predictions (n_query,) or (n_query, m)."""
         check_is_fitted(self, "gamma_")
-        X = np.asarray(X, dtype=float)
-        if X.ndim != 2 or X.shape[1] != self.n_features_in_:
-            raise ValueError(f"X must have shape (n, {self.n_features_in_}), got {X.shape}")
+        X = validate_data(self, X, reset=False, dtype=np.float64)
         Xs = self._scale(X)
         out = _trend_matrix(Xs, self.trend) @ self.beta_
         for k in range(len(self.rho_)):

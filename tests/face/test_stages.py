@@ -1,0 +1,85 @@
+"""stages/face.py on small inputs: shapes, keys, and the contract's value types."""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from controllers.local_search import KohlStoneLocalSearch
+from learners.kriging import KrigingRegressor
+from plants.face import FacePlant
+from stages import face as S
+
+PNG = b"\x89PNG"
+
+
+@pytest.fixture(scope="module")
+def setup():
+    plant = FacePlant()
+    pr = S.pose_range(plant=plant, n_samples=60, rng=np.random.default_rng(0))
+    rng = np.random.default_rng(1)
+    train = S.forward_data(plant=plant, design=rng.uniform(size=(40, 7)))
+    test = S.forward_data(plant=plant, design=S.uniform_activations(n_samples=5, rng=rng))
+    return plant, pr, train, test
+
+
+def test_pose_range_and_data(setup):
+    plant, pr, train, test = setup
+    assert pr["range"].shape == (163,) and pr["moving"].dtype == bool
+    assert pr["n_moving"] == int(pr["moving"].sum()) > 0
+    assert train["U"].shape == (40, 7) and train["poses"].shape == (40, 326)
+    np.testing.assert_array_equal(train["poses"][3], plant.pose(train["U"][3]).ravel())
+
+
+def test_forward_and_inverse(setup):
+    plant, pr, train, test = setup
+    fit = S.fit_forward(train=train, learner=KrigingRegressor(optimizer="manual", theta=2.0))
+    assert fit["n_train"] == 40 and fit["build_time_s"] >= 0
+    ev = S.evaluate_forward(model=fit, test=test, pose_range=pr, method="manual")
+    assert isinstance(ev["table"], pd.DataFrame)
+    assert {"method", "avg_pose_error", "max_pose_error"} <= set(ev["table"].columns)
+    assert ev["table"]["avg_pose_error"].iloc[0] <= ev["table"]["max_pose_error"].iloc[0]
+    inv_learner = KrigingRegressor(optimizer="manual", theta=1.0, theta_mode="shared",
+                                   trend="constant",
+                                   output_params="per_output", input_scaling="minmax",
+                                   clip=(0.0, 1.0))
+    inv = S.fit_inverse(train=train, learner=inv_learner, pose_range=pr)
+    ei = S.evaluate_inverse(inverse_model=inv, plant=plant, targets=test, pose_range=pr)
+    assert {"activation_error", "avg_pose_error", "max_pose_error"} <= set(ei["table"].columns)
+    assert np.all((ei["u_hat"] >= 0) & (ei["u_hat"] <= 1))
+
+
+def test_boundary_cases_and_local_search(setup):
+    plant, pr, train, test = setup
+    bnd = S.boundary_poses(plant=plant)
+    assert bnd["U"].shape == (28, 7) and len(bnd["labels"]) == 28
+    assert set(bnd["U"].sum(axis=1)) == {1.0, 2.0}
+    assert bnd["labels"][0] == "frontalis_r" and bnd["labels"][7] == "frontalis_r+frontalis_l"
+    inv = S.fit_inverse(train=train, pose_range=pr, learner=KrigingRegressor(
+        optimizer="manual", theta=1.0, theta_mode="shared", output_params="per_output",
+        trend="constant",
+        input_scaling="minmax", clip=(0.0, 1.0)))
+    ctrl = KohlStoneLocalSearch(max_iter=3)
+    for starts in ("random", "kriging"):
+        out = S.local_search(plant=plant, targets=bnd, pose_range=pr, rng=np.random.default_rng(2),
+                             starts=starts, inverse_model=inv, controller=ctrl, max_cases=2)
+        t = out["table"]
+        assert len(t) == 2 and (t["iterations"] <= 3).all()
+        for col in ("activation_error", "avg_pose_error", "max_pose_error", "iterations",
+                    "evaluations", "wall_s", "exact"):
+            assert col in t.columns
+        assert out["summary"]["n_cases"].iloc[0] == 2
+        assert len(out["histories"]["value"][0]) == t["iterations"].iloc[0] + 1
+    with pytest.raises(ValueError):
+        S.local_search(plant=plant, targets=bnd, pose_range=pr, rng=np.random.default_rng(2),
+                       starts="kriging", max_cases=1)
+    figs = S.local_search_history_figure(search=out)
+    assert figs["fig_local_search"].startswith(PNG)
+
+
+def test_figures(setup):
+    plant, pr, train, test = setup
+    figs = S.figures(plant=plant, pose_range=pr)
+    assert figs["fig_face_mesh"].startswith(PNG) and figs["fig_moving_points"].startswith(PNG)
+    ov = S.pose_overlay_figure(plant=plant, target=test["poses"][0], predicted=test["poses"][1])
+    assert ov["fig_pose_overlay"].startswith(PNG)
