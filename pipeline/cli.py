@@ -284,9 +284,20 @@ def cmd_gc(argv: list[str]) -> int:
     size = sum(f.stat().st_size for f in objs)
     verb = "removed" if a.yes else "would remove"
     if a.yes:
+        now = time.time()
         for k in dead:
-            store._man(k).unlink(missing_ok=True)
+            try:  # something may have used it since marking: recent entries stay
+                if now - store._man(k).stat().st_mtime < 3600:
+                    continue
+            except OSError:
+                continue
+            store.remove(k)
         for f in objs:
+            try:
+                if time.time() - f.lstat().st_mtime < 3600:
+                    continue
+            except OSError:
+                continue
             f.unlink(missing_ok=True)
     print(f"{verb} {len(dead)} unreachable entr{'y' if len(dead) == 1 else 'ies'} and {len(objs)} "
           f"object(s), {size / 1e6:.1f} MB; kept {len(live)} reachable entries"

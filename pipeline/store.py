@@ -682,14 +682,47 @@ class Store:
 
     # -- enumeration -----------------------------------------------------------------------------
     def keys(self) -> Iterable[str]:
+        """Keys with a manifest file. A symlinked ``manifests/`` or ``manifests/ab/`` is not
+        followed (so nothing — verify, gc — ever acts on files outside the store); it is
+        reported as a warning and ``quarantine_links`` moves it aside."""
         d = self.root / "manifests"
-        if not d.is_dir():
+        try:
+            if not stat.S_ISDIR(os.lstat(d).st_mode):
+                log.warning("%s is not a directory (a symlink?); ignoring it", d)
+                return
+        except FileNotFoundError:
             return
         for sub in sorted(d.iterdir()):
+            if sub.is_symlink():
+                log.warning("ignoring symlink %s in store %s (it points outside the store's layout)", sub, self.root)
+                continue
             if len(sub.name) == 2 and sub.is_dir():
                 for f in sorted(sub.glob("*.json")):
                     if HEX64.match(f.stem) and f.stem[:2] == sub.name:
                         yield f.stem
+
+    def links(self) -> list[Path]:
+        """Symlinks planted in the store's layout (below the root, not followed)."""
+        out = []
+        for dirpath, dirnames, filenames in os.walk(self.root, followlinks=False):
+            for n in dirnames + filenames:
+                p = Path(dirpath) / n
+                if p.is_symlink():
+                    out.append(p)
+        return out
+
+    def remove(self, key: str) -> bool:
+        """Delete ``key``'s manifest (for GC) — never through a symlinked directory."""
+        path = self._man(key)
+        link = self._first_link(path)
+        if link is not None and link != path:
+            log.warning("not removing %s: %s is a symlink", key[:12], link)
+            return False
+        try:
+            os.unlink(path)
+            return True
+        except FileNotFoundError:
+            return False
 
     def write_record(self, relpath: str, record: dict[str, Any]) -> Path | None:
         """Write a small JSON record (run or sweep job) atomically; never raises."""

@@ -9,6 +9,6 @@ gains_extra: 10       # ... plus EDC / EDC+LU activations (thesis: 100)
 mlp_max_iter: 200   # L-BFGS iterations for the chapter-4 nets
 face_n_train: 350     # chapter 3 maximin-LHD training points (thesis: 350)
 face_n_test: 50       # chapter 3 random test points (thesis: 50)
-face_n_range: 2000    # random activations for the per-point range r(p_i) (thesis: 500,000)
-face_cases: 6         # boundary cases searched (thesis: 28)
-face_max_iter: 100    # local-search iteration cap
+face_n_range: 600     # random activations for the per-point range r(p_i) (thesis: 500,000)
+face_cases: 4         # boundary cases searched (thesis: 28)
+face_max_iter: 60     # local-search iteration cap

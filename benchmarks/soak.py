@@ -1,0 +1,140 @@
+"""Reliability soak: the CI tests of tests/reliability/, many more times.
+
+    python benchmarks/soak.py                      # 200 kills, 16 writers x 20 rounds, corruption, payloads
+    python benchmarks/soak.py --kills 50 --rounds 5 --writers 8     # shorter
+    python benchmarks/soak.py --json out.json
+
+Prints the counts the reliability issue asks for and exits non-zero if any promise broke:
+kills survived, partial reads seen (must be 0), corrupt entries detected / planted, payloads
+executed (must be 0), writers x rounds (one entry per key, identical bytes for every reader).
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+import numpy as np  # noqa: E402
+
+from tests.reliability.harness import kill_loop, writers  # noqa: E402
+
+
+def soak_kills(tmp: Path, kills: int, seed: int) -> dict:
+    return kill_loop(tmp / "kills", kills, seed=seed)
+
+
+def soak_writers(tmp: Path, n: int, rounds: int) -> dict:
+    out = {}
+    for locks in (False, True):
+        t0 = time.perf_counter()
+        r = writers(tmp / f"writers-{locks}", n, rounds, locks=locks, gate=tmp / f"gate-{locks}")
+        r["seconds"] = round(time.perf_counter() - t0, 1)
+        out["locks" if locks else "no_locks"] = r
+    return out
+
+
+def soak_corruption(tmp: Path, repeats: int) -> dict:
+    """Commit real entries, damage them every way we know, count what the store detects."""
+    from pipeline.serialize import encode
+    from pipeline.store import CorruptEntry, Store
+    from tests.reliability.test_integrity import ALL_KINDS, corrupt
+
+    planted = detected_check = detected_use = recovered = 0
+    rng = np.random.default_rng(0)
+    for r in range(repeats):
+        s = Store(tmp / f"corrupt-{r}")
+        for how in ALL_KINDS:
+            key = hashlib.sha256(f"{r}-{how}".encode()).hexdigest()
+            value = {"x": rng.standard_normal(5000), "n": int(r)}
+            kind, parts = encode(value)
+            s.commit(key, kind, parts, {"stage": f"stage_{how}"})
+            s.load(key)                       # stamped: first use is behind us
+            corrupt(s, key, how)
+            planted += 1
+            try:                              # what `motorlab verify` does
+                s.check(key, full=True)
+            except CorruptEntry:
+                detected_check += 1
+            try:                              # what a run does on use (stamp semantics)
+                s2 = Store(s.root)
+                if s2.has(key):
+                    s2.load(key)
+            except CorruptEntry as e:
+                detected_use += 1
+                s2.quarantine(key, e.reason)
+            else:
+                continue
+            s2.commit(key, kind, parts, {"stage": f"stage_{how}"})   # recompute
+            v = Store(s.root).load(key, full_verify=True)
+            recovered += bool(np.array_equal(v["x"], value["x"]))
+    return {"planted": planted, "detected_by_verify": detected_check, "detected_on_use": detected_use,
+            "recomputed_ok": recovered}
+
+
+def soak_payloads(tmp: Path) -> dict:
+    from pipeline.store import CorruptEntry, Store
+    from tests.reliability.test_safe_reads import KEY, PAYLOADS, plant
+
+    planted = refused = executed = 0
+    for i, (name, make) in enumerate(sorted(PAYLOADS.items())):
+        for kind in ("dict", "ndarray"):
+            d = tmp / f"payload-{i}-{kind}"
+            marker = d / "MARKER"
+            s = Store(d / "store")
+            s.root.mkdir(parents=True)
+            plant(s, KEY, make(marker), kind=kind)
+            planted += 1
+            try:
+                s.load(KEY)
+            except CorruptEntry:
+                refused += 1
+            executed += marker.exists()
+    return {"planted": planted, "refused": refused, "executed": executed}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--kills", type=int, default=200)
+    ap.add_argument("--writers", type=int, default=16)
+    ap.add_argument("--rounds", type=int, default=20)
+    ap.add_argument("--corrupt-repeats", type=int, default=10)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--json")
+    a = ap.parse_args(argv)
+    res: dict = {}
+    with tempfile.TemporaryDirectory(prefix="motorlab-soak-") as t:
+        tmp = Path(t)
+        for name, fn in [("kills", lambda: soak_kills(tmp, a.kills, a.seed)),
+                         ("writers", lambda: soak_writers(tmp, a.writers, a.rounds)),
+                         ("corruption", lambda: soak_corruption(tmp, a.corrupt_repeats)),
+                         ("payloads", lambda: soak_payloads(tmp))]:
+            t0 = time.perf_counter()
+            res[name] = fn()
+            res[name]["seconds"] = round(time.perf_counter() - t0, 1)
+            print(f"{name}: {json.dumps(res[name])}", flush=True)
+    k, c, p = res["kills"], res["corruption"], res["payloads"]
+    w = res["writers"]["no_locks"]
+    print(f"\nkills survived: {k['kills']} (phases {k['phases']}); partial reads seen: {k['partial_reads']}; "
+          f"temp leftovers cleaned: {k['leftovers_cleaned']}")
+    print(f"corrupt entries detected / planted: verify {c['detected_by_verify']}/{c['planted']}, "
+          f"on use {c['detected_on_use']}/{c['planted']}, recomputed ok {c['recomputed_ok']}")
+    print(f"payloads executed: {p['executed']} (refused {p['refused']}/{p['planted']})")
+    print(f"writers x rounds: {w['writers']} x {w['rounds']} without locks ({w['executions']} executions), "
+          f"{res['writers']['locks']['writers']} x {res['writers']['locks']['rounds']} with locks "
+          f"({res['writers']['locks']['executions']} executions); one entry per key, identical bytes")
+    if a.json:
+        Path(a.json).write_text(json.dumps(res, indent=1))
+    ok = (k["partial_reads"] == 0 and p["executed"] == 0 and p["refused"] == p["planted"]
+          and c["detected_by_verify"] == c["planted"] and c["recomputed_ok"] == c["detected_on_use"])
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

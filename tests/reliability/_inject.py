@@ -1,0 +1,143 @@
+"""Run the real `motorlab` CLI with one fault injected (used by the reliability tests).
+
+usage: python _inject.py MODE [motorlab args...]
+
+MODE
+  delete-between:STAGE  delete STAGE's blobs after the engine's check (Store.has) and before it
+                        opens them (Store.load): the GC/reader race of RELIABILITY.md promise 9.
+  erofs                 every write under $MOTORLAB_STORE fails with EROFS (a read-only store
+                        for root, who ignores permission bits; used if bind mounts are unavailable).
+  hold-first-load:DIR   the first Store.load (after the engine checked its hits) creates DIR/held
+                        and waits for DIR/release: a window in which a test runs `motorlab gc`.
+  enospc[:STAGE]        writes of objects into the store's tmp/ fail with ENOSPC (disk full),
+                        optionally only while STAGE is being committed.
+"""
+from __future__ import annotations
+
+import errno
+import os
+import sys
+from pathlib import Path
+
+mode, argv = sys.argv[1], sys.argv[2:]
+store_root = os.path.realpath(os.environ["MOTORLAB_STORE"])
+
+
+def _under(path) -> bool:
+    try:
+        p = os.path.realpath(os.fspath(path))
+    except TypeError:
+        return False
+    return p == store_root or p.startswith(store_root + os.sep)
+
+
+if mode.startswith("delete-between:"):
+    from pipeline import store as st
+
+    stage = mode.split(":", 1)[1]
+    orig_load = st.Store.load
+    done: set[str] = set()
+
+    def load(self, key, **kw):
+        m = self.manifest(key)
+        if m and m.get("stage") == stage and key not in done:
+            done.add(key)
+            for o in m["outputs"]:
+                self._obj(o["digest"]).unlink(missing_ok=True)
+            print(f"inject: deleted the blobs of {stage} between check and open", file=sys.stderr)
+        return orig_load(self, key, **kw)
+
+    st.Store.load = load
+
+elif mode.startswith("hold-first-load:"):
+    import time
+
+    from pipeline import store as st
+
+    gate = Path(mode.split(":", 1)[1])
+    orig_load = st.Store.load
+    held: list[bool] = []
+
+    def load(self, key, **kw):
+        if not held:
+            held.append(True)
+            (gate / "held").touch()
+            t0 = time.time()
+            while not (gate / "release").exists() and time.time() - t0 < 120:
+                time.sleep(0.02)
+        return orig_load(self, key, **kw)
+
+    st.Store.load = load
+
+elif mode == "erofs":
+    import builtins
+    import io
+    import shutil
+
+    def deny(*paths):
+        for p in paths:
+            if isinstance(p, (str, bytes, os.PathLike)) and _under(p):
+                raise OSError(errno.EROFS, os.strerror(errno.EROFS), os.fspath(p))
+
+    real_open, real_os_open = builtins.open, os.open
+
+    def b_open(file, mode="r", *a, **k):
+        if any(c in mode for c in "wax+"):
+            deny(file)
+        return real_open(file, mode, *a, **k)
+
+    def o_open(path, flags, *a, **k):
+        if flags & (os.O_WRONLY | os.O_RDWR | os.O_CREAT | os.O_TRUNC | os.O_APPEND):
+            deny(path)
+        return real_os_open(path, flags, *a, **k)
+
+    builtins.open = io.open = b_open
+    os.open = o_open
+    for name in ("mkdir", "makedirs", "rmdir", "unlink", "remove", "link", "symlink", "utime", "chmod"):
+        real = getattr(os, name)
+
+        def wrap(*a, _real=real, **k):
+            deny(*a[:2])
+            return _real(*a, **k)
+
+        setattr(os, name, wrap)
+    for name in ("rename", "replace"):
+        real = getattr(os, name)
+
+        def wrap2(src, dst, *a, _real=real, **k):
+            deny(src, dst)
+            return _real(src, dst, *a, **k)
+
+        setattr(os, name, wrap2)
+
+elif mode.startswith("enospc"):
+    from pipeline import store as st
+
+    stage = mode.partition(":")[2] or None
+    real_write = st._write_file
+    current: list[str] = []
+    orig_commit = st.Store.commit
+
+    def commit(self, key, kind, parts, meta):
+        current.append(meta.get("stage", "?"))
+        try:
+            return orig_commit(self, key, kind, parts, meta)
+        finally:
+            current.pop()
+
+    def write_file(path, data):
+        if current and (stage is None or current[-1] == stage) and _under(path) and len(data) > 4096:
+            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)  # a partial file is left
+            os.write(fd, data[: len(data) // 2])
+            os.close(fd)
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+        return real_write(path, data)
+
+    st.Store.commit = commit
+    st._write_file = write_file
+else:
+    sys.exit(f"unknown mode {mode!r}")
+
+from pipeline.cli import main  # noqa: E402
+
+sys.exit(main(argv))

@@ -1,0 +1,257 @@
+"""Reliability harness shared by tests/reliability and benchmarks/soak.py.
+
+Everything here drives *real processes on real files*: children are started with
+``subprocess.Popen`` and killed with SIGKILL; the parent only looks at the store afterwards.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+HERE = Path(__file__).resolve().parent
+
+#: config groups the toy experiment needs; written into an overlay if the checkout lacks them
+OVERLAY = {
+    "design/uniform.yaml": "kind: uniform\n",
+    "learner/knn.yaml": "_target_: sklearn.neighbors.KNeighborsRegressor\nn_neighbors: 5\n",
+    "learner/rf.yaml": "_target_: sklearn.ensemble.RandomForestRegressor\nn_estimators: 10\n",
+}
+
+
+def complete_conf(conf: Path) -> Path:
+    """Add the toy experiment's config groups to ``conf`` where they are missing."""
+    for rel, text in OVERLAY.items():
+        p = conf / rel
+        if not p.exists():
+            p.parent.mkdir(parents=True, exist_ok=True)
+            p.write_text(text)
+    return conf
+
+
+def child_env(extra: dict[str, str] | None = None, root: Path = ROOT) -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(root) + os.pathsep + env.get("PYTHONPATH", "")
+    env["MOTORLAB_PROGRESS"] = "0"
+    env.update(extra or {})
+    return env
+
+
+def tree_snapshot(path: Path) -> dict[str, tuple]:
+    """{relative path: (kind, size, sha256 or link target)} of everything under ``path``."""
+    out: dict[str, tuple] = {}
+    if not os.path.lexists(path):
+        return out
+    for dirpath, dirnames, filenames in os.walk(path, followlinks=False):
+        for name in dirnames + filenames:
+            p = Path(dirpath) / name
+            rel = str(p.relative_to(path))
+            st = os.lstat(p)
+            if os.path.islink(p):
+                out[rel] = ("link", os.readlink(p))
+            elif p.is_dir():
+                out[rel] = ("dir",)
+            else:
+                out[rel] = ("file", st.st_size, hashlib.sha256(p.read_bytes()).hexdigest())
+    return out
+
+
+# -- SIGKILL during commits ----------------------------------------------------------------------
+COMMIT_CHILD = r"""
+import hashlib, json, os, sys, time
+import numpy as np
+from pipeline.serialize import encode
+from pipeline.store import Store
+
+root, pool, mb = sys.argv[1], int(sys.argv[2]), float(sys.argv[3])
+store = Store(root)
+store.clean_tmp()          # what a rerun does first
+n = int(mb * (1 << 20) / 8)
+key = lambda i: hashlib.sha256(f"kill-{i}".encode()).hexdigest()
+todo = [i for i in range(pool) if store.manifest(key(i)) is None]
+encoded = {}
+for i in todo[:3]:         # encode up front: the kill should land inside commit(), not in numpy
+    rng = np.random.default_rng(i)
+    encoded[i] = encode({"x": rng.standard_normal(n), "y": rng.integers(0, 9, size=n // 4), "meta": {"i": i, "n": n}})
+print("ready", flush=True)
+for i in todo:
+    if i not in encoded:
+        rng = np.random.default_rng(i)
+        encoded[i] = encode({"x": rng.standard_normal(n), "y": rng.integers(0, 9, size=n // 4), "meta": {"i": i, "n": n}})
+    kind, parts = encoded.pop(i)
+    store.commit(key(i), kind, parts, {"stage": f"kill_{i}", "i": i})
+print("done", flush=True)
+"""
+
+
+def expected_kill_value(i: int, mb: float):
+    import numpy as np
+
+    n = int(mb * (1 << 20) / 8)
+    rng = np.random.default_rng(i)
+    return {"x": rng.standard_normal(n), "y": rng.integers(0, 9, size=n // 4), "meta": {"i": i, "n": n}}
+
+
+def _phase(store_root: Path) -> str:
+    tmp = store_root / "tmp"
+    dirs = [p for p in tmp.iterdir() if p.is_dir()] if tmp.is_dir() else []
+    if not dirs:
+        return "between commits"
+    names = {f.name for d in dirs for f in d.iterdir()}
+    if "manifest.json" in names:
+        return "manifest written, not linked"
+    if names:
+        return "staging objects"
+    return "temp dir created"
+
+
+def check_store_readable(store_root: Path, mb: float) -> tuple[int, int]:
+    """Load every committed key fully verified; returns (entries ok, partial/bad reads)."""
+    import numpy as np
+
+    from pipeline.store import CorruptEntry, Store
+
+    s = Store(store_root)
+    ok = bad = 0
+    for key in list(s.keys()):
+        try:
+            m = s.manifest(key)
+            v = s.load(key, full_verify=True)
+            exp = expected_kill_value(int(m["i"]), mb)
+            same = (np.array_equal(v["x"], exp["x"]) and np.array_equal(v["y"], exp["y"])
+                    and v["meta"] == exp["meta"])
+            ok += same
+            bad += not same
+        except (CorruptEntry, KeyError, ValueError) as e:
+            print(f"partial read of {key[:12]}: {e}", file=sys.stderr)
+            bad += 1
+    return ok, bad
+
+
+def kill_loop(store_root: Path, kills: int, *, pool: int = 6, mb: float = 2.0, max_delay: float = 0.25,
+              seed: int = 0) -> dict:
+    """Start a committing child, SIGKILL it after a random delay, check the store; repeat.
+
+    Returns counts: kills, partial_reads (must be 0), leftovers_cleaned, phases, entries."""
+    from pipeline.store import Store
+
+    rnd = random.Random(seed)
+    store_root = Path(store_root)
+    stats = {"kills": 0, "partial_reads": 0, "leftovers_cleaned": 0, "phases": Counter(),
+             "restarts_after_done": 0}
+    env = child_env()
+    while stats["kills"] < kills:
+        p = subprocess.Popen([sys.executable, "-c", COMMIT_CHILD, str(store_root), str(pool), str(mb)],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
+        line = p.stdout.readline()
+        if line.strip() != "ready":
+            p.kill()
+            raise RuntimeError(f"commit child did not start: {line!r} {p.stderr.read()}")
+        time.sleep(rnd.uniform(0.0, max_delay))
+        if p.poll() is None:
+            os.kill(p.pid, signal.SIGKILL)
+            p.wait()
+            stats["kills"] += 1
+            stats["phases"][_phase(store_root)] += 1
+        else:
+            p.wait()
+            # the pool is complete: start over with an empty store so kills keep landing mid-commit
+            stats["restarts_after_done"] += 1
+        p.stdout.close()
+        p.stderr.close()
+        ok, bad = check_store_readable(store_root, mb)
+        stats["partial_reads"] += bad
+        stats["leftovers_cleaned"] += Store(store_root).clean_tmp()
+        tmp = store_root / "tmp"
+        assert not tmp.is_dir() or not any(tmp.iterdir()), list(tmp.iterdir())
+        if ok == pool:
+            import shutil
+
+            shutil.rmtree(store_root)
+    # a final rerun completes the pool: recomputes whatever the kills lost
+    p = subprocess.run([sys.executable, "-c", COMMIT_CHILD, str(store_root), str(pool), str(mb)],
+                       capture_output=True, text=True, env=env, timeout=300)
+    assert p.returncode == 0, p.stderr
+    ok, bad = check_store_readable(store_root, mb)
+    stats["partial_reads"] += bad
+    stats["entries_after_rerun"] = ok
+    stats["phases"] = dict(stats["phases"])
+    return stats
+
+
+# -- concurrent writers of one key ---------------------------------------------------------------
+WRITER_CHILD = r"""
+import hashlib, json, os, sys, time
+from pathlib import Path
+import numpy as np
+from pipeline.engine import Engine
+from pipeline.graph import Graph
+from pipeline.store import Store
+
+root, rounds, gate = sys.argv[1], int(sys.argv[2]), Path(sys.argv[3])
+print("ready", flush=True)
+for r in range(rounds):
+    go = gate / f"go-{r}"
+    while not go.exists():
+        time.sleep(0.001)
+    g = Graph.from_spec({"stages": {"d": {"run": "stages.design.sample",
+                                          "with": {"kind": "uniform", "n": 20000, "dim": 6}}}})
+    e = Engine(g, Store(root), seed=r)
+    v = e.run(["d"])["d"]
+    key = e.key("d")
+    man = (Path(root) / "manifests" / key[:2] / f"{key}.json").read_bytes()
+    # a fresh reader sees the same bytes
+    v2 = Store(root).load(key, full_verify=True)
+    assert np.array_equal(v, v2)
+    print(json.dumps({"round": r, "key": key, "value": hashlib.sha256(np.ascontiguousarray(v).tobytes()).hexdigest(),
+                      "manifest": hashlib.sha256(man).hexdigest(), "executed": e.executed}), flush=True)
+"""
+
+
+def writers(store_root: Path, n: int, rounds: int, *, locks: bool, gate: Path) -> dict:
+    """``n`` processes compute the same key at once (per round); returns counts and checks."""
+    from pipeline.store import Store
+
+    gate.mkdir(parents=True, exist_ok=True)
+    env = child_env({} if locks else {"MOTORLAB_NO_LOCKS": "1"})
+    procs = [subprocess.Popen([sys.executable, "-c", WRITER_CHILD, str(store_root), str(rounds), str(gate)],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
+             for _ in range(n)]
+    for p in procs:
+        assert p.stdout.readline().strip() == "ready", p.stderr.read()
+    results: list[list[dict]] = [[] for _ in range(rounds)]
+    for r in range(rounds):
+        (gate / f"go-{r}").touch()
+        for p in procs:
+            line = p.stdout.readline()
+            if not line:
+                raise AssertionError(f"writer died: {p.wait()} {p.stderr.read()}")
+            results[r].append(json.loads(line))
+    for p in procs:
+        assert p.wait(timeout=120) == 0, p.stderr.read()
+        p.stdout.close()
+        p.stderr.close()
+    s = Store(store_root)
+    executed = 0
+    for r, res in enumerate(results):
+        keys = {x["key"] for x in res}
+        assert len(keys) == 1, keys
+        key = keys.pop()
+        assert len({x["value"] for x in res}) == 1, "readers saw different values"
+        assert len({x["manifest"] for x in res}) == 1, "readers saw different manifests"
+        assert len(list((store_root / "manifests" / key[:2]).glob(f"{key}*"))) == 1
+        s.check(key, full=True)
+        executed += sum(len(x["executed"]) for x in res)
+    tmp = store_root / "tmp"
+    leftovers = [p for p in tmp.iterdir()] if tmp.is_dir() else []
+    assert not leftovers, leftovers
+    return {"writers": n, "rounds": rounds, "locks": locks, "executions": executed,
+            "entries": len(list(s.keys()))}
