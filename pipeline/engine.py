@@ -127,8 +127,9 @@ class Engine:
     """Computes keys for a graph, decides what is cached, runs the rest, commits results."""
 
     def __init__(self, graph: Graph, store: Store, *, seed: int = 0, cache_salt: str = "",
-                 instantiate=None, executor: dict[str, Any] | None = None):
+                 instantiate=None, executor: dict[str, Any] | None = None, scope: str = ""):
         self.executor_cfg = executor
+        self.scope = scope   # the experiment: plan reasons compare with its own last run
         self.graph, self.store, self.seed, self.salt = graph, store, int(seed), str(cache_salt)
         self._instantiate = instantiate
         self._keys: dict[str, str] = {}
@@ -186,7 +187,7 @@ class Engine:
             if self._cached(key, name):
                 items.append(PlanItem(name, key, "cached", "cached", comp))
             else:
-                prev = self.store.latest(name)
+                prev = (self.store.latest(f"{self.scope}/{name}") if self.scope else None) or self.store.latest(name)
                 reason = explain(comp, prev.get("components") if prev and prev.get("key") != key else None) \
                     if prev else "new"
                 items.append(PlanItem(name, key, "run", reason, comp))
@@ -253,7 +254,8 @@ class Engine:
         _count(node, key)
         self.executed.append(name)
         value = decode(kind, [(p.name, p.format, p.data) for p in parts])
-        meta = {"stage": name, "components": self.components(name), "host": socket.gethostname(),
+        meta = {"stage": name, "index_as": f"{self.scope}/{name}" if self.scope else name,
+                "components": self.components(name), "host": socket.gethostname(),
                 "created": time.time(), "timings": {"inputs_s": t1 - t0, "compute_s": t2 - t1},
                 "libs": library_versions()}
         if chunk_keys:

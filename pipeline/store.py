@@ -571,8 +571,8 @@ class Store:
             return None
 
     def _update_index(self, manifest: dict[str, Any]) -> None:
-        stage = manifest.get("stage")
-        if not isinstance(stage, str) or not NAME.match(stage.replace("[", "_").replace("]", "_").replace("=", "_").replace(",", "_").replace(".", "_").replace("-", "_")):
+        stage = manifest.get("index_as") or manifest.get("stage")   # (the name is hashed for the file name)
+        if not isinstance(stage, str) or not stage or len(stage) > 512:
             return
         try:
             fname = hashlib.sha256(stage.encode()).hexdigest()[:24] + ".json"
