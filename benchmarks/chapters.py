@@ -134,3 +134,118 @@ def rf_build() -> dict[str, Any]:
     X, y = rng.random((39000, 3)), rng.random((39000, 6))
     t = _timed(lambda: RandomForestRegressor(n_estimators=100, min_samples_leaf=5, n_jobs=2, random_state=0).fit(X, y))
     return {"build_s": t, "thesis_build_s": 36.87, "speedup_vs_thesis": 36.87 / t, "ok": True}
+
+
+def _finger_tracking_setup(seed: int = 0):
+    """Finger + the tables of the tracking benchmark: AVMs at 30 locations, a 40 + 10 gains
+    table, equilibria of 2,000 uniform activations (dict u, q, converged)."""
+    from plants.finger import Finger
+    from stages.identify import avm_table, gains_table
+
+    plant = Finger()
+    rng = np.random.default_rng(seed)
+    avm = avm_table(plant=plant, n_locations=30, rng=rng)
+    gains = gains_table(plant=plant, avm=avm, n_lhs=40, n_extra=10, rng=rng)
+    U = rng.uniform(0.0, 1.0, size=(2000, len(plant.muscles)))
+    E = plant.settle_batch(U)
+    return plant, avm, gains, {"u": U, "q": E.q, "converged": E.converged}
+
+
+@bench()
+def tracking_rtf() -> dict[str, Any]:
+    """Closed-loop real-time factor of the passive controller on the finger (3-D circle, q1q3;
+    Δt = 3 ms), best of 10 runs, vs the ceiling of the MuJoCo steps alone (3 × mj_step)."""
+    import mujoco
+
+    from controllers.hierarchical import PRESETS, HierarchicalController
+    from controllers.tasks import CircleTask
+    from stages.tracking import track
+
+    t0 = time.perf_counter()
+    plant, avm, gains, eq = _finger_tracking_setup()
+    setup_s = time.perf_counter() - t0
+    task = CircleTask(plane="q1q3")
+    dt = task.dt
+    runs = []
+    for _ in range(10):  # shared machines are noisy: keep the best run
+        out = track(plant=plant, controller=HierarchicalController(**PRESETS["passive"]),
+                    task=task, avm=avm, gains=gains, equilibria=eq, mcap=False, figures=False,
+                    rng=np.random.default_rng(0))
+        n, t = len(out["t"]), out["timing"]
+        runs.append((t["controller_s"] / n, t["plant_s"] / n, t["real_time_factor"]))
+    ctrl, plant_step, loop_rtf = min(runs, key=lambda r: r[0] + r[1])
+    # ceiling: the same number of raw mj_step calls per control step, nothing else
+    n_sub = max(1, int(round(dt / plant.timestep)))
+    m, d = plant.mj_model, plant.mj_data
+    mj = float("inf")
+    for _ in range(5):
+        plant.reset()
+        d.ctrl[:] = 0.3
+        t1 = time.perf_counter()
+        for _ in range(n):
+            for _ in range(n_sub):
+                mujoco.mj_step(m, d)
+        mj = min(mj, (time.perf_counter() - t1) / n)
+    plant.reset()
+    total = ctrl + plant_step
+    rtf = dt / total
+    return {"control_steps": n, "setup_s": setup_s,
+            "controller_us_per_step": ctrl * 1e6, "plant_step_us_per_step": plant_step * 1e6,
+            "total_us_per_step": total * 1e6, "real_time_factor": rtf,
+            "loop_real_time_factor": loop_rtf,
+            "mujoco_alone_us_per_step": mj * 1e6, "mujoco_ceiling_rtf": dt / mj,
+            "fraction_of_ceiling": rtf / (dt / mj),
+            "avg_error_cm": out["metrics"]["avg_error_cm"],
+            "target": "real_time_factor >= 25 (controller + plant.step <= 120 us per 3 ms step)",
+            "ok": rtf >= 25}
+
+
+def _qp_loop_problems(n: int = 600, seed: int = 0):
+    # closed-loop-like sequence: slowly rotating command, R drifting (tests/controllers)
+    rng = np.random.default_rng(seed)
+    R0 = rng.normal(size=(3, 6)) * 0.2
+    return [(R0 + 0.02 * np.sin(k / 40) * np.eye(3, 6),
+             0.15 * np.array([np.cos(k / 30), np.sin(k / 30), 0.5 * np.sin(k / 17)]))
+            for k in range(n)]
+
+
+@bench()
+def qp_vs_cvxpy() -> dict[str, Any]:
+    """Eq. 5.4 per solve: the loop QP (BoxQP, and the solve_qp wrapper) vs the reference cvxpy
+    formulation (Clarabel, compiled once), on a closed-loop-like sequence, for the unsmoothed
+    (1, 0, 0) and the thesis's smoothed (.984, .014, .002) weights; with agreement."""
+    from controllers.qp import BoxQP, CvxpyQP, qp_objective, solve_qp
+
+    probs = _qp_loop_problems()
+    res: dict[str, Any] = {}
+    ok = True
+    for tag, (a, b, g) in (("unsmoothed", (1.0, 0.0, 0.0)), ("smoothed", (0.984, 0.014, 0.002))):
+        qp = BoxQP(6, alpha=a, beta=b, gamma=g)
+
+        def loop(solve):
+            up, us = np.zeros(6), []
+            t0 = time.perf_counter()
+            for R, v in probs:
+                up = solve(R, v, up)
+                us.append(up)
+            return (time.perf_counter() - t0) / len(probs), us
+
+        fast, us = min((loop(qp.solve) for _ in range(5)), key=lambda r: r[0])
+        wrap = min(loop(lambda R, v, up: solve_qp(R, v, alpha=a, beta=b, gamma=g, u_prev=up))[0]
+                   for _ in range(3))
+        ref = CvxpyQP(3, 6)
+        k = 200
+        t0 = time.perf_counter()
+        uc = [ref.solve(R, v, alpha=a, beta=b, gamma=g, u_prev=up, polish=True)
+              for (R, v), up in zip(probs[:k], [np.zeros(6)] + us[:k - 1])]
+        slow = (time.perf_counter() - t0) / k
+        # same problems (u_prev = the fast solver's previous answer): objectives agree
+        gap = max(qp_objective(R, v, u1, a, b, g, up) - qp_objective(R, v, u2, a, b, g, up)
+                  for (R, v), u1, u2, up in zip(probs[:k], us[:k], uc, [np.zeros(6)] + us[:k - 1]))
+        res.update({f"{tag}_boxqp_us": fast * 1e6, f"{tag}_solve_qp_us": wrap * 1e6,
+                    f"{tag}_cvxpy_us": slow * 1e6, f"{tag}_speedup": slow / fast,
+                    f"{tag}_solve_qp_speedup": slow / wrap,
+                    f"{tag}_objective_excess_vs_cvxpy": gap})
+        ok = ok and slow / wrap >= 10 and gap <= 1e-8
+    return {**res, "target": "solve_qp >= 10x faster than cvxpy per solve (both weightings), "
+            "objective never above cvxpy's by > 1e-8", "ok": ok}

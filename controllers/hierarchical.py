@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from controllers.interp import IDWInterpolator, gains_features
-from controllers.qp import solve_qp
+from controllers.qp import BoxQP
 
 __all__ = ["HierarchicalController", "ControlStep", "PRESETS", "validate_params"]
 
@@ -69,6 +69,17 @@ class ControlStep:
     kp: float
     kd: float
     R: np.ndarray
+
+
+def _control_step(u, v, v_b, v_p, kp, kd, R) -> ControlStep:
+    """ControlStep(u=u, …, R=R) without the frozen-dataclass __init__ (seven
+    object.__setattr__ calls): the same object, filled through its instance dict once."""
+    step = _new_object(ControlStep)
+    step.__dict__.update(u=u, v=v, v_b=v_b, v_p=v_p, kp=kp, kd=kd, R=R)
+    return step
+
+
+_new_object = object.__new__
 
 
 def validate_params(constraints: dict, params: dict, owner: str) -> None:
@@ -117,6 +128,8 @@ class HierarchicalController:
     alpha, beta, gamma : float ≥ 0 with α + β + γ = 1 (±1e-6), α > 0 — QP blending weights.
     dt : float — controller step Δt (s). Thesis: 0.003.
     """
+
+    _qp: BoxQP | None = None  # built by attach(); None = no tables yet
 
     _parameter_constraints = {
         "avm": ("choice", ("fixed", "variable")),
@@ -234,6 +247,7 @@ class HierarchicalController:
 
     def _build_lookups(self) -> None:
         self._ueq_cache: dict[bytes, np.ndarray] = {}
+        self._qp = None  # the per-step solver; set last, once the tables are valid
         tables = getattr(self, "tables_", None)
         if tables is None:
             return
@@ -275,6 +289,11 @@ class HierarchicalController:
             self.eq_interp_ = IDWInterpolator(k=1).fit(qe[ok], np.asarray(eq["u"], float)[ok])
         else:
             self.eq_interp_ = None
+        self._half_dt = self.dt / 2.0
+        self._zeros_m = np.zeros(self.n_muscles_)
+        self._lo_l, self._hi_l = self.lo_.tolist(), self.hi_.tolist()
+        self._qp = BoxQP(self.n_muscles_, alpha=self.alpha, beta=self.beta, gamma=self.gamma,
+                         lo=self.lo_, hi=self.hi_)
 
     # -- control ----------------------------------------------------------------------------
     def avm_at(self, q: np.ndarray) -> np.ndarray:
@@ -291,17 +310,43 @@ class HierarchicalController:
         return float(kp) * self.gains_scale, float(kd) * self.gains_scale
 
     def compute(self, q, qd, q_ref, qd_ref, u_prev=None) -> ControlStep:
-        """Evaluate the controller at one step (see module docstring)."""
-        if getattr(self, "tables_", None) is None:
+        """Evaluate the controller at one step (see module docstring).
+
+        The per-step hot path: everything step-invariant (tables, QP weights and bounds,
+        Δt/2) was validated and prepared in :meth:`attach`.
+        """
+        qp = self._qp
+        if qp is None:
             raise RuntimeError("HierarchicalController: call attach(avm_table=...) before use")
         q = np.asarray(q, float)
         qd = np.asarray(qd, float)
-        R = self.avm_at(q)
-        kp, kd = self.gains_at(q, qd)
-        v_b = kp * (np.asarray(q_ref, float) - q) + kd * (self.dt / 2.0) * (
-            np.asarray(qd_ref, float) - qd)
+        qr = np.asarray(q_ref, float)
+        qdr = np.asarray(qd_ref, float)
+        # Elementwise arithmetic on the d = 3 vectors is done in Python floats: the same IEEE
+        # operations in the same order as the numpy expressions they replace (identical
+        # values), without numpy's per-call overhead.
+        small = qr.shape == q.shape == qdr.shape == qd.shape and q.ndim == 1
+        h = self._half_dt
+        if small:
+            ql, qdl = q.tolist(), qd.tolist()
+        ai = self.avm_interp_
+        R = self.R_fixed_ if ai is None else ai.predict_one(q)
+        gi = self.gains_interp_
+        if gi is None:
+            kp, kd = float(self.kp), float(self.kd)
+        else:
+            # gains_features(q, qd, dt) = [q, q̇·Δt/2]
+            f = np.array(ql + [x * h for x in qdl]) if small else np.concatenate((q, qd * h))
+            kp, kd = gi.predict_one(f).tolist()
+            kp *= self.gains_scale
+            kd *= self.gains_scale
+        kdh = kd * h
+        if small:  # v_b = kp (q_r − q) + kd·Δt/2 (q̇_r − q̇)
+            v_b = np.array([kp * (a - b) + kdh * (c - e)
+                            for a, b, c, e in zip(qr.tolist(), ql, qdr.tolist(), qdl)])
+        else:  # broadcasting (or its error) as before
+            v_b = kp * (qr - q) + kdh * (qdr - qd)
         if self.eq_interp_ is not None:
-            qr = np.asarray(q_ref, float)
             u_eq = self._ueq_cache.get(qr.tobytes())
             if u_eq is None:
                 u_eq = self.eq_interp_.predict_one(qr)
@@ -309,11 +354,12 @@ class HierarchicalController:
         else:
             v_p = np.zeros_like(v_b)
         v = v_b + v_p
-        up = np.clip(np.zeros(self.n_muscles_) if u_prev is None else np.asarray(u_prev, float),
-                     self.lo_, self.hi_)
-        u = solve_qp(R, v, alpha=self.alpha, beta=self.beta, gamma=self.gamma, u_prev=up,
-                     lo=self.lo_, hi=self.hi_)
-        return ControlStep(u=u, v=v, v_b=v_b, v_p=v_p, kp=kp, kd=kd, R=R)
+        up = self._zeros_m if u_prev is None else np.asarray(u_prev, float)
+        if not all(lo_i <= x <= hi_i for x, lo_i, hi_i in zip(up.tolist(), self._lo_l,
+                                                             self._hi_l)):
+            up = np.minimum(np.maximum(up, self.lo_), self.hi_)  # = np.clip(up, lo, hi)
+        u = qp.solve(R, v, up)
+        return _control_step(u, v, v_b, v_p, kp, kd, R)
 
     def prepare(self, q_refs: np.ndarray) -> "HierarchicalController":
         """Precompute the passive term's 1-NN equilibrium activations for known targets

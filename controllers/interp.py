@@ -19,6 +19,12 @@ from scipy.spatial import cKDTree
 
 __all__ = ["IDWInterpolator", "gains_features"]
 
+_sum = np.add.reduce  # ndarray.sum without the Python-level wrapper (same reduction)
+try:  # np.einsum's C implementation (np.einsum without `optimize` calls exactly this)
+    from numpy._core.multiarray import c_einsum as _einsum
+except ImportError:  # pragma: no cover - other numpy layouts
+    _einsum = np.einsum
+
 
 def gains_features(q: np.ndarray, qd: np.ndarray, dt: float) -> np.ndarray:
     """Position-velocity features ``[q, q̇·Δt/2]`` (… , 2d) used to look up the gains table."""
@@ -55,6 +61,8 @@ class IDWInterpolator:
         self.X_ = X
         self.Y_ = Y
         self._Yflat = Y.reshape(len(Y), -1)
+        self._yshape = Y.shape[1:]
+        self._all = np.arange(len(X))
         self.k_ = min(self.k, len(X))
         self.tree_ = cKDTree(X)
         return self
@@ -84,9 +92,31 @@ class IDWInterpolator:
         return i, w / w.sum()
 
     def predict_one(self, x: np.ndarray) -> np.ndarray:
-        """Interpolated value at one point x (p,) → shape Y.shape[1:]."""
-        i, w = self.query(x)
-        return (w @ self._Yflat[i]).reshape(self.Y_.shape[1:])
+        """Interpolated value at one point x (p,) → shape Y.shape[1:].
+
+        Same arithmetic as ``query`` followed by the weighted mean (so the same values), in
+        fewer numpy calls: this is the controller's per-step lookup.
+        """
+        if x.__class__ is not np.ndarray or x.dtype != np.float64:
+            x = np.asarray(x, dtype=float)
+        X = self.X_
+        if len(X) > self.brute_max:
+            i, w = self.query(x)
+            return (w @ self._Yflat[i]).reshape(self._yshape)
+        diff = X - x
+        d2 = _einsum("ij,ij->i", diff, diff)
+        k = self.k_
+        if k == 1:  # the nearest sample's value (weight exactly 1 either way)
+            return self._Yflat[d2.argmin()].reshape(self._yshape).copy()
+        i = d2.argpartition(k - 1)[:k] if k < len(d2) else self._all
+        d = np.sqrt(d2[i])
+        j = d.argmin()
+        if d[j] <= self.exact_tol:
+            return self._Yflat[i[j]].reshape(self._yshape).copy()
+        w = 1.0 / d
+        w /= _sum(w)
+        out = w @ self._Yflat[i]
+        return out if self.Y_.ndim == 2 else out.reshape(self._yshape)
 
     def predict(self, X: np.ndarray) -> np.ndarray:
         """Interpolated values at points X (n, p) → (n, ...)."""

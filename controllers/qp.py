@@ -16,6 +16,11 @@ Two solvers:
   at a point satisfying the KKT conditions to machine precision — exact, not approximate. It is
   warm-started from the previous activation's active set, which in closed loop usually makes
   it finish in one or two iterations.
+  :class:`BoxQP` is the same solver with the weights and bounds fixed (validated once; what
+  the controller holds): in the strictly convex case (β + γ > 0) it runs the same pivoting
+  with each active set's index bookkeeping precomputed, the face solve through the gufunc
+  behind ``np.linalg.solve`` and the KKT check in plain Python — the same answers bit for bit,
+  several times faster.
 * :func:`solve_qp_cvxpy` / :class:`CvxpyQP` — the reference formulation in cvxpy (stacked
   least squares ‖A u − b‖² with A = [√α R; √β I; √γ I], b = [√α v; 0; √γ u_prev]), solved
   by Clarabel with tight tolerances. Used by the tests and the benchmark.
@@ -25,9 +30,12 @@ minimiser is not unique; both solvers then return *a* minimiser and agree on the
 """
 from __future__ import annotations
 
+import math
+from functools import partial
+
 import numpy as np
 
-__all__ = ["solve_qp", "solve_qp_cvxpy", "CvxpyQP", "qp_objective", "kkt_residual"]
+__all__ = ["solve_qp", "BoxQP", "solve_qp_cvxpy", "CvxpyQP", "qp_objective", "kkt_residual"]
 
 
 def qp_objective(R, v, u, alpha, beta, gamma, u_prev) -> float:
@@ -84,15 +92,218 @@ def solve_qp(R: np.ndarray, v: np.ndarray, *, alpha: float = 1.0, beta: float = 
 
     Notes
     -----
-    1. Block principal pivoting (:func:`_bpp`) from the partition {at lo, free, at hi} of
-       u_prev (or of the clipped unconstrained minimiser): solve each face exactly, flip all
-       KKT violators, return once the KKT conditions hold to rounding.
+    1. Block principal pivoting from the partition {at lo, free, at hi} of u_prev (or of the
+       clipped unconstrained minimiser): solve each face exactly, flip all KKT violators,
+       return once the KKT conditions hold to rounding.
     2. If pivoting does not settle (possible only with a singular Hessian, β = γ = 0), a
        primal active-set method: from a feasible point move to the current face's minimiser
        (or the first bound in the way); when the step vanishes free the bound with the most
        negative multiplier.
     Face minimisers: a linear solve of the free Hessian block when β + γ > 0 (positive
     definite), else minimum-norm least squares on R's free columns (handles rank deficiency).
+
+    This is a thin wrapper: it normalises the arguments and calls :meth:`BoxQP.solve` of a
+    cached :class:`BoxQP` for (m, α, β, γ, lo, hi). Loops should hold a :class:`BoxQP`.
+    """
+    R = np.asarray(R, dtype=float)
+    v = np.asarray(v, dtype=float)
+    m = R.shape[1]
+    lo = np.full(m, lo, dtype=float) if np.ndim(lo) == 0 else np.asarray(lo, dtype=float)
+    hi = np.full(m, hi, dtype=float) if np.ndim(hi) == 0 else np.asarray(hi, dtype=float)
+    key = (m, float(alpha), float(beta), float(gamma), lo.tobytes(), hi.tobytes(),
+           int(max_iter))
+    qp = _BOXQP_CACHE.get(key)
+    if qp is None:
+        if len(_BOXQP_CACHE) >= 64:
+            _BOXQP_CACHE.clear()
+        qp = _BOXQP_CACHE[key] = BoxQP(m, alpha=alpha, beta=beta, gamma=gamma, lo=lo, hi=hi,
+                                       max_iter=max_iter)
+    up = None if u_prev is None else np.asarray(u_prev, dtype=float)
+    return qp.solve(R, v, up, warm_start=warm_start)
+
+
+_BOXQP_CACHE: dict[tuple, "BoxQP"] = {}
+_amax = np.maximum.reduce
+_isfinite = math.isfinite
+try:  # the gufunc behind np.linalg.solve(a, b) for 1-D b: same result, without the wrapper
+    from numpy.linalg._umath_linalg import solve1 as _gufunc_solve1
+
+    _solve1 = partial(_gufunc_solve1, signature="dd->d")
+except ImportError:  # pragma: no cover - numpy without the private module
+    _solve1 = np.linalg.solve
+_BPP_FAILED, _BPP_NOT_PD = 0, 1  # reasons _bpp_pd gives up (returned instead of an array)
+
+
+class BoxQP:
+    """The loop solver of eq. 5.4 for fixed weights and bounds (what :func:`solve_qp` runs).
+
+    ``BoxQP(m, alpha=…, beta=…, gamma=…, lo=…, hi=…).solve(R, v, u_prev)`` returns exactly
+    what ``solve_qp(R, v, alpha=…, …, u_prev=u_prev, lo=…, hi=…)`` returns. Everything that does
+    not change between control steps — the weights, bounds and tolerances, and for every
+    active set met so far its index gathers and bound values — is validated and built once,
+    here; :meth:`solve` does no argument checking (R (d, m), v (d,) and u_prev (m,) float64
+    arrays).
+
+    Strictly convex case (β + γ > 0, lo < hi): block principal pivoting (Júdice & Pires 1994)
+    warm-started from u_prev's active set, exactly as :func:`_bpp` does it — the same H and g,
+    the same face solve H_FF u_F = −g_F − H_FB u_B (the gufunc ``np.linalg.solve`` calls, minus
+    its Python wrapper), the same KKT tests and flipping rules — so the same result bit for
+    bit. Other cases (β = γ = 0, fixed variables lo = hi, pivoting not settling) go to the
+    general path (the previous implementation, unchanged).
+    """
+
+    def __init__(self, m: int, *, alpha: float = 1.0, beta: float = 0.0, gamma: float = 0.0,
+                 lo: np.ndarray | float = 0.0, hi: np.ndarray | float = 1.0,
+                 max_iter: int = 100):
+        m = int(m)
+        if m < 1:
+            raise ValueError(f"BoxQP: m must be ≥ 1, got {m}")
+        for name, w in (("alpha", alpha), ("beta", beta), ("gamma", gamma)):
+            if not (np.isfinite(w) and w >= 0):
+                raise ValueError(f"BoxQP: {name} must be a finite number ≥ 0, got {w!r}")
+        lo = np.broadcast_to(np.asarray(lo, dtype=float), (m,)).copy()
+        hi = np.broadcast_to(np.asarray(hi, dtype=float), (m,)).copy()
+        self.m = m
+        self.alpha, self.beta, self.gamma = float(alpha), float(beta), float(gamma)
+        self.lo, self.hi = lo, hi
+        self.max_iter = int(max_iter)
+        self._lo_l, self._hi_l = lo.tolist(), hi.tolist()
+        self._c = self.beta + self.gamma
+        self._zeros = np.zeros(m)
+        self._span = 1.0 + float((hi - lo).max())
+        self._tol_u = 1e-13 * self._span
+        self._box_ok = not bool((lo >= hi).any())
+        self._patterns: dict[tuple, tuple] = {}
+
+    def solve(self, R: np.ndarray, v: np.ndarray, u_prev: np.ndarray | None = None, *,
+              warm_start: bool = True) -> np.ndarray:
+        """Minimiser u (m,) of eq. 5.4 (see :func:`solve_qp`); a new array."""
+        # H = α RᵀR + (β+γ) I and −g = α Rᵀv + γ u_prev (the factor 2 dropped): the same
+        # operations as _hessian_gradient, hence bit-for-bit the same values.
+        m = self.m
+        H = R.T @ R
+        H *= self.alpha
+        H.reshape(m * m)[:: m + 1] += self._c
+        gneg = R.T @ v
+        gneg *= self.alpha
+        gneg += self.gamma * (self._zeros if u_prev is None else u_prev)
+        scale = max(float(_amax(np.abs(H), axis=None)), 1e-300)
+        if self._box_ok and self._c > 1e-9 * scale:
+            lo_l, hi_l = self._lo_l, self._hi_l
+            if u_prev is not None and warm_start:
+                W = [-1 if x <= l else (1 if x >= h else 0)
+                     for x, l, h in zip(u_prev.tolist(), lo_l, hi_l)]
+            else:
+                z = _solve1(H, gneg)
+                if not _isfinite(sum(z.tolist())):
+                    return self._general(R, v, u_prev, warm_start, True)
+                W = [-1 if x <= l else (1 if x >= h else 0)
+                     for x, l, h in zip(z.tolist(), lo_l, hi_l)]
+            u = self._bpp_pd(H, gneg, 1e-12 * scale * self._span, W)
+            if u.__class__ is np.ndarray:
+                return u
+            return self._general(R, v, u_prev, warm_start, u == _BPP_NOT_PD)
+        return self._general(R, v, u_prev, warm_start, True)
+
+    def _general(self, R, v, u_prev, warm_start, try_bpp):
+        return _solve_general(R, v, alpha=self.alpha, beta=self.beta, gamma=self.gamma,
+                              u_prev=u_prev, lo=self.lo, hi=self.hi, warm_start=warm_start,
+                              max_iter=self.max_iter, try_bpp=try_bpp)
+
+    def _pattern(self, key: tuple) -> tuple:
+        """Per-active-set constants: (free indices, F×F and F×B gather indices, bound values
+        on B, the full vector with the bound values on B)."""
+        W = np.array(key, dtype=np.int8)
+        F = np.flatnonzero(W == 0)
+        B = np.flatnonzero(W != 0)
+        ub = np.where(W < 0, self.lo, self.hi)
+        u_full = np.where(W == 0, 0.0, ub)
+        # flat indices into H of the F×F and F×B blocks: H.take(ix) = H[np.ix_(rows, cols)]
+        # (same values, same C layout) at a fraction of the cost of 2-D fancy indexing.
+        # ix_ff None: no free variable; ix_fb None: no bounded one.
+        m = self.m
+        pat = (F, F[:, None] * m + F[None, :] if F.size else None,
+               F[:, None] * m + B[None, :] if B.size else None, ub[B], u_full)
+        if len(self._patterns) >= 4096:
+            self._patterns.clear()
+        self._patterns[key] = pat
+        return pat
+
+    def _bpp_pd(self, H, gneg, tol, W):
+        """Block principal pivoting for positive-definite H: the same iteration as
+        :func:`_bpp` with the same face solve (bit for bit), with the index bookkeeping of each
+        active set precomputed. Returns the verified KKT point (an array), or _BPP_FAILED
+        (iteration cap) / _BPP_NOT_PD (the face solve was not finite).
+        """
+        m = self.m
+        lo_l, hi_l, tol_u = self._lo_l, self._hi_l, self._tol_u
+        pats = self._patterns
+        best, backup = m + 1, 3
+        rng_m = range(m)
+        for _ in range(50):
+            key = tuple(W)
+            pat = pats.get(key)
+            if pat is None:
+                pat = self._pattern(key)
+            F, ix_ff, ix_fb, uB, u_full = pat
+            if ix_fb is None:  # all free: H_FF = H, −g_F = −g (the same values, no gathers)
+                u = _solve1(H, gneg)
+            else:
+                u = u_full.copy()
+                if ix_ff is not None:
+                    # H_FF u_F = −g_F − H_FB u_B (as _bpp's face_solve with np.linalg.solve)
+                    rhs = gneg[F]
+                    rhs -= H.take(ix_fb) @ uB
+                    u[F] = _solve1(H.take(ix_ff), rhs)
+            grad = (H @ u - gneg).tolist()
+            ul = u.tolist()
+            if not _isfinite(sum(ul)):
+                return _BPP_NOT_PD
+            bad = []
+            clip = False
+            for i in rng_m:
+                w = W[i]
+                if w == 0:
+                    x = ul[i]
+                    if x < lo_l[i]:
+                        if x < lo_l[i] - tol_u:
+                            bad.append((i, -1))
+                        else:
+                            clip = True
+                    elif x > hi_l[i]:
+                        if x > hi_l[i] + tol_u:
+                            bad.append((i, 1))
+                        else:
+                            clip = True
+                elif w < 0:
+                    if grad[i] < -tol:
+                        bad.append((i, 0))
+                elif grad[i] > tol:
+                    bad.append((i, 0))
+            n = len(bad)
+            if n == 0:
+                if clip:
+                    np.minimum(np.maximum(u, self.lo, out=u), self.hi, out=u)
+                return u
+            if n < best:
+                best, backup = n, 3
+            elif backup > 0:
+                backup -= 1
+            else:
+                bad = bad[-1:]  # Murty's rule: only the largest infeasible index
+            for i, w in bad:
+                W[i] = w
+        return _BPP_FAILED
+
+
+def _solve_general(R: np.ndarray, v: np.ndarray, *, alpha: float = 1.0, beta: float = 0.0,
+                   gamma: float = 0.0, u_prev: np.ndarray | None = None,
+                   lo: np.ndarray | float = 0.0, hi: np.ndarray | float = 1.0,
+                   warm_start: bool = True, max_iter: int = 100,
+                   try_bpp: bool = True) -> np.ndarray:
+    """The general path of :func:`solve_qp` (the previous implementation, unchanged): any
+    bounds, β = γ = 0 included. ``try_bpp=False`` skips block principal pivoting (the caller
+    already ran it).
     """
     R = np.asarray(R, dtype=float)
     v = np.asarray(v, dtype=float)
@@ -114,7 +325,7 @@ def solve_qp(R: np.ndarray, v: np.ndarray, *, alpha: float = 1.0, beta: float = 
         return _min_norm_lstsq(R[:, F], v - R @ u)
 
     eq = lo >= hi
-    if not eq.any():
+    if try_bpp and not eq.any():
         # Block principal pivoting, warm-started from u_prev's active set; it returns only a
         # verified KKT point (else None → the primal active-set method below).
         if u_prev is not None and warm_start:

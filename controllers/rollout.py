@@ -97,37 +97,49 @@ def rollout(plant, controller, trajectory, *, rng: np.random.Generator | None = 
     t_ctrl = t_plant = 0.0
     diverged = False
     n_done = 0
-    wall0 = time.perf_counter()
+    # loop-invariant lookups hoisted (the loop body runs once per control step)
+    r_tip, r_vel, r_obs = rec["fingertip"], rec["velocity"], rec["observed"]
+    r_cmd, r_act = rec["command"], rec["activation"]
+    r_vc, r_pc, r_kp, r_kd = (rec["velocity_command"], rec["passive_command"], rec["kp"],
+                              rec["kd"])
+    tq, tqd = traj.q, traj.qd
+    motor = dist.motor_noise
+    compute, step_plant, clock = controller.compute, plant.step, time.perf_counter
+    wall0 = clock()
     for k in range(T):
-        q = np.asarray(plant.config(), float).copy()
-        qd = np.asarray(plant.config_velocity(), float).copy()
-        rec["fingertip"][k], rec["velocity"][k] = q, qd
+        q = np.array(plant.config(), dtype=float)
+        qd = np.array(plant.config_velocity(), dtype=float)
+        r_tip[k] = q
+        r_vel[k] = qd
         buf.append((q, qd))
         qo, qdo = buf[0]  # oldest entry = the observation `delay` steps ago (or the first)
         if sigma > 0:
             qo = qo + rng.normal(0.0, sigma, size=d)
-        rec["observed"][k] = qo
-        c0 = time.perf_counter()
-        step = controller.compute(qo, qdo, traj.q[k], traj.qd[k], u_prev)
-        c1 = time.perf_counter()
+        r_obs[k] = qo
+        c0 = clock()
+        step = compute(qo, qdo, tq[k], tqd[k], u_prev)
+        c1 = clock()
         u = step.u
         ua = u
-        if dist.motor_noise > 0:
-            ua = np.clip(u + rng.normal(0.0, dist.motor_noise, size=m), lo, hi)
-        rec["command"][k], rec["activation"][k] = u, ua
-        rec["velocity_command"][k], rec["passive_command"][k] = step.v, step.v_p
-        rec["kp"][k], rec["kd"][k] = step.kp, step.kd
+        if motor > 0:
+            ua = np.clip(u + rng.normal(0.0, motor, size=m), lo, hi)
+        r_cmd[k] = u
+        r_act[k] = ua
+        r_vc[k] = step.v
+        r_pc[k] = step.v_p
+        r_kp[k] = step.kp
+        r_kd[k] = step.kd
         try:
-            plant.step(ua, dt)
+            step_plant(ua, dt)
         except PlantError:
             diverged = True
             n_done = k + 1
             break
-        t_plant += time.perf_counter() - c1
+        t_plant += clock() - c1
         t_ctrl += c1 - c0
         u_prev = u
         n_done = k + 1
-    wall = time.perf_counter() - wall0
+    wall = clock() - wall0
     sl = slice(0, n_done)
     out = {k: v[sl] for k, v in rec.items()}
     out["t"] = traj.t[sl].copy()

@@ -33,6 +33,7 @@ import inspect
 import math
 import xml.etree.ElementTree as ET
 from contextlib import contextmanager
+from functools import cached_property
 from pathlib import Path
 from typing import Any, Callable, Iterator, Sequence
 
@@ -49,6 +50,8 @@ _STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS | mujoco.mjtState.mjSTATE_WARM
 _MAX_ROWS_PER_CALL = 2048  # bounds the rollout output buffers (rows × chunk steps × nstate)
 _SENSOR_PREFIX = "_motorlab_"
 _REAL = (int, float, np.integer, np.floating)
+_mj_step, _mj_forward = mujoco.mj_step, mujoco.mj_forward
+_isfinite = math.isfinite
 
 
 def repo_root() -> Path:
@@ -446,20 +449,43 @@ class MjcfPlant:
 
         Raises UnstableSimulation on a non-finite state or any MuJoCo warning.
         """
-        u = self._check_u(u)
+        # Hot path (once per control step). A float64 (n_muscles,) array whose entries sum to a
+        # finite number is finite, hence valid; anything else (lists, other shapes, NaN/Inf,
+        # or a sum that overflows) gets the full check of _check_u (same errors as before).
+        if not (u.__class__ is np.ndarray and u.shape == self._u_shape
+                and u.dtype == np.float64 and _isfinite(sum(u.tolist()))):
+            u = self._check_u(u)
         n = max(1, int(round(duration / self.timestep)))
         m, d = self._m, self._d
-        d.ctrl[self._act_ids] = np.minimum(np.maximum(u, self._lo), self._hi)
-        before = _warning_counts(d)
+        if self._ctrl_all:  # the driven actuators are all of them, in model order
+            np.minimum(np.maximum(u, self._lo), self._hi, out=d.ctrl)
+        else:
+            d.ctrl[self._act_ids] = np.minimum(np.maximum(u, self._lo), self._hi)
+        warnings = d.warning.number  # live view of the warning counters
+        before = warnings.tolist()
         for _ in range(n):
-            mujoco.mj_step(m, d)
-        mujoco.mj_forward(m, d)  # positions/velocities of the state after the last step
-        delta = _warning_counts(d) - before
+            _mj_step(m, d)
+        _mj_forward(m, d)  # positions/velocities of the state after the last step
+        # Fast acceptance: no counter moved and the state sums are finite (a finite sum
+        # implies finite entries); otherwise the exact checks below decide.
+        if warnings.tolist() == before and _isfinite(sum(d.qpos.tolist()) + sum(d.qvel.tolist())):
+            return
+        delta = _warning_counts(d) - np.asarray(before)
         if delta.any() or not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
             raise UnstableSimulation(
                 f"{self.model_path_.name}: simulation unstable under u={u.tolist()} "
                 f"(warnings: {_warning_names(delta) or 'none'}; finite state: "
                 f"{bool(np.all(np.isfinite(d.qpos)))})")
+
+    # step() constants, computed on first use (the model is fixed after construction)
+    @cached_property
+    def _u_shape(self) -> tuple[int]:
+        return (len(self.muscles),)
+
+    @cached_property
+    def _ctrl_all(self) -> bool:
+        ids = self._act_ids
+        return ids.size == self._m.nu and bool((ids == np.arange(ids.size)).all())
 
     def at_joint_limits(self) -> bool:
         """Whether any limited joint is within ``limit_margin`` of a range end (current state)."""
