@@ -205,14 +205,18 @@ def thesis_report(*, tables: list, labels: list[dict] | None = None, claims: lis
                             long_rows.append({"part": part, "row": str(row[lab]), "metric": str(c),
                                               "ours": float(val), "thesis": ref, "diff": float(val) - ref})
         figs = [(k, v) for k, v in t.items() if isinstance(v, (bytes, bytearray))]
+        rollouts = []
         for k, v in figs:
-            ext = "png" if v[:4] == b"\x89PNG" else "svg"
-            if ext not in ("png", "svg"):
-                continue
             name = f"{part}__{k}"
             out[name] = bytes(v)
+            if v[:5] == b"\x89MCAP":
+                rollouts.append(f"<a href='rollouts/{name}.mcap'>{html.escape(k)}</a>")
+                continue
+            ext = "png" if v[:4] == b"\x89PNG" else "svg"
             html_parts.append(f"<img src='figures/{name}.{ext}' alt='{part} {k}' title='{part}: {k}'>")
             md.append(f"![{part} {k}](figures/{name}.{ext})")
+        if rollouts:
+            html_parts.append("<p>Rollouts (MCAP, open in Foxglove): " + ", ".join(rollouts) + "</p>")
         for k, v in t.items():
             if k == "notes" and isinstance(v, (list, str)):
                 notes = v if isinstance(v, list) else [v]
