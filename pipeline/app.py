@@ -74,12 +74,15 @@ def instantiate(v: Any) -> Any:
     return v
 
 
-def _part_overrides(overrides: list[str], part: str) -> list[str]:
+def _part_overrides(overrides: list[str], part: str, scale: str | None = None) -> list[str]:
     def own(o: str) -> bool:  # overrides that belong to the composite, not to its parts
         k = o.lstrip("+~").split("=")[0]
         return k in ("experiment", "outputs", "name") or k.startswith(("params", "hydra"))
 
     keep = [o for o in overrides if not own(o)]
+    # the composite's scale (its own default, e.g. thesis) holds for every part unless overridden
+    if scale and not any(o.lstrip("+~").split("=")[0] == "scale" for o in keep):
+        keep = [f"scale={scale}"] + keep
     return [f"experiment={part}"] + keep
 
 
@@ -102,7 +105,7 @@ def build(plain: dict[str, Any], overrides: list[str] | None = None) -> tuple[Gr
     if pipe.get("parts"):
         parts = {}
         for part in pipe["parts"]:
-            sub = to_plain(compose(_part_overrides(overrides or [], part)))
+            sub = to_plain(compose(_part_overrides(overrides or [], part, (plain.get("scale") or {}).get("name"))))
             g, _, _ = build(sub)
             parts[part] = g
         pipe = {k: v for k, v in pipe.items() if k != "parts"}
