@@ -36,6 +36,9 @@ from __future__ import annotations
 from typing import Literal
 
 import numpy as np
+from numbers import Integral, Real
+
+from sklearn.utils._param_validation import Interval, StrOptions
 from scipy.linalg import cho_solve, cholesky, solve_triangular
 from scipy.optimize import minimize
 from sklearn.base import BaseEstimator, RegressorMixin
@@ -134,20 +137,22 @@ class KrigingRegressor(RegressorMixin, BaseEstimator):
         spread log-uniformly inside theta_bounds (deterministic); the best optimum is kept.
     """
 
+    # scikit-learn's constraint format (checked by Motorlab at config composition and by
+    # ``_validate_params``); pair/sequence shapes are checked in ``_validate_params_``.
     _parameter_constraints = {
-        "trend": ("choice", ("linear", "linear_no_intercept", "constant")),
-        "theta": ("float-or-sequence", 1e-8, 1e8),
-        "rho": ("float", 1e-3, 2.0),
-        "theta_mode": ("choice", ("per_input", "shared")),
-        "output_params": ("choice", ("shared", "per_output")),
-        "optimizer": ("choice", ("manual", "mle")),
-        "theta_bounds": ("float-pair", 1e-8, 1e8),
-        "rho_bounds": ("float-pair", 1e-3, 2.0),
-        "nugget": ("float", 0.0, 1.0),
-        "input_scaling": ("choice", ("none", "minmax")),
-        "clip": ("float-pair?", -np.inf, np.inf),
-        "max_iter": ("int", 1, 10000),
-        "n_starts": ("int", 1, 100),
+        "trend": [StrOptions({"linear", "linear_no_intercept", "constant"})],
+        "theta": [Interval(Real, 1e-8, 1e8, closed="both"), "array-like"],
+        "rho": [Interval(Real, 1e-3, 2.0, closed="both")],
+        "theta_mode": [StrOptions({"per_input", "shared"})],
+        "output_params": [StrOptions({"shared", "per_output"})],
+        "optimizer": [StrOptions({"manual", "mle"})],
+        "theta_bounds": ["array-like"],
+        "rho_bounds": ["array-like"],
+        "nugget": [Interval(Real, 0.0, 1.0, closed="both")],
+        "input_scaling": [StrOptions({"none", "minmax"})],
+        "clip": ["array-like", None],
+        "max_iter": [Interval(Integral, 1, 10000, closed="both")],
+        "n_starts": [Interval(Integral, 1, 100, closed="both")],
     }
 
     def __init__(self, *, trend: Literal["linear", "linear_no_intercept", "constant"] = "linear",
@@ -177,7 +182,7 @@ class KrigingRegressor(RegressorMixin, BaseEstimator):
     # -- helpers -----------------------------------------------------------------------------
     def _validate_params_(self) -> None:
         for key in ("trend", "theta_mode", "output_params", "optimizer", "input_scaling"):
-            allowed = self._parameter_constraints[key][1]
+            allowed = sorted(self._parameter_constraints[key][0].options)
             if getattr(self, key) not in allowed:
                 raise ValueError(f"{key} must be one of {allowed}, got {getattr(self, key)!r}")
         if not (0.0 < float(self.rho) <= 2.0):
