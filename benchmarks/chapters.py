@@ -249,3 +249,37 @@ def qp_vs_cvxpy() -> dict[str, Any]:
         ok = ok and slow / wrap >= 10 and gap <= 1e-8
     return {**res, "target": "solve_qp >= 10x faster than cvxpy per solve (both weightings), "
             "objective never above cvxpy's by > 1e-8", "ok": ok}
+
+
+@bench()
+def shard_scaling() -> dict[str, Any]:
+    """Sharded simulate of finger equilibria: 2 local worker processes vs 1 (plant single-threaded),
+    and the Ray executor's overhead per chunk when Ray is installed."""
+    import importlib.util
+
+    from pipeline.executors import LocalExecutor, RayExecutor, run_chunk
+
+    U = np.random.default_rng(0).random((2400, 6))
+    params = {"plant": {"_target_": "plants.finger.Finger", "n_threads": 1}}
+    jobs = [(i, ("stages.simulate.equilibria", params, {}, "design", U[i * 300:(i + 1) * 300])) for i in range(8)]
+
+    def timed(ex):
+        t0 = time.perf_counter()
+        out = dict(ex.map(run_chunk, jobs))
+        return time.perf_counter() - t0, out
+
+    t1, a = timed(LocalExecutor(workers=1))
+    t2, b = timed(LocalExecutor(workers=2))
+    same = all(np.array_equal(a[i]["q"], b[i]["q"]) for i in a)
+    res = {"samples": len(U), "chunks": len(jobs), "one_worker_s": t1, "two_workers_s": t2,
+           "speedup": t1 / t2, "bit_identical": same, "target": "speedup >= 1.7", "ok": t1 / t2 >= 1.7 and same}
+    if importlib.util.find_spec("ray"):
+        import os
+
+        os.environ.setdefault("RAY_AUTH_MODE", "disabled")
+        ex = RayExecutor(num_cpus=2)
+        timed(ex)  # start-up and worker import
+        tr, c = timed(ex)
+        res.update(ray_s=tr, ray_overhead_per_chunk_s=(tr - t2) / len(jobs),
+                   ray_bit_identical=all(np.array_equal(a[i]["q"], c[i]["q"]) for i in a))
+    return res

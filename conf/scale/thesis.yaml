@@ -9,6 +9,6 @@ gains_extra: 100
 mlp_max_iter: 200   # L-BFGS iterations for the chapter-4 nets (the thesis stopped at 3 h)
 face_n_train: 350
 face_n_test: 50
-face_n_range: 50000   # the thesis's 500,000 would take ~30 min here; 50,000 give the same moving set (see note)
+face_n_range: 10000   # the thesis's 500,000 take ~70 min here (50,000: 400 s); see the chapter-3 note
 face_cases: 28
-face_max_iter: 1000
+face_max_iter: 300    # local-search iteration cap (a case wandering on a tie stops here)
