@@ -182,7 +182,8 @@ def thesis_report(*, tables: list, labels: list[dict] | None = None, claims: lis
     html_parts.append("</table>")
     md.append("")
     for part, t in parts.items():
-        html_parts.append(f"<h2 id='{part}'>{part.replace('_', ' ').title()}</h2>")
+        title = re.sub(r"^table_(\d+)_(\d+)$", r"Table \1.\2", part).replace("_", " ")
+        html_parts.append(f"<h2 id='{part}'>{title[:1].upper() + title[1:]}</h2>")
         md += [f"## {part}", ""]
         for k, v in t.items():
             if isinstance(v, pd.DataFrame):
