@@ -168,15 +168,19 @@ class Engine:
             self._keys[name] = canonical.digest(self.components(name))
         return self._keys[name]
 
+    def _bad_entry(self, key: str, name: str, e: CorruptEntry) -> None:
+        """A cached entry failed a check: quarantine it, loudly (strict mode: fail)."""
+        if self.store.strict:
+            raise e
+        if self.store.writable:
+            self.store.quarantine(key, e.reason)
+        log.warning("%s: cached entry %s is bad (%s); recomputing", name, key[:12], e.reason)
+
     def _cached(self, key: str, name: str) -> bool:
         try:
             return self.store.has(key)
         except CorruptEntry as e:
-            if self.store.strict:
-                raise
-            if self.store.writable:
-                self.store.quarantine(key, e.reason)
-            log.warning("%s: cached entry %s is bad (%s); will recompute", name, key[:12], e.reason)
+            self._bad_entry(key, name, e)
             return False
 
     def plan(self, targets: list[str]) -> list[PlanItem]:
@@ -191,7 +195,6 @@ class Engine:
                 reason = explain(comp, prev.get("components") if prev and prev.get("key") != key else None) \
                     if prev else "new"
                 items.append(PlanItem(name, key, "run", reason, comp))
-        # an upstream rerun makes downstream 'input X' even if index says otherwise
         return items
 
     # -- execution -----------------------------------------------------------------------------------
@@ -202,11 +205,7 @@ class Engine:
         try:
             v = self.store.load(key)
         except CorruptEntry as e:
-            if self.store.strict:
-                raise
-            if self.store.writable:
-                self.store.quarantine(key, e.reason)
-            log.warning("%s: entry %s failed verification (%s); recomputing", name, key[:12], e.reason)
+            self._bad_entry(key, name, e)
             v = self._execute(name)
         except KeyError:
             log.warning("%s: entry %s vanished (garbage-collected?); recomputing", name, key[:12])
