@@ -577,7 +577,8 @@ class Store:
         try:
             fname = hashlib.sha256(stage.encode()).hexdigest()[:24] + ".json"
             self._atomic_write(self.root / "index" / fname,
-                               json.dumps({"stage": stage, "key": manifest["key"],
+                               json.dumps({"stage": manifest.get("stage", stage), "index_as": stage,
+                                           "key": manifest["key"],
                                            "components": manifest.get("components", {})}).encode())
         except (OSError, CorruptEntry):
             pass
