@@ -17,6 +17,7 @@ import numpy as np
 
 MAGIC = {
     "npz": b"PK\x03\x04",
+    "npy": b"\x93NUMPY",
     "parquet": b"PAR1",
     "png": b"\x89PNG\r\n\x1a\n",
     "mcap": b"\x89MCAP0\r\n",
@@ -109,6 +110,16 @@ def _bytes_format(name: str, b: bytes) -> str:
     raise TypeError(f"output {name!r}: bytes must be PNG, SVG or MCAP")
 
 
+BIG_ARRAY = 1 << 20
+
+
+def _npy_part(name: str, a: np.ndarray) -> Part:
+    a = np.ascontiguousarray(a)
+    hdr = io.BytesIO()
+    np.lib.format.write_array_header_1_0(hdr, np.lib.format.header_data_from_array_1_0(a))
+    return Part(name, "npy", b"".join((hdr.getvalue(), a.data)))
+
+
 def encode(value: Any, *, allow_nonfinite: bool = False) -> tuple[str, list[Part]]:
     """Split a stage value into parts. Returns (kind, parts)."""
     import pandas as pd
@@ -116,9 +127,7 @@ def encode(value: Any, *, allow_nonfinite: bool = False) -> tuple[str, list[Part
     if isinstance(value, pd.DataFrame):
         return "dataframe", [_df_part("table", value, allow_nonfinite)]
     if isinstance(value, np.ndarray):
-        buf = io.BytesIO()
-        np.savez(buf, data=_check_array("data", value, allow_nonfinite))
-        return "ndarray", [Part("arrays", "npz", buf.getvalue())]
+        return "ndarray", [_npy_part("data", _check_array("data", value, allow_nonfinite))]
     if not isinstance(value, dict):
         raise TypeError(f"a stage must return a DataFrame, an ndarray or a dict, not {type(value).__name__}")
     arrays: dict[str, np.ndarray] = {}
@@ -141,9 +150,15 @@ def encode(value: Any, *, allow_nonfinite: bool = False) -> tuple[str, list[Part
             v = _jsonable(v)
             _check_json(k, v, allow_nonfinite)
             plain[k] = v
-    if arrays:
+    small = {}
+    for k, a in arrays.items():   # large arrays get a .npy of their own: no zip CRC, one copy less
+        if a.nbytes >= BIG_ARRAY and k not in ("arrays", "values"):
+            parts.append(_npy_part(k, a))
+        else:
+            small[k] = a
+    if small:
         buf = io.BytesIO()
-        np.savez(buf, **arrays)
+        np.savez(buf, **small)
         parts.append(Part("arrays", "npz", buf.getvalue()))
     if plain:
         try:
@@ -197,6 +212,8 @@ def decode_part(fmt: str, data: bytes) -> Any:
         if fmt == "npz":
             with np.load(io.BytesIO(data), allow_pickle=False) as z:
                 return {k: z[k] for k in z.files}
+        if fmt == "npy":
+            return np.lib.format.read_array(io.BytesIO(data), allow_pickle=False)
         if fmt == "parquet":
             import pandas as pd
 
@@ -204,9 +221,9 @@ def decode_part(fmt: str, data: bytes) -> Any:
         if fmt == "json":
             return json.loads(data)
         if fmt in ("png", "svg", "mcap"):
-            return data
+            return bytes(data)
         if fmt == "skops":
-            return _load_skops(data)
+            return _load_skops(bytes(data))
     except FormatError:
         raise
     except Exception as e:  # corrupt bytes, object arrays (allow_pickle=False), bad zip …
@@ -219,12 +236,15 @@ def decode(kind: str, parts: list[tuple[str, str, bytes]]) -> Any:
     if kind == "dataframe":
         return decode_part(parts[0][1], parts[0][2])
     if kind == "ndarray":
-        return decode_part("npz", parts[0][2])["data"]
+        name, fmt, data = parts[0]
+        return decode_part(fmt, data) if fmt == "npy" else decode_part("npz", data)["data"]
     out: dict[str, Any] = {}
     for name, fmt, data in parts:
         v = decode_part(fmt, data)
         if name == "arrays" and fmt == "npz":
             out.update(v)
+        elif fmt == "npy":
+            out[name] = v
         elif name == "values" and fmt == "json":
             out.update(v)
         else:

@@ -53,7 +53,7 @@ log = logging.getLogger("motorlab.store")
 SCHEMA = "motorlab.manifest/1"
 HEX64 = re.compile(r"^[0-9a-f]{64}$")
 NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
-FORMATS = {"npz", "parquet", "json", "png", "svg", "mcap", "skops"}
+FORMATS = {"npz", "npy", "parquet", "json", "png", "svg", "mcap", "skops"}
 KINDS = {"dict", "dataframe", "ndarray"}
 MAX_MANIFEST = 16 << 20   # a manifest is small JSON; refuse to slurp anything bigger
 
@@ -124,6 +124,17 @@ def _read_nofollow(path: Path, limit: int) -> tuple[bytes, os.stat_result]:
         st = os.fstat(fd)
         if not stat.S_ISREG(st.st_mode):
             raise _NotRegular(errno.EINVAL, "not a regular file", str(path))
+        if 0 < st.st_size <= limit:   # the usual case: one read into a buffer of the right size
+            buf = bytearray(st.st_size)
+            view, n = memoryview(buf), 0
+            while n < st.st_size:
+                k = os.readv(fd, [view[n:]])
+                if k == 0:
+                    break
+                n += k
+            if n == st.st_size and not os.read(fd, 1):
+                return buf, st   # bytes-like; callers hash, slice and decode it
+            os.lseek(fd, 0, os.SEEK_SET)
         chunks, n = [], 0
         while n < limit:
             b = os.read(fd, min(1 << 22, limit - n))
