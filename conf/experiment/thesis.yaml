@@ -25,9 +25,11 @@ params:
        column: avg_error_cm, chain: [passive, gain_scheduled, smoothed, variable_avm, baseline]}
     - {text: "Each chapter-5 component improves 3-D tracking (average error)", part: table_5_2,
        column: avg_error_cm, chain: [passive, gain_scheduled, smoothed, variable_avm, baseline]}
-    - {text: "The full controller (passive) beats the baseline on the 2-D task", part: table_5_1,
-       columns: [avg_error_cm, max_error_cm], best: passive}
-    - {text: "The full controller (passive) beats the baseline on the 3-D task", part: table_5_2,
+    - {text: "The full controller (passive) beats the baseline on the 2-D task (average and maximum error)",
+       part: table_5_1, columns: [avg_error_cm, max_error_cm], chain: [passive, baseline]}
+    - {text: "The full controller (passive) beats the baseline on the 3-D task (average and maximum error)",
+       part: table_5_2, columns: [avg_error_cm, max_error_cm], chain: [passive, baseline]}
+    - {text: "The full controller (passive) is the best of the five on the 3-D task", part: table_5_2,
        columns: [avg_error_cm, max_error_cm], best: passive}
     - {text: "Passive-dynamics compensation cuts the 2-D maximum error", part: table_5_1,
        column: max_error_cm, chain: [passive, gain_scheduled]}
