@@ -259,9 +259,9 @@ def shard_scaling() -> dict[str, Any]:
 
     from pipeline.executors import LocalExecutor, RayExecutor, run_chunk
 
-    U = np.random.default_rng(0).random((2400, 6))
+    U = np.random.default_rng(0).random((6000, 6))
     params = {"plant": {"_target_": "plants.finger.Finger", "n_threads": 1}}
-    jobs = [(i, ("stages.simulate.equilibria", params, {}, "design", U[i * 300:(i + 1) * 300])) for i in range(8)]
+    jobs = [(i, ("stages.simulate.equilibria", params, {}, "design", U[i * 500:(i + 1) * 500])) for i in range(12)]
 
     def timed(ex):
         t0 = time.perf_counter()
