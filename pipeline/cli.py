@@ -255,6 +255,7 @@ def _reachable(store, keep_days: float) -> set[str]:
             continue
         for v in (m.get("components", {}).get("inputs") or {}).values():
             todo.extend(v if isinstance(v, list) else [v])
+        todo.extend(m.get("chunks", []))   # a sharded stage's chunks stay with it
     return seen
 
 
