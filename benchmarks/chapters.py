@@ -283,3 +283,38 @@ def shard_scaling() -> dict[str, Any]:
         res.update(ray_s=tr, ray_overhead_per_chunk_s=(tr - t2) / len(jobs),
                    ray_bit_identical=all(np.array_equal(a[i]["q"], c[i]["q"]) for i in a))
     return res
+
+
+@bench(slow=True)
+def thesis_cold() -> dict[str, Any]:
+    """`motorlab run experiment=thesis` (thesis scale) from a cold store, then the cached rerun;
+    per-stage breakdown from the report's provenance. Target: <= 20 min cold, <= 10 s cached."""
+    import json
+    import os
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    with tempfile.TemporaryDirectory() as d:
+        d = Path(d)
+        env = dict(os.environ, MOTORLAB_STORE=str(d / "store"), MOTORLAB_PROGRESS="0",
+                   PYTHONPATH=str(root) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+        cmd = [sys.executable, "-m", "pipeline", "run", "experiment=thesis"]
+        t0 = time.perf_counter()
+        subprocess.run(cmd, env=env, cwd=d, check=True, capture_output=True)
+        cold = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        subprocess.run(cmd, env=env, cwd=d, check=True, capture_output=True)
+        cached = time.perf_counter() - t0
+        provs = sorted(d.glob("outputs/*/*/report/provenance.json"))
+        prov = json.loads(provs[0].read_text())
+    per_part: dict[str, float] = {}
+    for stage, t in prov["timings"].items():
+        part = stage.split("/")[0] if "/" in stage else "thesis"
+        per_part[part] = per_part.get(part, 0.0) + float(t.get("compute_s", 0.0))
+    slowest = sorted(((float(t.get("compute_s", 0.0)), s) for s, t in prov["timings"].items()), reverse=True)[:8]
+    return {"cold_s": cold, "cached_rerun_s": cached, "per_part_compute_s": per_part,
+            "slowest_stages": [{"stage": s, "compute_s": t} for t, s in slowest],
+            "target": "cold <= 1200 s, cached <= 10 s", "ok": cold <= 1200 and cached <= 10}
