@@ -14,6 +14,7 @@ import uuid
 from pathlib import Path
 from typing import Any
 
+from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline.engine import Engine
@@ -362,8 +363,8 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
 
 
 # -- sweeps --------------------------------------------------------------------------------------
-class MotorlabCallback:
-    """Hydra callback: remembers the sweep directory so the CLI can build the sweep table."""
+class MotorlabCallback(Callback):
+    """Hydra callback: remembers the sweep directory and store so the CLI can build the sweep table."""
 
     last_sweep: dict[str, Any] = {}
 
@@ -373,21 +374,6 @@ class MotorlabCallback:
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         MotorlabCallback.last_sweep = {"dir": str(Path(config.hydra.sweep.dir).absolute()),
                                        "store": config.get("store")}
-
-    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
-        pass
-
-    def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
-        pass
-
-    def on_run_end(self, config: DictConfig, **kwargs: Any) -> None:
-        pass
-
-    def on_job_start(self, config: DictConfig, **kwargs: Any) -> None:
-        pass
-
-    def on_job_end(self, config: DictConfig, job_return: Any, **kwargs: Any) -> None:
-        pass
 
 
 def _override_map(overrides: list[str]) -> dict[str, str]:

@@ -123,10 +123,8 @@ def cmd_run(argv: list[str]) -> int:
     if failed_single:
         return _err(failed_single["msg"], failed_single["log"])
     if multirun and MotorlabCallback.last_sweep:
-        from pipeline.app import compose, to_plain
-
         sweep_dir = Path(MotorlabCallback.last_sweep["dir"])
-        store = make_store(to_plain(compose(_job_overrides(overrides, True)[0])))
+        store = make_store({"store": MotorlabCallback.last_sweep["store"]})
         df, failed = finish_sweep(sweep_dir, store)
         if df is not None:
             print(f"sweep table: {sweep_dir / 'report'} ({len(df)} rows)", file=sys.stderr)
@@ -152,7 +150,6 @@ def cmd_plan(argv: list[str]) -> int:
         items = engine.plan(targets)
     except Exception as e:
         return _err(_friendly(e))
-    # a stage whose input reruns is 'run' too (its key is new), reasons already say so
     if a.json:
         print(json.dumps({"stages": [i.as_json() for i in items]}, indent=1))
     else:
@@ -420,7 +417,6 @@ def main(argv: list[str] | None = None) -> int:
     cmd = argv[0]
     if cmd not in COMMANDS:
         return _err(f"unknown command {cmd!r} (commands: {', '.join(COMMANDS)})")
-    extra = getattr(sys.modules[__name__], "_extra_commands", {})
     return COMMANDS[cmd](argv[1:])
 
 

@@ -40,6 +40,19 @@ def _best(sel: dict | None) -> dict:
     return dict(sel.get("best", sel))
 
 
+def _select(plant, controller, task, avm, gains, equilibria, cands, trial_laps, start, rng,
+            progress, desc: str) -> dict:
+    """Run every candidate on the trial task; the best by average error and the full table."""
+    traj = _with(task, laps=trial_laps).trajectory(equilibria)
+    with progress(total=len(cands), desc=desc) as bar:
+        best, df = select_parameters(plant=plant, controller=controller, trajectory=traj,
+                                     candidates=cands,
+                                     tables=_tables(plant, avm, gains, equilibria),
+                                     equilibria=equilibria, rng=rng, start=start,
+                                     progress=bar.update)
+    return {"best": best, "table": df}
+
+
 def select_gains(*, plant, controller, task, avm: dict, gains: dict | None = None,
                  equilibria: dict | None = None, kp: Sequence[float] = (1.0, 1.9, 4.0),
                  kd: Sequence[float] = (3.8, 7.6, 15.2), trial_laps: float | None = None,
@@ -56,15 +69,8 @@ def select_gains(*, plant, controller, task, avm: dict, gains: dict | None = Non
     dict — ``best`` {kp, kd}; ``table`` DataFrame (kp, kd, avg_error_cm, max_error_cm,
     smoothness, mean_activation, diverged, rank).
     """
-    cands = gain_candidates(kp, kd)
-    traj = _with(task, laps=trial_laps).trajectory(equilibria)
-    with progress(total=len(cands), desc="gain selection") as bar:
-        best, df = select_parameters(plant=plant, controller=controller, trajectory=traj,
-                                     candidates=cands,
-                                     tables=_tables(plant, avm, gains, equilibria),
-                                     equilibria=equilibria, rng=rng, start=start,
-                                     progress=bar.update)
-    return {"best": best, "table": df}
+    return _select(plant, controller, task, avm, gains, equilibria, gain_candidates(kp, kd),
+                   trial_laps, start, rng, progress, "gain selection")
 
 
 def select_smoothing(*, plant, controller, task, avm: dict, gains: dict | None = None,
@@ -85,15 +91,8 @@ def select_smoothing(*, plant, controller, task, avm: dict, gains: dict | None =
     dict — ``best`` {alpha, beta, gamma}; ``table`` DataFrame (alpha, beta, gamma, metrics…).
     """
     base = type(controller)(**{**controller.get_params(), **_best(selected_gains)})
-    cands = smoothing_candidates(weights)
-    traj = _with(task, laps=trial_laps).trajectory(equilibria)
-    with progress(total=len(cands), desc="smoothing selection") as bar:
-        best, df = select_parameters(plant=plant, controller=base, trajectory=traj,
-                                     candidates=cands,
-                                     tables=_tables(plant, avm, gains, equilibria),
-                                     equilibria=equilibria, rng=rng, start=start,
-                                     progress=bar.update)
-    return {"best": best, "table": df}
+    return _select(plant, base, task, avm, gains, equilibria, smoothing_candidates(weights),
+                   trial_laps, start, rng, progress, "smoothing selection")
 
 
 def track(*, plant, controller, task, avm: dict, gains: dict | None = None,

@@ -135,7 +135,6 @@ def test_ray_launcher_sweep_shares_upstream(tmp_path):
              env=env, cwd=cwd, timeout=900)
     ran = executions(counter)
     for s in ("train_design", "train_data", "test_targets"):
-        keys = {k for n, k in ran if n == s or n.startswith(s + "#")}
         assert sum(1 for n, _ in ran if n == s) == 1, (s, ran)
     tables = list(cwd.glob("multirun/*/*/report/toy.csv"))
     assert len(tables) == 1
