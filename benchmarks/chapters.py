@@ -136,16 +136,27 @@ def rf_build() -> dict[str, Any]:
     return {"build_s": t, "thesis_build_s": 36.87, "speedup_vs_thesis": 36.87 / t, "ok": True}
 
 
-def _finger_tracking_setup(seed: int = 0):
-    """Finger + the tables of the tracking benchmark: AVMs at 30 locations, a 40 + 10 gains
-    table, equilibria of 2,000 uniform activations (dict u, q, converged)."""
+#: table sizes of the tracking benchmark: "bench" (quick) and "thesis" (the thesis's 154 AVM
+#: locations and 500 + 100 gains-table activations, ≈2,700 gains entries)
+_TRACKING_SCALES = {"bench": dict(n_locations=30, n_lhs=40, n_extra=10),
+                    "thesis": dict(n_locations=154, n_lhs=500, n_extra=100)}
+
+
+def _finger_tracking_setup(seed: int = 0, scale: str = "bench"):
+    """Finger + the tables of the tracking benchmark: AVMs at 30 locations and a 40 + 10 gains
+    table (≈230 entries) for ``scale="bench"``, or the thesis's sizes for ``"thesis"`` (154
+    locations, 500 + 100 → ≈2,700 entries); equilibria of 2,000 uniform activations (dict u,
+    q, converged) — the passive term's 1-NN is cached per target (``prepare``), so the
+    equilibrium table's size does not enter the per-step cost."""
     from plants.finger import Finger
     from stages.identify import avm_table, gains_table
 
+    sizes = _TRACKING_SCALES[scale]
     plant = Finger()
     rng = np.random.default_rng(seed)
-    avm = avm_table(plant=plant, n_locations=30, rng=rng)
-    gains = gains_table(plant=plant, avm=avm, n_lhs=40, n_extra=10, rng=rng)
+    avm = avm_table(plant=plant, n_locations=sizes["n_locations"], rng=rng)
+    gains = gains_table(plant=plant, avm=avm, n_lhs=sizes["n_lhs"], n_extra=sizes["n_extra"],
+                        rng=rng)
     U = rng.uniform(0.0, 1.0, size=(2000, len(plant.muscles)))
     E = plant.settle_batch(U)
     return plant, avm, gains, {"u": U, "q": E.q, "converged": E.converged}
@@ -154,31 +165,37 @@ def _finger_tracking_setup(seed: int = 0):
 @bench()
 def tracking_rtf() -> dict[str, Any]:
     """Closed-loop real-time factor of the passive controller on the finger (3-D circle, q1q3;
-    Δt = 3 ms), best of 10 runs, vs the ceiling of the MuJoCo steps alone (3 × mj_step)."""
+    Δt = 3 ms) with the benchmark's tables and with thesis-size ones (≈2,700 gains entries),
+    best of 10 runs each, vs the ceiling of the MuJoCo steps alone (3 × mj_step), all measured
+    interleaved in this process."""
     import mujoco
 
     from controllers.hierarchical import PRESETS, HierarchicalController
     from controllers.tasks import CircleTask
     from stages.tracking import track
 
-    t0 = time.perf_counter()
-    plant, avm, gains, eq = _finger_tracking_setup()
-    setup_s = time.perf_counter() - t0
+    setups, setup_s = {}, {}
+    for scale in _TRACKING_SCALES:
+        t0 = time.perf_counter()
+        setups[scale] = _finger_tracking_setup(scale=scale)
+        setup_s[scale] = time.perf_counter() - t0
     task = CircleTask(plane="q1q3")
     dt = task.dt
-    runs = []
-    for _ in range(10):  # shared machines are noisy: keep the best run
-        out = track(plant=plant, controller=HierarchicalController(**PRESETS["passive"]),
-                    task=task, avm=avm, gains=gains, equilibria=eq, mcap=False, figures=False,
-                    rng=np.random.default_rng(0))
-        n, t = len(out["t"]), out["timing"]
-        runs.append((t["controller_s"] / n, t["plant_s"] / n, t["real_time_factor"]))
-    ctrl, plant_step, loop_rtf = min(runs, key=lambda r: r[0] + r[1])
-    # ceiling: the same number of raw mj_step calls per control step, nothing else
-    n_sub = max(1, int(round(dt / plant.timestep)))
-    m, d = plant.mj_model, plant.mj_data
+    runs: dict[str, list] = {scale: [] for scale in setups}
+    outs = {}
     mj = float("inf")
-    for _ in range(5):
+    for _ in range(10):  # shared machines are noisy: interleave, keep the best of each
+        for scale, (plant, avm, gains, eq) in setups.items():
+            out = track(plant=plant, controller=HierarchicalController(**PRESETS["passive"]),
+                        task=task, avm=avm, gains=gains, equilibria=eq, mcap=False,
+                        figures=False, rng=np.random.default_rng(0))
+            n, t = len(out["t"]), out["timing"]
+            runs[scale].append((t["controller_s"] / n, t["plant_s"] / n, t["real_time_factor"]))
+            outs[scale] = out
+        # ceiling: the same number of raw mj_step calls per control step, nothing else
+        plant = setups["bench"][0]
+        n_sub = max(1, int(round(dt / plant.timestep)))
+        m, d = plant.mj_model, plant.mj_data
         plant.reset()
         d.ctrl[:] = 0.3
         t1 = time.perf_counter()
@@ -186,18 +203,29 @@ def tracking_rtf() -> dict[str, Any]:
             for _ in range(n_sub):
                 mujoco.mj_step(m, d)
         mj = min(mj, (time.perf_counter() - t1) / n)
-    plant.reset()
-    total = ctrl + plant_step
-    rtf = dt / total
-    return {"control_steps": n, "setup_s": setup_s,
-            "controller_us_per_step": ctrl * 1e6, "plant_step_us_per_step": plant_step * 1e6,
-            "total_us_per_step": total * 1e6, "real_time_factor": rtf,
-            "loop_real_time_factor": loop_rtf,
-            "mujoco_alone_us_per_step": mj * 1e6, "mujoco_ceiling_rtf": dt / mj,
-            "fraction_of_ceiling": rtf / (dt / mj),
-            "avg_error_cm": out["metrics"]["avg_error_cm"],
-            "target": "real_time_factor >= 25 (controller + plant.step <= 120 us per 3 ms step)",
-            "ok": rtf >= 25}
+        plant.reset()
+    res: dict[str, Any] = {"control_steps": n, "mujoco_alone_us_per_step": mj * 1e6,
+                           "mujoco_ceiling_rtf": dt / mj}
+    for scale in setups:
+        ctrl, plant_step, loop_rtf = min(runs[scale], key=lambda r: r[0] + r[1])
+        total = ctrl + plant_step
+        pre = "" if scale == "bench" else f"{scale}_"
+        res.update({
+            f"{pre}setup_s": setup_s[scale],
+            f"{pre}avm_locations": int(len(setups[scale][1]["q"])),
+            f"{pre}gains_entries": int(len(setups[scale][2]["q"])),
+            f"{pre}controller_us_per_step": ctrl * 1e6,
+            f"{pre}plant_step_us_per_step": plant_step * 1e6,
+            f"{pre}plant_step_over_mujoco_us": (plant_step - mj) * 1e6,
+            f"{pre}total_us_per_step": total * 1e6,
+            f"{pre}real_time_factor": dt / total,
+            f"{pre}loop_real_time_factor": loop_rtf,
+            f"{pre}fraction_of_ceiling": mj / total,
+            f"{pre}avg_error_cm": outs[scale]["metrics"]["avg_error_cm"]})
+    rtf, rtf_thesis = res["real_time_factor"], res["thesis_real_time_factor"]
+    return {**res, "target": "real_time_factor >= 25 (controller + plant.step <= 120 us per 3 ms "
+            "step), benchmark tables; thesis-size tables reported (thesis_ok: >= 25 there too)",
+            "thesis_ok": rtf_thesis >= 25, "ok": rtf >= 25}
 
 
 def _qp_loop_problems(n: int = 600, seed: int = 0):

@@ -120,9 +120,17 @@ class HierarchicalController:
         is kd·dt/2). Thesis: 7.6.
     gains_k : int — neighbours for scheduled gains (thesis: 30).
     gains_scale : float > 0 — multiplies the scheduled (kp, kd) (default 1 = Algorithm 3 as
-        is). Not in the thesis: Algorithm 3's one-step "ideal" gains are near-deadbeat on a
-        plant with muscle activation dynamics, and this single factor lets the §5.1.1
-        automatic selection tune them like the fixed gains.
+        is). kd_scale : float > 0 — further multiplies the scheduled kd. Not in the thesis:
+        Algorithm 3's one-step "ideal" gains are near-deadbeat (kp·Δt/2 + kd·Δt/2 ≈ 1, the
+        thesis's own K_P ≈ 2 in per-step units) and lightly damped; on a plant with muscle
+        activation dynamics (10 / 40 ms) that chatters. These two factors keep Algorithm 3's
+        configuration dependence and let the §5.1.1 automatic selection set the level and the
+        damping, like the fixed gains (the ``select_schedule`` stage).
+    gains_metric : "standardized" | "dt" — how position and velocity are "scaled comparably"
+        in the gains lookup: features [q, q̇·s] with s = RMS std of the table's q over RMS std
+        of its q̇ (both halves of equal spread; default), or s = Δt/2 (the displacement a
+        velocity change causes over one step — on the finger that makes the velocity half
+        ~100× narrower than the position half, i.e. a position-only lookup).
     passive : bool — add the passive-dynamics term v_p = R(q_t)·u_eq(q_r) (§5.5), u_eq by
         1-NN over the converged equilibrium pairs.
     alpha, beta, gamma : float ≥ 0 with α + β + γ = 1 (±1e-6), α > 0 — QP blending weights.
@@ -139,6 +147,8 @@ class HierarchicalController:
         "kd": ("float", 0.0, 1e9),
         "gains_k": ("int", 1, 100_000),
         "gains_scale": ("float", 1e-9, 1e9),
+        "kd_scale": ("float", 1e-9, 1e9),
+        "gains_metric": ("choice", ("dt", "standardized")),
         "passive": ("bool",),
         "alpha": ("float", 0.0, 1.0),
         "beta": ("float", 0.0, 1.0),
@@ -148,7 +158,8 @@ class HierarchicalController:
 
     def __init__(self, *, avm: str = "variable", avm_k: int = 3, gains: str = "fixed",
                  kp: float = 1.9, kd: float = 7.6, gains_k: int = 30,
-                 gains_scale: float = 1.0, passive: bool = False,
+                 gains_scale: float = 1.0, kd_scale: float = 1.0,
+                 gains_metric: str = "standardized", passive: bool = False,
                  alpha: float = 1.0, beta: float = 0.0, gamma: float = 0.0,
                  dt: float = 0.003):
         self.avm = avm
@@ -158,6 +169,8 @@ class HierarchicalController:
         self.kd = kd
         self.gains_k = gains_k
         self.gains_scale = gains_scale
+        self.kd_scale = kd_scale
+        self.gains_metric = gains_metric
         self.passive = passive
         self.alpha = alpha
         self.beta = beta
@@ -271,7 +284,9 @@ class HierarchicalController:
             if gt is None:
                 raise ValueError("HierarchicalController(gains='scheduled') needs a gains_table "
                                  "(q, qd, kp, kd)")
-            X = gains_features(gt["q"], gt["qd"], self.dt)
+            self._feat_h = self._velocity_feature_scale(gt)
+            X = np.concatenate([np.asarray(gt["q"], float),
+                                np.asarray(gt["qd"], float) * self._feat_h], axis=1)
             Y = np.column_stack([gt["kp"], gt["kd"]])
             self.gains_interp_ = IDWInterpolator(k=self.gains_k).fit(X, Y)
         else:
@@ -294,6 +309,18 @@ class HierarchicalController:
         self._lo_l, self._hi_l = self.lo_.tolist(), self.hi_.tolist()
         self._qp = BoxQP(self.n_muscles_, alpha=self.alpha, beta=self.beta, gamma=self.gamma,
                          lo=self.lo_, hi=self.hi_)
+        # compute()'s quick "u_prev inside the box" test: the interval common to all muscles
+        self._lo_max, self._hi_min = max(self._lo_l), min(self._hi_l)
+
+    def _velocity_feature_scale(self, gt) -> float:
+        """Seconds multiplying q̇ in the gains lookup's features [q, q̇·s]."""
+        if self.gains_metric == "dt":
+            return self.dt / 2.0
+        q = np.asarray(gt["q"], float)
+        qd = np.asarray(gt["qd"], float)
+        sq = float(np.sqrt(np.mean(np.var(q, axis=0))))
+        sv = float(np.sqrt(np.mean(np.var(qd, axis=0))))
+        return sq / sv if sv > 0 and sq > 0 else self.dt / 2.0
 
     # -- control ----------------------------------------------------------------------------
     def avm_at(self, q: np.ndarray) -> np.ndarray:
@@ -306,8 +333,9 @@ class HierarchicalController:
         """(kp, kd) at state (q, q̇), kd before ×Δt/2."""
         if self.gains_interp_ is None:
             return float(self.kp), float(self.kd)
-        kp, kd = self.gains_interp_.predict_one(gains_features(q, qd, self.dt))
-        return float(kp) * self.gains_scale, float(kd) * self.gains_scale
+        kp, kd = self.gains_interp_.predict_one(
+            np.concatenate([np.asarray(q, float), np.asarray(qd, float) * self._feat_h]))
+        return float(kp) * self.gains_scale, float(kd) * self.gains_scale * self.kd_scale
 
     def compute(self, q, qd, q_ref, qd_ref, u_prev=None) -> ControlStep:
         """Evaluate the controller at one step (see module docstring).
@@ -336,10 +364,11 @@ class HierarchicalController:
             kp, kd = float(self.kp), float(self.kd)
         else:
             # gains_features(q, qd, dt) = [q, q̇·Δt/2]
-            f = np.array(ql + [x * h for x in qdl]) if small else np.concatenate((q, qd * h))
+            fh = self._feat_h
+            f = np.array(ql + [x * fh for x in qdl]) if small else np.concatenate((q, qd * fh))
             kp, kd = gi.predict_one(f).tolist()
             kp *= self.gains_scale
-            kd *= self.gains_scale
+            kd *= self.gains_scale * self.kd_scale
         kdh = kd * h
         if small:  # v_b = kp (q_r − q) + kd·Δt/2 (q̇_r − q̇)
             v_b = np.array([kp * (a - b) + kdh * (c - e)
@@ -350,13 +379,18 @@ class HierarchicalController:
             u_eq = self._ueq_cache.get(qr.tobytes())
             if u_eq is None:
                 u_eq = self.eq_interp_.predict_one(qr)
-            v_p = R @ u_eq
+            # = R @ u_eq; for the interpolated R (a new C-contiguous float64 array) np.dot
+            # makes the same BLAS gemv call with less overhead
+            v_p = R @ u_eq if ai is None else np.dot(R, u_eq)
         else:
-            v_p = np.zeros_like(v_b)
+            v_p = np.zeros(v_b.shape)  # = np.zeros_like(v_b) (float64), without its wrapper
         v = v_b + v_p
         up = self._zeros_m if u_prev is None else np.asarray(u_prev, float)
-        if not all(lo_i <= x <= hi_i for x, lo_i, hi_i in zip(up.tolist(), self._lo_l,
-                                                             self._hi_l)):
+        upl = up.tolist()
+        # all of u_prev in [max lo, min hi] ⇒ each entry in its [lo_i, hi_i]: the quick test;
+        # else the per-muscle one (clipping leaves in-box entries' values unchanged anyway)
+        if not (self._lo_max <= min(upl, default=0.0) and max(upl, default=0.0) <= self._hi_min
+                or all(lo_i <= x <= hi_i for x, lo_i, hi_i in zip(upl, self._lo_l, self._hi_l))):
             up = np.minimum(np.maximum(up, self.lo_), self.hi_)  # = np.clip(up, lo, hi)
         u = qp.solve(R, v, up)
         return _control_step(u, v, v_b, v_p, kp, kd, R)

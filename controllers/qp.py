@@ -129,8 +129,16 @@ try:  # the gufunc behind np.linalg.solve(a, b) for 1-D b: same result, without 
     from numpy.linalg._umath_linalg import solve1 as _gufunc_solve1
 
     _solve1 = partial(_gufunc_solve1, signature="dd->d")
+    # float64 operands: type resolution picks that same "dd->d" loop, without parsing the
+    # signature on every call (what BoxQP's pivoting runs, once H is known to be float64)
+    _solve1_f64 = _gufunc_solve1
 except ImportError:  # pragma: no cover - numpy without the private module
-    _solve1 = np.linalg.solve
+    _solve1 = _solve1_f64 = np.linalg.solve
+_F64 = np.dtype(np.float64)
+# np.dot: for the float64 products below (RᵀR with R C-contiguous, matrix·vector with a
+# C-contiguous matrix or its transpose) it calls the same BLAS routines with the same
+# arguments as the @ operator (syrk, gemv) — identical values, less per-call overhead
+_dot = np.dot
 _BPP_FAILED, _BPP_NOT_PD = 0, 1  # reasons _bpp_pd gives up (returned instead of an array)
 
 
@@ -170,6 +178,7 @@ class BoxQP:
         self._lo_l, self._hi_l = lo.tolist(), hi.tolist()
         self._c = self.beta + self.gamma
         self._zeros = np.zeros(m)
+        self._zeros_l = [0.0] * m
         self._span = 1.0 + float((hi - lo).max())
         self._tol_u = 1e-13 * self._span
         self._box_ok = not bool((lo >= hi).any())
@@ -181,28 +190,43 @@ class BoxQP:
         # H = α RᵀR + (β+γ) I and −g = α Rᵀv + γ u_prev (the factor 2 dropped): the same
         # operations as _hessian_gradient, hence bit-for-bit the same values.
         m = self.m
-        H = R.T @ R
+        RT = R.T
+        f64 = R.dtype == _F64 and R.flags.c_contiguous  # np.dot ≡ @ (the same BLAS calls)
+        H = _dot(RT, R) if f64 else RT @ R
         H *= self.alpha
-        H.reshape(m * m)[:: m + 1] += self._c
-        gneg = R.T @ v
-        gneg *= self.alpha
-        gneg += self.gamma * (self._zeros if u_prev is None else u_prev)
-        scale = max(float(_amax(np.abs(H), axis=None)), 1e-300)
+        Hf = H.reshape(m * m)  # a view
+        Hf[:: m + 1] += self._c
+        scale = max(float(_amax(np.abs(Hf))), 1e-300)
         if self._box_ok and self._c > 1e-9 * scale:
             lo_l, hi_l = self._lo_l, self._hi_l
+            up_l = self._zeros_l if u_prev is None else u_prev.tolist()
+            if f64 and v.dtype == _F64 and (u_prev is None or u_prev.dtype == _F64):
+                # −g elementwise in Python floats: (Rᵀv)·α + γ·u_prev, the same IEEE operations
+                # in the same order as `gneg *= α; gneg += γ * u_prev` (identical values)
+                alpha, gamma = self.alpha, self.gamma
+                gl = [a * alpha + gamma * b for a, b in zip(_dot(RT, v).tolist(), up_l)]
+                gneg = np.array(gl)
+                solve = _solve1_f64
+            else:  # other dtypes: the numpy expressions themselves
+                gneg = RT @ v
+                gneg *= self.alpha
+                gneg += self.gamma * (self._zeros if u_prev is None else u_prev)
+                gl = None  # gradient as the numpy expression H u − (−g), in H's dtype
+                solve = _solve1
             if u_prev is not None and warm_start:
                 W = [-1 if x <= l else (1 if x >= h else 0)
-                     for x, l, h in zip(u_prev.tolist(), lo_l, hi_l)]
+                     for x, l, h in zip(up_l, lo_l, hi_l)]
             else:
                 z = _solve1(H, gneg)
                 if not _isfinite(sum(z.tolist())):
                     return self._general(R, v, u_prev, warm_start, True)
                 W = [-1 if x <= l else (1 if x >= h else 0)
                      for x, l, h in zip(z.tolist(), lo_l, hi_l)]
-            u = self._bpp_pd(H, gneg, 1e-12 * scale * self._span, W)
+            u = self._bpp_pd(H, gneg, gl, 1e-12 * scale * self._span, W, solve)
             if u.__class__ is np.ndarray:
                 return u
             return self._general(R, v, u_prev, warm_start, u == _BPP_NOT_PD)
+        # (the general path builds its own H and g from R, v, u_prev)
         return self._general(R, v, u_prev, warm_start, True)
 
     def _general(self, R, v, u_prev, warm_start, try_bpp):
@@ -212,7 +236,8 @@ class BoxQP:
 
     def _pattern(self, key: tuple) -> tuple:
         """Per-active-set constants: (free indices, F×F and F×B gather indices, bound values
-        on B, the full vector with the bound values on B)."""
+        on B, the full vector with the bound values on B, whether those bound values are all
+        +0.0, and as lists the indices free / at the lower bound / at the upper bound)."""
         W = np.array(key, dtype=np.int8)
         F = np.flatnonzero(W == 0)
         B = np.flatnonzero(W != 0)
@@ -222,64 +247,76 @@ class BoxQP:
         # (same values, same C layout) at a fraction of the cost of 2-D fancy indexing.
         # ix_ff None: no free variable; ix_fb None: no bounded one.
         m = self.m
+        uB = ub[B]
         pat = (F, F[:, None] * m + F[None, :] if F.size else None,
-               F[:, None] * m + B[None, :] if B.size else None, ub[B], u_full)
+               F[:, None] * m + B[None, :] if B.size else None, uB, u_full,
+               bool(B.size) and not (uB.any() or np.signbit(uB).any()),
+               F.tolist(), np.flatnonzero(W < 0).tolist(), np.flatnonzero(W > 0).tolist())
         if len(self._patterns) >= 4096:
             self._patterns.clear()
         self._patterns[key] = pat
         return pat
 
-    def _bpp_pd(self, H, gneg, tol, W):
+    def _bpp_pd(self, H, gneg, gl, tol, W, solve=_solve1):
         """Block principal pivoting for positive-definite H: the same iteration as
         :func:`_bpp` with the same face solve (bit for bit), with the index bookkeeping of each
-        active set precomputed. Returns the verified KKT point (an array), or _BPP_FAILED
-        (iteration cap) / _BPP_NOT_PD (the face solve was not finite).
+        active set precomputed. ``gl`` is ``gneg.tolist()`` (float64 H and −g: the gradient's
+        entries H u − (−g) are then formed in Python floats, the same subtraction) or None;
+        ``solve`` is the face solver (the gufunc behind ``np.linalg.solve``). Returns the
+        verified KKT point (an array), or _BPP_FAILED (iteration cap) / _BPP_NOT_PD (the face
+        solve was not finite).
         """
         m = self.m
         lo_l, hi_l, tol_u = self._lo_l, self._hi_l, self._tol_u
         pats = self._patterns
         best, backup = m + 1, 3
-        rng_m = range(m)
+        mtol = -tol
+        zl = self._zeros_l
         for _ in range(50):
             key = tuple(W)
             pat = pats.get(key)
             if pat is None:
                 pat = self._pattern(key)
-            F, ix_ff, ix_fb, uB, u_full = pat
+            F, ix_ff, ix_fb, uB, u_full, uB_zero, free, at_lo, at_hi = pat
             if ix_fb is None:  # all free: H_FF = H, −g_F = −g (the same values, no gathers)
-                u = _solve1(H, gneg)
+                u = solve(H, gneg)
             else:
                 u = u_full.copy()
                 if ix_ff is not None:
                     # H_FF u_F = −g_F − H_FB u_B (as _bpp's face_solve with np.linalg.solve)
                     rhs = gneg[F]
-                    rhs -= H.take(ix_fb) @ uB
-                    u[F] = _solve1(H.take(ix_ff), rhs)
-            grad = (H @ u - gneg).tolist()
+                    if not uB_zero:  # (u_B = +0: H_FB u_B is +0 (H is finite here), and
+                        # x − (+0) = x for every x: the subtraction changes nothing)
+                        rhs -= _dot(H.take(ix_fb), uB) if gl is not None else H.take(ix_fb) @ uB
+                    u[F] = solve(H.take(ix_ff), rhs)
             ul = u.tolist()
             if not _isfinite(sum(ul)):
                 return _BPP_NOT_PD
             bad = []
             clip = False
-            for i in rng_m:
-                w = W[i]
-                if w == 0:
-                    x = ul[i]
-                    if x < lo_l[i]:
-                        if x < lo_l[i] - tol_u:
-                            bad.append((i, -1))
-                        else:
-                            clip = True
-                    elif x > hi_l[i]:
-                        if x > hi_l[i] + tol_u:
-                            bad.append((i, 1))
-                        else:
-                            clip = True
-                elif w < 0:
-                    if grad[i] < -tol:
+            for i in free:  # primal feasibility of the free variables
+                x = ul[i]
+                if x < lo_l[i]:
+                    if x < lo_l[i] - tol_u:
+                        bad.append((i, -1))
+                    else:
+                        clip = True
+                elif x > hi_l[i]:
+                    if x > hi_l[i] + tol_u:
+                        bad.append((i, 1))
+                    else:
+                        clip = True
+            if ix_fb is not None:  # dual feasibility of the bound ones (sign of the gradient)
+                if gl is None:  # other dtypes: grad[i] = Hu[i] − 0.0 = Hu[i] exactly
+                    Hu, gq = (H @ u - gneg).tolist(), zl
+                else:  # grad[i] = Hu[i] − gl[i]: (H @ u − gneg)[i], the same operation
+                    Hu, gq = _dot(H, u).tolist(), gl
+                for i in at_lo:
+                    if Hu[i] - gq[i] < mtol:
                         bad.append((i, 0))
-                elif grad[i] > tol:
-                    bad.append((i, 0))
+                for i in at_hi:
+                    if Hu[i] - gq[i] > tol:
+                        bad.append((i, 0))
             n = len(bad)
             if n == 0:
                 if clip:
@@ -290,7 +327,7 @@ class BoxQP:
             elif backup > 0:
                 backup -= 1
             else:
-                bad = bad[-1:]  # Murty's rule: only the largest infeasible index
+                bad = [max(bad)]  # Murty's rule: only the largest infeasible index
             for i, w in bad:
                 W[i] = w
         return _BPP_FAILED

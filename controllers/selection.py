@@ -5,7 +5,10 @@ gave the best performance on a trial task", and (α, β, γ) "using the same aut
 procedure". Here: every candidate is a dict of constructor overrides; each is run closed-loop on
 the trial trajectory from the same start state; the best is the one with the lowest average
 tracking error (cm) among those that did not diverge (ties → the earlier candidate);
-diverged candidates are kept in the table, flagged, and never win.
+diverged candidates are kept in the table, flagged, and never win. With a ``tolerance`` τ > 0
+(used for the smoothing, whose purpose is smoother activations) the best is instead the
+smoothest (lowest mean |Δu|) of the candidates whose average error is within (1 + τ) × the
+lowest.
 """
 from __future__ import annotations
 
@@ -17,7 +20,8 @@ import pandas as pd
 
 from controllers.rollout import rollout
 
-__all__ = ["select_parameters", "gain_candidates", "smoothing_candidates", "FAILED_CM"]
+__all__ = ["select_parameters", "gain_candidates", "smoothing_candidates",
+           "schedule_candidates", "FAILED_CM"]
 
 #: Error recorded for a candidate whose rollout failed before its first step.
 FAILED_CM = 1e9
@@ -33,10 +37,23 @@ def smoothing_candidates(weights: Sequence[Sequence[float]]) -> list[dict]:
     return [{"alpha": float(a), "beta": float(b), "gamma": float(g)} for a, b, g in weights]
 
 
+def schedule_candidates(gains_scale: Sequence[float], kd_scale: Sequence[float],
+                        weights: Sequence[Sequence[float]] | None = None) -> list[dict]:
+    """Grid of {gains_scale, kd_scale[, alpha, beta, gamma]} for a gain-scheduled controller:
+    the level and the damping of Algorithm 3's gains, optionally crossed with smoothing
+    weights (each triple must sum to 1)."""
+    base = [{"gains_scale": float(a), "kd_scale": float(b)}
+            for a, b in itertools.product(gains_scale, kd_scale)]
+    if not weights:
+        return base
+    return [{**c, **w} for c, w in itertools.product(base, smoothing_candidates(weights))]
+
+
 def select_parameters(*, plant, controller, trajectory, candidates: list[dict],
                       tables: dict, equilibria: dict | None = None,
                       rng: np.random.Generator | None = None, start: str = "equilibrium",
-                      progress: Callable | None = None) -> tuple[dict, pd.DataFrame]:
+                      progress: Callable | None = None,
+                      tolerance: float = 0.0) -> tuple[dict, pd.DataFrame]:
     """Evaluate each candidate override on the trial trajectory; return (best, table).
 
     Parameters
@@ -48,6 +65,8 @@ def select_parameters(*, plant, controller, trajectory, candidates: list[dict],
     tables : kwargs for ``controller.attach`` (avm_table, gains_table, equilibria, bounds).
     equilibria : start-state equilibrium data (see :func:`controllers.rollout.initial_state`).
     rng : Generator; every candidate gets a child with the same seed (common random numbers).
+    tolerance : float ≥ 0 — relative slack on the average error within which the smoothest
+        candidate wins (0 = the most accurate wins).
 
     Returns
     -------
@@ -57,6 +76,9 @@ def select_parameters(*, plant, controller, trajectory, candidates: list[dict],
     """
     if not candidates:
         raise ValueError("select_parameters: candidates is empty")
+    if not (isinstance(tolerance, (int, float)) and np.isfinite(tolerance) and tolerance >= 0):
+        raise ValueError(f"select_parameters: tolerance must be a finite float ≥ 0, got "
+                         f"{tolerance!r}")
     seed = None if rng is None else int(rng.integers(2**63 - 1))
     rows = []
     for cand in candidates:
@@ -74,5 +96,12 @@ def select_parameters(*, plant, controller, trajectory, candidates: list[dict],
         df[col] = pd.to_numeric(df[col], errors="coerce").fillna(FAILED_CM)
     score = df["avg_error_cm"].where(~df["diverged"], np.inf)
     df["rank"] = score.rank(method="first").astype(int)
-    best = dict(candidates[int(np.argmin(score.to_numpy()))])
+    sc = score.to_numpy()
+    i = int(np.argmin(sc))
+    if tolerance > 0 and np.isfinite(sc[i]):
+        near = np.flatnonzero(sc <= sc[i] * (1.0 + tolerance))
+        sm = df["smoothness"].to_numpy(dtype=float)[near]
+        i = int(near[np.argmin(np.where(np.isfinite(sm), sm, np.inf))])
+    df["selected"] = np.arange(len(df)) == i
+    best = dict(candidates[i])
     return best, df

@@ -5,10 +5,19 @@ A task object holds hyperparameters only (Hydra ``_target_``-friendly, keyword-o
 is placed relative to the workspace, the equilibrium data of the plant.
 
 Circle defaults (the thesis gives neither radius nor period — our choice, documented here):
-centre = the median of the converged equilibrium configurations (a point the plant can hold;
-the bounding-box centre of a curved workspace may be unreachable), radius = ``radius_fraction``
-(0.15) × the smaller 5–95 % extent of the equilibrium cloud along the two plane axes, period
-2 s, one lap, controller step 3 ms, and a ``hold`` of 0.3 s at the start point which is not
+radius = ``radius_fraction`` (0.15) × the smaller 5–95 % extent of the equilibrium cloud along
+the two plane axes; centre by ``placement``:
+
+* ``"median"`` — the median of the converged equilibrium configurations (a point the plant can
+  hold; the bounding-box centre of a curved workspace may be unreachable);
+* ``"reachable"`` (the tasks' default) — among the ``n_candidates`` converged equilibria
+  nearest that median, the one whose circle stays closest to the sampled workspace: it
+  minimises the largest distance from a circle point (120 around the lap) to its nearest
+  equilibrium. A thin or curved workspace (the free finger's is 2.8 cm thick in q2 against
+  10 cm in q1) can leave part of a median-centred circle outside the reachable set, where
+  every controller saturates; this keeps the task about tracking, and transfers to any plant;
+
+period 2 s, one lap, controller step 3 ms, and a ``hold`` of 0.3 s at the start point which is not
 scored (the plant starts at rest at the start point's 1-NN equilibrium, see
 :func:`controllers.rollout.rollout`).
 """
@@ -23,7 +32,7 @@ import numpy as np
 from controllers.hierarchical import validate_params
 
 __all__ = ["Trajectory", "Disturbances", "CircleTask", "WaypointTask", "workspace_summary",
-           "PLANES"]
+           "reachable_centre", "PLANES"]
 
 #: Plane name → the two configuration axes spanned by the circle.
 PLANES = {"q1q2": (0, 1), "q1q3": (0, 2), "q2q3": (1, 2)}
@@ -80,7 +89,29 @@ def workspace_summary(equilibria: dict | None) -> dict:
     if len(q) == 0:
         raise ValueError("no converged equilibrium configurations to place the task in")
     lo, hi = np.percentile(q, [5, 95], axis=0)
-    return {"centre": np.median(q, axis=0), "extent": hi - lo, "lo": lo, "hi": hi}
+    return {"centre": np.median(q, axis=0), "extent": hi - lo, "lo": lo, "hi": hi, "q": q}
+
+
+def reachable_centre(q: np.ndarray, near: np.ndarray, radius: float, axes: tuple[int, int],
+                     *, n_candidates: int = 2000, n_ring: int = 120) -> np.ndarray:
+    """The centre for a circle of ``radius`` in the ``axes`` plane that stays in the sampled
+    workspace ``q`` (n, d): among the ``n_candidates`` samples nearest ``near``, the one
+    minimising the largest 1-NN distance (to ``q``) over ``n_ring`` points of its circle
+    (ties: the candidate nearer ``near``). Exact k-d tree queries; deterministic."""
+    from scipy.spatial import cKDTree
+
+    q = np.asarray(q, float)
+    tree = cKDTree(q)
+    k = min(int(n_candidates), len(q))
+    _, idx = tree.query(np.asarray(near, float), k=k)
+    cand = q[np.atleast_1d(idx)]
+    th = np.linspace(0.0, 2.0 * np.pi, n_ring, endpoint=False)
+    ring = np.zeros((n_ring, q.shape[1]))
+    ring[:, axes[0]] = radius * np.cos(th)
+    ring[:, axes[1]] = radius * np.sin(th)
+    d, _ = tree.query((cand[:, None, :] + ring[None]).reshape(-1, q.shape[1]))
+    worst = d.reshape(len(cand), n_ring).max(axis=1)
+    return cand[int(np.argmin(worst))].copy()
 
 
 def _disturbances(noise_cm, delay_ms, motor) -> Disturbances:
@@ -94,7 +125,9 @@ class CircleTask:
     Parameters
     ----------
     plane : "q1q2" | "q1q3" | "q2q3" — the configuration axes of the circle.
-    centre : list of d floats (m) or None → workspace centre from equilibrium data.
+    centre : list of d floats (m) or None → placed in the workspace from equilibrium data.
+    placement : "reachable" | "median" — how a null centre is chosen (module docstring).
+    n_candidates : int — equilibria tried as centres by ``placement="reachable"``.
     radius : float (m) or None → ``radius_fraction`` × smaller extent along the plane axes.
     radius_fraction : float in (0, 0.5].
     period : s per lap. laps : number of laps. phase : start angle (rad, 0 = +first axis).
@@ -105,6 +138,8 @@ class CircleTask:
     _parameter_constraints = {
         "plane": ("choice", tuple(PLANES)),
         "radius_fraction": ("float", 1e-6, 0.5),
+        "placement": ("choice", ("reachable", "median")),
+        "n_candidates": ("int", 1, 1_000_000),
         "period": ("float", 1e-3, 1e4),
         "laps": ("float", 1e-3, 1e3),
         "phase": ("float", -1e3, 1e3),
@@ -117,13 +152,15 @@ class CircleTask:
 
     def __init__(self, *, plane: str = "q1q2", centre: list[float] | None = None,
                  radius: float | None = None, radius_fraction: float = 0.15,
-                 period: float = 2.0, laps: float = 1.0, phase: float = 0.0,
+                 placement: str = "reachable", n_candidates: int = 2000, period: float = 2.0, laps: float = 1.0, phase: float = 0.0,
                  dt: float = 0.003, hold: float = 0.3, sensory_noise_cm: float = 0.0,
                  sensory_delay_ms: float = 0.0, motor_noise: float = 0.0):
         self.plane = plane
         self.centre = centre
         self.radius = radius
         self.radius_fraction = radius_fraction
+        self.placement = placement
+        self.n_candidates = n_candidates
         self.period = period
         self.laps = laps
         self.phase = phase
@@ -145,9 +182,15 @@ class CircleTask:
         if self.centre is not None and self.radius is not None:
             return np.asarray(self.centre, float), float(self.radius), (a, b)
         ws = workspace_summary(equilibria)
-        centre = ws["centre"] if self.centre is None else np.asarray(self.centre, float)
         radius = (self.radius if self.radius is not None
                   else self.radius_fraction * float(min(ws["extent"][a], ws["extent"][b])))
+        if self.centre is not None:
+            centre = np.asarray(self.centre, float)
+        elif self.placement == "median":
+            centre = ws["centre"]
+        else:
+            centre = reachable_centre(ws["q"], ws["centre"], float(radius), (a, b),
+                                      n_candidates=self.n_candidates)
         return centre, float(radius), (a, b)
 
     def trajectory(self, equilibria: dict | None = None) -> Trajectory:

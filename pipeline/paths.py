@@ -32,5 +32,13 @@ def conf_dir() -> Path:
 
 
 def default_store() -> Path:
+    """``$MOTORLAB_STORE``, else ``artifacts/`` in the checkout (or editable install), else — a
+    non-editable install, whose packages sit in site-packages — ``./artifacts`` under the
+    working directory (like Hydra's ``outputs/``)."""
     env = os.environ.get("MOTORLAB_STORE")
-    return Path(env) if env else project_root() / "artifacts"
+    if env:
+        return Path(env)
+    root = project_root()
+    if (root / "conf").is_dir():
+        return root / "artifacts"
+    return Path.cwd() / "artifacts"

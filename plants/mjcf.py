@@ -50,7 +50,10 @@ _STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS | mujoco.mjtState.mjSTATE_WARM
 _MAX_ROWS_PER_CALL = 2048  # bounds the rollout output buffers (rows × chunk steps × nstate)
 _SENSOR_PREFIX = "_motorlab_"
 _REAL = (int, float, np.integer, np.floating)
-_mj_step, _mj_forward = mujoco.mj_step, mujoco.mj_forward
+_mj_step = mujoco.mj_step
+_mj_kinematics, _mj_comPos, _mj_comVel = mujoco.mj_kinematics, mujoco.mj_comPos, mujoco.mj_comVel
+_mj_objectVelocity = mujoco.mj_objectVelocity
+_OBJ_SITE = mujoco.mjtObj.mjOBJ_SITE
 _isfinite = math.isfinite
 
 
@@ -440,14 +443,23 @@ class MjcfPlant:
     def config_velocity(self) -> np.ndarray:
         """Site linear velocity (m/s, world frame), shape (3,)."""
         res = np.zeros(6)
-        mujoco.mj_objectVelocity(self._m, self._d, mujoco.mjtObj.mjOBJ_SITE, self._site_id,
-                                 res, 0)
+        _mj_objectVelocity(self._m, self._d, _OBJ_SITE, self._site_id, res, 0)
         return res[3:].copy()
 
     def step(self, u: np.ndarray, duration: float) -> None:
         """Hold activation u for round(duration / timestep) (at least 1) steps of ``mj_step``.
 
         Raises UnstableSimulation on a non-finite state or any MuJoCo warning.
+
+        Afterwards the kinematics of the new state are current — body/site poses
+        (``mj_kinematics``), centre-of-mass quantities (``mj_comPos``) and com-based velocities
+        (``mj_comVel``), i.e. everything :meth:`config` and :meth:`config_velocity` read, with
+        the values a full ``mj_forward`` would give (the same functions on the same state).
+        Other derived quantities (forces, accelerations, sensors, …) are those of the last
+        ``mj_step``. Skipping the rest of ``mj_forward`` changes no trajectory: it changes no
+        state (the integrator saves the warm start), and every ``mj_step`` recomputes all of
+        it from the state. (A warning that only the rest of ``mj_forward`` at the new state
+        would raise — e.g. a full contact buffer — is raised by the next step instead.)
         """
         # Hot path (once per control step). A float64 (n_muscles,) array whose entries sum to a
         # finite number is finite, hence valid; anything else (lists, other shapes, NaN/Inf,
@@ -455,20 +467,26 @@ class MjcfPlant:
         if not (u.__class__ is np.ndarray and u.shape == self._u_shape
                 and u.dtype == np.float64 and _isfinite(sum(u.tolist()))):
             u = self._check_u(u)
-        n = max(1, int(round(duration / self.timestep)))
-        m, d = self._m, self._d
-        if self._ctrl_all:  # the driven actuators are all of them, in model order
-            np.minimum(np.maximum(u, self._lo), self._hi, out=d.ctrl)
+        if duration == self._last_duration:
+            n = self._last_n
         else:
-            d.ctrl[self._act_ids] = np.minimum(np.maximum(u, self._lo), self._hi)
-        warnings = d.warning.number  # live view of the warning counters
+            n = max(1, int(round(duration / self.timestep)))
+            self._last_duration, self._last_n = duration, n
+        m, d = self._m, self._d
+        ctrl, warnings, qpos, qvel = self._live_views  # views into d (live)
+        if self._ctrl_all:  # the driven actuators are all of them, in model order
+            np.minimum(np.maximum(u, self._lo), self._hi, out=ctrl)
+        else:
+            ctrl[self._act_ids] = np.minimum(np.maximum(u, self._lo), self._hi)
         before = warnings.tolist()
-        for _ in range(n):
-            _mj_step(m, d)
-        _mj_forward(m, d)  # positions/velocities of the state after the last step
+        _mj_step(m, d, n)  # n × mj_step, looped in C
+        # positions/velocities of the state after the last step (see the docstring)
+        _mj_kinematics(m, d)
+        _mj_comPos(m, d)
+        _mj_comVel(m, d)
         # Fast acceptance: no counter moved and the state sums are finite (a finite sum
         # implies finite entries); otherwise the exact checks below decide.
-        if warnings.tolist() == before and _isfinite(sum(d.qpos.tolist()) + sum(d.qvel.tolist())):
+        if warnings.tolist() == before and _isfinite(sum(qpos.tolist()) + sum(qvel.tolist())):
             return
         delta = _warning_counts(d) - np.asarray(before)
         if delta.any() or not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
@@ -478,6 +496,8 @@ class MjcfPlant:
                 f"{bool(np.all(np.isfinite(d.qpos)))})")
 
     # step() constants, computed on first use (the model is fixed after construction)
+    _last_duration, _last_n = None, 1  # round(duration / timestep) of the last step() call
+
     @cached_property
     def _u_shape(self) -> tuple[int]:
         return (len(self.muscles),)
@@ -486,6 +506,13 @@ class MjcfPlant:
     def _ctrl_all(self) -> bool:
         ids = self._act_ids
         return ids.size == self._m.nu and bool((ids == np.arange(ids.size)).all())
+
+    @cached_property
+    def _live_views(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        # views into self._d's buffers (self._d is created once, in _load, and never replaced):
+        # ctrl, the warning counters, qpos, qvel
+        d = self._d
+        return d.ctrl, d.warning.number, d.qpos, d.qvel
 
     def at_joint_limits(self) -> bool:
         """Whether any limited joint is within ``limit_margin`` of a range end (current state)."""

@@ -246,6 +246,7 @@ def _has_tabulate() -> bool:
 
 def tracking_table(*, results: list, labels: list[dict] | None = None, locations: dict | None = None,
                    selected_gains: dict | None = None, selected_smoothing: dict | None = None,
+                   selected_schedule: dict | None = None,
                    thesis: dict | None = None, plane: str = "q1q2") -> dict:
     """Tables 5.1 / 5.2: one row per controller, figures, MCAP rollouts, the automatic choices."""
     base = table(results=results, labels=labels,
@@ -278,6 +279,16 @@ def tracking_table(*, results: list, labels: list[dict] | None = None, locations
                      f"γ={b.get('gamma')}; the thesis chose 0.984, 0.014, 0.002.")
         if isinstance(selected_smoothing.get("table"), pd.DataFrame):
             out["table_smoothing_selection"] = selected_smoothing["table"]
+    if selected_schedule:
+        choices = selected_schedule.get("choices") or {"controller": selected_schedule.get("best", {})}
+        for label, b in choices.items():
+            w = (f"; with it α={b['alpha']}, β={b['beta']}, γ={b['gamma']}" if "alpha" in b else "")
+            notes.append(f"Automatic schedule selection for {label} chose "
+                         f"gains_scale={b.get('gains_scale')}, kd_scale={b.get('kd_scale')} "
+                         f"(applied gains = gains_scale × Algorithm 3's kp, gains_scale × kd_scale "
+                         f"× its kd; 1, 1 = Algorithm 3 as is){w}.")
+        if isinstance(selected_schedule.get("table"), pd.DataFrame):
+            out["table_schedule_selection"] = selected_schedule["table"]
     out["notes"] = notes
     return out
 

@@ -13,11 +13,12 @@ from typing import Sequence
 import numpy as np
 
 from controllers.rollout import rollout, rollout_to_mcap
-from controllers.selection import gain_candidates, select_parameters, smoothing_candidates
+from controllers.selection import (gain_candidates, schedule_candidates, select_parameters,
+                                   smoothing_candidates)
 from controllers.tasks import PLANES
 from stages.common import fig_to_png, null_progress
 
-__all__ = ["select_gains", "select_smoothing", "track", "trajectory_figure",
+__all__ = ["select_gains", "select_smoothing", "select_schedule", "track", "trajectory_figure",
            "activation_figure", "gains_polar_figure"]
 
 _RECORD_ARRAYS = ("t", "target", "target_velocity", "fingertip", "velocity", "observed",
@@ -41,7 +42,7 @@ def _best(sel: dict | None) -> dict:
 
 
 def _select(plant, controller, task, avm, gains, equilibria, cands, trial_laps, start, rng,
-            progress, desc: str) -> dict:
+            progress, desc: str, tolerance: float = 0.0) -> dict:
     """Run every candidate on the trial task; the best by average error and the full table."""
     traj = _with(task, laps=trial_laps).trajectory(equilibria)
     with progress(total=len(cands), desc=desc) as bar:
@@ -49,7 +50,7 @@ def _select(plant, controller, task, avm, gains, equilibria, cands, trial_laps, 
                                      candidates=cands,
                                      tables=_tables(plant, avm, gains, equilibria),
                                      equilibria=equilibria, rng=rng, start=start,
-                                     progress=bar.update)
+                                     progress=bar.update, tolerance=tolerance)
     return {"best": best, "table": df}
 
 
@@ -80,9 +81,12 @@ def select_smoothing(*, plant, controller, task, avm: dict, gains: dict | None =
                                                            (0.95, 0.04, 0.01),
                                                            (0.9, 0.05, 0.05)),
                      selected_gains: dict | None = None, trial_laps: float | None = None,
-                     start: str = "equilibrium", rng: np.random.Generator | None = None,
-                     progress=null_progress) -> dict:
-    """§5.3.1: choose (α, β, γ) from ``weights`` by average error on a trial task.
+                     tolerance: float = 0.0, start: str = "equilibrium",
+                     rng: np.random.Generator | None = None, progress=null_progress) -> dict:
+    """§5.3.1: choose (α, β, γ) from ``weights`` on a trial task: the most accurate by average
+    error, or with ``tolerance`` τ > 0 the smoothest (mean |Δu|) of those within (1 + τ) × the
+    lowest average error (smoothing exists to smooth; see
+    :func:`controllers.selection.select_parameters`).
 
     ``selected_gains`` (the output of :func:`select_gains`, or its ``best``) is applied first.
 
@@ -92,19 +96,97 @@ def select_smoothing(*, plant, controller, task, avm: dict, gains: dict | None =
     """
     base = type(controller)(**{**controller.get_params(), **_best(selected_gains)})
     return _select(plant, base, task, avm, gains, equilibria, smoothing_candidates(weights),
-                   trial_laps, start, rng, progress, "smoothing selection")
+                   trial_laps, start, rng, progress, "smoothing selection", tolerance)
+
+
+#: Hyperparameters chosen by :func:`select_schedule` (excluded when matching a controller).
+SCHEDULE_KEYS = ("gains_scale", "kd_scale", "alpha", "beta", "gamma")
+
+
+def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
+                    controllers: dict | None = None, equilibria: dict | None = None,
+                    gains_scale: Sequence[float] = (0.125, 0.25, 0.5, 1.0),
+                    kd_scale: Sequence[float] = (1.0, 2.0, 4.0, 8.0),
+                    weights: Sequence[Sequence[float]] | None = None,
+                    trial_laps: float | None = None, start: str = "equilibrium",
+                    rng: np.random.Generator | None = None, progress=null_progress) -> dict:
+    """Level and damping of the scheduled gains (and, with ``weights``, the smoothing) of each
+    gain-scheduled controller, by the same automatic selection (§5.1.1) on the trial task.
+
+    Candidates: ``gains_scale`` × ``kd_scale`` (× ``weights`` if given); the applied gains are
+    (gains_scale·K̂_P(x), gains_scale·kd_scale·K̂_D(x)) with K̂ Algorithm 3's table
+    interpolated at the state x. ``gains_scale = kd_scale = 1`` is Algorithm 3 as is.
+
+    ``controllers`` (label → controller) selects for each one separately — the passive term
+    changes what the feedback has to do, so the full controller gets its own choice —
+    ``controller`` for a single one (label ``"controller"``). Every candidate of every
+    controller starts from the same state and sees the same disturbance sequence.
+
+    Returns
+    -------
+    dict — ``choices`` {label: {gains_scale, kd_scale[, alpha, beta, gamma]}}; ``params``
+    {label: the controller's other hyperparameters} (what :func:`track` matches a controller
+    by); ``best`` = the first controller's choice; ``table`` DataFrame (controller, the
+    candidate's values, metrics, rank within its controller).
+    """
+    import pandas as pd
+
+    ctrls = dict(controllers or {})
+    if controller is not None:
+        ctrls.setdefault("controller", controller)
+    if not ctrls:
+        raise ValueError("select_schedule: give controller=... or controllers={label: ...}")
+    cands = schedule_candidates(gains_scale, kd_scale, weights)
+    choices, params, tables = {}, {}, []
+    with progress(total=len(cands) * len(ctrls), desc="schedule selection") as bar:
+        for label, c in ctrls.items():
+            if getattr(c, "gains", None) != "scheduled":
+                raise ValueError(f"select_schedule: controller {label!r} must have "
+                                 f"gains='scheduled', got gains={getattr(c, 'gains', None)!r}")
+            traj = _with(task, laps=trial_laps).trajectory(equilibria)
+            best, df = select_parameters(plant=plant, controller=c, trajectory=traj,
+                                         candidates=cands,
+                                         tables=_tables(plant, avm, gains, equilibria),
+                                         equilibria=equilibria, rng=rng, start=start,
+                                         progress=bar.update)
+            choices[label] = best
+            params[label] = {k: (v.item() if hasattr(v, "item") else v)
+                             for k, v in c.get_params().items() if k not in SCHEDULE_KEYS}
+            tables.append(df.assign(controller=label))
+    table = pd.concat(tables, ignore_index=True)
+    table = table[["controller"] + [c for c in table.columns if c != "controller"]]
+    first = next(iter(choices))
+    return {"best": choices[first], "choices": choices, "params": params, "table": table}
+
+
+def _schedule_for(own: dict, selected: dict | None) -> dict:
+    """The schedule choice made for the controller with hyperparameters ``own`` (matched on
+    everything but the selected keys); {} if none was made for it."""
+    if not selected:
+        return {}
+    if "choices" not in selected:  # a bare {gains_scale, ...} or {"best": ...}
+        return _best(selected)
+    for label, base in selected.get("params", {}).items():
+        if all(k in own and own[k] == v for k, v in base.items()):
+            return dict(selected["choices"][label])
+    return {}
 
 
 def track(*, plant, controller, task, avm: dict, gains: dict | None = None,
           equilibria: dict | None = None, selected_gains: dict | None = None,
-          selected_smoothing: dict | None = None, start: str = "equilibrium",
+          selected_smoothing: dict | None = None, selected_schedule: dict | None = None,
+          start: str = "equilibrium",
           mcap: bool = True, figures: bool = True, rng: np.random.Generator | None = None,
           progress=null_progress) -> dict:
     """Closed-loop tracking of ``task`` by ``controller`` on ``plant`` (Tables 5.1 / 5.2).
 
-    ``selected_gains`` / ``selected_smoothing`` (outputs of the selection stages) override the
-    controller's kp, kd / alpha, beta, gamma when given; the smoothing only for controllers whose
-    own weights are not (1, 0, 0) (the thesis's smoothed, gain-scheduled and passive controllers).
+    ``selected_gains`` / ``selected_smoothing`` / ``selected_schedule`` (outputs of the
+    selection stages) override the controller's kp, kd / alpha, beta, gamma / gains_scale,
+    kd_scale (and the weights chosen with them) when given: the gains for every controller
+    (they matter only with fixed gains), the smoothing only for controllers whose own weights
+    are not (1, 0, 0), the schedule only for gain-scheduled controllers (there it also replaces
+    the smoothing, which was selected together with it), matched to the controller it was made
+    for (:func:`select_schedule` with several controllers).
 
     Returns
     -------
@@ -120,7 +202,11 @@ def track(*, plant, controller, task, avm: dict, gains: dict | None = None,
     own = controller.get_params()
     smoothing_on = (own["alpha"], own["beta"], own["gamma"]) != (1.0, 0.0, 0.0)
     # the selected smoothing replaces the preset's weights only where the preset smooths at all
-    params = {**own, **_best(selected_gains), **(_best(selected_smoothing) if smoothing_on else {})}
+    sched = _schedule_for(own, selected_schedule) if own["gains"] == "scheduled" else {}
+    if not smoothing_on:
+        sched = {k: v for k, v in sched.items() if k not in ("alpha", "beta", "gamma")}
+    params = {**own, **_best(selected_gains),
+              **(_best(selected_smoothing) if smoothing_on else {}), **sched}
     ctrl = type(controller)(**params).attach(**_tables(plant, avm, gains, equilibria))
     traj = task.trajectory(equilibria)
     with progress(total=1, desc=f"track {traj.name}") as bar:

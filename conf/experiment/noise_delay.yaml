@@ -5,6 +5,7 @@
 defaults:
   - /controller@params.controllers.baseline: baseline
   - /controller@params.controllers.smoothed: smoothed
+  - /controller@params.controllers.gain_scheduled: gain_scheduled
   - /controller@params.controllers.passive: passive
   - override /plant: finger
   - override /design: grid
@@ -15,10 +16,15 @@ name: noise_delay
 params:
   dt: 0.003
   durations_ms: [50, 100, 200, 300, 400, 600, 800, 1000, 1300, 1600, 2000]
-  select:
-    kp: [1.9, 10, 30, 100, 300]
-    kd: [7.6, 30, 100, 300]
-    weights: [[1.0, 0.0, 0.0], [0.984, 0.014, 0.002], [0.998, 0.0015, 0.0005], [0.9995, 0.0004, 0.0001]]
+  select:                       # §5.1.1 / §5.3.1 automatic selection on a half-lap trial
+    kp: [1.9, 30, 60, 100, 200, 300, 600]          # the thesis's 1.9 / 7.6 are candidates
+    kd: [7.6, 30, 100, 300, 600, 1000, 1500]       # kd before x dt/2
+    # (alpha, beta, gamma): the thesis's choice and milder ones; beta = 0 rows smooth by rate only
+    weights: [[1.0, 0.0, 0.0], [0.984, 0.014, 0.002], [0.998, 0.0015, 0.0005],
+              [0.99, 0.0, 0.01], [0.95, 0.0, 0.05], [0.9, 0.0, 0.1]]
+    smoothing_tolerance: 0.1   # smoothing: the smoothest weights within 10 % of the best average error
+    gains_scale: [0.0625, 0.125, 0.25, 0.5, 1.0]   # level of Algorithm 3's gains (1 = as is)
+    kd_scale: [1.0, 2.0, 4.0, 8.0, 16.0, 32.0]     # extra damping on Algorithm 3's kd
     trial_laps: 0.5
   disturbances:
     - {sensory_noise_cm: 0.0, sensory_delay_ms: 0.0, motor_noise: 0.0}

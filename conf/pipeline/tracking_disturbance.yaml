@@ -31,18 +31,27 @@ stages:
     run: stages.tracking.select_smoothing
     inputs: {avm: avm, gains: gains, equilibria: train_data, selected_gains: select_gains}
     with: {plant: "${plant}", controller: "${params.controllers.smoothed}", task: "${task}",
+           weights: "${params.select.weights}", trial_laps: "${params.select.trial_laps}",
+           tolerance: "${params.select.smoothing_tolerance}"}
+  select_schedule:      # level and damping of Algorithm 3's gains + smoothing, per scheduled controller
+    run: stages.tracking.select_schedule
+    inputs: {avm: avm, gains: gains, equilibria: train_data}
+    with: {plant: "${plant}", task: "${task}",
+           controllers: {gain_scheduled: "${params.controllers.gain_scheduled}",
+                         passive: "${params.controllers.passive}"},
+           gains_scale: "${params.select.gains_scale}", kd_scale: "${params.select.kd_scale}",
            weights: "${params.select.weights}", trial_laps: "${params.select.trial_laps}"}
   track:
     run: stages.tracking.track
     inputs: {avm: avm, gains: gains, equilibria: train_data, selected_gains: select_gains,
-             selected_smoothing: select_smoothing}
+             selected_smoothing: select_smoothing, selected_schedule: select_schedule}
     with: {plant: "${plant}", task: "${task}", controller: "${params.controllers.passive}"}
     foreach: {param: task, merge: true, values: "${params.disturbances}", labels: "${params.disturbance_labels}",
               label: disturbance}
   report:
     run: stages.report.tracking_table
     inputs: {results: track, locations: locations, selected_gains: select_gains,
-             selected_smoothing: select_smoothing}
+             selected_smoothing: select_smoothing, selected_schedule: select_schedule}
     gather: true
     allow_nonfinite: true
     with: {thesis: "${params.thesis}", plane: "${task.plane}"}

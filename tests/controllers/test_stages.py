@@ -68,3 +68,67 @@ def test_stage_outputs_encode_with_the_pipeline_serializer(toy, toy_tables):
     for out in outs:
         kind, parts = serialize.encode(out)
         assert kind == "dict" and parts
+
+
+def test_schedule_selection_per_controller_and_its_use_in_track(toy, toy_tables):
+    import pytest
+
+    from stages.tracking import select_schedule
+
+    kw = dict(plant=toy, avm=toy_tables["avm"], gains=toy_tables["gains"],
+              equilibria=toy_tables["equilibria"])
+    task = CircleTask(plane="q1q3", radius_fraction=0.1, period=1.0, hold=0.1)
+    gs = HierarchicalController.preset("gain_scheduled")
+    pa = HierarchicalController.preset("passive")
+    sel = select_schedule(controllers={"gain_scheduled": gs, "passive": pa}, task=task,
+                          gains_scale=[0.25, 1.0], kd_scale=[1.0, 4.0],
+                          weights=[(1, 0, 0), (0.99, 0, 0.01)], trial_laps=0.5,
+                          rng=np.random.default_rng(0), **kw)
+    tab = sel["table"]
+    assert len(tab) == 2 * 2 * 2 * 2 and set(tab["controller"]) == {"gain_scheduled", "passive"}
+    for label in ("gain_scheduled", "passive"):
+        rows = tab[tab["controller"] == label]
+        win = rows.loc[rows["avg_error_cm"].idxmin()]  # tolerance 0: the most accurate wins
+        ch = sel["choices"][label]
+        assert set(ch) == {"gains_scale", "kd_scale", "alpha", "beta", "gamma"}
+        assert (ch["gains_scale"], ch["kd_scale"], ch["gamma"]) == \
+            (win["gains_scale"], win["kd_scale"], win["gamma"])
+        assert rows["selected"].sum() == 1
+    # track applies the choice made for *its* controller (matched on the other parameters)
+    for label, ctrl in (("gain_scheduled", gs), ("passive", pa)):
+        out = track(controller=ctrl, task=task, selected_schedule=sel, mcap=False,
+                    figures=False, rng=np.random.default_rng(0), **kw)
+        for k, v in sel["choices"][label].items():
+            assert out["params"][k] == v, (label, k)
+    # a fixed-gain controller ignores the schedule, and keeps its own (1, 0, 0) weights
+    out = track(controller=HierarchicalController.preset("variable_avm"), task=task,
+                selected_schedule=sel, mcap=False, figures=False, **kw)
+    assert out["params"]["gains_scale"] == 1.0 and out["params"]["alpha"] == 1.0
+    with pytest.raises(ValueError, match="gains='scheduled'"):
+        select_schedule(controller=HierarchicalController.preset("smoothed"), task=task,
+                        gains_scale=[1.0], kd_scale=[1.0], **kw)
+
+
+def test_selection_tolerance_prefers_the_smoothest_near_the_best(toy, toy_tables):
+    import pytest
+
+    from controllers.selection import select_parameters, smoothing_candidates
+
+    tables = dict(avm_table=toy_tables["avm"], gains_table=toy_tables["gains"],
+                  equilibria=toy_tables["equilibria"])
+    traj = CircleTask(plane="q1q3", radius_fraction=0.1, period=1.0, hold=0.1,
+                      laps=0.5).trajectory(toy_tables["equilibria"])
+    cands = smoothing_candidates([(1, 0, 0), (0.99, 0, 0.01), (0.9, 0, 0.1), (0.5, 0, 0.5)])
+    ctrl = HierarchicalController.preset("smoothed", kp=60.0, kd=100.0)
+    common = dict(plant=toy, controller=ctrl, trajectory=traj, candidates=cands, tables=tables,
+                  equilibria=toy_tables["equilibria"])
+    b0, df = select_parameters(**common)
+    err, sm = df["avg_error_cm"].to_numpy(), df["smoothness"].to_numpy()
+    assert b0 == cands[int(np.argmin(err))]
+    for tol in (0.05, 0.5, 10.0):
+        b, d2 = select_parameters(**common, tolerance=tol)
+        near = np.flatnonzero(err <= err.min() * (1 + tol))
+        assert b == cands[int(near[np.argmin(sm[near])])]
+        assert d2["selected"].sum() == 1 and d2["rank"].tolist() == df["rank"].tolist()
+    with pytest.raises(ValueError, match="tolerance"):
+        select_parameters(**common, tolerance=-1.0)
