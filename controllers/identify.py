@@ -40,7 +40,8 @@ def _bounds(plant) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
 
 
-def identify_avm(plant, state: np.ndarray, dt: float = 0.003) -> np.ndarray:
+def identify_avm(plant, state: np.ndarray, dt: float = 0.003,
+                 probe_steps: int = 1) -> np.ndarray:
     """Algorithm 2: the activation-velocity matrix at a plant state.
 
     Parameters
@@ -48,14 +49,25 @@ def identify_avm(plant, state: np.ndarray, dt: float = 0.003) -> np.ndarray:
     plant : Plant.
     state : plant state (as returned by ``plant.get_state()``) to probe from.
     dt : controller step (s).
+    probe_steps : int ≥ 1 — hold each probe activation for this many controller steps and
+        divide the velocity difference by it (1 = the thesis's Algorithm 2). Not in the
+        thesis: with muscle activation dynamics (the finger's 10 ms rise) one 3 ms step sees
+        only the start of a muscle's effect, so R under-predicts what a held activation does
+        per step; a 2–3-step probe gives the per-step average over the activation's rise.
 
     Returns
     -------
-    R : (d, m) — column i = q̇ after one step with u = e_i (fully on) − q̇ after one step
-        with u = 0, divided by (hi_i − lo_i).
+    R : (d, m) — column i = (q̇ after ``probe_steps`` steps with u = e_i (fully on) − q̇ after
+        as many steps with u = 0) / probe_steps, divided by (hi_i − lo_i).
     """
+    if not (isinstance(probe_steps, (int, np.integer)) and not isinstance(probe_steps, bool)
+            and probe_steps >= 1):
+        raise ValueError(f"identify_avm: probe_steps must be an integer ≥ 1, got "
+                         f"{probe_steps!r}")
     lo, hi = _bounds(plant)
     m = lo.size
+    n = int(probe_steps)
+    dt = dt * n
     plant.set_state(state)
     plant.step(lo.copy(), dt)
     qd0 = np.asarray(plant.config_velocity(), dtype=float)
@@ -67,7 +79,7 @@ def identify_avm(plant, state: np.ndarray, dt: float = 0.003) -> np.ndarray:
         plant.step(u, dt)
         R[:, i] = (np.asarray(plant.config_velocity(), dtype=float) - qd0) / (hi[i] - lo[i])
     plant.set_state(state)
-    return R
+    return R / n if n > 1 else R
 
 
 @dataclass(frozen=True)

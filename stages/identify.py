@@ -17,10 +17,13 @@ from stages.common import fig_to_png, null_progress
 __all__ = ["avm_table", "gains_table", "location_figures"]
 
 
-def avm_table(*, plant, n_locations: int = 154, dt: float = 0.003, max_time: float = 2.0,
-              settle_tol: float | None = None, rng: np.random.Generator,
+def avm_table(*, plant, n_locations: int = 154, dt: float = 0.003, probe_steps: int = 1,
+              max_time: float = 2.0, settle_tol: float | None = None, rng: np.random.Generator,
               progress=null_progress) -> dict:
     """AVMs by Algorithm 2 at ``n_locations`` stationary configurations (+ the initial state).
+
+    ``probe_steps`` > 1 holds each probe for that many controller steps (per-step average; see
+    :func:`controllers.identify.identify_avm`); 1 is the thesis's method.
 
     Locations: a maximin Latin hypercube of activations, each settled from the reset state
     (:func:`controllers.identify.avm_locations`). The baseline's fixed AVM is identified at
@@ -30,7 +33,7 @@ def avm_table(*, plant, n_locations: int = 154, dt: float = 0.003, max_time: flo
     -------
     dict — ``q`` (n, d) m, ``qd`` (n, d) m/s (≈0), ``R`` (n, d, m) (m/s per unit activation per
     step Δt), ``u`` (n, m) settling activations, ``converged`` (n,) bool, ``q_init`` (d,),
-    ``R_init`` (d, m), ``dt`` (float, s).
+    ``R_init`` (d, m), ``dt`` (float, s), ``probe_steps`` (int).
     """
     with progress(total=n_locations, desc="AVM locations") as bar:
         U, states, conv = avm_locations(plant, n=n_locations, rng=rng, max_time=max_time,
@@ -40,14 +43,15 @@ def avm_table(*, plant, n_locations: int = 154, dt: float = 0.003, max_time: flo
         q, qd = state_config(plant, s)
         Q.append(q)
         QD.append(qd)
-        R.append(identify_avm(plant, s, dt))
+        R.append(identify_avm(plant, s, dt, probe_steps))
     plant.reset()
     s0 = plant.get_state()
     q0, _ = state_config(plant, s0)
-    R0 = identify_avm(plant, s0, dt)
+    R0 = identify_avm(plant, s0, dt, probe_steps)
     plant.reset()
     return {"q": np.asarray(Q), "qd": np.asarray(QD), "R": np.asarray(R), "u": U,
-            "converged": conv, "q_init": q0, "R_init": R0, "dt": float(dt)}
+            "converged": conv, "q_init": q0, "R_init": R0, "dt": float(dt),
+            "probe_steps": int(probe_steps)}
 
 
 def gains_table(*, plant, avm: dict | None = None, n_lhs: int = 500, n_extra: int = 100,

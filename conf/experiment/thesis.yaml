@@ -9,7 +9,9 @@ defaults:
 
 name: thesis
 params:
-  parts: [table_3_1, table_3_2, table_4_1, table_4_2, table_4_3, table_4_4, table_5_1, table_5_2]
+  # the thesis's tables, then (beyond the thesis) tables 5.1 / 5.2 with a 2-step AVM probe
+  parts: [table_3_1, table_3_2, table_4_1, table_4_2, table_4_3, table_4_4, table_5_1, table_5_2,
+          table_5_1_probe, table_5_2_probe]
   claims:
     - {text: "MLE correlation parameters beat manual ones (forward kriging)", part: table_3_1,
        columns: [avg_pose_error, max_pose_error], chain: [MLE, manual]}
@@ -33,6 +35,14 @@ params:
        columns: [avg_error_cm, max_error_cm], best: passive}
     - {text: "Passive-dynamics compensation cuts the 2-D maximum error", part: table_5_1,
        column: max_error_cm, chain: [passive, gain_scheduled]}
+    - {text: "Beyond the thesis, 2-step AVM probe: each chapter-5 component improves 2-D tracking (average error)",
+       part: table_5_1_probe, column: avg_error_cm, chain: [passive, gain_scheduled, smoothed, variable_avm, baseline]}
+    - {text: "Beyond the thesis, 2-step AVM probe: each chapter-5 component improves 3-D tracking (average error)",
+       part: table_5_2_probe, column: avg_error_cm, chain: [passive, gain_scheduled, smoothed, variable_avm, baseline]}
+    - {text: "Beyond the thesis, 2-step AVM probe: the full controller beats the baseline on the 2-D task (average and maximum error)",
+       part: table_5_1_probe, columns: [avg_error_cm, max_error_cm], chain: [passive, baseline]}
+    - {text: "Beyond the thesis, 2-step AVM probe: the full controller beats the baseline on the 3-D task (average and maximum error)",
+       part: table_5_2_probe, columns: [avg_error_cm, max_error_cm], chain: [passive, baseline]}
   thesis_times:
     "kriging build (forward, MLE)": 75 s
     "kriging prediction": 0.6 s

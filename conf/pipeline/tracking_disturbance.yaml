@@ -13,7 +13,8 @@ stages:
     shard: {input: design, size: "${scale.chunk}"}
   avm:
     run: stages.identify.avm_table
-    with: {plant: "${plant}", n_locations: "${scale.avm_locations}", dt: "${params.dt}"}
+    with: {plant: "${plant}", n_locations: "${scale.avm_locations}", dt: "${params.dt}",
+           probe_steps: "${params.avm_probe_steps}"}
   gains:
     run: stages.identify.gains_table
     inputs: {avm: avm}

@@ -23,6 +23,25 @@ def test_algorithm2_recovers_true_avm():
         np.testing.assert_array_equal(plant.get_state(), s)  # state restored
 
 
+def test_algorithm2_probe_steps_is_the_per_step_average_of_a_held_probe():
+    plant = ToyPlant()
+    rng = np.random.default_rng(3)
+    s = _random_state(rng, plant)
+    np.testing.assert_array_equal(identify_avm(plant, s, DT, probe_steps=1),
+                                  identify_avm(plant, s, DT))
+    for n in (2, 3, 5):
+        R = identify_avm(plant, s, DT, probe_steps=n)
+        # linear plant: the n-step ZOH input map, per step
+        np.testing.assert_allclose(R, plant.true_avm(n * DT) / n, rtol=1e-10, atol=1e-14)
+        np.testing.assert_array_equal(plant.get_state(), s)
+    # a damped plant's response to a held input is not linear in time, so the per-step average
+    # of a longer probe differs from the one-step AVM
+    assert not np.allclose(identify_avm(plant, s, DT, probe_steps=5), plant.true_avm(DT))
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(ValueError, match="probe_steps"):
+            identify_avm(plant, s, DT, probe_steps=bad)
+
+
 def _closed_form_gains(plant, x, h):
     """NNLS of Algorithm 3 from the exact ZOH map (see estimate_gains docstring)."""
     Ad, Bd = plant._discrete(h)
