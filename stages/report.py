@@ -255,6 +255,15 @@ def tracking_table(*, results: list, labels: list[dict] | None = None, locations
     out: dict[str, Any] = {"table": base["table"]}
     res = _as_list(results)
     labels = labels or [{"controller": str(i)} for i in range(len(res))]
+    # one flat record per run (what a sweep's comparison table shows): <controller>_<metric>
+    flat: dict[str, Any] = {}
+    for lab, r in zip(labels, res):
+        name = re.sub(r"\W+", "_", str(next(iter(lab.values())))).strip("_")
+        for k in ("avg_error_cm", "max_error_cm", "smoothness"):
+            v = (r.get("metrics") or {}).get(k)
+            if isinstance(v, (int, float)) and not isinstance(v, bool):
+                flat[f"{name}_{k}"] = float(v)
+    out["metrics"] = flat
     for lab, r in zip(labels, res):
         name = re.sub(r"\W+", "_", str(next(iter(lab.values())))).strip("_")
         for k in ("fig_trajectory", "fig_activations", "fig_gains_polar"):
