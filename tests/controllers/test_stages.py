@@ -132,3 +132,18 @@ def test_selection_tolerance_prefers_the_smoothest_near_the_best(toy, toy_tables
         assert d2["selected"].sum() == 1 and d2["rank"].tolist() == df["rank"].tolist()
     with pytest.raises(ValueError, match="tolerance"):
         select_parameters(**common, tolerance=-1.0)
+
+
+def test_tracking_table_gives_a_flat_metrics_record_for_sweeps():
+    from stages.report import tracking_table
+
+    res = [{"metrics": {"avg_error_cm": 0.1, "max_error_cm": 0.3, "smoothness": 0.05,
+                        "mean_activation": 0.4, "real_time_factor": 30.0, "diverged": False}},
+           {"metrics": {"avg_error_cm": 0.02, "max_error_cm": 0.07, "smoothness": 0.2,
+                        "mean_activation": 0.5, "real_time_factor": 28.0, "diverged": False}}]
+    out = tracking_table(results=res, labels=[{"controller": "baseline"},
+                                              {"controller": "passive"}])
+    assert out["metrics"] == {"baseline_avg_error_cm": 0.1, "baseline_max_error_cm": 0.3,
+                              "baseline_smoothness": 0.05, "passive_avg_error_cm": 0.02,
+                              "passive_max_error_cm": 0.07, "passive_smoothness": 0.2}
+    assert list(out["table"]["controller"]) == ["baseline", "passive"]
