@@ -25,7 +25,10 @@ gain_scheduled  variable  scheduled    False   .984, .014, .002      (table)
 passive         variable  scheduled    True    .984, .014, .002      (table)
 ============== ========= ============ ======= ===================== ===========
 
-(see :data:`PRESETS`). Tables are attached with :meth:`HierarchicalController.attach`.
+(see :data:`PRESETS`). Tables are attached with :meth:`HierarchicalController.attach`. In the
+pipeline the selection stages replace the presets' numbers: ``select_gains`` (kp, kd of the fixed-
+gain presets), ``select_smoothing`` (α, β, γ of ``smoothed``) and ``select_schedule``
+(``gains_scale``, ``kd_scale`` and α, β, γ of each scheduled preset; see ``gains_scale``).
 """
 from __future__ import annotations
 
