@@ -207,13 +207,40 @@ def _load_skops(data: bytes) -> Any:
     return sio.loads(data, trusted=untrusted)
 
 
+def _read_npy(data) -> np.ndarray:
+    """An ``.npy`` part as an array: the header parsed by numpy, the data taken in place from
+    the read buffer (``np.frombuffer``; a writable bytearray buffer becomes the array's memory,
+    immutable bytes are copied) instead of numpy's chunked file read. Same checks as
+    ``read_array(…, allow_pickle=False)``: no object dtypes, exact length."""
+    fmt = np.lib.format
+    head = io.BytesIO(memoryview(data)[:65536 + 16])
+    version = fmt.read_magic(head)
+    if version == (1, 0):
+        shape, fortran, dtype = fmt.read_array_header_1_0(head)
+    elif version in ((2, 0), (3, 0)):
+        shape, fortran, dtype = fmt.read_array_header_2_0(head)
+    else:
+        raise FormatError(f"unsupported .npy version {version}")
+    if dtype.hasobject:
+        raise FormatError("object arrays cannot be loaded (allow_pickle=False)")
+    offset = head.tell()
+    count = int(np.prod(shape, dtype=np.int64)) if len(shape) else 1
+    if len(data) - offset != count * dtype.itemsize:
+        raise FormatError(f".npy part holds {len(data) - offset} data bytes, its header says "
+                          f"{count * dtype.itemsize}")
+    arr = np.frombuffer(data, dtype=dtype, count=count, offset=offset)
+    if not arr.flags.writeable:
+        arr = arr.copy()
+    return arr.reshape(shape[::-1]).transpose() if fortran else arr.reshape(shape)
+
+
 def decode_part(fmt: str, data: bytes) -> Any:
     try:
         if fmt == "npz":
             with np.load(io.BytesIO(data), allow_pickle=False) as z:
                 return {k: z[k] for k in z.files}
         if fmt == "npy":
-            return np.lib.format.read_array(io.BytesIO(data), allow_pickle=False)
+            return _read_npy(data)
         if fmt == "parquet":
             import pandas as pd
 
