@@ -73,13 +73,21 @@ def store_io() -> dict[str, Any]:
     a = np.random.default_rng(0).random(100 * 2**20 // 8)
     with tempfile.TemporaryDirectory(dir=ROOT) as d:
         d = Path(d)
-        ref, ours, full = [], [], []
+        ref, ref_sync, ours, full = [], [], [], []
         for r in range(3):
             t0 = time.perf_counter()
             np.save(d / f"plain{r}.npy", a)
             b = np.load(d / f"plain{r}.npy")
             ref.append(time.perf_counter() - t0)
             assert b.shape == a.shape
+            # the same with the durability the store pays for (fsync before reading back)
+            t0 = time.perf_counter()
+            with open(d / f"sync{r}.npy", "wb") as f:
+                np.save(f, a)
+                f.flush()
+                os.fsync(f.fileno())
+            b = np.load(d / f"sync{r}.npy")
+            ref_sync.append(time.perf_counter() - t0)
             store = Store(d / f"store{r}")
             key = f"{r:064x}"
             t0 = time.perf_counter()
@@ -92,7 +100,8 @@ def store_io() -> dict[str, Any]:
             v = Store(d / f"store{r}").load(key, full_verify=True)
             full.append(time.perf_counter() - t0)
     ratio = min(ref) / min(ours)
-    return {"numpy_s": min(ref), "store_s": min(ours), "throughput_ratio": ratio,
+    return {"numpy_s": min(ref), "numpy_fsync_s": min(ref_sync), "store_s": min(ours),
+            "throughput_ratio": ratio, "throughput_ratio_vs_fsync": min(ref_sync) / min(ours),
             "full_digest_read_s": min(full),
             "note": "store write = encode + sha256 + write + fsync + rename; read = manifest, size, "
                     "magic and the writer's digest stamp (full_digest_read_s: sha256 re-check as verify does)",
