@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from controllers.interp import IDWInterpolator, gains_features
+from controllers.interp import IDWInterpolator
 from controllers.qp import BoxQP
 
 __all__ = ["HierarchicalController", "ControlStep", "PRESETS", "validate_params"]
@@ -366,7 +366,7 @@ class HierarchicalController:
         if gi is None:
             kp, kd = float(self.kp), float(self.kd)
         else:
-            # gains_features(q, qd, dt) = [q, q̇·Δt/2]
+            # features [q, q̇·s], s = self._feat_h (gains_metric)
             fh = self._feat_h
             f = np.array(ql + [x * fh for x in qdl]) if small else np.concatenate((q, qd * fh))
             kp, kd = gi.predict_one(f).tolist()
