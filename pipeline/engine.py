@@ -304,7 +304,7 @@ class Engine:
                     results[i] = self.store.load(ck)
                     continue
             except CorruptEntry as e:
-                self.store.quarantine(ck, e.reason)
+                self._bad_entry(ck, f"{node.name} chunk {i}", e)
             todo.append(i)
         log.info("%s: %d chunk(s), %d cached, %d to compute", node.name, len(chunks), len(chunks) - len(todo), len(todo))
         fixed = {k: v for k, v in kwargs.items() if k in node.inputs and k != kw}

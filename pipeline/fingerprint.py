@@ -132,6 +132,18 @@ def _mjcf_refs(path: Path) -> list[Path]:
     return refs
 
 
+def model_file_candidates(v: str) -> list[Path]:
+    """Where a model file named in a config is looked for: as given if absolute, else against
+    the project root, then the working directory (the order plants resolve it in)."""
+    p = Path(v)
+    return [p] if p.is_absolute() else [project_root() / p, Path.cwd() / p]
+
+
+def resolve_model_file(v: str) -> Path | None:
+    """The first of :func:`model_file_candidates` that is a file, or None."""
+    return next((c for c in model_file_candidates(v) if c.is_file()), None)
+
+
 def file_hashes(config: Any) -> dict[str, str]:
     """Digests of the model files named in a config subtree (and their MJCF includes)."""
     found: list[Path] = []
@@ -144,10 +156,8 @@ def file_hashes(config: Any) -> dict[str, str]:
             for x in v:
                 walk(x)
         elif isinstance(v, str) and Path(v).suffix.lower() in MODEL_SUFFIXES and len(v) < 4096:
-            p = Path(v)
-            if not p.is_absolute():
-                p = project_root() / p
-            if p.is_file():
+            p = resolve_model_file(v)
+            if p is not None:
                 found.append(p)
 
     walk(config)

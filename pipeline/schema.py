@@ -109,14 +109,13 @@ def check_target(where: str, node: dict[str, Any]) -> None:
         for k in params:
             if k not in sig.parameters:
                 raise ConfigError(f"{where}.{k}: unknown parameter of {target} (allowed: {', '.join(allowed)})")
-    from pipeline.fingerprint import MODEL_SUFFIXES
-    from pipeline.paths import project_root
+    from pipeline.fingerprint import MODEL_SUFFIXES, model_file_candidates, resolve_model_file
 
     for k, v in params.items():   # a model file that does not exist is a config error, not a crash mid-run
         if isinstance(v, str) and Path(v).suffix.lower() in MODEL_SUFFIXES and "://" not in v:
-            cands = [Path(v)] if Path(v).is_absolute() else [project_root() / v, Path.cwd() / v]
-            if not any(c.is_file() for c in cands):
-                raise ConfigError(f"{where}.{k}: file {v!r} not found (looked at {', '.join(map(str, cands))})")
+            if resolve_model_file(v) is None:
+                looked = ", ".join(map(str, model_file_candidates(v)))
+                raise ConfigError(f"{where}.{k}: file {v!r} not found (looked at {looked})")
     constraints = getattr(obj, "_parameter_constraints", None)
     if not isinstance(constraints, dict):
         return

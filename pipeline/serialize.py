@@ -224,7 +224,7 @@ def _read_npy(data) -> np.ndarray:
     if dtype.hasobject:
         raise FormatError("object arrays cannot be loaded (allow_pickle=False)")
     offset = head.tell()
-    count = int(np.prod(shape, dtype=np.int64)) if len(shape) else 1
+    count = math.prod(shape)
     if len(data) - offset != count * dtype.itemsize:
         raise FormatError(f".npy part holds {len(data) - offset} data bytes, its header says "
                           f"{count * dtype.itemsize}")
@@ -263,15 +263,13 @@ def decode(kind: str, parts: list[tuple[str, str, bytes]]) -> Any:
     if kind == "dataframe":
         return decode_part(parts[0][1], parts[0][2])
     if kind == "ndarray":
-        name, fmt, data = parts[0]
+        _, fmt, data = parts[0]
         return decode_part(fmt, data) if fmt == "npy" else decode_part("npz", data)["data"]
     out: dict[str, Any] = {}
     for name, fmt, data in parts:
         v = decode_part(fmt, data)
         if name == "arrays" and fmt == "npz":
             out.update(v)
-        elif fmt == "npy":
-            out[name] = v
         elif name == "values" and fmt == "json":
             out.update(v)
         else:

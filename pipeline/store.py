@@ -109,9 +109,11 @@ class _NotRegular(OSError):
     """The path is not a regular file (a FIFO, a device, a directory, a symlink)."""
 
 
-def _read_nofollow(path: Path, limit: int) -> tuple[bytes, os.stat_result]:
+def _read_nofollow(path: Path, limit: int, *, mutable: bool = False) -> tuple[bytes, os.stat_result]:
     """Read at most ``limit`` bytes of a regular file without following a final symlink and
-    without blocking on a FIFO; returns (data, fstat of the opened file)."""
+    without blocking on a FIFO; returns (data, fstat of the opened file). ``mutable``: the
+    usual case returns a bytearray (what ``.npy`` parts decode in place from); else bytes
+    (which BytesIO and bytes() share instead of copying)."""
     flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0) \
         | getattr(os, "O_CLOEXEC", 0)
     try:
@@ -124,7 +126,12 @@ def _read_nofollow(path: Path, limit: int) -> tuple[bytes, os.stat_result]:
         st = os.fstat(fd)
         if not stat.S_ISREG(st.st_mode):
             raise _NotRegular(errno.EINVAL, "not a regular file", str(path))
-        if 0 < st.st_size <= limit:   # the usual case: one read into a buffer of the right size
+        if 0 < st.st_size <= limit and not mutable:   # the usual case, as bytes: one read
+            b = os.read(fd, st.st_size)
+            if len(b) == st.st_size and not os.read(fd, 1):
+                return b, st
+            os.lseek(fd, 0, os.SEEK_SET)
+        elif 0 < st.st_size <= limit:   # as a bytearray: one read into a buffer of the right size
             buf = bytearray(st.st_size)
             view, n = memoryview(buf), 0
             while n < st.st_size:
@@ -373,7 +380,7 @@ class Store:
         if st.st_size != o["size"]:
             raise CorruptEntry(key, f"object {o['name']} has {st.st_size} bytes, manifest says {o['size']}", stage)
         try:  # O_NOFOLLOW + fstat: the file checked is the file read (no swap for a symlink/FIFO)
-            data, st = _read_nofollow(path, o["size"] + 1)
+            data, st = _read_nofollow(path, o["size"] + 1, mutable=o["format"] == "npy")
         except FileNotFoundError:
             raise CorruptEntry(key, f"object {o['digest'][:12]} ({o['name']}) vanished", stage) from None
         except _NotRegular:

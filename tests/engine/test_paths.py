@@ -26,3 +26,30 @@ def test_installed_layout_uses_share_conf_and_a_cwd_store(monkeypatch, tmp_path)
     monkeypatch.chdir(tmp_path)
     assert paths.conf_dir() == prefix / "share" / "motorlab" / "conf"
     assert paths.default_store() == tmp_path / "artifacts"
+
+
+def test_a_model_file_found_under_the_cwd_enters_the_cache_key(monkeypatch, tmp_path):
+    """Validation and cache keys resolve a relative model path the same way (root, then cwd)."""
+    from pipeline.fingerprint import file_hashes, resolve_model_file
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "only_here.xml").write_text("<mujoco/>")
+    assert resolve_model_file("only_here.xml") == tmp_path / "only_here.xml"
+    before = file_hashes({"model": "only_here.xml"})
+    assert len(before) == 1
+    (tmp_path / "only_here.xml").write_text("<mujoco model='edited'/>")
+    assert file_hashes({"model": "only_here.xml"}) != before
+    assert resolve_model_file("nowhere.xml") is None
+
+
+def test_every_config_folder_ships_in_the_wheel():
+    """pyproject's data-files list each conf/ folder by hand: none may be missing."""
+    import tomllib
+
+    root = Path(paths.__file__).resolve().parent.parent
+    data = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["data-files"]
+    shipped = {src for srcs in data.values() for src in srcs}
+    folders = {p.parent for p in (root / "conf").rglob("*.yaml")}
+    for f in folders:
+        rel = f.relative_to(root).as_posix()
+        assert f"{rel}/*.yaml" in shipped, f"{rel} is not in [tool.setuptools.data-files]"
