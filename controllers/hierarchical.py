@@ -288,8 +288,7 @@ class HierarchicalController:
                 raise ValueError("HierarchicalController(gains='scheduled') needs a gains_table "
                                  "(q, qd, kp, kd)")
             self._feat_h = self._velocity_feature_scale(gt)
-            X = np.concatenate([np.asarray(gt["q"], float),
-                                np.asarray(gt["qd"], float) * self._feat_h], axis=1)
+            X = self._gains_features(gt["q"], gt["qd"])
             Y = np.column_stack([gt["kp"], gt["kd"]])
             self.gains_interp_ = IDWInterpolator(k=self.gains_k).fit(X, Y)
         else:
@@ -315,6 +314,11 @@ class HierarchicalController:
         # compute()'s quick "u_prev inside the box" test: the interval common to all muscles
         self._lo_max, self._hi_min = max(self._lo_l), min(self._hi_l)
 
+    def _gains_features(self, q, qd) -> np.ndarray:
+        """Gains-lookup features [q, q̇·s] (…, 2d), s = ``_feat_h`` (see ``gains_metric``)."""
+        return np.concatenate([np.asarray(q, float), np.asarray(qd, float) * self._feat_h],
+                              axis=-1)
+
     def _velocity_feature_scale(self, gt) -> float:
         """Seconds multiplying q̇ in the gains lookup's features [q, q̇·s]."""
         if self.gains_metric == "dt":
@@ -336,8 +340,7 @@ class HierarchicalController:
         """(kp, kd) at state (q, q̇), kd before ×Δt/2."""
         if self.gains_interp_ is None:
             return float(self.kp), float(self.kd)
-        kp, kd = self.gains_interp_.predict_one(
-            np.concatenate([np.asarray(q, float), np.asarray(qd, float) * self._feat_h]))
+        kp, kd = self.gains_interp_.predict_one(self._gains_features(q, qd))
         return float(kp) * self.gains_scale, float(kd) * self.gains_scale * self.kd_scale
 
     def compute(self, q, qd, q_ref, qd_ref, u_prev=None) -> ControlStep:
@@ -366,7 +369,7 @@ class HierarchicalController:
         if gi is None:
             kp, kd = float(self.kp), float(self.kd)
         else:
-            # features [q, q̇·s], s = self._feat_h (gains_metric)
+            # self._gains_features(q, qd), inlined
             fh = self._feat_h
             f = np.array(ql + [x * fh for x in qdl]) if small else np.concatenate((q, qd * fh))
             kp, kd = gi.predict_one(f).tolist()

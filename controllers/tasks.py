@@ -152,7 +152,8 @@ class CircleTask:
 
     def __init__(self, *, plane: str = "q1q2", centre: list[float] | None = None,
                  radius: float | None = None, radius_fraction: float = 0.15,
-                 placement: str = "reachable", n_candidates: int = 2000, period: float = 2.0, laps: float = 1.0, phase: float = 0.0,
+                 placement: str = "reachable", n_candidates: int = 2000,
+                 period: float = 2.0, laps: float = 1.0, phase: float = 0.0,
                  dt: float = 0.003, hold: float = 0.3, sensory_noise_cm: float = 0.0,
                  sensory_delay_ms: float = 0.0, motor_noise: float = 0.0):
         self.plane = plane

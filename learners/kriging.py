@@ -137,8 +137,8 @@ class KrigingRegressor(RegressorMixin, BaseEstimator):
         spread log-uniformly inside theta_bounds (deterministic); the best optimum is kept.
     """
 
-    # scikit-learn's constraint format (checked by Motorlab at config composition and by
-    # ``_validate_params``); pair/sequence shapes are checked in ``_validate_params_``.
+    # scikit-learn's constraint format (checked by Motorlab at config composition and, in fit,
+    # by ``_validate_params``); the bounds pairs' ordering is checked in ``_validate_params_``.
     _parameter_constraints = {
         "trend": [StrOptions({"linear", "linear_no_intercept", "constant"})],
         "theta": [Interval(Real, 1e-8, 1e8, closed="both"), "array-like"],
@@ -181,12 +181,8 @@ class KrigingRegressor(RegressorMixin, BaseEstimator):
 
     # -- helpers -----------------------------------------------------------------------------
     def _validate_params_(self) -> None:
-        for key in ("trend", "theta_mode", "output_params", "optimizer", "input_scaling"):
-            allowed = sorted(self._parameter_constraints[key][0].options)
-            if getattr(self, key) not in allowed:
-                raise ValueError(f"{key} must be one of {allowed}, got {getattr(self, key)!r}")
-        if not (0.0 < float(self.rho) <= 2.0):
-            raise ValueError(f"rho must be in (0, 2], got {self.rho}")
+        """scikit-learn's check of ``_parameter_constraints``, then the pairs' ordering."""
+        self._validate_params()
         lo, hi = self.rho_bounds
         if not (0.0 < lo <= hi <= 2.0):
             raise ValueError(f"rho_bounds must satisfy 0 < low <= high <= 2, got {self.rho_bounds}")
@@ -266,8 +262,6 @@ class KrigingRegressor(RegressorMixin, BaseEstimator):
                              ensure_min_samples=2)
         self.single_output_ = y.ndim == 1
         Y = y[:, None] if y.ndim == 1 else y
-        if len(Y) != len(X):
-            raise ValueError(f"X has {len(X)} rows but y has {len(Y)}")
         n, d = X.shape
         if self.input_scaling == "minmax":
             lo, hi = X.min(axis=0), X.max(axis=0)

@@ -467,11 +467,7 @@ class MjcfPlant:
         if not (u.__class__ is np.ndarray and u.shape == self._u_shape
                 and u.dtype == np.float64 and _isfinite(sum(u.tolist()))):
             u = self._check_u(u)
-        if duration == self._last_duration:
-            n = self._last_n
-        else:
-            n = max(1, int(round(duration / self.timestep)))
-            self._last_duration, self._last_n = duration, n
+        n = max(1, int(round(duration / self.timestep)))
         m, d = self._m, self._d
         ctrl, warnings, qpos, qvel = self._live_views  # views into d (live)
         if self._ctrl_all:  # the driven actuators are all of them, in model order
@@ -496,8 +492,6 @@ class MjcfPlant:
                 f"{bool(np.all(np.isfinite(d.qpos)))})")
 
     # step() constants, computed on first use (the model is fixed after construction)
-    _last_duration, _last_n = None, 1  # round(duration / timestep) of the last step() call
-
     @cached_property
     def _u_shape(self) -> tuple[int]:
         return (len(self.muscles),)

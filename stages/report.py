@@ -244,6 +244,11 @@ def _has_tabulate() -> bool:
     return importlib.util.find_spec("tabulate") is not None
 
 
+def _safe(name: Any) -> str:
+    """A label as a file-name stem: runs of non-word characters → "_"."""
+    return re.sub(r"\W+", "_", str(name)).strip("_")
+
+
 def tracking_table(*, results: list, labels: list[dict] | None = None, locations: dict | None = None,
                    selected_gains: dict | None = None, selected_smoothing: dict | None = None,
                    selected_schedule: dict | None = None,
@@ -257,15 +262,13 @@ def tracking_table(*, results: list, labels: list[dict] | None = None, locations
     labels = labels or [{"controller": str(i)} for i in range(len(res))]
     # one flat record per run (what a sweep's comparison table shows): <controller>_<metric>
     flat: dict[str, Any] = {}
+    out["metrics"] = flat
     for lab, r in zip(labels, res):
-        name = re.sub(r"\W+", "_", str(next(iter(lab.values())))).strip("_")
+        name = _safe(next(iter(lab.values())))
         for k in ("avg_error_cm", "max_error_cm", "smoothness"):
             v = (r.get("metrics") or {}).get(k)
             if isinstance(v, (int, float)) and not isinstance(v, bool):
                 flat[f"{name}_{k}"] = float(v)
-    out["metrics"] = flat
-    for lab, r in zip(labels, res):
-        name = re.sub(r"\W+", "_", str(next(iter(lab.values())))).strip("_")
         for k in ("fig_trajectory", "fig_activations", "fig_gains_polar"):
             if isinstance(r.get(k), (bytes, bytearray)):
                 out[f"{name}_{k[4:]}"] = r[k]
@@ -303,10 +306,6 @@ def tracking_table(*, results: list, labels: list[dict] | None = None, locations
 
 
 # -- chapter 3 ----------------------------------------------------------------------------------
-def _safe(name: Any) -> str:
-    return re.sub(r"\W+", "_", str(name)).strip("_")
-
-
 def face_forward_figures(*, plant, test: dict, evaluations: list, pose_range: dict,
                          labels: list[dict] | None = None) -> dict:
     """Figs. 3.1 (mesh and muscle regions), 3.3 (moving points by range), 3.4 (test pose vs

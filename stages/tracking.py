@@ -119,8 +119,8 @@ def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
 
     ``controllers`` (label → controller) selects for each one separately — the passive term
     changes what the feedback has to do, so the full controller gets its own choice —
-    ``controller`` for a single one (label ``"controller"``). Every candidate of every
-    controller starts from the same state and sees the same disturbance sequence.
+    ``controller`` for a single one (label ``"controller"``). Every candidate starts from the
+    same state; the candidates of one controller see the same disturbance sequence.
 
     Returns
     -------
@@ -136,17 +136,18 @@ def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
         ctrls.setdefault("controller", controller)
     if not ctrls:
         raise ValueError("select_schedule: give controller=... or controllers={label: ...}")
+    for label, c in ctrls.items():
+        if getattr(c, "gains", None) != "scheduled":
+            raise ValueError(f"select_schedule: controller {label!r} must have "
+                             f"gains='scheduled', got gains={getattr(c, 'gains', None)!r}")
     cands = schedule_candidates(gains_scale, kd_scale, weights)
+    traj = _with(task, laps=trial_laps).trajectory(equilibria)
+    tabs = _tables(plant, avm, gains, equilibria)
     choices, params, tables = {}, {}, []
     with progress(total=len(cands) * len(ctrls), desc="schedule selection") as bar:
         for label, c in ctrls.items():
-            if getattr(c, "gains", None) != "scheduled":
-                raise ValueError(f"select_schedule: controller {label!r} must have "
-                                 f"gains='scheduled', got gains={getattr(c, 'gains', None)!r}")
-            traj = _with(task, laps=trial_laps).trajectory(equilibria)
             best, df = select_parameters(plant=plant, controller=c, trajectory=traj,
-                                         candidates=cands,
-                                         tables=_tables(plant, avm, gains, equilibria),
+                                         candidates=cands, tables=tabs,
                                          equilibria=equilibria, rng=rng, start=start,
                                          progress=bar.update)
             choices[label] = best

@@ -16,7 +16,6 @@ was solved before; caching only saves time.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal
 
 import numpy as np
 from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
@@ -26,6 +25,21 @@ from scipy.sparse.csgraph import reverse_cuthill_mckee
 from plants.base import ConvergenceError, Equilibria
 from plants.face.membrane import element_operators, element_terms, fibre_law
 from plants.face.mesh import MUSCLES, FaceMesh, build_face_mesh
+
+
+#: parameters → anchor lattice solutions, shared by equal FacePlants (a few parameter sets kept)
+_ANCHOR_CACHE: dict[tuple, dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]]] = {}
+_ANCHOR_CACHE_MAX = 4
+
+
+def _shared_anchors(params: dict) -> dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]]:
+    key = tuple((k, tuple(v) if isinstance(v, (list, tuple, np.ndarray)) else v)
+                for k, v in sorted(params.items()))
+    if key not in _ANCHOR_CACHE:
+        if len(_ANCHOR_CACHE) >= _ANCHOR_CACHE_MAX:
+            _ANCHOR_CACHE.pop(next(iter(_ANCHOR_CACHE)))
+        _ANCHOR_CACHE[key] = {}
+    return _ANCHOR_CACHE[key]
 
 
 class FacePlant:
@@ -91,7 +105,9 @@ class FacePlant:
             raise ValueError(f"muscle_gains must have {len(MUSCLES)} entries, got {gains.shape}")
         self._shorten = max_shortening * gains            # (7,)
         self._setup()
-        self._anchors: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}
+        # Anchors are a fixed function of the parameters: instances with the same parameters
+        # (one per pipeline stage) share them, so the lattice is solved once per process.
+        self._anchors = _shared_anchors(self.get_params())
         self.reset()
 
     # -- set-up ------------------------------------------------------------------------------
@@ -131,7 +147,6 @@ class FacePlant:
         self._b_sel = np.flatnonzero(upper)
         self._b_row = self._band + pr[upper] - pc[upper]
         self._b_col = pc[upper]
-        self._b_diag = self._band * np.ones(nf, int), np.arange(nf)
         tm = m.tri_muscle
         self._has_fibre = tm >= 0
         self._tri_muscle = np.where(tm >= 0, tm, 0)
@@ -297,8 +312,7 @@ class FacePlant:
             a = np.asarray(key, float) / max(L - 1, 1)
             nz = [i for i, k in enumerate(key) if k > 0]
             if not nz:
-                z0 = self._x_rest[self.free_dofs].copy()
-                za = z0
+                za = self._z_rest.copy()
             else:
                 parent = list(key)
                 parent[nz[-1]] -= 1
@@ -331,13 +345,8 @@ class FacePlant:
 
     def pose_batch(self, U: np.ndarray, progress=None) -> np.ndarray:
         """Equilibria (n, 163, 2) for activations U (n, 7)."""
-        U = np.atleast_2d(np.asarray(U, float))
-        out = np.empty((len(U), self.n_nodes, 2))
-        for i, u in enumerate(U):
-            out[i] = self.pose(u)
-        if progress is not None:
-            progress(len(U))
-        return out
+        q = self.settle_batch(U, progress).q
+        return q.reshape(len(q), self.n_nodes, 2)
 
     @property
     def rest_pose(self) -> np.ndarray:
