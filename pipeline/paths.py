@@ -42,3 +42,10 @@ def default_store() -> Path:
     if (root / "conf").is_dir():
         return root / "artifacts"
     return Path.cwd() / "artifacts"
+
+
+def project_search_path() -> list[str]:
+    """Extra Hydra config search-path entries (``file://DIR`` or ``pkg://module``) of the user's
+    project, placed beside Motorlab's own ``conf/``. Filled from the project's
+    ``[tool.motorlab]`` table (see issue 14); empty when there is no project."""
+    return []
