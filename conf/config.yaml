@@ -10,12 +10,14 @@ defaults:
   - task: null
   - _self_
   - experiment: null
+  - override hydra/help: motorlab
 
 name: ${hydra:job.config_name}
 seed: 0
 cache_salt: ""
 store: null        # null: $MOTORLAB_STORE, else artifacts/ beside the code
 outputs: null      # stage names to produce; null: the pipeline's report stage
+objective: null    # a table metric (e.g. error_cm) each job returns to the sweeper (hydra/sweeper=optuna)
 
 hydra:
   job:

@@ -1,6 +1,8 @@
-"""The Hydra edge: compose/validate configs, run a job, write its report, build sweep tables.
+"""The Hydra edge: compose and validate configs, Hydra's task function, the sweep callback.
 
-This is the only module (with ``pipeline.cli``) that touches Hydra or OmegaConf.
+This is the only module (with ``pipeline.cli`` and ``pipeline.instantiate``) that touches Hydra or
+OmegaConf. Report files live in :mod:`pipeline.report_files`, job records and sweep tables in
+:mod:`pipeline.records`; their names are re-exported here for existing callers.
 """
 from __future__ import annotations
 
@@ -11,16 +13,21 @@ import socket
 import time
 import traceback
 import uuid
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from hydra.experimental.callback import Callback
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf, open_dict
 
 from pipeline.engine import Engine
 from pipeline.fingerprint import library_versions
 from pipeline.graph import Graph
-from pipeline.paths import conf_dir, default_store
+from pipeline.instantiate import instantiate
+from pipeline.paths import conf_dir, default_store, project_search_path
+from pipeline.records import finish_sweep, sweep_records, sweep_table  # noqa: F401 (re-exported)
+from pipeline.report_files import (fill_provenance, render_report, rendered_report,  # noqa: F401
+                                   table_files, write_files, write_table)
 from pipeline.schema import validate
 from pipeline.store import Store
 
@@ -50,31 +57,6 @@ def make_store(plain: dict[str, Any]) -> Store:
     return Store(Path(path) if path else default_store())
 
 
-HYDRA_RESERVED = {"_target_", "_recursive_", "_convert_", "_partial_", "_args_"}
-
-
-def _strip_meta(v: Any) -> Any:
-    """Drop Motorlab's own ``_name_`` metadata keys (e.g. ``_muscles_``) before instantiation."""
-    if isinstance(v, dict):
-        return {k: _strip_meta(x) for k, x in v.items()
-                if not (k.startswith("_") and k.endswith("_") and k not in HYDRA_RESERVED)}
-    if isinstance(v, list):
-        return [_strip_meta(x) for x in v]
-    return v
-
-
-def instantiate(v: Any) -> Any:
-    from hydra.utils import instantiate as hy
-
-    if isinstance(v, dict) and "_target_" in v:
-        return hy(_strip_meta(v), _convert_="all")
-    if isinstance(v, list):
-        return [instantiate(x) for x in v]
-    if isinstance(v, dict):
-        return {k: instantiate(x) for k, x in v.items()}
-    return v
-
-
 def _part_overrides(overrides: list[str], part: str, scale: str | None = None) -> list[str]:
     def own(o: str) -> bool:  # overrides that belong to the composite, not to its parts
         k = o.lstrip("+~").split("=")[0]
@@ -87,12 +69,14 @@ def _part_overrides(overrides: list[str], part: str, scale: str | None = None) -
     return [f"experiment={part}"] + keep
 
 
-def build(plain: dict[str, Any], overrides: list[str] | None = None) -> tuple[Graph, Engine, list[str]]:
+def build(plain: dict[str, Any], overrides: list[str] | None = None,
+          source: "Source | None" = None) -> tuple[Graph, Engine, list[str]]:
     """Validate a composed config and build its graph and engine.
 
     A composite pipeline (``parts: [experiment, …]``, e.g. the thesis) composes each part as its
-    own experiment with the same overrides and merges their graphs: keys are those of the parts
-    run alone, so the thesis and the single tables share every artifact.
+    own experiment with the same overrides (and the same config ``source``) and merges their
+    graphs: keys are those of the parts run alone, so the thesis and the single tables share
+    every artifact.
     """
     store = make_store(plain)
     stamps = store.root / "validated"
@@ -106,8 +90,8 @@ def build(plain: dict[str, Any], overrides: list[str] | None = None) -> tuple[Gr
     if pipe.get("parts"):
         parts = {}
         for part in pipe["parts"]:
-            sub = to_plain(compose(_part_overrides(overrides or [], part, (plain.get("scale") or {}).get("name"))))
-            g, _, _ = build(sub)
+            sub_ov = _part_overrides(overrides or [], part, (plain.get("scale") or {}).get("name"))
+            g, _, _ = build(to_plain(compose(sub_ov, source)), source=source)
             parts[part] = g
         pipe = {k: v for k, v in pipe.items() if k != "parts"}
     graph = Graph.from_spec(pipe, parts=parts)
@@ -126,24 +110,111 @@ def build(plain: dict[str, Any], overrides: list[str] | None = None) -> tuple[Gr
     return graph, engine, targets
 
 
-def compose(overrides: list[str]) -> DictConfig:
-    """Compose the root config with overrides (also from inside a running Hydra job)."""
+# -- where configs come from ------------------------------------------------------------------------
+def _key(o: str) -> str:
+    return o.lstrip("+~").partition("=")[0]
+
+
+def _quote(entry: str) -> str:
+    return "'" + entry.replace("\\", "\\\\").replace("'", "\\'") + "'"
+
+
+def user_searchpath(overrides: list[str]) -> list[str]:
+    """The entries of a ``hydra.searchpath=[…]`` override on the command line (the last one wins)."""
+    entries: list[str] = []
+    for o in overrides:
+        if _key(o) == "hydra.searchpath":
+            from hydra.core.override_parser.overrides_parser import OverridesParser
+
+            v = OverridesParser.create().parse_override(o).value()
+            entries = [str(x) for x in (v if isinstance(v, list) else [v])]
+    return entries
+
+
+def with_searchpath(overrides: list[str], extra: list[str] | None = None) -> list[str]:
+    """The overrides with one ``hydra.searchpath`` holding ``extra`` (e.g. ``--config-dir``), the
+    project's entries (:func:`pipeline.paths.project_search_path`) and the user's own
+    ``hydra.searchpath`` — the one place both pre-validation and the Hydra run get their search
+    path from. Unchanged when there is nothing to add."""
+    entries = list(extra or []) + list(project_search_path()) + user_searchpath(overrides)
+    rest = [o for o in overrides if _key(o) != "hydra.searchpath"]
+    if not entries:
+        return rest
+    seen: list[str] = []
+    for e in entries:
+        if e not in seen:
+            seen.append(e)
+    return rest + ["hydra.searchpath=[" + ",".join(_quote(e) for e in seen) + "]"]
+
+
+@dataclass(frozen=True)
+class Source:
+    """Where a config is composed from: the primary config dir and name, and extra search-path
+    entries (``file://DIR`` from ``--config-dir``; the rest come from :func:`with_searchpath`)."""
+
+    primary: str | None = None       # None: Motorlab's conf/ (pipeline.paths.conf_dir)
+    name: str = "config"
+    extra: tuple[str, ...] = ()
+
+    @classmethod
+    def of_job(cls) -> "Source":
+        """The source of the running Hydra job (for composing a composite's parts inside it)."""
+        from hydra.core.hydra_config import HydraConfig
+
+        hc = HydraConfig.get()
+        primary, extra = None, []
+        for src in hc.runtime.config_sources:
+            if src.provider == "main" and src.schema == "file":
+                primary = src.path
+            elif src.provider == "command-line" and src.schema == "file":
+                extra.append(f"file://{src.path}")
+        return cls(primary=primary, name=str(hc.job.config_name or "config"), extra=tuple(extra))
+
+
+def compose(overrides: list[str], source: Source | None = None, *, with_hydra: bool = False) -> DictConfig:
+    """Compose the root config with overrides (also from inside a running Hydra job).
+
+    Interpolations are resolved as Hydra's run would (``${hydra:job.config_name}`` included); the
+    ``hydra`` node is dropped unless ``with_hydra`` (then it is returned unresolved)."""
     from hydra import compose as hcompose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
     from hydra.core.hydra_config import HydraConfig
 
+    source = source or Source()
+    ov = with_searchpath(list(overrides), list(source.extra))
     gh = GlobalHydra.instance()
     saved = gh.hydra if gh.is_initialized() else None
     saved_hc = HydraConfig.instance().cfg
     if saved is not None:
         gh.clear()
     try:
-        with initialize_config_dir(config_dir=str(conf_dir()), version_base=None, job_name="motorlab"):
-            return hcompose(config_name="config", overrides=overrides)
+        with initialize_config_dir(config_dir=str(source.primary or conf_dir()), version_base=None,
+                                   job_name="motorlab"):
+            cfg = hcompose(config_name=source.name, overrides=ov, return_hydra_config=True)
+            if with_hydra:
+                return cfg
+            HydraConfig.instance().set_config(cfg)
+            with open_dict(cfg):
+                del cfg["hydra"]
+            OmegaConf.resolve(cfg)
+            return cfg
     finally:
         if saved is not None:
             GlobalHydra.instance().initialize(saved)
         HydraConfig.instance().cfg = saved_hc
+
+
+def group_options(group: str, source: Source | None = None) -> list[str]:
+    """The options of a config group (e.g. every experiment), from the same search path."""
+    from hydra import initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    source = source or Source()
+    if GlobalHydra.instance().is_initialized():
+        return []
+    with initialize_config_dir(config_dir=str(source.primary or conf_dir()), version_base=None,
+                               job_name="motorlab"):
+        return sorted(GlobalHydra.instance().config_loader().get_group_options(group))
 
 
 def experiment_name(plain: dict[str, Any]) -> str:
@@ -151,157 +222,23 @@ def experiment_name(plain: dict[str, Any]) -> str:
 
 
 # -- writing a run's report ---------------------------------------------------------------------
-def _md_table(df) -> str:
-    cols = [str(c) for c in df.columns]
-    lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
-    for row in df.itertuples(index=False):
-        cells = []
-        for v in row:
-            if isinstance(v, float):
-                cells.append(f"{v:.6g}")
-            else:
-                cells.append(str(v))
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+def objective_value(metric: str, metrics: dict[str, Any]) -> float:
+    """The table metric named by the root ``objective`` key, as the float a sweeper optimises."""
+    v = metrics.get(metric)
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        nums = sorted(k for k, x in metrics.items() if isinstance(x, (int, float)) and not isinstance(x, bool))
+        raise ValueError(f"objective: {metric!r} is not a numeric metric of this run's table "
+                         f"(numeric metrics: {', '.join(nums) or 'none; the table has more than one row'})")
+    return float(v)
 
 
-def table_files(df, name: str) -> dict[str, bytes]:
-    import io
-
-    buf = io.BytesIO()
-    df.to_parquet(buf, index=False)
-    return {f"{name}.csv": df.to_csv(index=False).encode(), f"{name}.md": _md_table(df).encode(),
-            f"{name}.parquet": buf.getvalue()}
-
-
-def write_table(df, directory: Path, name: str) -> list[Path]:
-    directory.mkdir(parents=True, exist_ok=True)
-    out = []
-    for rel, data in table_files(df, name).items():
-        (directory / rel).write_bytes(data)
-        out.append(directory / rel)
-    return out
-
-
-def render_report(value: Any, name: str) -> tuple[dict[str, bytes], dict[str, Any]]:
-    """A report stage's value as files (relative path -> bytes) under report/, plus its metrics."""
-    import pandas as pd
-
-    files: dict[str, bytes] = {}
-    metrics: dict[str, Any] = {}
-    if isinstance(value, pd.DataFrame):
-        value = {"table": value}
-    if not isinstance(value, dict):
-        return files, metrics
-    for k, v in value.items():
-        if isinstance(v, pd.DataFrame):
-            files.update(table_files(v, name if k == "table" else k[6:] if k.startswith("table_") else f"{name}_{k}"))
-        elif isinstance(v, (bytes, bytearray)):
-            ext = "png" if v[:4] == b"\x89PNG" else "mcap" if v[:5] == b"\x89MCAP" else "svg"
-            files[f"{'rollouts' if ext == 'mcap' else 'figures'}/{k}.{ext}"] = bytes(v)
-        elif k == "metrics" and isinstance(v, dict):
-            metrics = v
-        elif k == "files" and isinstance(v, dict):
-            for fname, text in v.items():
-                files[str(fname)] = text.encode() if isinstance(text, str) else bytes(text)
-    return files, metrics
-
-
-def write_files(directory: Path, files: dict[str, bytes]) -> None:
-    root = directory.resolve()
-    for rel, data in files.items():
-        p = (directory / rel).resolve()
-        if root not in p.parents:
-            raise ValueError(f"report file {rel!r} escapes the report directory")
-        p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_bytes(data)
-
-
-def rendered_report(engine: Engine, graph: Graph, name: str) -> tuple[dict[str, bytes], dict[str, Any]]:
-    """Report files for the report stage, from a cached rendering when there is one (a cached
-    rerun then needs neither pandas nor the stage code)."""
-    import base64
-
-    from pipeline import canonical
-    from pipeline.serialize import encode
-
-    store = engine.store
-    rkey = canonical.digest({"render_of": engine.key(graph.report), "name": name, "v": 1})
-    try:
-        if store.has(rkey):
-            v = store.load(rkey)
-            files = {rel: base64.b64decode(b) for rel, b in v["b64"].items()}
-            files.update({rel: v[part] for rel, part in v["bins"].items()})
-            return files, v["metrics"]
-    except Exception as e:  # a bad rendering is just re-rendered
-        log.warning("report rendering %s unusable (%s); re-rendering", rkey[:12], e)
-        store.quarantine(rkey, str(e)) if store.writable else None
-    files, metrics = render_report(engine._load(graph.report), name)
-    entry: dict[str, Any] = {"metrics": metrics, "b64": {}, "bins": {}}
-    for i, (rel, data) in enumerate(files.items()):
-        if data[:4] == b"\x89PNG" or data[:5] == b"\x89MCAP":
-            entry["bins"][rel] = f"f{i}"
-            entry[f"f{i}"] = data
-        else:
-            entry["b64"][rel] = base64.b64encode(data).decode()
-    if store.writable:
-        try:
-            kind, parts = encode(entry)
-            store.commit(rkey, kind, parts, {"stage": f"{graph.report}#render", "components": {"render_of": engine.key(graph.report)}})
-        except Exception as e:
-            log.warning("could not cache the report rendering: %s", e)
-    return files, metrics
-
-
-def fill_provenance(files: dict[str, bytes], engine: Engine, graph: Graph, targets: list[str],
-                    plain: dict[str, Any], wall_s: float) -> dict[str, bytes]:
-    """Replace ``<!--PROVENANCE-->`` in HTML/Markdown report files with where every number came
-    from: the store key of every stage, its original compute time, what ran now, versions, host."""
-    import html
-
-    mark = b"<!--PROVENANCE-->"
-    if not any(mark in v for k, v in files.items() if k.endswith((".html", ".md"))):
-        return files
-    rows, total = [], 0.0
-    for n in graph.needed(targets):
-        key = engine.key(n)
-        try:
-            m = engine.store.manifest(key) or {}
-        except Exception:
-            m = {}
-        t = float((m.get("timings") or {}).get("compute_s", 0.0))
-        total += t
-        rows.append((n, key, "computed now" if n in engine.executed else "cached", t, m.get("host", "?")))
-    cfg = {k: v for k, v in plain.items() if k not in ("pipeline",)}
-    import json as _json
-
-    cfg_txt = _json.dumps(cfg, indent=1, default=str)
-    libs = library_versions()
-    h = ["<h2>Provenance</h2>",
-         f"<p>Total compute time of all artifacts behind this report: <b>{total:.1f} s</b> "
-         f"({total / 60:.1f} min, summed over stages as first computed); this run took {wall_s:.1f} s "
-         f"({len(engine.executed)} of {len(rows)} stages computed now). Host {html.escape(socket.gethostname())}; "
-         + ", ".join(f"{k} {v}" for k, v in libs.items()) + ".</p>",
-         "<details><summary>Store key of every artifact</summary><table><tr><th>stage</th><th>key</th>"
-         "<th>this run</th><th>compute (s)</th><th>computed on</th></tr>"]
-    for n, key, st, t, host in rows:
-        h.append(f"<tr><td style='text-align:left'>{html.escape(n)}</td><td><code>{key}</code></td>"
-                 f"<td>{st}</td><td>{t:.2f}</td><td>{html.escape(str(host))}</td></tr>")
-    h.append("</table></details>")
-    h.append(f"<details><summary>Config</summary><pre>{html.escape(cfg_txt)}</pre></details>")
-    md = ["## Provenance", "",
-          f"Total compute time behind this report: {total:.1f} s ({total / 60:.1f} min); this run: {wall_s:.1f} s, "
-          f"{len(engine.executed)} of {len(rows)} stages computed now. Host {socket.gethostname()}; "
-          + ", ".join(f"{k} {v}" for k, v in libs.items()) + ".", "",
-          "| stage | key | this run | compute (s) |", "|---|---|---|---|"]
-    md += [f"| {n} | `{key[:16]}` | {st} | {t:.2f} |" for n, key, st, t, _ in rows]
-    out = dict(files)
-    for k, v in files.items():
-        if k.endswith(".html"):
-            out[k] = v.replace(mark, "\n".join(h).encode())
-        elif k.endswith(".md"):
-            out[k] = v.replace(mark, "\n".join(md).encode())
-    return out
+def _sweep_size(hc: Any) -> int | None:
+    """Jobs in this sweep: counted by the CLI's pre-validation, else the sweeper's ``n_trials``."""
+    env = os.environ.get("MOTORLAB_SWEEP_JOBS")
+    if env and env.isdigit():
+        return int(env)
+    n = hc.sweeper.get("n_trials") if hasattr(hc.sweeper, "get") else None
+    return int(n) if isinstance(n, int) else None
 
 
 # -- one job -------------------------------------------------------------------------------------
@@ -320,9 +257,12 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
     record: dict[str, Any] = {"experiment": name, "overrides": overrides, "run_dir": str(run_dir),
                               "host": socket.gethostname(), "pid": os.getpid(), "started": time.time(),
                               "job": job_num, "sweep": sweep_id}
+    total = _sweep_size(hc) if is_multi else None
+    if is_multi:
+        log.info("job %d%s: %s", job_num + 1, f"/{total}" if total else "", " ".join(overrides))
     store = None
     try:
-        graph, engine, targets = build(plain, overrides)
+        graph, engine, targets = build(plain, overrides, Source.of_job())
         store = engine.store
         t0 = time.perf_counter()
         engine.run(targets, load=False)
@@ -336,12 +276,15 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
             write_files(run_dir / "report", files)
         record["wall_s"] = time.perf_counter() - t0
         record.update(status="ok", metrics=metrics)
+        if plain.get("objective"):
+            record["objective"] = objective_value(plain["objective"], metrics)
         prov = {"experiment": name, "overrides": overrides, "keys": record["keys"],
                 "timings": engine.timings, "libs": library_versions(), "host": record["host"],
                 "wall_s": record["wall_s"], "store": str(engine.store.root)}
         (run_dir / "report").mkdir(parents=True, exist_ok=True)
         (run_dir / "report" / "provenance.json").write_text(json.dumps(prov, indent=1, default=str))
         log.info("report written to %s", run_dir / "report")
+        MotorlabCallback.last_report = str(run_dir / "report")
         return record
     except Exception as e:
         record.update(status="failed", error=f"{type(e).__name__}: {e}", traceback=traceback.format_exc())
@@ -367,6 +310,7 @@ class MotorlabCallback(Callback):
     """Hydra callback: remembers the sweep directory and store so the CLI can build the sweep table."""
 
     last_sweep: dict[str, Any] = {}
+    last_report: str | None = None   # the report directory of the last job run in this process
 
     def __init__(self, **_: Any) -> None:
         pass
@@ -374,55 +318,3 @@ class MotorlabCallback(Callback):
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         MotorlabCallback.last_sweep = {"dir": str(Path(config.hydra.sweep.dir).absolute()),
                                        "store": config.get("store")}
-
-
-def _override_map(overrides: list[str]) -> dict[str, str]:
-    out = {}
-    for o in overrides:
-        k, _, v = o.partition("=")
-        out[k.lstrip("+~")] = v
-    return out
-
-
-def sweep_table(records: list[dict[str, Any]]):
-    """One row per job: the swept override keys, status, and the job's metrics."""
-    import pandas as pd
-
-    maps = [_override_map(r.get("overrides", [])) for r in records]
-    keys = sorted({k for m in maps for k in m})
-    swept = [k for k in keys if len({m.get(k) for m in maps}) > 1] or keys
-    rows = []
-    for r, m in sorted(zip(records, maps), key=lambda rm: rm[0].get("job", 0)):
-        row: dict[str, Any] = {"job": r.get("job", 0)}
-        row.update({k: m.get(k) for k in swept})
-        row["status"] = r.get("status", "?")
-        for k, v in (r.get("metrics") or {}).items():
-            if isinstance(v, (int, float, str, bool)) or v is None:
-                row[k] = v
-        if r.get("status") != "ok":
-            row["error"] = r.get("error", "")
-        rows.append(row)
-    return pd.DataFrame(rows)
-
-
-def sweep_records(store: Store, sweep_id: str) -> list[dict[str, Any]]:
-    d = store.root / "sweeps" / sweep_id
-    recs = []
-    for f in sorted(d.glob("*.json")) if d.is_dir() else []:
-        try:
-            recs.append(json.loads(f.read_text()))
-        except (OSError, ValueError):
-            continue
-    return recs
-
-
-def finish_sweep(sweep_dir: Path, store: Store, expected_jobs: int | None = None) -> tuple[Any, list[dict]]:
-    """Build report/<experiment>.{parquet,csv,md} under the sweep dir from the store's job records."""
-    recs = sweep_records(store, sweep_dir.name)
-    if not recs:
-        return None, []
-    df = sweep_table(recs)
-    name = recs[0].get("experiment", "sweep")
-    write_table(df, sweep_dir / "report", name)
-    failed = [r for r in recs if r.get("status") != "ok"]
-    return df, failed

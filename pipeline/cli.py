@@ -1,178 +1,623 @@
-"""``motorlab`` command line: run, plan, verify, gc, show."""
+"""``motorlab`` command line.
+
+Every verb is one :class:`Verb`: a function that adds its arguments to an argparse parser and a
+function that runs it with the parsed namespace and returns the exit code. Adding a verb is one
+``register(Verb(...))`` call (see the bottom of this module). ``run`` hands Hydra's own flags to
+Hydra (``--help``, ``--cfg``, ``-cd``, ``-sc`` …) with Hydra's meaning.
+"""
 from __future__ import annotations
 
 import argparse
+import datetime
 import json
 import logging
 import os
 import sys
-import time
+import tempfile
+import traceback
+from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable, Iterator
 
 log = logging.getLogger("motorlab")
 
-USAGE = """usage: motorlab COMMAND [options] [overrides]
+#: Exit codes (documented in ``motorlab --help`` and the README).
+OK, FAILED, USAGE, INTERRUPTED, CLOSED_PIPE = 0, 1, 2, 130, 141
 
-commands:
-  run [-m] [overrides]        run an experiment (Hydra override syntax; -m for a sweep)
-  plan [--json] [overrides]   per stage: cached or run, and why
-  verify [--repair] [--store PATH]   check every store entry (exit 1 if any is bad)
-  gc [--yes] [--keep-days N] [--store PATH]   remove entries unreachable from recent runs and pins
-  pin NAME [overrides]        pin the keys of a run (GC roots)
-  show [--sweep ID | KEY | FILE] [--store PATH]   print a stored table
-  export --to FILE [overrides]   pack the store entries a run needs (for CI caches)
-  import FILE [--store PATH]     unpack a pack after verifying every digest (all or nothing)
-  key [overrides]             one digest of every stage key of a run (a CI cache key)
-"""
+EXIT_CODES = """exit codes:
+  0    success
+  1    failure: a job or stage failed, verify found bad entries, an internal error
+  2    usage or config error (bad option, unknown config key/value, experiment not found)
+  130  interrupted (Ctrl-C)
+  141  the reader of the output went away (e.g. `| head`); nothing is printed"""
 
-
-def _err(msg: str, logpath: str | None = None) -> int:
-    print(f"motorlab: error: {msg}" + (f" (log: {logpath})" if logpath else ""), file=sys.stderr)
-    return 2 if logpath is None else 1
-
-
-def _setup_logging(verbose: bool = False) -> None:
-    if not logging.getLogger().handlers:
-        logging.basicConfig(level=logging.INFO if verbose else logging.WARNING, stream=sys.stderr,
-                            format="[%(asctime)s][%(name)s][%(levelname)s] - %(message)s")
-
-
-# -- pre-validation: nothing is written for a bad config ----------------------------------------
-def _job_overrides(overrides: list[str], multirun: bool) -> list[list[str]]:
-    user = [o for o in overrides if not o.lstrip("+~").startswith("hydra")]
-    if not multirun:
-        return [user]
-    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-
-    parsed = OverridesParser.create().parse_overrides(user)
-    batches = BasicSweeper.split_arguments(parsed, None)
-    return [job for batch in batches for job in batch]
+ENV_VARS = """environment:
+  MOTORLAB_STORE        store directory (default: artifacts/ beside the code)
+  MOTORLAB_CONF         Motorlab's config directory (default: conf/ beside the code)
+  MOTORLAB_PROGRESS     0: no progress output; bar / lines: force tqdm bars / plain lines
+                        (default: bars on a terminal, periodic lines otherwise)
+  MOTORLAB_LOG          file for full tracebacks of errors outside a job
+                        (default: <tmp>/motorlab-<user>.log; a job's go to its own log)
+  MOTORLAB_STRICT       1: a bad cached entry is an error instead of being recomputed
+  MOTORLAB_READONLY     fail: a read-only store is an error instead of a warning
+  MOTORLAB_NO_LOCKS     1: no leases (correctness does not depend on them)
+  MOTORLAB_COUNTER_DIR  tests: append one line per executed stage to DIR/executions.log
+  MOTORLAB_SLURM_PARTITION, RAY_ADDRESS   used by the cluster launcher presets
+  HYDRA_FULL_ERROR      1: Hydra prints full stack traces"""
 
 
-def prevalidate(overrides: list[str], multirun: bool) -> int:
-    """Compose and validate every job's config; returns the number of jobs. Raises on error."""
-    from pipeline.app import build, compose, to_plain
-
-    jobs = _job_overrides(overrides, multirun)
-    for job in jobs:
-        build(to_plain(compose(job)), job)
-    return len(jobs)
+class UsageError(Exception):
+    """A bad command line or config: one line on stderr, exit 2."""
 
 
-def _friendly(e: BaseException) -> str:
-    lines = [ln.strip() for ln in str(e).strip().splitlines() if ln.strip()]
-    msg = " ".join(lines[:3]) if lines else repr(e)
-    return msg if isinstance(e, ValueError) and type(e).__name__ in ("ConfigError", "GraphError") \
-        else f"{type(e).__name__}: {msg}"
+# -- errors -------------------------------------------------------------------------------------
+def _user_error_types() -> tuple[type, ...]:
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    from pipeline.graph import GraphError
+    from pipeline.schema import ConfigError
+
+    return (UsageError, ConfigError, GraphError, HydraException, OmegaConfBaseException)
 
 
-# -- run ------------------------------------------------------------------------------------------
-def cmd_run(argv: list[str]) -> int:
-    multirun = False
-    overrides = []
-    for a in argv:
-        if a in ("-m", "--multirun"):
-            multirun = True
-        else:
-            overrides.append(a)
-    _setup_logging()
+def _message(e: BaseException) -> str:
+    """The whole message (Hydra's hints included: every available option, "add --multirun")."""
+    text = str(e).strip() or type(e).__name__
+    from pipeline.graph import GraphError
+    from pipeline.schema import ConfigError
+
+    cause = e.__cause__ or e.__context__
+    if cause is not None and str(cause).strip() and str(cause).strip() not in text \
+            and type(e).__name__ == "ConfigCompositionException":
+        text += "\n" + str(cause).strip()
+    if isinstance(e, (ConfigError, GraphError, UsageError)):
+        return text
+    if type(e).__module__.startswith(("hydra", "omegaconf")):
+        return text
+    return f"{type(e).__name__}: {text}"
+
+
+def error_log() -> Path:
+    env = os.environ.get("MOTORLAB_LOG")
+    if env:
+        return Path(env)
+    user = os.environ.get("USER") or str(os.getuid()) if hasattr(os, "getuid") else "user"
+    return Path(tempfile.gettempdir()) / f"motorlab-{user}.log"
+
+
+def _log_traceback(e: BaseException, path: Path | None = None) -> Path | None:
+    path = path or error_log()
     try:
-        n_jobs = prevalidate(overrides, multirun)
-    except Exception as e:
-        return _err(_friendly(e))
-    import hydra
+        with open(path, "a") as f:
+            f.write(f"--- {datetime.datetime.now().isoformat(timespec='seconds')} motorlab "
+                    f"{' '.join(sys.argv[1:])}\n" + "".join(traceback.format_exception(e)))
+        return path
+    except OSError:
+        return None
 
-    from pipeline.app import MotorlabCallback, finish_sweep, make_store, run_job
-    from pipeline.paths import conf_dir
 
-    failed_single: dict[str, Any] = {}
-
-    def task(cfg):
-        try:
-            return run_job(cfg)
-        except Exception as e:
-            from hydra.core.hydra_config import HydraConfig
-
-            hc = HydraConfig.get()
-            logpath = str(Path(hc.runtime.output_dir) / f"{hc.job.name}.log")
-            import traceback as tb
-
-            try:  # the full traceback goes to the job's log file only; the console gets one line
-                with open(logpath, "a") as f:
-                    f.write("".join(tb.format_exception(e)))
-            except OSError:
-                pass
-            if str(hc.mode) == "RunMode.MULTIRUN":
-                raise
-            failed_single["msg"] = _friendly(e)
-            failed_single["log"] = logpath
-            return None
-
-    sys.argv = ["motorlab"] + (["-m"] if multirun else []) + overrides
-    main = hydra.main(version_base=None, config_path=str(conf_dir()), config_name="config")(task)
-    code = 0
-    try:
-        main()
-    except SystemExit as e:
-        code = int(e.code or 0) if not isinstance(e.code, str) else 1
-    except Exception as e:
-        code = 1
-        print(f"motorlab: error: {_friendly(e)}", file=sys.stderr)
-    if failed_single:
-        return _err(failed_single["msg"], failed_single["log"])
-    if multirun and MotorlabCallback.last_sweep:
-        sweep_dir = Path(MotorlabCallback.last_sweep["dir"])
-        store = make_store({"store": MotorlabCallback.last_sweep["store"]})
-        df, failed = finish_sweep(sweep_dir, store)
-        if df is not None:
-            print(f"sweep table: {sweep_dir / 'report'} ({len(df)} rows)", file=sys.stderr)
-        for r in failed:
-            print(f"motorlab: job {r.get('job')} ({' '.join(r.get('overrides', []))}) failed: "
-                  f"{r.get('error', '?')} (log: {r.get('run_dir')})", file=sys.stderr)
-        if failed or (df is not None and len(df) < n_jobs):
-            code = code or 1
+def _err(msg: str, code: int = USAGE, logpath: str | Path | None = None) -> int:
+    lines = str(msg).splitlines() or [""]
+    first = f"motorlab: error: {lines[0]}"
+    rest = lines[1:]
+    if logpath and not rest:
+        first += f" (log: {logpath})"
+    print("\n".join([first] + rest) + (f"\n(log: {logpath})" if logpath and rest else ""), file=sys.stderr)
     return code
 
 
-# -- plan -----------------------------------------------------------------------------------------
-def cmd_plan(argv: list[str]) -> int:
-    ap = argparse.ArgumentParser(prog="motorlab plan")
-    ap.add_argument("--json", action="store_true")
-    ap.add_argument("overrides", nargs="*")
-    a = ap.parse_args(argv)
-    _setup_logging()
-    try:
-        from pipeline.app import build, compose, to_plain
+def fail(e: BaseException) -> int:
+    """One clear message for an exception: exit 2 for user errors, 1 (traceback logged) otherwise."""
+    if isinstance(e, _user_error_types()):
+        return _err(_message(e), USAGE)
+    return _err(_message(e), FAILED, _log_traceback(e))
 
-        graph, engine, targets = build(to_plain(compose(a.overrides)), a.overrides)
-        items = engine.plan(targets)
-    except Exception as e:
-        return _err(_friendly(e))
-    if a.json:
-        print(json.dumps({"stages": [i.as_json() for i in items]}, indent=1))
+
+# -- logging ------------------------------------------------------------------------------------
+def _setup_logging(level: int = 0) -> None:
+    """-q (level -1): warnings only; default: warnings; -v (level 1): info; -vv: debug."""
+    lvl = {-1: logging.ERROR, 0: logging.WARNING, 1: logging.INFO}.get(level, logging.DEBUG)
+    root = logging.getLogger()
+    if not root.handlers:
+        logging.basicConfig(level=lvl, stream=sys.stderr,
+                            format="[%(asctime)s][%(name)s][%(levelname)s] - %(message)s")
     else:
-        for i in items:
-            print(f"{i.status:6s} {i.stage:40s} {i.key[:12]}  {i.reason}")
-    return 0
+        root.setLevel(lvl)
 
 
-def cmd_key(argv: list[str]) -> int:
-    """One digest of all plan keys: a CI cache key."""
+# -- verbs --------------------------------------------------------------------------------------
+@dataclass
+class Verb:
+    name: str
+    help: str                                            # one line for `motorlab --help`
+    add_arguments: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace], int]
+    description: str = ""
+    epilog: str = ""
+    usage: str | None = None
+    add_help: bool = True     # False: the verb handles -h/--help itself (run hands it to Hydra)
+
+
+VERBS: dict[str, Verb] = {}
+
+
+def register(verb: Verb) -> Verb:
+    VERBS[verb.name] = verb
+    return verb
+
+
+def _parser(verb: Verb) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog=f"motorlab {verb.name}", description=verb.description or verb.help,
+                                epilog=verb.epilog or None, usage=verb.usage, allow_abbrev=False,
+                                formatter_class=argparse.RawDescriptionHelpFormatter,
+                                add_help=verb.add_help)
+    verb.add_arguments(p)
+    return p
+
+
+def _verbosity(p: argparse.ArgumentParser) -> None:
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("-q", "--quiet", action="store_true", help="print only errors and the result")
+    g.add_argument("-v", "--verbose", action="count", default=0,
+                   help="more output: each stage as it runs (-vv: debug)")
+
+
+def _level(a: argparse.Namespace) -> int:
+    return -1 if getattr(a, "quiet", False) else int(getattr(a, "verbose", 0) or 0)
+
+
+OVERRIDES_HELP = ("Hydra overrides, e.g. experiment=toy learner=rf seed=3 "
+                  "(with -m, comma lists and ranges sweep: learner=knn,rf)")
+
+
+def _overrides_args(p: argparse.ArgumentParser, multirun: bool = True) -> None:
+    if multirun:
+        p.add_argument("-m", "--multirun", action="store_true",
+                       help="the overrides describe a sweep: cover every job of it")
+    p.add_argument("-cd", "--config-dir", metavar="DIR",
+                   help="an extra config directory on the search path (e.g. your own experiments)")
+    p.add_argument("-cp", "--config-path", metavar="DIR",
+                   help="the primary config directory instead of Motorlab's conf/ (relative to the working directory)")
+    p.add_argument("-cn", "--config-name", metavar="NAME", help="the primary config's name (default: config)")
+    p.add_argument("overrides", nargs="*", metavar="OVERRIDE", help=OVERRIDES_HELP)
+
+
+# -- composition over a command line's jobs ------------------------------------------------------
+def _source(a: argparse.Namespace):
+    from pipeline.app import Source
+
+    extra: tuple[str, ...] = ()
+    if getattr(a, "config_dir", None):
+        d = Path(a.config_dir).absolute()
+        if not d.is_dir():
+            raise UsageError(f"--config-dir {a.config_dir}: not a directory")
+        extra = (f"file://{d}",)
+    primary = None
+    if getattr(a, "config_path", None):
+        primary = str(Path(a.config_path).absolute())
+        if not Path(primary).is_dir():
+            raise UsageError(f"--config-path {a.config_path}: not a directory")
+    return Source(primary=primary, name=getattr(a, "config_name", None) or "config", extra=extra)
+
+
+def _require_overrides(a: argparse.Namespace, verb: str) -> None:
+    """A bare verb (no overrides, default config) is a usage error naming the experiments."""
+    if a.overrides or getattr(a, "config_name", None) or getattr(a, "config_path", None):
+        return
+    from pipeline.app import group_options
+
+    try:
+        opts = group_options("experiment", _source(a))
+    except Exception:
+        opts = []
+    raise UsageError(f"{verb}: no experiment selected; give experiment=NAME "
+                     f"(available: {', '.join(opts) or '?'})")
+
+
+def _parse_overrides(overrides: list[str]) -> list[Any]:
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    return OverridesParser.create().parse_overrides(overrides)
+
+
+def _sweeper_target(overrides: list[str], source) -> tuple[str, dict]:
+    """The selected sweeper's ``_target_`` and its ``params`` (from the composed hydra node)."""
+    from omegaconf import OmegaConf
+
+    from pipeline.app import compose
+
+    cfg = compose(overrides, source, with_hydra=True)
+    return str(OmegaConf.select(cfg, "hydra.sweeper._target_", default="") or ""), \
+        OmegaConf.to_container(OmegaConf.select(cfg, "hydra.sweeper.params", default=None) or {})
+
+
+def _representative(o) -> str:
+    """One value of a sweep override (the first choice, the start of a range or interval)."""
+    from hydra.core.override_parser.types import ChoiceSweep, IntervalSweep, RangeSweep
+
+    v = o.value()
+    key = o.get_key_element()
+    if isinstance(v, ChoiceSweep):
+        return next(o.sweep_string_iterator())
+    if isinstance(v, RangeSweep):
+        return next(o.sweep_string_iterator())
+    if isinstance(v, IntervalSweep):
+        start = v.start
+        if "int" in (getattr(v, "tags", None) or set()) or (float(v.start).is_integer() and float(v.end).is_integer()
+                                                           and isinstance(v.start, int)):
+            start = int(start)
+        return f"{key}={start}"
+    return o.input_line
+
+
+def expand_jobs(overrides: list[str], multirun: bool, source) -> tuple[list[list[str]], bool]:
+    """Every job's overrides and whether that list is the whole sweep.
+
+    The basic sweeper's sweeps (``a=1,2``, ``range``, ``glob``, and ``hydra.sweeper.params``) are
+    expanded like Hydra does, as a cartesian product. Another sweeper (Optuna, …) chooses its trials
+    itself: one representative job (first choice, start of each interval) stands in for the study,
+    and every trial is validated when it runs."""
+    user = [o for o in overrides if not o.lstrip("+~").startswith("hydra")]
+    hydra_ov = [o for o in overrides if o.lstrip("+~").startswith("hydra")]
+    if not multirun:
+        return [overrides], True
+    parsed = _parse_overrides(user)
+    fixed = [o.input_line for o in parsed if not o.is_sweep_override()]
+    sweeps = [o for o in parsed if o.is_sweep_override()]
+    target, params = _sweeper_target(fixed + hydra_ov, source)
+    basic = target in ("", "hydra._internal.core_plugins.basic_sweeper.BasicSweeper")
+    if not basic:
+        return [fixed + [_representative(o) for o in sweeps] + hydra_ov], False
+    given = {o.get_key_element() for o in parsed}
+    extra = [f"{k}={v}" for k, v in (params or {}).items() if k not in given]
+    if extra:
+        more = _parse_overrides(extra)
+        fixed += [o.input_line for o in more if not o.is_sweep_override()]
+        sweeps += [o for o in more if o.is_sweep_override()]
+    import itertools
+
+    lists = [list(o.sweep_string_iterator()) for o in sweeps]
+    return [fixed + list(combo) + hydra_ov for combo in itertools.product(*lists)] if lists \
+        else [fixed + hydra_ov], True
+
+
+def build_jobs(a: argparse.Namespace) -> list[tuple[list[str], tuple]]:
+    """Compose, validate and build every job of the command line: [(overrides, (graph, engine, targets))]."""
     from pipeline.app import build, compose, to_plain
+
+    source = _source(a)
+    jobs, _ = expand_jobs(list(a.overrides), bool(getattr(a, "multirun", False)), source)
+    out = []
+    for job in jobs:
+        user = [o for o in job if not o.lstrip("+~").startswith("hydra")]
+        out.append((user, build(to_plain(compose(job, source)), user, source)))
+    return out
+
+
+def prevalidate(overrides: list[str], multirun: bool, source=None) -> int:
+    """Compose and validate every job's config; returns the number of jobs (0: the sweeper
+    decides). Raises on error."""
+    from pipeline.app import Source, build, compose, to_plain
+
+    source = source or Source()
+    jobs, complete = expand_jobs(overrides, multirun, source)
+    for job in jobs:
+        user = [o for o in job if not o.lstrip("+~").startswith("hydra")]
+        build(to_plain(compose(job, source)), user, source)
+    return len(jobs) if complete else 0
+
+
+# -- run ------------------------------------------------------------------------------------------
+RUN_USAGE = "motorlab run [-m] [Hydra flags] [-q | -v] [OVERRIDE ...]"
+NO_JOB_FLAGS = ("help", "hydra_help", "version", "cfg", "info", "shell_completion")
+
+
+def _run_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("-h", "--help", action="store_true",
+                   help="the application's help: config groups and their options, the config (Hydra's --help)")
+    p.add_argument("--hydra-help", action="store_true", help="Hydra's own help (its flags and config)")
+    p.add_argument("--version", action="store_true", help="show Hydra's version and exit")
+    p.add_argument("-c", "--cfg", choices=["job", "hydra", "all"],
+                   help="print the composed config instead of running (job, hydra or all)")
+    p.add_argument("--resolve", action="store_true", help="with --cfg: resolve interpolations before printing")
+    p.add_argument("-p", "--package", help="with --cfg: print only this config package (e.g. learner)")
+    p.add_argument("--info", nargs="?", const="all",
+                   choices=["all", "config", "defaults", "defaults-tree", "plugins", "searchpath"],
+                   help="print Hydra information (default: all) instead of running")
+    p.add_argument("-sc", "--shell-completion", metavar="install=SHELL",
+                   help="shell completion: install=bash|zsh|fish prints a script to eval, "
+                        "e.g. eval \"$(motorlab run -sc install=bash)\"")
+    p.add_argument("-r", "--run", action="store_true", help="run one job (the default)")
+    p.add_argument("-m", "--multirun", action="store_true",
+                   help="run a sweep with the configured launcher and sweeper (hydra/sweeper=optuna …)")
+    p.add_argument("-cp", "--config-path", metavar="DIR",
+                   help="the primary config directory instead of Motorlab's conf/ (relative to the working directory)")
+    p.add_argument("-cn", "--config-name", metavar="NAME", help="the primary config's name (default: config)")
+    p.add_argument("-cd", "--config-dir", metavar="DIR",
+                   help="an extra config directory on the search path (e.g. your own experiments)")
+    _verbosity(p)
+    p.add_argument("overrides", nargs="*", metavar="OVERRIDE", help=OVERRIDES_HELP)
+
+
+def _hydra_argv(a: argparse.Namespace, overrides: list[str]) -> list[str]:
+    argv: list[str] = []
+    for flag, attr in (("--help", "help"), ("--hydra-help", "hydra_help"), ("--version", "version"),
+                       ("--resolve", "resolve"), ("--run", "run"), ("--multirun", "multirun")):
+        if getattr(a, attr):
+            argv.append(flag)
+    for flag, attr in (("--cfg", "cfg"), ("--package", "package"), ("--shell-completion", "shell_completion"),
+                       ("--config-name", "config_name"), ("--config-dir", "config_dir")):
+        if getattr(a, attr):
+            argv += [flag, str(getattr(a, attr))]
+    if a.config_path:
+        argv += ["--config-path", str(Path(a.config_path).absolute())]
+    if a.info:
+        argv += ["--info", a.info]
+    if a.quiet:   # Hydra's logging: the console shows warnings only (the job's log file keeps all)
+        overrides = overrides + ["+hydra.job_logging.handlers.console.level=WARNING",
+                                 "hydra.hydra_logging.root.level=WARNING"]
+    elif a.verbose:
+        overrides = overrides + ["hydra.verbose=[motorlab]"]   # debug lines of Motorlab's logger
+    return argv + overrides
+
+
+@contextmanager
+def _argv(argv: list[str]) -> Iterator[None]:
+    """Hydra's ``main`` reads its command line from ``sys.argv`` only (there is no public entry
+    point taking an argument list), so it is swapped for the call and restored after."""
+    saved = sys.argv
+    sys.argv = argv
+    try:
+        yield
+    finally:
+        sys.argv = saved
+
+
+def _hydra(argv: list[str], task: Callable[[Any], Any]) -> int:
+    import hydra
+
+    from pipeline.paths import conf_dir
+
+    main = hydra.main(version_base=None, config_path=str(conf_dir()), config_name="config")(task)
+    with _argv(["motorlab"] + argv):
+        try:
+            main()
+        except SystemExit as e:
+            return int(e.code or 0) if not isinstance(e.code, str) else FAILED
+    return OK
+
+
+def _job_task(failed_single: dict[str, Any]):
+    def task(cfg):
+        from hydra.core.hydra_config import HydraConfig
+
+        from pipeline.app import run_job
+
+        try:
+            rec = run_job(cfg)
+            return rec.get("objective", rec) if isinstance(rec, dict) else rec
+        except Exception as e:
+            hc = HydraConfig.get()
+            logpath = Path(hc.runtime.output_dir) / f"{hc.job.name}.log"
+            _log_traceback(e, logpath)   # the full traceback goes to the job's log file only
+            if str(hc.mode) == "RunMode.MULTIRUN":
+                # one line here; the sweep table and the CLI name the failed job. A sweeper that
+                # optimises gets NaN (a failed trial) instead of an exception with a traceback.
+                log.error("job %s failed: %s (log: %s)", hc.job.num, _message(e), logpath)
+                return float("nan") if cfg.get("objective") else None
+            failed_single.update(msg=_message(e), log=str(logpath),
+                                 code=USAGE if isinstance(e, _user_error_types()) else FAILED)
+            return None
+    return task
+
+
+def cmd_run(a: argparse.Namespace) -> int:
+    from pipeline.app import MotorlabCallback, with_searchpath
+
+    overrides = with_searchpath(list(a.overrides))
+    runs_job = not any(getattr(a, f) for f in NO_JOB_FLAGS)
+    _setup_logging(_level(a))
+    n_jobs = 0
+    if runs_job:
+        _require_overrides(a, "run")
+        try:
+            n_jobs = prevalidate(list(a.overrides), a.multirun, _source(a))
+        except Exception as e:
+            return fail(e)
+        if n_jobs:
+            os.environ["MOTORLAB_SWEEP_JOBS"] = str(n_jobs)
+    failed_single: dict[str, Any] = {}
+    MotorlabCallback.last_sweep, MotorlabCallback.last_report = {}, None
+    code = _hydra(_hydra_argv(a, overrides), _job_task(failed_single))
+    if not runs_job:
+        sys.stdout.flush()
+        return USAGE if code else OK   # a flag that runs nothing fails only on a bad command line
+    if failed_single:
+        return _err(failed_single["msg"], failed_single["code"], failed_single["log"])
+    if a.multirun and MotorlabCallback.last_sweep:
+        return _finish_sweep(code, n_jobs)
+    if code == OK and MotorlabCallback.last_report:
+        print(f"report: {MotorlabCallback.last_report}")   # always the last line
+    return FAILED if code else OK
+
+
+def _finish_sweep(code: int, n_jobs: int) -> int:
+    from pipeline.app import MotorlabCallback, finish_sweep, make_store
+
+    sweep_dir = Path(MotorlabCallback.last_sweep["dir"])
+    store = make_store({"store": MotorlabCallback.last_sweep["store"]})
+    df, failed = finish_sweep(sweep_dir, store)
+    for r in failed:
+        print(f"motorlab: job {r.get('job')} ({' '.join(r.get('overrides', []))}) failed: "
+              f"{r.get('error', '?')} (log: {r.get('run_dir')})", file=sys.stderr)
+    if failed or (df is not None and n_jobs and len(df) < n_jobs):
+        code = code or FAILED
+    if df is not None:
+        sys.stderr.flush()
+        print(f"sweep table: {sweep_dir / 'report'} ({len(df)} rows)")   # always the last line
+    return FAILED if code else OK
+
+
+register(Verb("run", "run an experiment or a sweep (-m); Hydra's flags work as in any Hydra app",
+              _run_args, cmd_run, usage=RUN_USAGE, add_help=False,
+              description="Run an experiment (Hydra override syntax) or, with -m, a sweep.\n"
+                          "Hydra's flags keep Hydra's meaning; --help lists config groups and options.",
+              epilog="examples:\n  motorlab run experiment=toy\n  motorlab run --cfg job experiment=toy\n"
+                     "  motorlab run -m experiment=toy learner=knn,rf\n"
+                     "  motorlab run -m experiment=toy hydra/sweeper=optuna objective=error_cm "
+                     "'learner.n_neighbors=int(interval(1,20))'\n\n" + EXIT_CODES))
+
+
+# -- plan / key / pin / export --------------------------------------------------------------------
+def _plan_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", action="store_true",
+                   help='print {"stages": [{"stage", "key", "status", "reason"}, ...]} and nothing else on stdout')
+    _verbosity(p)
+    _overrides_args(p)
+
+
+def cmd_plan(a: argparse.Namespace) -> int:
+    _setup_logging(_level(a))
+    try:
+        _require_overrides(a, "plan")
+        jobs = build_jobs(a)
+        seen: dict[str, dict[str, Any]] = {}   # by key: a stage shared by several jobs is listed once
+        for i, (_, (graph, engine, targets)) in enumerate(jobs):
+            for item in engine.plan(targets):
+                if item.key in seen:
+                    seen[item.key]["jobs"].append(i)
+                    continue
+                seen[item.key] = dict(item.as_json(), jobs=[i])
+    except Exception as e:
+        return fail(e)
+    items = list(seen.values())
+    if not a.multirun:
+        for it in items:
+            it.pop("jobs")
+    if a.json:
+        out: dict[str, Any] = {"stages": items}
+        if a.multirun:
+            out["jobs"] = [{"job": i, "overrides": ov} for i, (ov, _) in enumerate(jobs)]
+        print(json.dumps(out, indent=1))
+        return OK
+    if a.multirun:
+        for i, (ov, _) in enumerate(jobs):
+            print(f"job {i}: {' '.join(ov)}")
+    for it in items:
+        jobs_col = f"  jobs {','.join(map(str, it['jobs']))}" if a.multirun else ""
+        print(f"{it['status']:6s} {it['stage']:40s} {it['key'][:12]}  {it['reason']}{jobs_col}")
+    return OK
+
+
+register(Verb("plan", "per stage: cached or will run, and why (-m: every job of a sweep, shared stages once)",
+              _plan_args, cmd_plan, epilog=EXIT_CODES))
+
+
+def _all_keys(a: argparse.Namespace) -> list[str]:
+    keys: list[str] = []
+    for _, (graph, engine, targets) in build_jobs(a):
+        for n in graph.needed(targets):
+            k = engine.key(n)
+            if k not in keys:
+                keys.append(k)
+    return keys
+
+
+def _key_args(p: argparse.ArgumentParser) -> None:
+    _verbosity(p)
+    _overrides_args(p)
+
+
+def cmd_key(a: argparse.Namespace) -> int:
+    """One digest of all plan keys: a CI cache key."""
     import hashlib
 
+    _setup_logging(_level(a))
     try:
-        graph, engine, targets = build(to_plain(compose(argv)), argv)
+        _require_overrides(a, "key")
+        keys = _all_keys(a)
     except Exception as e:
-        return _err(_friendly(e))
-    keys = [engine.key(n) for n in graph.needed(targets)]
+        return fail(e)
     print(hashlib.sha256("\n".join(keys).encode()).hexdigest())
-    return 0
+    return OK
 
 
-# -- verify / gc / show ----------------------------------------------------------------------------
+register(Verb("key", "one digest of every stage key of a run or (-m) a whole sweep: a CI cache key",
+              _key_args, cmd_key, epilog=EXIT_CODES))
+
+
+def _pin_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("name", metavar="NAME", help="the pin's name (stored as <store>/pins/NAME)")
+    _verbosity(p)
+    _overrides_args(p, multirun=False)
+
+
+def cmd_pin(a: argparse.Namespace) -> int:
+    _setup_logging(_level(a))
+    try:
+        jobs = build_jobs(a)
+    except Exception as e:
+        return fail(e)
+    graph, engine, targets = jobs[0][1]
+    keys = [engine.key(n) for n in graph.needed(targets)]
+    p = engine.store.root / "pins" / a.name
+    p.parent.mkdir(parents=True, exist_ok=True)
+    p.write_text("\n".join(keys) + "\n")
+    print(f"pinned {len(keys)} keys as {a.name}")
+    return OK
+
+
+register(Verb("pin", "pin the keys of a run (GC roots: kept by gc)", _pin_args, cmd_pin, epilog=EXIT_CODES))
+
+
+def _export_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--to", required=True, metavar="FILE", help="pack file to write (.tar.gz)")
+    _verbosity(p)
+    _overrides_args(p)
+
+
+def cmd_export(a: argparse.Namespace) -> int:
+    from pipeline import canonical
+    from pipeline.app import to_plain  # noqa: F401
+    from pipeline.pack import export
+
+    _setup_logging(_level(a))
+    try:
+        _require_overrides(a, "export")
+        keys: list[str] = []
+        missing: list[str] = []
+        for _, (graph, engine, targets) in build_jobs(a):
+            for n in graph.needed(targets):
+                k = engine.key(n)
+                if k not in keys:
+                    keys.append(k)
+                    if engine.store.manifest(k) is None:
+                        missing.append(n)
+            if graph.report:
+                rk = canonical.digest({"render_of": engine.key(graph.report),
+                                       "name": graph_name(engine), "v": 1})
+                if rk not in keys:
+                    keys.append(rk)
+        info = export(engine.store, keys, Path(a.to))
+    except Exception as e:
+        return fail(e)
+    print(f"exported {info['entries']} entries ({info['files']} files, {info['bytes'] / 1e6:.1f} MB) to {a.to}"
+          + (f"; {len(missing)} stage(s) not in the store: {', '.join(missing)}" if missing else ""))
+    return OK
+
+
+def graph_name(engine) -> str:
+    """The experiment name a report rendering is keyed by (the engine's scope)."""
+    return engine.scope or "run"
+
+
+register(Verb("export", "pack the store entries a run or (-m) a whole sweep needs (for CI caches)",
+              _export_args, cmd_export, epilog=EXIT_CODES))
+
+
+# -- verify / gc / show / import (store handling) -----------------------------------------------------
 def _store(path: str | None):
     from pipeline.paths import default_store
     from pipeline.store import Store
@@ -180,12 +625,18 @@ def _store(path: str | None):
     return Store(Path(path) if path else default_store())
 
 
-def cmd_verify(argv: list[str]) -> int:
-    ap = argparse.ArgumentParser(prog="motorlab verify")
-    ap.add_argument("--store")
-    ap.add_argument("--repair", action="store_true", help="quarantine bad entries")
-    a = ap.parse_args(argv)
-    _setup_logging()
+def _store_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--store", metavar="PATH", help="the store (default: $MOTORLAB_STORE, else artifacts/)")
+
+
+def _verify_args(p: argparse.ArgumentParser) -> None:
+    _store_arg(p)
+    p.add_argument("--repair", action="store_true", help="quarantine bad entries (then exit 0)")
+    _verbosity(p)
+
+
+def cmd_verify(a: argparse.Namespace) -> int:
+    _setup_logging(_level(a))
     from pipeline.store import CorruptEntry
 
     store = _store(a.store)
@@ -212,80 +663,33 @@ def cmd_verify(argv: list[str]) -> int:
     return 1 if bad and not a.repair else 0
 
 
-def _reachable(store, keep_days: float) -> set[str]:
-    roots: set[str] = set()
-    now = time.time()
-    for sub in ("runs", "sweeps"):
-        d = store.root / sub
-        for f in d.rglob("*.json") if d.is_dir() else []:
-            try:
-                if now - f.stat().st_mtime > keep_days * 86400:
-                    continue
-                roots.update(json.loads(f.read_text()).get("keys", {}).values())
-            except (OSError, ValueError):
-                continue
-    pins = store.root / "pins"
-    for f in pins.iterdir() if pins.is_dir() else []:
-        roots.update(k for k in f.read_text().split() if k)
-    locks = store.root / "locks"
-    for f in locks.glob("*.lease") if locks.is_dir() else []:
-        roots.add(f.name.split(".")[0])
-    # recent manifests (committed during a running sweep) are roots too
-    for key in store.keys():
-        try:
-            if now - store._man(key).stat().st_mtime < 3600:
-                roots.add(key)
-        except OSError:
-            pass
-    seen: set[str] = set()
-    todo = list(roots)
-    while todo:
-        k = todo.pop()
-        if k in seen:
-            continue
-        seen.add(k)
-        try:
-            m = store.manifest(k)
-        except Exception:
-            m = None
-        if not m:
-            continue
-        for v in (m.get("components", {}).get("inputs") or {}).values():
-            todo.extend(v if isinstance(v, list) else [v])
-        todo.extend(m.get("chunks", []))   # a sharded stage's chunks stay with it
-    return seen
+register(Verb("verify", "check every store entry (re-hash); exit 1 if any is bad", _verify_args, cmd_verify,
+              epilog=EXIT_CODES))
 
 
-def cmd_gc(argv: list[str]) -> int:
-    ap = argparse.ArgumentParser(prog="motorlab gc")
-    ap.add_argument("--store")
-    ap.add_argument("--yes", action="store_true", help="really delete (default: dry run)")
-    ap.add_argument("--keep-days", type=float, default=30.0, help="runs newer than this are roots")
-    a = ap.parse_args(argv)
+def _gc_args(p: argparse.ArgumentParser) -> None:
+    _store_arg(p)
+    p.add_argument("--yes", action="store_true", help="really delete (default: dry run)")
+    p.add_argument("--keep-days", type=float, default=30.0, metavar="N",
+                   help="run and sweep records newer than N days are roots (default 30)")
+    _verbosity(p)
+
+
+def cmd_gc(a: argparse.Namespace) -> int:
+    import time
+
+    from pipeline.gc import _manifest_mtime, collect, reachable
+
     store = _store(a.store)
-    live = _reachable(store, a.keep_days)
-    dead = [k for k in store.keys() if k not in live]
-    referenced: set[str] = set()
-    for k in live:
-        try:
-            m = store.manifest(k)
-        except Exception:
-            m = None
-        for o in (m or {}).get("outputs", []):
-            referenced.add(o["digest"])
-    objs = []
-    od = store.root / "objects"
-    now = time.time()
-    for f in od.rglob("*") if od.is_dir() else []:
-        if f.is_file() and f.name not in referenced and now - f.stat().st_mtime > 3600:
-            objs.append(f)
+    live = reachable(store, a.keep_days)
+    dead, objs = collect(store, live)
     size = sum(f.stat().st_size for f in objs)
     verb = "removed" if a.yes else "would remove"
     if a.yes:
         now = time.time()
         for k in dead:
             try:  # something may have used it since marking: recent entries stay
-                if now - store._man(k).stat().st_mtime < 3600:
+                if now - _manifest_mtime(store, k) < 3600:
                     continue
             except OSError:
                 continue
@@ -303,34 +707,26 @@ def cmd_gc(argv: list[str]) -> int:
     return 0
 
 
-def cmd_pin(argv: list[str]) -> int:
-    if not argv:
-        return _err("pin needs a NAME")
-    name, overrides = argv[0], argv[1:]
-    from pipeline.app import build, compose, to_plain
-
-    graph, engine, targets = build(to_plain(compose(overrides)), overrides)
-    keys = [engine.key(n) for n in graph.needed(targets)]
-    p = engine.store.root / "pins" / name
-    p.parent.mkdir(parents=True, exist_ok=True)
-    p.write_text("\n".join(keys) + "\n")
-    print(f"pinned {len(keys)} keys as {name}")
-    return 0
+register(Verb("gc", "remove entries unreachable from recent runs and pins (dry run unless --yes)",
+              _gc_args, cmd_gc, epilog=EXIT_CODES))
 
 
-def cmd_show(argv: list[str]) -> int:
-    ap = argparse.ArgumentParser(prog="motorlab show")
-    ap.add_argument("what", nargs="?", help="a key (prefix), a table file, or nothing with --sweep")
-    ap.add_argument("--sweep", help="sweep id (the sweep directory's name): rebuild its table")
-    ap.add_argument("--store")
-    a = ap.parse_args(argv)
+def _show_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("what", nargs="?", metavar="KEY|FILE",
+                   help="a store key (or unique prefix) or a table file (.parquet/.csv)")
+    p.add_argument("--sweep", metavar="ID", help="sweep id (the sweep directory's name): rebuild its table")
+    _store_arg(p)
+    _verbosity(p)
+
+
+def cmd_show(a: argparse.Namespace) -> int:
     import pandas as pd
 
     pd.set_option("display.width", 200)
     pd.set_option("display.max_columns", 50)
     store = _store(a.store)
     if a.sweep:
-        from pipeline.app import sweep_records, sweep_table
+        from pipeline.records import sweep_records, sweep_table
 
         recs = sweep_records(store, a.sweep)
         if not recs:
@@ -365,36 +761,17 @@ def cmd_show(argv: list[str]) -> int:
     return 0
 
 
-def cmd_export(argv: list[str]) -> int:
-    ap = argparse.ArgumentParser(prog="motorlab export")
-    ap.add_argument("--to", required=True, help="pack file to write (.tar.gz)")
-    ap.add_argument("overrides", nargs="*")
-    a = ap.parse_args(argv)
-    from pipeline import canonical
-    from pipeline.app import build, compose, to_plain
-    from pipeline.pack import export
-
-    try:
-        plain = to_plain(compose(a.overrides))
-        graph, engine, targets = build(plain, a.overrides)
-        keys = [engine.key(n) for n in graph.needed(targets)]
-        if graph.report:
-            keys.append(canonical.digest({"render_of": engine.key(graph.report),
-                                          "name": plain.get("name") or "run", "v": 1}))
-        missing = [n for n in graph.needed(targets) if engine.store.manifest(engine.key(n)) is None]
-        info = export(engine.store, keys, Path(a.to))
-    except Exception as e:
-        return _err(_friendly(e))
-    print(f"exported {info['entries']} entries ({info['files']} files, {info['bytes'] / 1e6:.1f} MB) to {a.to}"
-          + (f"; {len(missing)} stage(s) not in the store: {', '.join(missing)}" if missing else ""))
-    return 0
+register(Verb("show", "print a stored table (KEY or FILE), or rebuild a sweep's table (--sweep ID)",
+              _show_args, cmd_show, epilog=EXIT_CODES))
 
 
-def cmd_import(argv: list[str]) -> int:
-    ap = argparse.ArgumentParser(prog="motorlab import")
-    ap.add_argument("pack")
-    ap.add_argument("--store")
-    a = ap.parse_args(argv)
+def _import_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("pack", metavar="FILE", help="a pack written by motorlab export")
+    _store_arg(p)
+    _verbosity(p)
+
+
+def cmd_import(a: argparse.Namespace) -> int:
     from pipeline.pack import PackError, import_pack
 
     try:
@@ -405,19 +782,104 @@ def cmd_import(argv: list[str]) -> int:
     return 0
 
 
-COMMANDS = {"run": cmd_run, "export": cmd_export, "import": cmd_import, "plan": cmd_plan, "verify": cmd_verify, "gc": cmd_gc,
-            "show": cmd_show, "pin": cmd_pin, "key": cmd_key}
+register(Verb("import", "unpack a pack after verifying every digest (all or nothing)", _import_args, cmd_import,
+              epilog=EXIT_CODES))
+
+
+# -- the top level --------------------------------------------------------------------------------
+def version() -> str:
+    from importlib.metadata import PackageNotFoundError, version as v
+
+    def ver(name: str) -> str:
+        try:
+            return v(name)
+        except PackageNotFoundError:
+            return "?"
+
+    return f"motorlab {ver('motorlab')} (hydra-core {ver('hydra-core')}, Python {sys.version.split()[0]})"
+
+
+def usage() -> str:
+    width = max(len(n) for n in VERBS) + 2
+    verbs = "\n".join(f"  {n:{width}s}{v.help}" for n, v in VERBS.items())
+    return (f"usage: motorlab [--version] [--help] COMMAND [options] [overrides]\n\n"
+            f"Declarative, cached experiment pipelines (Hydra configs; see `motorlab run --help`).\n\n"
+            f"commands:\n{verbs}\n\n`motorlab COMMAND --help` explains every option of a command.\n"
+            f"Shell completion: eval \"$(motorlab run -sc install=bash)\" (or zsh, fish).\n\n"
+            f"{EXIT_CODES}\n\n{ENV_VARS}\n")
+
+
+def _complete(argv: list[str]) -> int:
+    """``motorlab -sc query=SHELL`` (what an installed completion script calls): complete the
+    command name, or hand the line without the command to Hydra's completion of ``run``."""
+    line = os.environ.get("COMP_LINE", "")
+    words = line.split(" ")
+    rest = words[1:]
+    if len(rest) <= 1:   # completing the command itself
+        print(" ".join(n for n in VERBS if n.startswith(rest[0] if rest else "")))
+        return OK
+    kept = [w for w in rest[1:-1] if w and not w.startswith("-")]   # drop the verb and flags
+    os.environ["COMP_LINE"] = " ".join(["motorlab"] + kept + [rest[-1]])
+    os.environ["COMP_POINT"] = str(len(os.environ["COMP_LINE"]))
+    _setup_logging(-1)
+    return _hydra(["--shell-completion", argv[1] if len(argv) > 1 else "query=bash"], lambda cfg: None)
+
+
+def _dispatch(argv: list[str]) -> int:
+    if not argv:
+        print(usage(), file=sys.stderr)
+        return USAGE
+    first = argv[0]
+    if first in ("-h", "--help", "help"):
+        print(usage())
+        return OK
+    if first == "--version":
+        print(version())
+        return OK
+    if first in ("-sc", "--shell-completion"):
+        if len(argv) > 1 and argv[1].startswith("query="):
+            return _complete(argv)
+        argv = ["run"] + argv
+        first = "run"
+    verb = VERBS.get(first)
+    if verb is None:
+        return _err(f"unknown command {first!r} (commands: {', '.join(VERBS)}; see motorlab --help)")
+    parser = _parser(verb)
+    try:
+        a = parser.parse_intermixed_args(argv[1:])
+    except SystemExit as e:   # argparse: --help (0) or a usage error (2), message already printed
+        return int(e.code or 0) if not isinstance(e.code, str) else USAGE
+    try:
+        return verb.run(a)
+    except (KeyboardInterrupt, BrokenPipeError):
+        raise
+    except Exception as e:
+        return fail(e)
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    if not argv or argv[0] in ("-h", "--help", "help"):
-        print(USAGE)
-        return 0
-    cmd = argv[0]
-    if cmd not in COMMANDS:
-        return _err(f"unknown command {cmd!r} (commands: {', '.join(COMMANDS)})")
-    return COMMANDS[cmd](argv[1:])
+    try:
+        code = _dispatch(argv)
+        sys.stdout.flush()
+        return code
+    except KeyboardInterrupt:
+        print("motorlab: interrupted", file=sys.stderr)
+        return INTERRUPTED
+    except BrokenPipeError:
+        return _closed_pipe()
+    except Exception as e:   # an internal error: one line, the traceback to the log file
+        return fail(e)
+
+
+def _closed_pipe() -> int:
+    """The reader went away (``| head``): no traceback, and no second error when Python flushes."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
+    return CLOSED_PIPE
 
 
 if __name__ == "__main__":

@@ -92,22 +92,104 @@ def stage_seed(root_seed: int, base: str) -> np.random.SeedSequence:
     return np.random.SeedSequence([int(root_seed), h])
 
 
-def tqdm_progress(stage: str):
-    from tqdm.auto import tqdm
+def progress_mode() -> str:
+    """``bar`` (tqdm, on a terminal), ``lines`` (plain periodic log lines) or ``off``.
 
-    tty = sys.stderr.isatty()
+    ``MOTORLAB_PROGRESS``: ``0`` off, ``bar``/``lines`` to force one, unset/``1``: bars on a
+    terminal, lines otherwise (logs and pipes never get ``\\r`` fragments)."""
+    env = os.environ.get("MOTORLAB_PROGRESS", "").strip().lower()
+    if env in ("0", "off", "false", "no"):
+        return "off"
+    if env in ("bar", "lines"):
+        return env
+    try:
+        return "bar" if sys.stderr.isatty() else "lines"
+    except (AttributeError, ValueError):
+        return "lines"
+
+
+class LineProgress:
+    """A tqdm-like counter that logs ``stage: desc n/total (p%)`` at most every ``every`` seconds."""
+
+    def __init__(self, total: int | None, desc: str, every: float = 10.0):
+        self.total, self.desc, self.every, self.n = total, desc, every, 0
+        self._t0 = self._last = time.monotonic()
+
+    def update(self, n: int = 1) -> None:
+        self.n += n
+        now = time.monotonic()
+        if now - self._last >= self.every:
+            self._last = now
+            log.info("%s", self._line(now))
+
+    def _line(self, now: float) -> str:
+        if self.total:
+            return f"{self.desc} {self.n}/{self.total} ({100 * self.n / self.total:.0f}%, {now - self._t0:.0f} s)"
+        return f"{self.desc} {self.n} ({now - self._t0:.0f} s)"
+
+    def set_postfix(self, *a: Any, **k: Any) -> None:
+        pass
+
+    def set_description(self, desc: str, *a: Any, **k: Any) -> None:
+        self.desc = desc
+
+    def close(self) -> None:
+        pass
+
+
+class _Off(LineProgress):
+    def update(self, n: int = 1) -> None:
+        self.n += n
+
+
+def tqdm_progress(stage: str):
+    mode = progress_mode()
 
     @contextmanager
     def progress(total: int | None = None, desc: str = "") -> Iterator[Any]:
-        bar = tqdm(total=total, desc=f"{stage}{': ' + desc if desc else ''}", file=sys.stderr,
-                   mininterval=0.5 if tty else 10.0, leave=False, dynamic_ncols=True,
-                   disable=os.environ.get("MOTORLAB_PROGRESS") == "0")
+        label = f"{stage}{': ' + desc if desc else ''}"
+        if mode == "bar":
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=total, desc=label, file=sys.stderr, mininterval=0.5, leave=False,
+                       dynamic_ncols=True)
+        else:
+            bar = LineProgress(total, label) if mode == "lines" else _Off(total, label)
         try:
             yield bar
         finally:
             bar.close()
 
     return progress
+
+
+class RunProgress:
+    """The overall line of a run: ``stage 7/12 select_schedule, 3 cached, ETA 40 s``. The ETA sums
+    the compute times the store recorded for the remaining stages (unknown ones count as the
+    mean of the others)."""
+
+    def __init__(self, engine: "Engine", needed: list[str], cached: dict[str, bool]):
+        self.engine, self.needed, self.cached = engine, needed, cached
+        self.n_cached = sum(cached.values())
+        self.todo = [n for n in needed if not cached[n]]
+        self.prior = {n: engine.previous_compute_s(n) for n in self.todo}
+        self.done = 0
+
+    def eta(self, remaining: list[str]) -> str:
+        known = [self.prior[n] for n in remaining if self.prior.get(n) is not None]
+        if not remaining:
+            return "0 s"
+        if not known:
+            return "?"
+        mean = sum(known) / len(known)
+        t = sum(self.prior[n] if self.prior.get(n) is not None else mean for n in remaining)
+        return f"{t:.0f} s" if t < 120 else f"{t / 60:.1f} min"
+
+    def start(self, name: str) -> None:
+        i = self.needed.index(name) + 1
+        rest = self.todo[self.todo.index(name):] if name in self.todo else []
+        log.info("stage %d/%d %s, %d cached, ETA %s", i, len(self.needed), name, self.n_cached,
+                 self.eta(rest))
 
 
 def _count(node: Node, key: str) -> None:
@@ -197,7 +279,21 @@ class Engine:
                 items.append(PlanItem(name, key, "run", reason, comp))
         return items
 
+    def previous_compute_s(self, name: str) -> float | None:
+        """The compute time recorded when this stage was last committed (for the ETA)."""
+        try:
+            prev = (self.store.latest(f"{self.scope}/{name}") if self.scope else None) or self.store.latest(name)
+            m = self.store.manifest(prev["key"]) if prev and prev.get("key") else None
+            t = ((m or {}).get("timings") or {}).get("compute_s")
+            return float(t) if isinstance(t, (int, float)) else None
+        except Exception:
+            return None
+
     # -- execution -----------------------------------------------------------------------------------
+    def load(self, name: str) -> Any:
+        """A stage's value: from memory, the store, or computed (a bad or vanished entry)."""
+        return self._load(name)
+
     def _load(self, name: str) -> Any:
         if name in self.values:
             return self.values[name]
@@ -355,8 +451,10 @@ class Engine:
             if status[name]:
                 log.info("%s: hit %s", name, self.key(name)[:12])
                 self.timings[name] = {"compute_s": 0.0, "cached": True}
+        progress = RunProgress(self, needed, status)
         for name in needed:
             if not status[name]:
+                progress.start(name)
                 self.values[name] = self._wait_or_compute(name)
         out: dict[str, Any] = {}
         if not load:

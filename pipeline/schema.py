@@ -26,6 +26,7 @@ ROOT_KEYS = {
     "pipeline": "config group", "experiment": "config group", "thesis": "thesis reference values",
     "executor": "config group (simulate chunk executor)", "hydra": "Hydra's own settings",
     "params": "experiment parameters (mapping)", "report": "report options (mapping)",
+    "objective": "table metric a job returns to the sweeper as a float (str) or null",
 }
 
 
@@ -46,6 +47,9 @@ def _check_root(cfg: dict[str, Any]) -> None:
     st = cfg.get("store")
     if st is not None and not isinstance(st, str):
         raise ConfigError(f"store: expected a path string or null, got {st!r}")
+    obj = cfg.get("objective")
+    if obj is not None and not (isinstance(obj, str) and obj):
+        raise ConfigError(f"objective: expected the name of a table metric (e.g. error_cm) or null, got {obj!r}")
     outs = cfg.get("outputs")
     if outs is not None and not (isinstance(outs, list) and all(isinstance(o, str) for o in outs)):
         raise ConfigError(f"outputs: expected a list of stage names, got {outs!r}")
