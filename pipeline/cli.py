@@ -229,8 +229,9 @@ def _sweeper_target(overrides: list[str], source) -> tuple[str, dict]:
     from pipeline.app import compose
 
     cfg = compose(overrides, source, with_hydra=True)
-    return str(OmegaConf.select(cfg, "hydra.sweeper._target_", default="") or ""), \
-        OmegaConf.to_container(OmegaConf.select(cfg, "hydra.sweeper.params", default=None) or {})
+    params = OmegaConf.select(cfg, "hydra.sweeper.params", default=None)
+    return (str(OmegaConf.select(cfg, "hydra.sweeper._target_", default="") or ""),
+            OmegaConf.to_container(params) if params is not None else {})
 
 
 def _representative(o) -> str:
@@ -239,10 +240,8 @@ def _representative(o) -> str:
 
     v = o.value()
     key = o.get_key_element()
-    if isinstance(v, ChoiceSweep):
-        return next(o.sweep_string_iterator())
-    if isinstance(v, RangeSweep):
-        return next(o.sweep_string_iterator())
+    if isinstance(v, (ChoiceSweep, RangeSweep)):
+        return f"{o.get_key_element()}={next(o.sweep_string_iterator())}"
     if isinstance(v, IntervalSweep):
         start = v.start
         if "int" in (getattr(v, "tags", None) or set()) or (float(v.start).is_integer() and float(v.end).is_integer()
@@ -270,7 +269,7 @@ def expand_jobs(overrides: list[str], multirun: bool, source) -> tuple[list[list
     basic = target in ("", "hydra._internal.core_plugins.basic_sweeper.BasicSweeper")
     if not basic:
         return [fixed + [_representative(o) for o in sweeps] + hydra_ov], False
-    given = {o.get_key_element() for o in parsed}
+    given = {o.key_or_group for o in parsed}
     extra = [f"{k}={v}" for k, v in (params or {}).items() if k not in given]
     if extra:
         more = _parse_overrides(extra)
@@ -278,7 +277,7 @@ def expand_jobs(overrides: list[str], multirun: bool, source) -> tuple[list[list
         sweeps += [o for o in more if o.is_sweep_override()]
     import itertools
 
-    lists = [list(o.sweep_string_iterator()) for o in sweeps]
+    lists = [[f"{o.get_key_element()}={v}" for v in o.sweep_string_iterator()] for o in sweeps]
     return [fixed + list(combo) + hydra_ov for combo in itertools.product(*lists)] if lists \
         else [fixed + hydra_ov], True
 
