@@ -482,16 +482,21 @@ def cmd_plan(a: argparse.Namespace) -> int:
     try:
         _require_overrides(a, "plan")
         jobs = build_jobs(a)
-        seen: dict[str, dict[str, Any]] = {}   # by key: a stage shared by several jobs is listed once
+        items: list[dict[str, Any]] = []
+        earlier: dict[str, dict[str, Any]] = {}   # key -> item: a stage shared with an earlier job is listed once
         for i, (_, (graph, engine, targets)) in enumerate(jobs):
+            mine: dict[str, dict[str, Any]] = {}
             for item in engine.plan(targets):
-                if item.key in seen:
-                    seen[item.key]["jobs"].append(i)
+                if item.key in earlier:
+                    if i not in earlier[item.key]["jobs"]:
+                        earlier[item.key]["jobs"].append(i)
                     continue
-                seen[item.key] = dict(item.as_json(), jobs=[i])
+                it = dict(item.as_json(), jobs=[i])
+                items.append(it)
+                mine.setdefault(item.key, it)
+            earlier.update(mine)
     except Exception as e:
         return fail(e)
-    items = list(seen.values())
     if not a.multirun:
         for it in items:
             it.pop("jobs")

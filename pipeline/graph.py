@@ -181,126 +181,30 @@ class Graph:
         """Build from a pipeline config. ``parts`` (for composite pipelines such as the thesis)
         are whole sub-graphs merged in under ``<part>/``; a stage reads their report stages as
         the gathered input ``parts``."""
-        if not isinstance(spec, dict) or not isinstance(spec.get("stages"), dict) or not spec["stages"]:
-            raise GraphError("pipeline config must have a non-empty 'stages' mapping")
-        stages: dict[str, dict[str, Any]] = spec["stages"]
-        ext_nodes: dict[str, Node] = {}
-        ext_order: list[str] = []
-        ext_variants: dict[str, list[tuple[dict[str, Any], str]]] = {}
-        if parts:
-            ext_variants["parts"] = []
-            for pname, g in parts.items():
-                if not g.report:
-                    raise GraphError(f"part {pname!r} has no report stage")
-                nodes, order = g.prefixed(pname)
-                ext_nodes.update(nodes)
-                ext_order.extend(order)
-                ext_variants["parts"].append(({"part": pname}, f"{pname}/{g.report}"))
-        for name, s in stages.items():
-            if not isinstance(s, dict):
-                raise GraphError(f"stage {name!r} must be a mapping")
-            unknown = set(s) - STAGE_KEYS
-            if unknown:
-                raise GraphError(f"stage {name!r}: unknown field(s) {sorted(unknown)} (allowed: {sorted(STAGE_KEYS)})")
-            if "run" not in s:
-                raise GraphError(f"stage {name!r} has no 'run'")
-            for up in _inputs_of(s, name).values():
-                if up not in stages and up not in ext_variants:
-                    raise GraphError(f"stage {name!r} reads unknown stage {up!r}")
+        stages = _check_spec(spec)
+        nodes, order, variants = _merge_parts(parts)
+        _check_stages(stages, variants)
         base_order = _toposort({n: [u for u in _inputs_of(s, n).values() if u in stages]
                                 for n, s in stages.items()})
-        nodes: dict[str, Node] = dict(ext_nodes)
-        variants: dict[str, list[tuple[dict[str, Any], str]]] = dict(ext_variants)
-        order: list[str] = list(ext_order)
         for base in base_order:
             s = stages[base]
-            sig = {p.name: p for p in signature_of(str(s["run"]), base)}
-            params = _merge_with(s.get("with"), base)
-            inputs = _inputs_of(s, base)
-            gather = bool(s.get("gather", False))
-            accepts_any = any(p.kind == "var_keyword" for p in sig.values())
-            for kw in list(params) + list(inputs):
-                if kw not in sig and not accepts_any:
-                    raise GraphError(f"stage {base!r}: {s['run']} has no parameter {kw!r} "
-                                     f"(it takes: {', '.join(sig)})")
-            dup = set(params) & set(inputs)
-            if dup:
-                raise GraphError(f"stage {base!r}: {sorted(dup)} given both as input and in 'with'")
-            shard = s.get("shard")
-            if shard is not None:
-                if not isinstance(shard, dict) or shard.get("input") not in inputs or \
-                        not isinstance(shard.get("size"), int) or shard["size"] < 1:
-                    raise GraphError(f"stage {base!r}: shard needs 'input' (one of its inputs: "
-                                     f"{sorted(inputs)}) and a positive integer 'size'")
-                if "rng" in sig:
-                    raise GraphError(f"stage {base!r}: a sharded stage cannot take rng")
-            common = dict(run=str(s["run"]), func_path=str(s["run"]), version=int(s.get("version", 1)),
-                          shard=shard, allow_nonfinite=bool(s.get("allow_nonfinite", False)),
-                          uses_rng="rng" in sig, uses_progress="progress" in sig,
-                          param_names=frozenset(sig))
-            # fan-out inherited from inputs (zip) or introduced by foreach
+            params, inputs, common = _stage_parts(base, s)
             fan = [variants[u] for u in inputs.values() if len(variants[u]) > 1]
-            fe = s.get("foreach")
-            if gather:
-                fanned = {kw for kw, u in inputs.items() if any(lab for lab, _ in variants[u])}
-                ins = {kw: [n for _, n in variants[u]] for kw, u in inputs.items()}
-                labels = None
-                for kw in fanned:
-                    labels = [lab for lab, _ in variants[inputs[kw]]]
-                node = Node(name=base, base=base, params=params, inputs=ins,
-                            gathered=fanned, labels=labels, **common)
-                nodes[base] = node
-                order.append(base)
-                variants[base] = [({}, base)]
-                continue
-            if fe is not None:
+            if s.get("gather", False):
+                expanded = _expand_gather(base, params, inputs, common, variants)
+            elif s.get("foreach") is not None:
                 if fan:
                     raise GraphError(f"stage {base!r}: foreach on a stage whose inputs already fan out")
-                if not isinstance(fe, dict) or "param" not in fe or not isinstance(fe.get("values"), list) or not fe["values"]:
-                    raise GraphError(f"stage {base!r}: foreach needs 'param' and a non-empty list 'values'")
-                label_key = fe.get("label", fe["param"].split(".")[-1])
-                labels = fe.get("labels") or [_fmt(v) for v in fe["values"]]
-                if len(labels) != len(fe["values"]):
-                    raise GraphError(f"stage {base!r}: foreach 'labels' and 'values' differ in length")
-                vs = []
-                for val, lab in zip(fe["values"], labels):
-                    p = copy.deepcopy(params)
-                    if fe.get("merge"):   # each value is a mapping of overrides inside `param`
-                        if not isinstance(val, dict):
-                            raise GraphError(f"stage {base!r}: foreach with merge needs mapping values")
-                        for k, v in val.items():
-                            _set_path(p, f"{fe['param']}.{k}", v, base)
-                    else:
-                        _set_path(p, fe["param"], val, base)
-                    name = f"{base}[{label_key}={lab}]"
-                    nodes[name] = Node(name=name, base=base, params=p,
-                                       inputs={kw: [variants[u][0][1]] for kw, u in inputs.items()},
-                                       label={label_key: lab}, **common)
-                    order.append(name)
-                    vs.append(({label_key: lab}, name))
-                variants[base] = vs
-                continue
-            if fan:
-                n = len(fan[0])
-                if any(len(f) != n for f in fan):
-                    raise GraphError(f"stage {base!r}: inputs fan out over different foreach stages")
-                vs = []
-                for i in range(n):
-                    lab = fan[0][i][0]
-                    suffix = ",".join(f"{k}={v}" for k, v in lab.items())
-                    name = f"{base}[{suffix}]"
-                    ins = {kw: [variants[u][i][1] if len(variants[u]) > 1 else variants[u][0][1]]
-                           for kw, u in inputs.items()}
-                    nodes[name] = Node(name=name, base=base, params=copy.deepcopy(params), inputs=ins,
-                                       label=dict(lab), **common)
-                    order.append(name)
-                    vs.append((lab, name))
-                variants[base] = vs
-                continue
-            nodes[base] = Node(name=base, base=base, params=params,
-                               inputs={kw: [variants[u][0][1]] for kw, u in inputs.items()}, **common)
-            order.append(base)
-            variants[base] = [({}, base)]
+                expanded = _expand_foreach(base, s["foreach"], params, inputs, common, variants)
+            elif fan:
+                expanded = _expand_zip(base, fan, params, inputs, common, variants)
+            else:
+                expanded = [({}, Node(name=base, base=base, params=params,
+                                      inputs={kw: [variants[u][0][1]] for kw, u in inputs.items()}, **common))]
+            for _, node in expanded:
+                nodes[node.name] = node
+                order.append(node.name)
+            variants[base] = [(lab, node.name) for lab, node in expanded]
         report = spec.get("report")
         if report is not None and report not in nodes:
             raise GraphError(f"pipeline 'report' names unknown stage {report!r}")
@@ -331,6 +235,133 @@ class Graph:
     def sinks(self) -> list[str]:
         used = {u for n in self.nodes.values() for ups in n.inputs.values() for u in ups}
         return [n for n in self.order if n not in used]
+
+
+# -- Graph.from_spec, one concern per function ---------------------------------------------------
+Variants = dict[str, list[tuple[dict[str, Any], str]]]   # stage -> [(label, expanded name)]
+
+
+def _check_spec(spec: Any) -> dict[str, dict[str, Any]]:
+    if not isinstance(spec, dict) or not isinstance(spec.get("stages"), dict) or not spec["stages"]:
+        raise GraphError("pipeline config must have a non-empty 'stages' mapping")
+    return spec["stages"]
+
+
+def _merge_parts(parts: dict[str, "Graph"] | None) -> tuple[dict[str, Node], list[str], Variants]:
+    """A composite's sub-graphs, renamed ``<part>/<stage>``; their report stages form ``parts``."""
+    nodes: dict[str, Node] = {}
+    order: list[str] = []
+    variants: Variants = {}
+    if parts:
+        variants["parts"] = []
+        for pname, g in parts.items():
+            if not g.report:
+                raise GraphError(f"part {pname!r} has no report stage")
+            pn, po = g.prefixed(pname)
+            nodes.update(pn)
+            order.extend(po)
+            variants["parts"].append(({"part": pname}, f"{pname}/{g.report}"))
+    return nodes, order, variants
+
+
+def _check_stages(stages: dict[str, Any], external: Variants) -> None:
+    """Each stage is a mapping with known fields and a ``run``, reading only known stages."""
+    for name, s in stages.items():
+        if not isinstance(s, dict):
+            raise GraphError(f"stage {name!r} must be a mapping")
+        unknown = set(s) - STAGE_KEYS
+        if unknown:
+            raise GraphError(f"stage {name!r}: unknown field(s) {sorted(unknown)} (allowed: {sorted(STAGE_KEYS)})")
+        if "run" not in s:
+            raise GraphError(f"stage {name!r} has no 'run'")
+        for up in _inputs_of(s, name).values():
+            if up not in stages and up not in external:
+                raise GraphError(f"stage {name!r} reads unknown stage {up!r}")
+
+
+def _stage_parts(base: str, s: dict[str, Any]) -> tuple[dict[str, Any], dict[str, str], dict[str, Any]]:
+    """A stage's config kwargs, inputs and the Node fields every variant shares, checked against
+    its function's signature (and its shard spec)."""
+    sig = {p.name: p for p in signature_of(str(s["run"]), base)}
+    params = _merge_with(s.get("with"), base)
+    inputs = _inputs_of(s, base)
+    accepts_any = any(p.kind == "var_keyword" for p in sig.values())
+    for kw in list(params) + list(inputs):
+        if kw not in sig and not accepts_any:
+            raise GraphError(f"stage {base!r}: {s['run']} has no parameter {kw!r} "
+                             f"(it takes: {', '.join(sig)})")
+    dup = set(params) & set(inputs)
+    if dup:
+        raise GraphError(f"stage {base!r}: {sorted(dup)} given both as input and in 'with'")
+    shard = s.get("shard")
+    if shard is not None:
+        if not isinstance(shard, dict) or shard.get("input") not in inputs or \
+                not isinstance(shard.get("size"), int) or shard["size"] < 1:
+            raise GraphError(f"stage {base!r}: shard needs 'input' (one of its inputs: "
+                             f"{sorted(inputs)}) and a positive integer 'size'")
+        if "rng" in sig:
+            raise GraphError(f"stage {base!r}: a sharded stage cannot take rng")
+    common = dict(run=str(s["run"]), func_path=str(s["run"]), version=int(s.get("version", 1)),
+                  shard=shard, allow_nonfinite=bool(s.get("allow_nonfinite", False)),
+                  uses_rng="rng" in sig, uses_progress="progress" in sig,
+                  param_names=frozenset(sig))
+    return params, inputs, common
+
+
+def _expand_gather(base: str, params: dict[str, Any], inputs: dict[str, str], common: dict[str, Any],
+                   variants: Variants) -> list[tuple[dict[str, Any], Node]]:
+    """One node receiving every variant of its fanned-out inputs as lists (plus their labels)."""
+    fanned = {kw for kw, u in inputs.items() if any(lab for lab, _ in variants[u])}
+    ins = {kw: [n for _, n in variants[u]] for kw, u in inputs.items()}
+    labels = None
+    for kw in fanned:
+        labels = [lab for lab, _ in variants[inputs[kw]]]
+    return [({}, Node(name=base, base=base, params=params, inputs=ins, gathered=fanned, labels=labels,
+                      **common))]
+
+
+def _expand_foreach(base: str, fe: Any, params: dict[str, Any], inputs: dict[str, str],
+                    common: dict[str, Any], variants: Variants) -> list[tuple[dict[str, Any], Node]]:
+    """One node per value of ``foreach.param`` (or per mapping of overrides with ``merge``)."""
+    if not isinstance(fe, dict) or "param" not in fe or not isinstance(fe.get("values"), list) or not fe["values"]:
+        raise GraphError(f"stage {base!r}: foreach needs 'param' and a non-empty list 'values'")
+    label_key = fe.get("label", fe["param"].split(".")[-1])
+    labels = fe.get("labels") or [_fmt(v) for v in fe["values"]]
+    if len(labels) != len(fe["values"]):
+        raise GraphError(f"stage {base!r}: foreach 'labels' and 'values' differ in length")
+    out = []
+    for val, lab in zip(fe["values"], labels):
+        p = copy.deepcopy(params)
+        if fe.get("merge"):   # each value is a mapping of overrides inside `param`
+            if not isinstance(val, dict):
+                raise GraphError(f"stage {base!r}: foreach with merge needs mapping values")
+            for k, v in val.items():
+                _set_path(p, f"{fe['param']}.{k}", v, base)
+        else:
+            _set_path(p, fe["param"], val, base)
+        name = f"{base}[{label_key}={lab}]"
+        out.append(({label_key: lab}, Node(name=name, base=base, params=p,
+                                           inputs={kw: [variants[u][0][1]] for kw, u in inputs.items()},
+                                           label={label_key: lab}, **common)))
+    return out
+
+
+def _expand_zip(base: str, fan: list[list[tuple[dict[str, Any], str]]], params: dict[str, Any],
+                inputs: dict[str, str], common: dict[str, Any],
+                variants: Variants) -> list[tuple[dict[str, Any], Node]]:
+    """One node per variant of its fanned-out inputs (which must fan out alike), zipped."""
+    n = len(fan[0])
+    if any(len(f) != n for f in fan):
+        raise GraphError(f"stage {base!r}: inputs fan out over different foreach stages")
+    out = []
+    for i in range(n):
+        lab = fan[0][i][0]
+        suffix = ",".join(f"{k}={v}" for k, v in lab.items())
+        ins = {kw: [variants[u][i][1] if len(variants[u]) > 1 else variants[u][0][1]]
+               for kw, u in inputs.items()}
+        out.append((lab, Node(name=f"{base}[{suffix}]", base=base, params=copy.deepcopy(params), inputs=ins,
+                              label=dict(lab), **common)))
+    return out
 
 
 def _inputs_of(s: dict[str, Any], name: str) -> dict[str, str]:
