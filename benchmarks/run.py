@@ -65,6 +65,24 @@ def cached_rerun() -> dict[str, Any]:
 
 
 @bench
+def compose_thesis() -> dict[str, Any]:
+    """`motorlab run --cfg job experiment=thesis` (compose the whole thesis config, run nothing)
+    vs bare `python -c 'import pipeline'`; the same interpreter, best of 5."""
+    with tempfile.TemporaryDirectory() as d:
+        d = Path(d)
+        env = _env(d / "store")
+        base = _timeit([sys.executable, "-c", "import pipeline"], env, d, repeat=5)
+        cmd = [sys.executable, "-m", "pipeline", "run", "--cfg", "job", "experiment=thesis"]
+        out = subprocess.run(cmd, env=env, cwd=d, check=True, capture_output=True, text=True).stdout
+        assert "name: thesis" in out, out[:500]
+        assert not (d / "outputs").exists() and not (d / "store").exists()
+        cfg = _timeit(cmd, env, d, repeat=5)
+    over = cfg - base
+    return {"startup_s": base, "cfg_job_s": cfg, "ratio": cfg / base, "overhead_s": over,
+            "target": "overhead <= 1.5 s", "ok": over <= 1.5}
+
+
+@bench
 def store_io() -> dict[str, Any]:
     """Store write+read (fsync, digest, verification included) of a 100 MB array vs np.save/np.load."""
     from pipeline.serialize import encode, decode

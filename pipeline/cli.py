@@ -186,7 +186,7 @@ def _overrides_args(p: argparse.ArgumentParser, multirun: bool = True) -> None:
 
 # -- composition over a command line's jobs ------------------------------------------------------
 def _source(a: argparse.Namespace):
-    from pipeline.app import Source
+    from pipeline.compose import Source
 
     extra: tuple[str, ...] = ()
     if getattr(a, "config_dir", None):
@@ -206,7 +206,7 @@ def _require_overrides(a: argparse.Namespace, verb: str) -> None:
     """A bare verb (no overrides, default config) is a usage error naming the experiments."""
     if a.overrides or getattr(a, "config_name", None) or getattr(a, "config_path", None):
         return
-    from pipeline.app import group_options
+    from pipeline.compose import group_options
 
     try:
         opts = group_options("experiment", _source(a))
@@ -226,7 +226,7 @@ def _sweeper_target(overrides: list[str], source) -> tuple[str, dict]:
     """The selected sweeper's ``_target_`` and its ``params`` (from the composed hydra node)."""
     from omegaconf import OmegaConf
 
-    from pipeline.app import compose
+    from pipeline.compose import compose
 
     cfg = compose(overrides, source, with_hydra=True)
     params = OmegaConf.select(cfg, "hydra.sweeper.params", default=None)
@@ -413,7 +413,7 @@ def _job_task(failed_single: dict[str, Any]):
 
 
 def cmd_run(a: argparse.Namespace) -> int:
-    from pipeline.app import MotorlabCallback, with_searchpath
+    from pipeline.compose import with_searchpath
 
     overrides = with_searchpath(list(a.overrides))
     runs_job = not any(getattr(a, f) for f in NO_JOB_FLAGS)
@@ -428,11 +428,14 @@ def cmd_run(a: argparse.Namespace) -> int:
         if n_jobs:
             os.environ["MOTORLAB_SWEEP_JOBS"] = str(n_jobs)
     failed_single: dict[str, Any] = {}
-    MotorlabCallback.last_sweep, MotorlabCallback.last_report = {}, None
-    code = _hydra(_hydra_argv(a, overrides), _job_task(failed_single))
     if not runs_job:
+        code = _hydra(_hydra_argv(a, overrides), _job_task(failed_single))
         sys.stdout.flush()
         return USAGE if code else OK   # a flag that runs nothing fails only on a bad command line
+    from pipeline.app import MotorlabCallback
+
+    MotorlabCallback.last_sweep, MotorlabCallback.last_report = {}, None
+    code = _hydra(_hydra_argv(a, overrides), _job_task(failed_single))
     if failed_single:
         return _err(failed_single["msg"], failed_single["code"], failed_single["log"])
     if a.multirun and MotorlabCallback.last_sweep:

@@ -110,7 +110,6 @@ def test_project_search_path_is_used_by_prevalidation_and_run(ws, user_conf, mon
 
     d, _ = user_conf
     monkeypatch.setattr(paths, "project_search_path", lambda: [f"file://{d}"])
-    monkeypatch.setattr(app, "project_search_path", lambda: [f"file://{d}"])
     ov = app.with_searchpath(["experiment=mine"])
     assert ov[-1] == f"hydra.searchpath=['file://{d}']"
     plain = app.to_plain(app.compose(["experiment=mine"]))
