@@ -277,6 +277,12 @@ def expand_jobs(overrides: list[str], multirun: bool, source) -> tuple[list[list
         sweeps += [o for o in more if o.is_sweep_override()]
     import itertools
 
+    from hydra.core.override_parser.types import IntervalSweep
+
+    for o in sweeps:
+        if isinstance(o.value(), IntervalSweep):
+            raise UsageError(f"{o.input_line}: the basic sweeper cannot enumerate an interval; give a list "
+                             "or range(...), or a sampling sweeper (hydra/sweeper=optuna)")
     lists = [[f"{o.get_key_element()}={v}" for v in o.sweep_string_iterator()] for o in sweeps]
     return [fixed + list(combo) + hydra_ov for combo in itertools.product(*lists)] if lists \
         else [fixed + hydra_ov], True

@@ -102,6 +102,8 @@ def test_optuna_trials_are_prevalidated(ws):
            "learner.n_neighbors=int(interval(-5,-1))", env=env, cwd=cwd)
     assert p.returncode == 2 and "n_neighbors" in p.stderr, p.stderr
     assert executions(counter) == [] and not (cwd / "multirun").exists()
+    p = ml("run", "-m", "experiment=toy", "learner.n_neighbors=interval(1,3)", env=env, cwd=cwd)
+    assert p.returncode == 2 and "hydra/sweeper=optuna" in p.stderr, p.stderr
     p = ml("run", "experiment=toy", "objective=3", env=env, cwd=cwd)
     assert p.returncode == 2 and "objective" in p.stderr
 
