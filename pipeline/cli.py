@@ -174,10 +174,14 @@ def cmd_key(argv: list[str]) -> int:
 
 # -- verify / gc / show ----------------------------------------------------------------------------
 def _store(path: str | None):
+    """The store named by --store or MOTORLAB_STORE; StoreError if that path is not a directory."""
     from pipeline.paths import default_store
-    from pipeline.store import Store
+    from pipeline.store import Store, StoreError
 
-    return Store(Path(path) if path else default_store())
+    p = Path(path) if path else default_store()
+    if os.path.lexists(p) and not p.is_dir():
+        raise StoreError(f"store {p} is not a directory (check --store / MOTORLAB_STORE)")
+    return Store(p)
 
 
 def cmd_verify(argv: list[str]) -> int:
@@ -186,9 +190,17 @@ def cmd_verify(argv: list[str]) -> int:
     ap.add_argument("--repair", action="store_true", help="quarantine bad entries")
     a = ap.parse_args(argv)
     _setup_logging()
-    from pipeline.store import CorruptEntry
+    from pipeline.store import CorruptEntry, StoreError
 
-    store = _store(a.store)
+    try:
+        store = _store(a.store)
+        kind = store.kind()
+        if kind != "store" and kind != "legacy":
+            raise StoreError(store.kind_message(kind))
+        if a.repair:
+            store.require("verify --repair")
+    except StoreError as e:
+        return _err(str(e))
     bad = 0
     n = 0
     for key in list(store.keys()):
@@ -205,55 +217,16 @@ def cmd_verify(argv: list[str]) -> int:
             print(f"BAD {key} stage=?: {type(e).__name__}: {e}")
             if a.repair:
                 store.quarantine(key, str(e))
+    for path, reason in store.anomalies():   # e.g. a directory at an object's path
+        bad += 1
+        print(f"BAD {path.relative_to(store.root)}: {reason}")
+        if a.repair:
+            store.quarantine_path(path, reason)
     tmp = store.root / "tmp"
-    left = list(tmp.iterdir()) if tmp.is_dir() else []
+    left = list(tmp.iterdir()) if tmp.is_dir() and not tmp.is_symlink() else []
     print(f"checked {n} entries in {store.root}: {bad} bad{' (quarantined)' if a.repair and bad else ''}; "
           f"{len(left)} temp leftover(s)")
     return 1 if bad and not a.repair else 0
-
-
-def _reachable(store, keep_days: float) -> set[str]:
-    roots: set[str] = set()
-    now = time.time()
-    for sub in ("runs", "sweeps"):
-        d = store.root / sub
-        for f in d.rglob("*.json") if d.is_dir() else []:
-            try:
-                if now - f.stat().st_mtime > keep_days * 86400:
-                    continue
-                roots.update(json.loads(f.read_text()).get("keys", {}).values())
-            except (OSError, ValueError):
-                continue
-    pins = store.root / "pins"
-    for f in pins.iterdir() if pins.is_dir() else []:
-        roots.update(k for k in f.read_text().split() if k)
-    locks = store.root / "locks"
-    for f in locks.glob("*.lease") if locks.is_dir() else []:
-        roots.add(f.name.split(".")[0])
-    # recent manifests (committed during a running sweep) are roots too
-    for key in store.keys():
-        try:
-            if now - store._man(key).stat().st_mtime < 3600:
-                roots.add(key)
-        except OSError:
-            pass
-    seen: set[str] = set()
-    todo = list(roots)
-    while todo:
-        k = todo.pop()
-        if k in seen:
-            continue
-        seen.add(k)
-        try:
-            m = store.manifest(k)
-        except Exception:
-            m = None
-        if not m:
-            continue
-        for v in (m.get("components", {}).get("inputs") or {}).values():
-            todo.extend(v if isinstance(v, list) else [v])
-        todo.extend(m.get("chunks", []))   # a sharded stage's chunks stay with it
-    return seen
 
 
 def cmd_gc(argv: list[str]) -> int:
@@ -262,43 +235,17 @@ def cmd_gc(argv: list[str]) -> int:
     ap.add_argument("--yes", action="store_true", help="really delete (default: dry run)")
     ap.add_argument("--keep-days", type=float, default=30.0, help="runs newer than this are roots")
     a = ap.parse_args(argv)
-    store = _store(a.store)
-    live = _reachable(store, a.keep_days)
-    dead = [k for k in store.keys() if k not in live]
-    referenced: set[str] = set()
-    for k in live:
-        try:
-            m = store.manifest(k)
-        except Exception:
-            m = None
-        for o in (m or {}).get("outputs", []):
-            referenced.add(o["digest"])
-    objs = []
-    od = store.root / "objects"
-    now = time.time()
-    for f in od.rglob("*") if od.is_dir() else []:
-        if f.is_file() and f.name not in referenced and now - f.stat().st_mtime > 3600:
-            objs.append(f)
-    size = sum(f.stat().st_size for f in objs)
+    _setup_logging()
+    from pipeline.gc import collect
+    from pipeline.store import StoreError
+
+    try:
+        r = collect(_store(a.store), a.keep_days, a.yes)
+    except StoreError as e:
+        return _err(f"gc refused, nothing deleted: {e}")
     verb = "removed" if a.yes else "would remove"
-    if a.yes:
-        now = time.time()
-        for k in dead:
-            try:  # something may have used it since marking: recent entries stay
-                if now - store._man(k).stat().st_mtime < 3600:
-                    continue
-            except OSError:
-                continue
-            store.remove(k)
-        for f in objs:
-            try:
-                if time.time() - f.lstat().st_mtime < 3600:
-                    continue
-            except OSError:
-                continue
-            f.unlink(missing_ok=True)
-    print(f"{verb} {len(dead)} unreachable entr{'y' if len(dead) == 1 else 'ies'} and {len(objs)} "
-          f"object(s), {size / 1e6:.1f} MB; kept {len(live)} reachable entries"
+    print(f"{verb} {r['entries']} unreachable entr{'y' if r['entries'] == 1 else 'ies'} and {r['objects']} "
+          f"object(s), {r['bytes'] / 1e6:.1f} MB; kept {r['kept']} reachable entries"
           + ("" if a.yes else " (dry run; pass --yes)"))
     return 0
 
@@ -307,13 +254,22 @@ def cmd_pin(argv: list[str]) -> int:
     if not argv:
         return _err("pin needs a NAME")
     name, overrides = argv[0], argv[1:]
-    from pipeline.app import build, compose, to_plain
+    _setup_logging()
+    from pipeline.safepath import UnsafePath, check_name
+    from pipeline.store import StoreError
 
-    graph, engine, targets = build(to_plain(compose(overrides)), overrides)
-    keys = [engine.key(n) for n in graph.needed(targets)]
-    p = engine.store.root / "pins" / name
-    p.parent.mkdir(parents=True, exist_ok=True)
-    p.write_text("\n".join(keys) + "\n")
+    try:
+        check_name(name, "pin name")
+        from pipeline.app import build, compose, to_plain
+
+        graph, engine, targets = build(to_plain(compose(overrides)), overrides)
+        keys = [engine.key(n) for n in graph.needed(targets)]
+        engine.store.require("pin", create=True)
+        engine.store.write_pin(name, keys)
+    except (UnsafePath, StoreError) as e:
+        return _err(str(e))
+    except Exception as e:
+        return _err(_friendly(e))
     print(f"pinned {len(keys)} keys as {name}")
     return 0
 
@@ -326,12 +282,22 @@ def cmd_show(argv: list[str]) -> int:
     a = ap.parse_args(argv)
     import pandas as pd
 
+    from pipeline.safepath import UnsafePath, check_name
+    from pipeline.store import CorruptEntry, StoreError
+
     pd.set_option("display.width", 200)
     pd.set_option("display.max_columns", 50)
-    store = _store(a.store)
+    try:
+        store = _store(a.store)
+    except StoreError as e:
+        return _err(str(e))
     if a.sweep:
         from pipeline.app import sweep_records, sweep_table
 
+        try:
+            check_name(a.sweep, "--sweep")
+        except UnsafePath as e:
+            return _err(str(e))
         recs = sweep_records(store, a.sweep)
         if not recs:
             return _err(f"no job records for sweep {a.sweep!r} in {store.root}")
@@ -341,13 +307,24 @@ def cmd_show(argv: list[str]) -> int:
         return _err("show needs a key, a table file, or --sweep ID")
     p = Path(a.what)
     if p.is_file():
-        df = pd.read_parquet(p) if p.suffix == ".parquet" else pd.read_csv(p)
+        if p.suffix not in (".parquet", ".csv"):
+            return _err(f"{p} is not a table file (expected a .csv or .parquet file, a store key, or --sweep ID)")
+        try:
+            df = pd.read_parquet(p) if p.suffix == ".parquet" else pd.read_csv(p)
+        except Exception as e:
+            first = (str(e).strip().splitlines() or [""])[0][:200]
+            return _err(f"cannot read table {p}: {type(e).__name__}: {first}")
         print(df.to_string(index=False))
         return 0
+    if p.exists():
+        return _err(f"{p} is not a table file (expected a .csv or .parquet file, a store key, or --sweep ID)")
     matches = [k for k in store.keys() if k.startswith(a.what)]
     if len(matches) != 1:
-        return _err(f"{a.what!r} matches {len(matches)} store keys (need exactly one)")
-    v = store.load(matches[0])
+        return _err(f"{a.what!r} matches {len(matches)} store keys in {store.root} (need exactly one)")
+    try:
+        v = store.load(matches[0])
+    except (CorruptEntry, KeyError) as e:
+        return _err(f"cannot show {matches[0][:12]}: {e}")
     if isinstance(v, pd.DataFrame):
         print(v.to_string(index=False))
     elif isinstance(v, dict):
@@ -368,13 +345,18 @@ def cmd_show(argv: list[str]) -> int:
 def cmd_export(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(prog="motorlab export")
     ap.add_argument("--to", required=True, help="pack file to write (.tar.gz)")
+    ap.add_argument("--sign", action="store_true",
+                    help="add an HMAC-SHA256 signature with the key in $MOTORLAB_PACK_KEY")
     ap.add_argument("overrides", nargs="*")
     a = ap.parse_args(argv)
     from pipeline import canonical
     from pipeline.app import build, compose, to_plain
-    from pipeline.pack import export
+    from pipeline.pack import export, pack_key
+    from pipeline.safepath import output_file
 
     try:
+        dest = output_file(a.to, "export --to")
+        key = pack_key("export --sign") if a.sign else None
         plain = to_plain(compose(a.overrides))
         graph, engine, targets = build(plain, a.overrides)
         keys = [engine.key(n) for n in graph.needed(targets)]
@@ -382,10 +364,11 @@ def cmd_export(argv: list[str]) -> int:
             keys.append(canonical.digest({"render_of": engine.key(graph.report),
                                           "name": plain.get("name") or "run", "v": 1}))
         missing = [n for n in graph.needed(targets) if engine.store.manifest(engine.key(n)) is None]
-        info = export(engine.store, keys, Path(a.to))
+        info = export(engine.store, keys, dest, key=key)
     except Exception as e:
-        return _err(_friendly(e))
+        return _err(str(e) if isinstance(e, ValueError) else _friendly(e))
     print(f"exported {info['entries']} entries ({info['files']} files, {info['bytes'] / 1e6:.1f} MB) to {a.to}"
+          + (" (signed)" if a.sign else "")
           + (f"; {len(missing)} stage(s) not in the store: {', '.join(missing)}" if missing else ""))
     return 0
 
@@ -394,14 +377,22 @@ def cmd_import(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(prog="motorlab import")
     ap.add_argument("pack")
     ap.add_argument("--store")
+    ap.add_argument("--require-signature", action="store_true",
+                    help="refuse a pack without a valid HMAC-SHA256 signature ($MOTORLAB_PACK_KEY)")
+    ap.add_argument("--max-bytes", type=int, default=None,
+                    help="refuse a pack whose members add up to more (default $MOTORLAB_IMPORT_MAX_BYTES or 1 GiB)")
     a = ap.parse_args(argv)
+    _setup_logging()
     from pipeline.pack import PackError, import_pack
+    from pipeline.store import StoreError
 
     try:
-        info = import_pack(_store(a.store), Path(a.pack))
-    except (PackError, OSError) as e:
+        info = import_pack(_store(a.store), Path(a.pack), require_signature=a.require_signature,
+                           max_bytes=a.max_bytes)
+    except (PackError, StoreError, OSError) as e:
         return _err(f"import refused, nothing imported: {e}")
-    print(f"imported {info['entries']} entries ({info['added']} new, {info['objects']} objects), all digests verified")
+    print(f"imported {info['entries']} entries ({info['added']} new, {info['objects']} objects), "
+          f"all digests verified{' and the signature checked' if info.get('signed') else ''}")
     return 0
 
 

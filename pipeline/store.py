@@ -10,7 +10,15 @@ Layout under the store root::
     locks/<key>.lease            leases that avoid duplicate work (correctness never needs them)
     quarantine/                  entries found bad, moved aside with the reason
     runs/<run>.json              run records (GC roots); sweeps/<sweep>/<job>.json job records
-    pins/<name>                  pinned keys (GC roots)
+    pins/<name>                  pinned keys (GC roots); <name> is a plain name (pipeline.safepath)
+    motorlab-store.json          the marker: {"format": "motorlab.store", "version": 1}
+
+The marker is written when the store is created (its first write into a missing or empty
+directory). ``gc``, ``verify --repair`` and ``import`` refuse a directory without it, so they can
+never act on a directory that is not a store (a git repository, a home directory). A store made
+by an older Motorlab has no marker; it is recognised by its layout (only the entries above at its
+top level, ``manifests/`` or ``objects/`` among them) and gets its marker on its first write.
+A non-empty directory that is neither is never written to.
 
 Commit protocol: write parts into ``tmp/<unique>/``, fsync each, move each into ``objects/`` by
 rename, write the manifest into the temp dir, fsync, then hard-link it to its final name (which
@@ -46,6 +54,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable
 
+from pipeline import safepath
 from pipeline.serialize import FormatError, Part, check_magic, decode
 
 log = logging.getLogger("motorlab.store")
@@ -56,6 +65,12 @@ NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 FORMATS = {"npz", "npy", "parquet", "json", "png", "svg", "mcap", "skops"}
 KINDS = {"dict", "dataframe", "ndarray"}
 MAX_MANIFEST = 16 << 20   # a manifest is small JSON; refuse to slurp anything bigger
+MAX_RECORD = 16 << 20     # run / sweep / pin records likewise
+MARKER = "motorlab-store.json"
+STORE_FORMAT = {"format": "motorlab.store", "version": 1}
+#: top-level entries of a store (a directory holding only these is a store of an older Motorlab)
+LAYOUT = {"objects", "manifests", "index", "verified", "tmp", "locks", "quarantine", "runs",
+          "sweeps", "pins", MARKER}
 
 
 class StoreError(RuntimeError):
@@ -196,6 +211,7 @@ class Store:
         self._verified_here: set[str] = set()
         self.host = socket.gethostname()
         self._writable: bool | None = None
+        self._why: str | None = None
 
     # -- paths -------------------------------------------------------------------------------
     def _obj(self, digest: str) -> Path:
@@ -207,6 +223,14 @@ class Store:
         if not HEX64.match(key):
             raise StoreError(f"{key!r} is not a store key (64 hex digits)")
         return self.root / "manifests" / key[:2] / f"{key}.json"
+
+    def manifest_path(self, key: str) -> Path:
+        """Where ``key``'s manifest lives (raises StoreError unless ``key`` is 64 hex digits)."""
+        return self._man(key)
+
+    def object_path(self, digest: str) -> Path:
+        """Where the object ``digest`` lives (raises CorruptEntry unless it is a sha256 digest)."""
+        return self._obj(digest)
 
     def _safe(self, path: Path, key: str = "?" * 64, stage: str = "?") -> Path:
         """Refuse paths that leave the store or pass through symlinks (checked per component)."""
@@ -275,15 +299,94 @@ class Store:
     @property
     def writable(self) -> bool:
         if self._writable is None:
+            kind = self.kind()
+            if kind in ("foreign", "not a directory", "newer"):
+                self._why = self.kind_message(kind)
+                log.error("%s; nothing will be written to it", self._why)
+                self._writable = False
+                return False
             try:
                 self.root.mkdir(parents=True, exist_ok=True)
                 probe = self._tmp_name("probe")
                 _write_file(probe, b"")
                 probe.unlink()
+                if kind != "store":
+                    self._write_marker()
                 self._writable = True
             except (OSError, CorruptEntry):
                 self._writable = False
         return self._writable
+
+    # -- what the root is --------------------------------------------------------------------
+    def kind(self) -> str:
+        """``store`` (marker present), ``legacy`` (an older store, recognised by its layout),
+        ``new`` (missing or empty), ``foreign`` (a non-empty directory that is not a store),
+        ``not a directory`` or ``newer`` (a marker of a format this version does not know)."""
+        try:
+            st = os.stat(self.root)
+        except FileNotFoundError:
+            return "new"
+        except OSError:
+            return "not a directory"
+        if not stat.S_ISDIR(st.st_mode):
+            return "not a directory"
+        try:
+            names = set(os.listdir(self.root))
+        except OSError:
+            return "foreign"
+        if MARKER in names:
+            try:
+                info = json.loads(_read_nofollow(self.root / MARKER, 4096)[0])
+            except (OSError, ValueError):
+                return "foreign"
+            if not isinstance(info, dict) or info.get("format") != STORE_FORMAT["format"]:
+                return "foreign"
+            return "store" if info.get("version") == STORE_FORMAT["version"] else "newer"
+        if not names:
+            return "new"
+        if names <= LAYOUT and names & {"manifests", "objects"} and all(
+                stat.S_ISDIR(os.lstat(self.root / n).st_mode) for n in names & {"manifests", "objects"}):
+            return "legacy"
+        return "foreign"
+
+    def kind_message(self, kind: str) -> str:
+        if kind == "not a directory":
+            return f"store {self.root} is not a directory"
+        if kind == "newer":
+            return f"store {self.root} has a format this Motorlab does not know ({MARKER})"
+        if kind == "new":
+            return f"store {self.root} does not exist (or is empty)"
+        return (f"{self.root} is not a Motorlab store (it has no {MARKER} marker and holds other "
+                "files); point --store / MOTORLAB_STORE at a store or at a new directory")
+
+    def require(self, verb: str, *, create: bool = False) -> None:
+        """Raise StoreError unless the root is a store ``verb`` may act on. A legacy store gets
+        its marker now (if writable); ``create``: a missing or empty directory becomes a store."""
+        kind = self.kind()
+        if kind == "store":
+            return
+        if kind == "legacy" or (kind == "new" and create):
+            if self.writable:
+                return
+            if kind == "legacy":
+                return            # a read-only old store: verify (without --repair) still reads it
+            raise StoreError(f"{verb}: store {self.root} is not writable")
+        raise StoreError(f"{verb}: {self.kind_message(kind)}")
+
+    def _write_marker(self) -> None:
+        path = self.root / MARKER
+        if not os.path.lexists(path):
+            self._atomic_write(path, json.dumps(STORE_FORMAT).encode())
+            _fsync_dir(self.root)
+
+    @property
+    def readonly_mode(self) -> str:
+        """``compute`` (misses computed uncached) or ``fail`` (MOTORLAB_READONLY)."""
+        return self._readonly_mode
+
+    @property
+    def why_not_writable(self) -> str:
+        return self._why or f"store {self.root} is read-only"
 
     # -- reading -----------------------------------------------------------------------------
     def manifest(self, key: str) -> dict[str, Any] | None:
@@ -341,6 +444,11 @@ class Store:
                 os.utime(path, follow_symlinks=False)
         except OSError:
             pass
+
+    @staticmethod
+    def check_manifest(key: str, m: Any) -> None:
+        """Raise CorruptEntry unless ``m`` is a well-formed manifest for ``key``."""
+        Store._check_manifest(key, m)
 
     @staticmethod
     def _check_manifest(key: str, m: Any) -> None:
@@ -500,7 +608,10 @@ class Store:
                 return
             log.warning("object %s in %s does not match its digest; replacing it", digest[:12], self.root)
         if st is not None and stat.S_ISDIR(st.st_mode):
-            raise CorruptEntry("?" * 64, f"objects/{digest[:2]}/{digest} is a directory")
+            log.warning("objects/%s/%s in %s is a directory; moving it to quarantine/", digest[:2], digest, self.root)
+            if self.quarantine_path(dst, "a directory at an object's path") is None:
+                raise CorruptEntry("?" * 64, f"objects/{digest[:2]}/{digest} is a directory "
+                                   "(run `motorlab verify --repair`)")
         os.replace(staged, dst)   # atomic; also replaces a truncated / flipped / symlinked object
         _fsync_dir(dst.parent)
         try:
@@ -512,7 +623,7 @@ class Store:
         """Atomically commit parts under ``key``; returns the manifest that is in the store."""
         stage = meta.get("stage", "?")
         if not self.writable:
-            raise StoreError(f"store {self.root} is read-only; stage {stage} was not cached")
+            raise StoreError(f"{self.why_not_writable}; stage {stage} was not cached")
         if kind not in KINDS:
             raise StoreError(f"unknown kind {kind!r}")
         tmp = None
@@ -587,6 +698,10 @@ class Store:
         except CorruptEntry as e:
             self.quarantine(key, f"replaced: {e.reason}")
             return None
+
+    def update_index(self, manifest: dict[str, Any]) -> None:
+        """Record ``manifest``'s key as the latest of its stage name (for ``plan`` reasons)."""
+        self._update_index(manifest)
 
     def _update_index(self, manifest: dict[str, Any]) -> None:
         stage = manifest.get("index_as") or manifest.get("stage")   # (the name is hashed for the file name)
@@ -731,17 +846,248 @@ class Store:
         return out
 
     def remove(self, key: str) -> bool:
-        """Delete ``key``'s manifest (for GC) — never through a symlinked directory."""
-        path = self._man(key)
-        link = self._first_link(path)
-        if link is not None and link != path:
-            log.warning("not removing %s: %s is a symlink", key[:12], link)
-            return False
+        """Delete ``key``'s manifest (for GC) — never through a symlink (safepath rules)."""
         try:
-            os.unlink(path)
-            return True
-        except FileNotFoundError:
+            return safepath.unlink_manifest(self.root, self._man(key))
+        except safepath.UnsafePath as e:
+            log.warning("not removing %s: %s", key[:12], e)
             return False
+
+    def remove_object(self, path: Path) -> bool:
+        """Delete an object file (for GC): only a regular file whose name is a valid digest at
+        its content address, reached through no symlink. Anything else is refused (logged)."""
+        try:
+            return safepath.unlink_object(self.root, Path(path))
+        except safepath.UnsafePath as e:
+            log.warning("%s", e)
+            return False
+
+    def manifest_mtime(self, key: str) -> float | None:
+        try:
+            return os.lstat(self._man(key)).st_mtime
+        except OSError:
+            return None
+
+    def objects(self) -> Iterable[tuple[Path, os.stat_result]]:
+        """(path, lstat) of every regular file at a valid object address. Never follows a
+        symlink; anything else under ``objects/`` is not listed (``anomalies`` reports it)."""
+        d = self.root / "objects"
+        try:
+            if not stat.S_ISDIR(os.lstat(d).st_mode):
+                log.warning("%s is not a directory (a symlink?); ignoring it", d)
+                return
+        except FileNotFoundError:
+            return
+        for sub in sorted(os.listdir(d)):
+            sd = d / sub
+            try:
+                if len(sub) != 2 or not stat.S_ISDIR(os.lstat(sd).st_mode):
+                    continue
+                names = sorted(os.listdir(sd))
+            except OSError:
+                continue
+            for n in names:
+                if not (HEX64.match(n) and n[:2] == sub):
+                    continue
+                try:
+                    st = os.lstat(sd / n)
+                except OSError:
+                    continue
+                if stat.S_ISREG(st.st_mode):
+                    yield sd / n, st
+
+    def anomalies(self) -> list[tuple[Path, str]]:
+        """Entries at object addresses that are not regular files (a directory, a symlink, a
+        FIFO): each makes its object unusable, so ``verify`` reports them and ``--repair``
+        moves them to ``quarantine/``. Also a symlinked ``objects/`` or ``objects/ab``."""
+        out: list[tuple[Path, str]] = []
+        d = self.root / "objects"
+        try:
+            st = os.lstat(d)
+        except FileNotFoundError:
+            return out
+        if not stat.S_ISDIR(st.st_mode):
+            return [(d, "objects/ is not a directory (a symlink?)")]
+        for sub in sorted(os.listdir(d)):
+            sd = d / sub
+            try:
+                sst = os.lstat(sd)
+            except OSError:
+                continue
+            if stat.S_ISLNK(sst.st_mode):
+                out.append((sd, f"objects/{sub} is a symlink"))
+                continue
+            if len(sub) != 2 or not stat.S_ISDIR(sst.st_mode):
+                continue
+            for n in sorted(os.listdir(sd)):
+                if not (HEX64.match(n) and n[:2] == sub):
+                    continue
+                try:
+                    nst = os.lstat(sd / n)
+                except OSError:
+                    continue
+                if stat.S_ISDIR(nst.st_mode):
+                    out.append((sd / n, "a directory at an object's path"))
+                elif stat.S_ISLNK(nst.st_mode):
+                    out.append((sd / n, "a symlink at an object's path"))
+                elif not stat.S_ISREG(nst.st_mode):
+                    out.append((sd / n, "not a regular file at an object's path"))
+        return out
+
+    def quarantine_path(self, path: Path, reason: str) -> Path | None:
+        """Move one entry below the root (a file, a directory or a symlink itself, never its
+        target) to ``quarantine/`` with the reason; None if that is not possible."""
+        if not self.writable:
+            return None
+        path = Path(path)
+        try:
+            rel = path.relative_to(self.root)
+            parent = safepath.no_links(self.root, path.parent, "quarantine")
+        except (ValueError, safepath.UnsafePath) as e:
+            log.error("not quarantining %s: %s", path, e)
+            return None
+        dst_dir = self.root / "quarantine" / f"{rel.name}.{int(time.time())}.{uuid.uuid4().hex[:6]}"
+        try:
+            self._mkdirs(dst_dir)
+            _write_file(dst_dir / "reason.txt", (f"{rel}: {reason}\n").encode())
+            os.rename(path, dst_dir / rel.name)
+            _fsync_dir(parent)
+        except (OSError, CorruptEntry) as e:
+            log.error("could not quarantine %s: %s", rel, e)
+            return None
+        log.warning("quarantined %s: %s", rel, reason)
+        return dst_dir
+
+    # -- pins and records ----------------------------------------------------------------------
+    def write_pin(self, name: str, keys: list[str]) -> Path:
+        """Write ``pins/<name>`` (a plain name, see safepath) atomically, never through a symlink."""
+        safepath.check_name(name, "pin name")
+        bad = [k for k in keys if not HEX64.match(k)]
+        if bad:
+            raise StoreError(f"pin {name}: {bad[0]!r} is not a store key")
+        if not self.writable:
+            raise StoreError(f"pin {name}: {self.why_not_writable}; nothing was pinned")
+        path = self.root / "pins" / name
+        try:
+            safepath.no_links(self.root, path, "pin")
+            self._atomic_write(path, ("\n".join(keys) + "\n").encode())
+        except safepath.UnsafePath as e:
+            raise StoreError(str(e)) from None
+        except CorruptEntry as e:
+            raise StoreError(f"pin {name}: {e.reason}") from None
+        except OSError as e:
+            raise StoreError(f"pin {name}: cannot write {path}: {e.strerror or e}") from None
+        return path
+
+    def pins(self) -> dict[str, list[str]]:
+        """{pin name: keys}. Raises StoreError naming the file for anything that is not a pin
+        (not UTF-8, not keys, a symlink): GC must not guess what a broken pin protected. Pins
+        in subdirectories (written by older versions, ``pin a/b``) are read too."""
+        out: dict[str, list[str]] = {}
+        d = self.root / "pins"
+        try:
+            st = os.lstat(d)
+        except FileNotFoundError:
+            return out
+        if not stat.S_ISDIR(st.st_mode):
+            raise StoreError(f"{d} is not a directory (a symlink?); fix or remove it")
+        for dirpath, dirnames, filenames in os.walk(d, followlinks=False):
+            for n in sorted(dirnames + filenames):
+                p = Path(dirpath) / n
+                rel = p.relative_to(self.root)
+                if os.path.islink(p):
+                    raise StoreError(f"{rel} in {self.root} is a symlink, not a pin; remove it")
+                if n in dirnames:
+                    continue
+                try:
+                    text = _read_nofollow(p, MAX_RECORD + 1)[0].decode("utf-8")
+                except UnicodeDecodeError:
+                    raise StoreError(f"{rel} in {self.root} is not a pin (not UTF-8 text); fix or remove it") from None
+                except _NotRegular:
+                    raise StoreError(f"{rel} in {self.root} is not a regular file; remove it") from None
+                except OSError as e:
+                    raise StoreError(f"cannot read {rel} in {self.root}: {e.strerror or e}") from None
+                keys = text.split()
+                bad = [k for k in keys if not HEX64.match(k)]
+                if bad:
+                    raise StoreError(f"{rel} in {self.root} is not a pin ({bad[0][:40]!r} is not a store key)")
+                out[str(p.relative_to(d))] = keys
+        return out
+
+    def records(self, sub: str) -> Iterable[tuple[Path, float, dict[str, Any]]]:
+        """(path, mtime, record) of the JSON records under ``runs/`` or ``sweeps/`` (symlinks
+        not followed; unreadable records skipped with a warning)."""
+        d = self.root / sub
+        try:
+            if not stat.S_ISDIR(os.lstat(d).st_mode):
+                return
+        except FileNotFoundError:
+            return
+        for dirpath, dirnames, filenames in os.walk(d, followlinks=False):
+            for n in sorted(filenames):
+                if not n.endswith(".json"):
+                    continue
+                p = Path(dirpath) / n
+                try:
+                    raw, st = _read_nofollow(p, MAX_RECORD)
+                    rec = json.loads(raw)
+                except (OSError, ValueError) as e:
+                    log.warning("skipping unreadable record %s: %s", p.relative_to(self.root), e)
+                    continue
+                if isinstance(rec, dict):
+                    yield p, st.st_mtime, rec
+
+    # -- staging (import) ------------------------------------------------------------------------
+    def stage_dir(self, label: str) -> Path:
+        """A fresh directory in tmp/ (cleaned by clean_tmp once its writer is dead)."""
+        d = self._tmp_name(label)
+        d.mkdir()
+        return d
+
+    def place_object(self, digest: str, staged: Path) -> None:
+        """Move a staged, fsynced file to its object address (see ``commit``)."""
+        self._place_object(digest, staged)
+
+    def link_manifest(self, key: str, staged: Path) -> bool:
+        """Commit a staged manifest under ``key``: True if added, False if one is there already."""
+        final = self._man(key)
+        self._mkdirs(final.parent)
+        self._safe(final, key)
+        try:
+            os.link(staged, final)
+        except FileExistsError:
+            return False
+        except OSError as e:
+            if e.errno in (errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP, errno.EXDEV, errno.EMLINK):
+                if os.path.lexists(final):
+                    return False
+                os.replace(staged, final)
+            else:
+                raise
+        _fsync_dir(final.parent)
+        return True
+
+    def read_manifest_bytes(self, key: str) -> bytes:
+        """The bytes of ``key``'s manifest (checked as ``manifest`` checks it)."""
+        if self.manifest(key) is None:
+            raise KeyError(key)
+        return _read_nofollow(self._safe(self._man(key), key), MAX_MANIFEST)[0]
+
+    def open_object(self, digest: str):
+        """A binary file object of the object ``digest`` (regular file, no symlink followed)."""
+        path = self._safe(self._obj(digest))
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0))
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            os.close(fd)
+            raise CorruptEntry("?" * 64, f"object {digest[:12]} is not a regular file")
+        return os.fdopen(fd, "rb")
+
+    def has_object(self, digest: str, size: int | None = None) -> bool:
+        try:
+            st = os.lstat(self._safe(self._obj(digest)))
+        except (OSError, CorruptEntry):
+            return False
+        return stat.S_ISREG(st.st_mode) and (size is None or st.st_size == size)
 
     def write_record(self, relpath: str, record: dict[str, Any]) -> Path | None:
         """Write a small JSON record (run or sweep job) atomically; never raises."""
