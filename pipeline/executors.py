@@ -5,12 +5,21 @@ as Ray tasks (a local Ray instance, or a cluster with ``address``). Workers get 
 config and instantiate it themselves, so nothing unpicklable crosses a process boundary; the
 parent commits each chunk to the store as it completes, so a crash loses at most the chunks in
 flight.
+
+No orphans: every local worker watches its parent and exits when the parent dies, however it
+dies (SIGKILL included) — on Linux through ``prctl(PR_SET_PDEATHSIG)``, everywhere through a
+watchdog thread that polls ``getppid()`` (the fallback elsewhere). When
+the parent stops iterating (an exception, KeyboardInterrupt) it terminates its workers itself.
 """
 from __future__ import annotations
 
 import concurrent.futures as cf
 import multiprocessing as mp
 import os
+import signal
+import sys
+import threading
+import time
 from typing import Any, Callable, Iterator
 
 import numpy as np
@@ -32,6 +41,41 @@ def run_chunk(run: str, params: dict[str, Any], fixed: dict[str, Any], shard_kw:
     return out
 
 
+PR_SET_PDEATHSIG = 1
+WATCH_S = 0.5   # how often the watchdog looks at the parent
+
+
+def _set_pdeathsig(sig: int = signal.SIGKILL) -> bool:
+    """Ask Linux to send ``sig`` to this process when its parent thread exits."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(PR_SET_PDEATHSIG, int(sig), 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def watch_parent(parent_pid: int) -> None:
+    """Exit this process as soon as ``parent_pid`` is no longer its parent (the parent died and
+    the process was re-parented). Call first thing in a worker process."""
+    # PDEATHSIG fires when the *thread* that forked us exits; the pool's workers are started by
+    # the parent's main thread (ProcessPoolExecutor.submit), which outlives the pool.
+    _set_pdeathsig(signal.SIGKILL)
+    if os.getppid() != parent_pid:       # the parent died before prctl took effect
+        os._exit(1)
+
+    def watchdog() -> None:
+        while True:
+            time.sleep(WATCH_S)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=watchdog, name="motorlab-parent-watch", daemon=True).start()
+
+
 class LocalExecutor:
     def __init__(self, workers: int = 2):
         self.workers = max(1, int(workers))
@@ -42,15 +86,35 @@ class LocalExecutor:
                 yield i, fn(*args)
             return
         ctx = mp.get_context("spawn")
-        with cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx) as pool:
+        pool = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
+                                      initializer=watch_parent, initargs=(os.getpid(),))
+        try:
             futs = {pool.submit(fn, *args): i for i, args in jobs}
-            try:
-                for f in cf.as_completed(futs):
-                    yield futs[f], f.result()
-            except BaseException:
-                for f in futs:
-                    f.cancel()
-                raise
+            for f in cf.as_completed(futs):
+                yield futs[f], f.result()
+        except BaseException:
+            _terminate(pool)
+            raise
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _terminate(pool: cf.ProcessPoolExecutor) -> None:
+    """Stop a pool's workers now (their chunks are lost; nothing of theirs was committed)."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        try:
+            p.terminate()
+        except (OSError, ValueError, AttributeError):
+            pass
+    for p in procs:
+        try:
+            p.join(5)
+            if p.is_alive():
+                p.kill()
+        except (OSError, ValueError, AttributeError, AssertionError):
+            pass
 
 
 class RayExecutor:

@@ -266,6 +266,8 @@ def _receive(store: Store, path: Path, staging: Path, limit: int, require_signat
             # headers (512 B each, and a long-name header at most) and the end-of-archive padding
             capped.cap = capped.n + total + 2048 * (len(listed) + 2) + (1 << 20)
             seen: set[str] = set()
+            referenced: set[str] = set()
+            n_manifests = sum(1 for n in listed if n.startswith("manifests/"))
             for m in it:
                 if m.name == "PACK.sig" and not seen and not signed:
                     sig = _read_member(tar, m, 4096)
@@ -305,9 +307,12 @@ def _receive(store: Store, path: Path, staging: Path, limit: int, require_signat
                     except (ValueError, CorruptEntry) as e:
                         raise PackError(f"manifest {key[:12]} in the pack is invalid: {e}") from None
                     manifests[key] = (man, data)
+                    referenced.update(o["digest"] for o in man["outputs"])
                 else:
                     if meta["sha256"] != base:
                         raise PackError(f"object {m.name} does not match its content address")
+                    if len(manifests) == n_manifests and base not in referenced:
+                        raise PackError(f"pack object {base[:12]} is not referenced by any manifest in the pack")
                     dst = None if store.has_object(base, m.size) else staging / base
                     if _stream_to(tar, m, dst) != base:
                         raise PackError(f"object {m.name} does not match its content address")
@@ -320,10 +325,8 @@ def _receive(store: Store, path: Path, staging: Path, limit: int, require_signat
             if isinstance(e, PackError):
                 raise
             raise PackError(f"pack {path} is unreadable or truncated ({type(e).__name__}: {e})") from None
-    referenced: set[str] = set()
     for key, (man, _data) in manifests.items():
         for o in man["outputs"]:
-            referenced.add(o["digest"])
             if o["digest"] in objects:
                 if objects[o["digest"]][0] != o["size"]:
                     raise PackError(f"object {o['digest'][:12]} has the wrong size for manifest {key[:12]}")

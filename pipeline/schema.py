@@ -43,6 +43,15 @@ def _check_root(cfg: dict[str, Any]) -> None:
         raise ConfigError(f"seed: expected a non-negative integer, got {seed!r}")
     if not isinstance(cfg.get("cache_salt", ""), str):
         raise ConfigError(f"cache_salt: expected a string, got {cfg.get('cache_salt')!r}")
+    # -- issue 15 hook: `name` becomes file names (report/<name>.csv, the sweep table) --------
+    if cfg.get("name") is not None:
+        from pipeline.safepath import UnsafePath, check_name
+
+        try:
+            check_name(str(cfg["name"]), "name")
+        except UnsafePath as e:
+            raise ConfigError(str(e)) from None
+    # -- end of issue 15 hook ------------------------------------------------------------------
     st = cfg.get("store")
     if st is not None and not isinstance(st, str):
         raise ConfigError(f"store: expected a path string or null, got {st!r}")

@@ -10,6 +10,7 @@ Layout under the store root::
     locks/<key>.lease            leases that avoid duplicate work (correctness never needs them)
     quarantine/                  entries found bad, moved aside with the reason
     runs/<run>.json              run records (GC roots); sweeps/<sweep>/<job>.json job records
+    validated/<digest>           stamps of config subtrees already checked (pipeline.app)
     pins/<name>                  pinned keys (GC roots); <name> is a plain name (pipeline.safepath)
     motorlab-store.json          the marker: {"format": "motorlab.store", "version": 1}
 
@@ -70,7 +71,7 @@ MARKER = "motorlab-store.json"
 STORE_FORMAT = {"format": "motorlab.store", "version": 1}
 #: top-level entries of a store (a directory holding only these is a store of an older Motorlab)
 LAYOUT = {"objects", "manifests", "index", "verified", "tmp", "locks", "quarantine", "runs",
-          "sweeps", "pins", MARKER}
+          "sweeps", "pins", "validated", MARKER}
 
 
 class StoreError(RuntimeError):
@@ -1000,7 +1001,10 @@ class Store:
                 if n in dirnames:
                     continue
                 try:
-                    text = _read_nofollow(p, MAX_RECORD + 1)[0].decode("utf-8")
+                    raw = _read_nofollow(p, MAX_RECORD + 1)[0]
+                    if len(raw) > MAX_RECORD:
+                        raise StoreError(f"{rel} in {self.root} is over {MAX_RECORD} bytes: not a pin; remove it")
+                    text = raw.decode("utf-8")
                 except UnicodeDecodeError:
                     raise StoreError(f"{rel} in {self.root} is not a pin (not UTF-8 text); fix or remove it") from None
                 except _NotRegular:

@@ -11,6 +11,9 @@ MODE
                         and waits for DIR/release: a window in which a test runs `motorlab gc`.
   enospc[:STAGE]        writes of objects into the store's tmp/ fail with ENOSPC (disk full),
                         optionally only while STAGE is being committed.
+  enospc-after:BYTES    the disk under $MOTORLAB_STORE fills up after BYTES bytes: every
+                        os.write to a file opened under the store past that budget fails with
+                        ENOSPC (what `import` sees on a full disk; independent of how it writes).
 """
 from __future__ import annotations
 
@@ -135,6 +138,34 @@ elif mode.startswith("enospc"):
 
     st.Store.commit = commit
     st._write_file = write_file
+elif mode.startswith("enospc-after:"):
+    budget = [int(mode.split(":", 1)[1])]
+    store_fds: set[int] = set()
+    real_open, real_write, real_close = os.open, os.write, os.close
+
+    def o_open(path, flags, *a, **k):
+        fd = real_open(path, flags, *a, **k)
+        if flags & (os.O_WRONLY | os.O_RDWR) and _under(path):
+            store_fds.add(fd)
+        return fd
+
+    def o_write(fd, data):
+        if fd in store_fds:
+            n = len(data)
+            if n > budget[0]:
+                if budget[0] > 0:          # a partial write fills the disk, then ENOSPC
+                    k = real_write(fd, bytes(memoryview(data)[: budget[0]]))
+                    budget[0] -= k
+                    return k
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+            budget[0] -= n
+        return real_write(fd, data)
+
+    def o_close(fd):
+        store_fds.discard(fd)
+        return real_close(fd)
+
+    os.open, os.write, os.close = o_open, o_write, o_close
 else:
     sys.exit(f"unknown mode {mode!r}")
 
