@@ -17,8 +17,8 @@ Layout under the store root::
 The marker is written when the store is created (its first write into a missing or empty
 directory). ``gc``, ``verify --repair`` and ``import`` refuse a directory without it, so they can
 never act on a directory that is not a store (a git repository, a home directory). A store made
-by an older Motorlab has no marker; it is recognised by its layout (only the entries above at its
-top level, ``manifests/`` or ``objects/`` among them) and gets its marker on its first write.
+by an older Motorlab has no marker; it is recognised by its layout (nothing at its top level but
+directories named as above) and gets its marker on its first write.
 A non-empty directory that is neither is never written to.
 
 Commit protocol: write parts into ``tmp/<unique>/``, fsync each, move each into ``objects/`` by
@@ -345,9 +345,8 @@ class Store:
             return "store" if info.get("version") == STORE_FORMAT["version"] else "newer"
         if not names:
             return "new"
-        if names <= LAYOUT and names & {"manifests", "objects"} and all(
-                stat.S_ISDIR(os.lstat(self.root / n).st_mode) for n in names & {"manifests", "objects"}):
-            return "legacy"
+        if names <= LAYOUT and all(stat.S_ISDIR(os.lstat(self.root / n).st_mode) for n in names):
+            return "legacy"   # only a store's own directories (also: a store whose marker write failed)
         return "foreign"
 
     def kind_message(self, kind: str) -> str:

@@ -113,7 +113,7 @@ elif mode == "erofs":
 
         setattr(os, name, wrap2)
 
-elif mode.startswith("enospc"):
+elif mode == "enospc" or mode.startswith("enospc:"):
     from pipeline import store as st
 
     stage = mode.partition(":")[2] or None
