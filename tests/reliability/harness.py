@@ -255,3 +255,82 @@ def writers(store_root: Path, n: int, rounds: int, *, locks: bool, gate: Path) -
     assert not leftovers, leftovers
     return {"writers": n, "rounds": rounds, "locks": locks, "executions": executed,
             "entries": len(list(s.keys()))}
+
+
+# -- orphan-free termination ------------------------------------------------------------------------
+def _proc_stat(pid: int) -> tuple[str, int] | None:
+    """(state, ppid) of a process, or None if it is gone."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            rest = f.read().rsplit(")", 1)[1].split()
+        return rest[0], int(rest[1])
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+def descendants(pid: int) -> set[int]:
+    """Every live descendant of ``pid`` (from /proc)."""
+    children: dict[int, list[int]] = {}
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            st = _proc_stat(int(d))
+            if st is not None:
+                children.setdefault(st[1], []).append(int(d))
+    out: set[int] = set()
+    todo = [pid]
+    while todo:
+        for c in children.get(todo.pop(), []):
+            if c not in out:
+                out.add(c)
+                todo.append(c)
+    return out
+
+
+def alive(pid: int) -> bool:
+    st = _proc_stat(pid)
+    return st is not None and st[0] not in ("Z", "X")
+
+
+def run_and_kill(args: list[str], env: dict[str, str], cwd: Path, *, sig: int = signal.SIGKILL,
+                 min_workers: int = 2, delay: float = 0.0, grace: float = 10.0) -> dict:
+    """Start ``python -m pipeline *args``, wait until it has ``min_workers`` descendants, wait
+    ``delay`` more seconds, send ``sig`` to it (the parent only), and count how many of the
+    processes it had started are still alive ``grace`` seconds later (they are then killed so a
+    failing check leaves nothing behind). Returns {"workers", "leftover", "seconds_to_clean"}."""
+    p = subprocess.Popen([sys.executable, "-m", "pipeline", *args], cwd=cwd, env=env,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    seen: set[int] = set()
+    t0 = time.time()
+    try:
+        while time.time() - t0 < 120 and p.poll() is None:
+            seen |= descendants(p.pid)
+            if len([q for q in seen if alive(q)]) >= min_workers:
+                break
+            time.sleep(0.05)
+        end = time.time() + delay
+        while time.time() < end and p.poll() is None:
+            seen |= descendants(p.pid)
+            time.sleep(0.05)
+        seen |= descendants(p.pid)
+        finished_first = p.poll() is not None
+        if not finished_first:
+            os.kill(p.pid, sig)
+        p.wait(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+        p.stderr.close()
+    t_kill = time.time()
+    left = [q for q in seen if alive(q)]
+    while left and time.time() - t_kill < grace:
+        time.sleep(0.1)
+        left = [q for q in seen if alive(q)]
+    cleaned = time.time() - t_kill
+    for q in left:              # leave nothing behind, whatever the verdict
+        try:
+            os.kill(q, signal.SIGKILL)
+        except OSError:
+            pass
+    return {"workers": len(seen), "leftover": len(left), "seconds_to_clean": round(cleaned, 2),
+            "finished_before_signal": finished_first, "returncode": p.returncode}
