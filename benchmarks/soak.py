@@ -2,11 +2,14 @@
 
     python benchmarks/soak.py                      # 200 kills, 16 writers x 20 rounds, corruption, payloads
     python benchmarks/soak.py --kills 50 --rounds 5 --writers 8     # shorter
+    python benchmarks/soak.py --only orphans --run-kills 20         # just the orphan soak
     python benchmarks/soak.py --json out.json
 
 Prints the counts the reliability issue asks for and exits non-zero if any promise broke:
 kills survived, partial reads seen (must be 0), corrupt entries detected / planted, payloads
-executed (must be 0), writers x rounds (one entry per key, identical bytes for every reader).
+executed (must be 0), writers x rounds (one entry per key, identical bytes for every reader),
+and real `motorlab run`s with a sharded stage killed (SIGKILL / SIGINT, random moments) with the
+worker processes they leave alive counted (must be 0).
 """
 from __future__ import annotations
 
@@ -23,7 +26,7 @@ sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
 
-from tests.reliability.harness import kill_loop, writers  # noqa: E402
+from tests.reliability.harness import kill_loop, run_and_kill, writers  # noqa: E402
 
 
 def soak_kills(tmp: Path, kills: int, seed: int) -> dict:
@@ -99,12 +102,43 @@ def soak_payloads(tmp: Path) -> dict:
     return {"planted": planted, "refused": refused, "executed": executed}
 
 
+def soak_orphans(tmp: Path, kills: int, seed: int) -> dict:
+    """Kill real sharded runs at random moments (SIGKILL, every third one SIGINT); count leftovers."""
+    import os
+    import random
+    import signal
+
+    from tests.helpers import env_for
+
+    rnd = random.Random(seed)
+    cwd = tmp / "orphans-cwd"
+    cwd.mkdir()
+    env = env_for(tmp / "orphans-store")
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    args = ["run", "experiment=toy", "scale.n_train=40000", "scale.chunk=5000", "executor.workers=2",
+            "cache_salt=orphans"]
+    out = {"kills": 0, "sigint": 0, "leftover": 0, "finished_first": 0, "max_seconds_to_clean": 0.0}
+    for i in range(kills):
+        sig = signal.SIGINT if i % 3 == 2 else signal.SIGKILL
+        r = run_and_kill(args + [f"seed={i}"], env, cwd, sig=sig, delay=rnd.uniform(0.0, 2.0))
+        if r["finished_before_signal"]:
+            out["finished_first"] += 1
+            continue
+        out["kills"] += 1
+        out["sigint"] += sig == signal.SIGINT
+        out["leftover"] += r["leftover"]
+        out["max_seconds_to_clean"] = max(out["max_seconds_to_clean"], r["seconds_to_clean"])
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--kills", type=int, default=200)
     ap.add_argument("--writers", type=int, default=16)
     ap.add_argument("--rounds", type=int, default=20)
     ap.add_argument("--corrupt-repeats", type=int, default=10)
+    ap.add_argument("--run-kills", type=int, default=20, help="real runs killed for the orphan count")
+    ap.add_argument("--only", choices=["kills", "writers", "corruption", "payloads", "orphans"])
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json")
     a = ap.parse_args(argv)
@@ -114,11 +148,22 @@ def main(argv=None) -> int:
         for name, fn in [("kills", lambda: soak_kills(tmp, a.kills, a.seed)),
                          ("writers", lambda: soak_writers(tmp, a.writers, a.rounds)),
                          ("corruption", lambda: soak_corruption(tmp, a.corrupt_repeats)),
-                         ("payloads", lambda: soak_payloads(tmp))]:
+                         ("payloads", lambda: soak_payloads(tmp)),
+                         ("orphans", lambda: soak_orphans(tmp, a.run_kills, a.seed))]:
+            if a.only and name != a.only:
+                continue
             t0 = time.perf_counter()
             res[name] = fn()
             res[name]["seconds"] = round(time.perf_counter() - t0, 1)
             print(f"{name}: {json.dumps(res[name])}", flush=True)
+    if a.json:
+        Path(a.json).write_text(json.dumps(res, indent=1))
+    o = res.get("orphans")
+    if o is not None:
+        print(f"\nruns killed: {o['kills']} ({o['sigint']} by SIGINT); worker processes left alive: "
+              f"{o['leftover']} (must be 0); slowest cleanup {o['max_seconds_to_clean']} s")
+    if a.only:
+        return 0 if (o is None or o["leftover"] == 0) else 1
     k, c, p = res["kills"], res["corruption"], res["payloads"]
     w = res["writers"]["no_locks"]
     print(f"\nkills survived: {k['kills']} (phases {k['phases']}); partial reads seen: {k['partial_reads']}; "
@@ -132,7 +177,8 @@ def main(argv=None) -> int:
     if a.json:
         Path(a.json).write_text(json.dumps(res, indent=1))
     ok = (k["partial_reads"] == 0 and p["executed"] == 0 and p["refused"] == p["planted"]
-          and c["detected_by_verify"] == c["planted"] and c["recomputed_ok"] == c["detected_on_use"])
+          and c["detected_by_verify"] == c["planted"] and c["recomputed_ok"] == c["detected_on_use"]
+          and o["leftover"] == 0)
     return 0 if ok else 1
 
 
