@@ -126,3 +126,44 @@ def output_file(dest: str | os.PathLike, what: str = "output file") -> Path:
     if not p.parent.is_dir():
         raise UnsafePath(f"{what}: directory {p.parent} does not exist")
     return p
+
+
+def check_creatable_dir(path: str | os.PathLike, what: str = "directory") -> Path:
+    """``path`` if it is a directory or can be created as one (its nearest existing ancestor is
+    a writable directory); else raise naming the path and why. For ``hydra.run.dir`` before a
+    run starts (hook for pipeline/cli.py's pre-validation)."""
+    p = Path(path).absolute()
+    cur = p
+    while not os.path.lexists(cur):
+        cur = cur.parent
+    if not cur.is_dir():
+        raise UnsafePath(f"{what}: {path} cannot be created ({cur} is not a directory)")
+    if cur == p:
+        if not os.access(p, os.W_OK | os.X_OK):
+            raise UnsafePath(f"{what}: {path} is not writable")
+        return p
+    if not os.access(cur, os.W_OK | os.X_OK):
+        raise UnsafePath(f"{what}: {path} cannot be created ({cur} is not writable)")
+    probe = cur / f".motorlab-probe-{os.getpid()}"    # root passes access(); the kernel decides
+    try:
+        os.mkdir(probe)
+        os.rmdir(probe)
+    except OSError as e:
+        raise UnsafePath(f"{what}: {path} cannot be created in {cur} ({e.strerror})") from None
+    return p
+
+
+def first_non_utf8(files: "list[Path] | os.PathLike | str", suffix: str = ".yaml") -> Path | None:
+    """The first file (of a list, or below a directory, ending in ``suffix``) that is not UTF-8
+    text — to name the culprit when composing a config fails with UnicodeDecodeError (hook for
+    pipeline/cli.py)."""
+    paths = sorted(Path(files).rglob(f"*{suffix}")) if not isinstance(files, list) else files
+    for f in paths:
+        try:
+            with open(f, "rb") as fh:
+                fh.read(1 << 20).decode("utf-8")
+        except UnicodeDecodeError:
+            return Path(f)
+        except OSError:
+            continue
+    return None

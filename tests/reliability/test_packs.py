@@ -148,7 +148,7 @@ def test_import_limit_is_configurable(pack, tmp_path):
 
 @pytest.mark.parametrize("what", ["manifest", "pin", "record"])
 def test_oversized_store_files_are_refused_unread(primed, what):
-    """Bounded reads of the store's own files: a (sparse) 2 GB manifest, pin or run record is
+    """Bounded reads of the store's own files: a (sparse) 512 MB manifest, pin or run record is
     refused or skipped without being read into memory (peak RSS within 100 MB of the same
     command on the store without it)."""
     ws = primed
@@ -171,7 +171,7 @@ def test_oversized_store_files_are_refused_unread(primed, what):
     _, base = run()
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "wb") as f:
-        f.truncate(2 << 30)
+        f.truncate(1 << 29)
     p, rss = run()
     assert rss < base + 100, (rss, base)
     if what == "manifest":
