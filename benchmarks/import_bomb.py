@@ -1,6 +1,6 @@
 """Peak memory of `motorlab import` on a decompression bomb (issue 15, "bounded import").
 
-    python benchmarks/import_bomb.py                    # 1.5 GB member of zeros, every variant
+    python benchmarks/import_bomb.py                    # 1.5 GiB member of zeros, every variant
     python benchmarks/import_bomb.py --gb 0.5 --json out.json
     python benchmarks/import_bomb.py --root /path/to/another/checkout   # measure other code
 
