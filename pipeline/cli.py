@@ -57,9 +57,13 @@ def _user_error_types() -> tuple[type, ...]:
     from omegaconf.errors import OmegaConfBaseException
 
     from pipeline.graph import GraphError
+    from pipeline.pack import PackError
+    from pipeline.safepath import UnsafePath
     from pipeline.schema import ConfigError
+    from pipeline.store import StoreError
 
-    return (UsageError, ConfigError, GraphError, HydraException, OmegaConfBaseException)
+    return (UsageError, ConfigError, GraphError, HydraException, OmegaConfBaseException,
+            UnsafePath, StoreError, PackError)
 
 
 def _message(e: BaseException) -> str:
@@ -569,15 +573,20 @@ def _pin_args(p: argparse.ArgumentParser) -> None:
 
 def cmd_pin(a: argparse.Namespace) -> int:
     _setup_logging(_level(a))
+    from pipeline.safepath import UnsafePath, check_name
+    from pipeline.store import StoreError
+
     try:
+        check_name(a.name, "pin name")
         jobs = build_jobs(a)
+        graph, engine, targets = jobs[0][1]
+        keys = [engine.key(n) for n in graph.needed(targets)]
+        engine.store.require("pin", create=True)
+        engine.store.write_pin(a.name, keys)
+    except (UnsafePath, StoreError) as e:
+        return _err(str(e))
     except Exception as e:
         return fail(e)
-    graph, engine, targets = jobs[0][1]
-    keys = [engine.key(n) for n in graph.needed(targets)]
-    p = engine.store.root / "pins" / a.name
-    p.parent.mkdir(parents=True, exist_ok=True)
-    p.write_text("\n".join(keys) + "\n")
     print(f"pinned {len(keys)} keys as {a.name}")
     return OK
 
@@ -587,6 +596,8 @@ register(Verb("pin", "pin the keys of a run (GC roots: kept by gc)", _pin_args, 
 
 def _export_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--to", required=True, metavar="FILE", help="pack file to write (.tar.gz)")
+    p.add_argument("--sign", action="store_true",
+                   help="add an HMAC-SHA256 signature with the key in $MOTORLAB_PACK_KEY")
     _verbosity(p)
     _overrides_args(p)
 
@@ -594,11 +605,14 @@ def _export_args(p: argparse.ArgumentParser) -> None:
 def cmd_export(a: argparse.Namespace) -> int:
     from pipeline import canonical
     from pipeline.app import to_plain  # noqa: F401
-    from pipeline.pack import export
+    from pipeline.pack import export, pack_key
+    from pipeline.safepath import output_file
 
     _setup_logging(_level(a))
     try:
         _require_overrides(a, "export")
+        dest = output_file(a.to, "export --to")
+        key = pack_key("export --sign") if a.sign else None
         keys: list[str] = []
         missing: list[str] = []
         for _, (graph, engine, targets) in build_jobs(a):
@@ -613,10 +627,11 @@ def cmd_export(a: argparse.Namespace) -> int:
                                        "name": graph_name(engine), "v": 1})
                 if rk not in keys:
                     keys.append(rk)
-        info = export(engine.store, keys, Path(a.to))
+        info = export(engine.store, keys, dest, key=key)
     except Exception as e:
         return fail(e)
     print(f"exported {info['entries']} entries ({info['files']} files, {info['bytes'] / 1e6:.1f} MB) to {a.to}"
+          + (" (signed)" if a.sign else "")
           + (f"; {len(missing)} stage(s) not in the store: {', '.join(missing)}" if missing else ""))
     return OK
 
@@ -632,10 +647,14 @@ register(Verb("export", "pack the store entries a run or (-m) a whole sweep need
 
 # -- verify / gc / show / import (store handling) -----------------------------------------------------
 def _store(path: str | None):
+    """The store named by --store or MOTORLAB_STORE; StoreError if that path is not a directory."""
     from pipeline.paths import default_store
-    from pipeline.store import Store
+    from pipeline.store import Store, StoreError
 
-    return Store(Path(path) if path else default_store())
+    p = Path(path) if path else default_store()
+    if os.path.lexists(p) and not p.is_dir():
+        raise StoreError(f"store {p} is not a directory (check --store / MOTORLAB_STORE)")
+    return Store(p)
 
 
 def _store_arg(p: argparse.ArgumentParser) -> None:
@@ -650,9 +669,17 @@ def _verify_args(p: argparse.ArgumentParser) -> None:
 
 def cmd_verify(a: argparse.Namespace) -> int:
     _setup_logging(_level(a))
-    from pipeline.store import CorruptEntry
+    from pipeline.store import CorruptEntry, StoreError
 
-    store = _store(a.store)
+    try:
+        store = _store(a.store)
+        kind = store.kind()
+        if kind != "store" and kind != "legacy":
+            raise StoreError(store.kind_message(kind))
+        if a.repair:
+            store.require("verify --repair")
+    except StoreError as e:
+        return _err(str(e))
     bad = 0
     n = 0
     for key in list(store.keys()):
@@ -669,8 +696,13 @@ def cmd_verify(a: argparse.Namespace) -> int:
             print(f"BAD {key} stage=?: {type(e).__name__}: {e}")
             if a.repair:
                 store.quarantine(key, str(e))
+    for path, reason in store.anomalies():   # e.g. a directory at an object's path
+        bad += 1
+        print(f"BAD {path.relative_to(store.root)}: {reason}")
+        if a.repair:
+            store.quarantine_path(path, reason)
     tmp = store.root / "tmp"
-    left = list(tmp.iterdir()) if tmp.is_dir() else []
+    left = list(tmp.iterdir()) if tmp.is_dir() and not tmp.is_symlink() else []
     print(f"checked {n} entries in {store.root}: {bad} bad{' (quarantined)' if a.repair and bad else ''}; "
           f"{len(left)} temp leftover(s)")
     return 1 if bad and not a.repair else 0
@@ -689,33 +721,17 @@ def _gc_args(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_gc(a: argparse.Namespace) -> int:
-    import time
+    _setup_logging(_level(a))
+    from pipeline.gc import collect
+    from pipeline.store import StoreError
 
-    from pipeline.gc import _manifest_mtime, collect, reachable
-
-    store = _store(a.store)
-    live = reachable(store, a.keep_days)
-    dead, objs = collect(store, live)
-    size = sum(f.stat().st_size for f in objs)
+    try:
+        r = collect(_store(a.store), a.keep_days, a.yes)
+    except StoreError as e:
+        return _err(f"gc refused, nothing deleted: {e}")
     verb = "removed" if a.yes else "would remove"
-    if a.yes:
-        now = time.time()
-        for k in dead:
-            try:  # something may have used it since marking: recent entries stay
-                if now - _manifest_mtime(store, k) < 3600:
-                    continue
-            except OSError:
-                continue
-            store.remove(k)
-        for f in objs:
-            try:
-                if time.time() - f.lstat().st_mtime < 3600:
-                    continue
-            except OSError:
-                continue
-            f.unlink(missing_ok=True)
-    print(f"{verb} {len(dead)} unreachable entr{'y' if len(dead) == 1 else 'ies'} and {len(objs)} "
-          f"object(s), {size / 1e6:.1f} MB; kept {len(live)} reachable entries"
+    print(f"{verb} {r['entries']} unreachable entr{'y' if r['entries'] == 1 else 'ies'} and {r['objects']} "
+          f"object(s), {r['bytes'] / 1e6:.1f} MB; kept {r['kept']} reachable entries"
           + ("" if a.yes else " (dry run; pass --yes)"))
     return 0
 
@@ -735,12 +751,22 @@ def _show_args(p: argparse.ArgumentParser) -> None:
 def cmd_show(a: argparse.Namespace) -> int:
     import pandas as pd
 
+    from pipeline.safepath import UnsafePath, check_name
+    from pipeline.store import CorruptEntry, StoreError
+
     pd.set_option("display.width", 200)
     pd.set_option("display.max_columns", 50)
-    store = _store(a.store)
+    try:
+        store = _store(a.store)
+    except StoreError as e:
+        return _err(str(e))
     if a.sweep:
         from pipeline.records import sweep_records, sweep_table
 
+        try:
+            check_name(a.sweep, "--sweep")
+        except UnsafePath as e:
+            return _err(str(e))
         recs = sweep_records(store, a.sweep)
         if not recs:
             return _err(f"no job records for sweep {a.sweep!r} in {store.root}")
@@ -750,13 +776,24 @@ def cmd_show(a: argparse.Namespace) -> int:
         return _err("show needs a key, a table file, or --sweep ID")
     p = Path(a.what)
     if p.is_file():
-        df = pd.read_parquet(p) if p.suffix == ".parquet" else pd.read_csv(p)
+        if p.suffix not in (".parquet", ".csv"):
+            return _err(f"{p} is not a table file (expected a .csv or .parquet file, a store key, or --sweep ID)")
+        try:
+            df = pd.read_parquet(p) if p.suffix == ".parquet" else pd.read_csv(p)
+        except Exception as e:
+            first = (str(e).strip().splitlines() or [""])[0][:200]
+            return _err(f"cannot read table {p}: {type(e).__name__}: {first}")
         print(df.to_string(index=False))
         return 0
+    if p.exists():
+        return _err(f"{p} is not a table file (expected a .csv or .parquet file, a store key, or --sweep ID)")
     matches = [k for k in store.keys() if k.startswith(a.what)]
     if len(matches) != 1:
-        return _err(f"{a.what!r} matches {len(matches)} store keys (need exactly one)")
-    v = store.load(matches[0])
+        return _err(f"{a.what!r} matches {len(matches)} store keys in {store.root} (need exactly one)")
+    try:
+        v = store.load(matches[0])
+    except (CorruptEntry, KeyError) as e:
+        return _err(f"cannot show {matches[0][:12]}: {e}")
     if isinstance(v, pd.DataFrame):
         print(v.to_string(index=False))
     elif isinstance(v, dict):
@@ -781,17 +818,26 @@ register(Verb("show", "print a stored table (KEY or FILE), or rebuild a sweep's 
 def _import_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("pack", metavar="FILE", help="a pack written by motorlab export")
     _store_arg(p)
+    p.add_argument("--require-signature", action="store_true",
+                   help="refuse a pack without a valid HMAC-SHA256 signature (key in $MOTORLAB_PACK_KEY)")
+    p.add_argument("--max-bytes", type=int, default=None, metavar="N",
+                   help="refuse a pack whose members add up to more than N bytes "
+                        "(default $MOTORLAB_IMPORT_MAX_BYTES, else 1 GiB)")
     _verbosity(p)
 
 
 def cmd_import(a: argparse.Namespace) -> int:
+    _setup_logging(_level(a))
     from pipeline.pack import PackError, import_pack
+    from pipeline.store import StoreError
 
     try:
-        info = import_pack(_store(a.store), Path(a.pack))
-    except (PackError, OSError) as e:
+        info = import_pack(_store(a.store), Path(a.pack), require_signature=a.require_signature,
+                           max_bytes=a.max_bytes)
+    except (PackError, StoreError, OSError) as e:
         return _err(f"import refused, nothing imported: {e}")
-    print(f"imported {info['entries']} entries ({info['added']} new, {info['objects']} objects), all digests verified")
+    print(f"imported {info['entries']} entries ({info['added']} new, {info['objects']} objects), "
+          f"all digests verified{' and the signature checked' if info.get('signed') else ''}")
     return 0
 
 

@@ -1,51 +1,46 @@
-"""Garbage collection: what the store must keep (the reachability walk) and what it may drop.
+"""Garbage collection of a store: mark from roots, sweep the rest (RELIABILITY.md promise 9).
 
-``reachable`` walks from the roots — recent run and sweep records, pins, live leases, and
-manifests committed within the last hour — through every manifest's inputs and chunks.
-``collect`` lists the unreachable entries and unreferenced objects; deleting them is the caller's.
+Roots: run and sweep records newer than ``keep_days``, every pin, live leases, and manifests
+used or committed within the last hour (what a running sweep touches). Everything their
+manifests reference (inputs, chunks, outputs) is reachable.
+
+Safety rules (pipeline.safepath): GC refuses a directory that is not a store (no marker and not
+an older store's layout); it deletes only manifests at ``manifests/ab/<key>.json`` and regular
+files at ``objects/ab/<sha256>`` whose names are valid digests, never through a symlink; a pin
+file it cannot read stops it (it must not guess what a broken pin protected).
 """
 from __future__ import annotations
 
-import json
 import time
-from pathlib import Path
+from typing import Any
 
-from pipeline.store import Store
+from pipeline.store import HEX64, Store
 
-#: Entries and objects touched this recently are never collected (a running job may use them).
-RECENT_S = 3600
-
-
-def _manifest_mtime(store: Store, key: str) -> float:
-    # Store has no public accessor for a manifest's mtime (see the issue-13 report)
-    return store._man(key).stat().st_mtime
+RECENT_S = 3600.0   # manifests and objects used within this window are kept
 
 
 def reachable(store: Store, keep_days: float) -> set[str]:
+    """Keys reachable from the roots (see the module docstring). Raises StoreError on a bad pin."""
     roots: set[str] = set()
     now = time.time()
     for sub in ("runs", "sweeps"):
-        d = store.root / sub
-        for f in d.rglob("*.json") if d.is_dir() else []:
-            try:
-                if now - f.stat().st_mtime > keep_days * 86400:
-                    continue
-                roots.update(json.loads(f.read_text()).get("keys", {}).values())
-            except (OSError, ValueError):
+        for _path, mtime, rec in store.records(sub):
+            if now - mtime > keep_days * 86400:
                 continue
-    pins = store.root / "pins"
-    for f in pins.iterdir() if pins.is_dir() else []:
-        roots.update(k for k in f.read_text().split() if k)
+            keys = rec.get("keys")
+            if isinstance(keys, dict):
+                roots.update(k for k in keys.values() if isinstance(k, str) and HEX64.match(k))
+    for keys in store.pins().values():
+        roots.update(keys)
     locks = store.root / "locks"
-    for f in locks.glob("*.lease") if locks.is_dir() else []:
-        roots.add(f.name.split(".")[0])
-    # recent manifests (committed during a running sweep) are roots too
+    for f in locks.glob("*.lease") if locks.is_dir() and not locks.is_symlink() else []:
+        k = f.name.split(".")[0]
+        if HEX64.match(k):
+            roots.add(k)
     for key in store.keys():
-        try:
-            if now - _manifest_mtime(store, key) < RECENT_S:
-                roots.add(key)
-        except OSError:
-            pass
+        t = store.manifest_mtime(key)
+        if t is not None and now - t < RECENT_S:
+            roots.add(key)
     seen: set[str] = set()
     todo = list(roots)
     while todo:
@@ -60,13 +55,18 @@ def reachable(store: Store, keep_days: float) -> set[str]:
         if not m:
             continue
         for v in (m.get("components", {}).get("inputs") or {}).values():
-            todo.extend(v if isinstance(v, list) else [v])
-        todo.extend(m.get("chunks", []))   # a sharded stage's chunks stay with it
+            todo.extend(x for x in (v if isinstance(v, list) else [v]) if isinstance(x, str) and HEX64.match(x))
+        todo.extend(x for x in m.get("chunks", []) if isinstance(x, str) and HEX64.match(x))
     return seen
 
 
-def collect(store: Store, live: set[str]) -> tuple[list[str], list[Path]]:
-    """Entries not in ``live`` and object files no live manifest references (older than an hour)."""
+def collect(store: Store, keep_days: float, yes: bool) -> dict[str, Any]:
+    """Find (``yes``: delete) unreachable entries and unreferenced old objects.
+
+    Returns ``{"entries": n, "objects": n, "bytes": n, "kept": n, "removed": bool}``. Raises
+    StoreError for a directory that is not a store, or a pin that cannot be read."""
+    store.require("gc")
+    live = reachable(store, keep_days)
     dead = [k for k in store.keys() if k not in live]
     referenced: set[str] = set()
     for k in live:
@@ -76,10 +76,21 @@ def collect(store: Store, live: set[str]) -> tuple[list[str], list[Path]]:
             m = None
         for o in (m or {}).get("outputs", []):
             referenced.add(o["digest"])
-    objs = []
-    od = store.root / "objects"
     now = time.time()
-    for f in od.rglob("*") if od.is_dir() else []:
-        if f.is_file() and f.name not in referenced and now - f.stat().st_mtime > RECENT_S:
-            objs.append(f)
-    return dead, objs
+    objs = [(p, st) for p, st in store.objects()
+            if p.name not in referenced and now - st.st_mtime > RECENT_S]
+    size = sum(st.st_size for _p, st in objs)
+    if yes:
+        for k in dead:
+            t = store.manifest_mtime(k)   # something may have used it since marking: recent stays
+            if t is None or time.time() - t < RECENT_S:
+                continue
+            store.remove(k)
+        for p, _st in objs:
+            try:
+                if time.time() - p.lstat().st_mtime < RECENT_S:
+                    continue
+            except OSError:
+                continue
+            store.remove_object(p)
+    return {"entries": len(dead), "objects": len(objs), "bytes": size, "kept": len(live), "removed": yes}
