@@ -11,9 +11,10 @@ import pytest
 from pipeline.cli import VERBS
 from tests.cli.conftest import BIN, ml
 
-# exit code of each verb with no arguments at all (the default store is the test's empty one)
+# exit code of each verb with no arguments at all (the default store is the test's, which does not
+# exist yet: verify and gc refuse a directory that is not a store, issue 15)
 BARE = {"run": 2, "plan": 2, "key": 2, "export": 2, "pin": 2, "show": 2, "import": 2,
-        "verify": 0, "gc": 0}
+        "verify": 2, "gc": 2}
 
 
 def test_every_verb_is_covered():
@@ -51,7 +52,7 @@ def _piped(args: list[str], env, cwd) -> subprocess.CompletedProcess:
 
 
 @pytest.mark.parametrize("args", [["--help"], ["run", "--help"], ["run", "--cfg", "all", "experiment=toy"],
-                                  ["plan", "--help"], ["plan", "experiment=toy"], ["verify"], ["gc", "--help"]])
+                                  ["plan", "--help"], ["plan", "experiment=toy"], ["key", "experiment=toy"], ["gc", "--help"]])
 def test_closed_pipe_is_quiet(ws, args):
     store, counter, cwd, env = ws
     p = _piped(args, env, cwd)
