@@ -6,13 +6,23 @@
   satisfy the target's ``_parameter_constraints`` (scikit-learn's own constraint system for
   estimators, a small ``(type, lo, hi)`` table for Motorlab's classes).
 * The stage graph itself (unknown stage, cycle, unknown function).
+* Every check that needs no simulation runs here, at plan time: plants are checked by their
+  class's ``check_config`` (an MJCF is parsed and compiled by content, its site and actuators
+  looked up), tasks are built (a waypoint CSV is read and checked line by line).
+* Derived values, never typed by hand: ``${motorlab_actuators:${plant}}`` (a resolver) is the
+  plant's actuator count (the design's dimension), and each plant subtree gets ``_files_`` =
+  the plant's own ``model_files()`` (what the cache keys hash), see :func:`derive`.
+* :func:`check_overrides`: a group or ``params.*`` override the selected pipeline never reads
+  is an error naming it and the experiments that do read it.
 """
 from __future__ import annotations
 
 import importlib
-from pathlib import Path
 import inspect
 import math
+import re
+from functools import lru_cache
+from pathlib import Path
 from typing import Any
 
 ROOT_KEYS = {
@@ -56,7 +66,36 @@ def _check_root(cfg: dict[str, Any]) -> None:
         if k == "name":
             continue
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-            raise ConfigError(f"scale.{k}: expected a positive number, got {v!r}")
+            raise ConfigError(f"scale.{k}: expected a positive integer (a sample count), got {v!r}")
+        if isinstance(v, float) and not v.is_integer():
+            raise ConfigError(f"scale.{k}: expected a positive integer (a sample count), got {v!r}")
+    _check_executor(cfg.get("executor"))
+
+
+#: executor kinds and their keys (pipeline/executors.py reads these).
+EXECUTOR_KEYS = {"local": {"kind", "workers"}, "ray": {"kind", "address", "num_cpus"}}
+
+
+def _check_executor(ex: Any) -> None:
+    if ex is None:
+        return
+    if not isinstance(ex, dict):
+        raise ConfigError(f"executor: expected a mapping (executor=local or executor=ray), got {ex!r}")
+    kind = ex.get("kind")
+    if kind not in EXECUTOR_KEYS:
+        raise ConfigError(f"executor.kind: {kind!r} is not one of {sorted(EXECUTOR_KEYS)}")
+    unknown = sorted(set(ex) - EXECUTOR_KEYS[kind])
+    if unknown:
+        raise ConfigError(f"executor.{unknown[0]}: unknown key for executor kind {kind!r} "
+                          f"(allowed: {', '.join(sorted(EXECUTOR_KEYS[kind]))})")
+    for k in ("workers", "num_cpus"):
+        v = ex.get(k)
+        if k in ex and not (k == "num_cpus" and v is None) and (
+                isinstance(v, bool) or not isinstance(v, int) or v < 1):
+            raise ConfigError(f"executor.{k}: expected a positive integer, got {v!r}")
+    addr = ex.get("address")
+    if addr is not None and not isinstance(addr, str):
+        raise ConfigError(f"executor.address: expected a string (auto, ray://host:port) or null, got {addr!r}")
 
 
 def _import_target(path: str, where: str):
@@ -115,7 +154,9 @@ def check_target(where: str, node: dict[str, Any]) -> None:
         if isinstance(v, str) and Path(v).suffix.lower() in MODEL_SUFFIXES and "://" not in v:
             if resolve_model_file(v) is None:
                 looked = ", ".join(map(str, model_file_candidates(v)))
-                raise ConfigError(f"{where}.{k}: file {v!r} not found (looked at {looked})")
+                kind = "is a directory, not a file" if any(c.is_dir() for c in model_file_candidates(v)) \
+                    else "not found"
+                raise ConfigError(f"{where}.{k}: file {v!r} {kind} (looked at {looked})")
     constraints = getattr(obj, "_parameter_constraints", None)
     if not isinstance(constraints, dict):
         return
@@ -179,5 +220,138 @@ def validate(cfg: dict[str, Any], stamps: "Path | None" = None) -> list[str]:
         if stamps is not None and (stamps / d).exists():
             continue
         check_target(where, node)
+        if is_plant(node):
+            plant_actuators(where, node)
+        _check_built(where, node)
         new.append(d)
+    derive(cfg)
     return new
+
+
+# -- plan-time checks that need the component itself (no simulation) ---------------------------
+def strip_meta(v: Any) -> Any:
+    """A config without Motorlab's own ``_name_`` metadata keys (``_files_``), as instantiated."""
+    keep = {"_target_", "_recursive_", "_convert_", "_partial_", "_args_"}
+    if isinstance(v, dict):
+        return {k: strip_meta(x) for k, x in v.items()
+                if not (k.startswith("_") and k.endswith("_") and k not in keep)}
+    if isinstance(v, list):
+        return [strip_meta(x) for x in v]
+    return v
+
+
+def _one_line(e: BaseException) -> str:
+    lines = [ln.strip() for ln in str(e).strip().splitlines() if ln.strip()]
+    return " ".join(lines[:2]) if lines else type(e).__name__
+
+
+def _check_key(e: BaseException, params: dict) -> str:
+    """The parameter an error message is about (the first parameter name it mentions)."""
+    msg = str(e)
+    for k in params:
+        if re.search(rf"\b{re.escape(k)}\b", msg):
+            return k
+    return ""
+
+
+@lru_cache(maxsize=16)
+def _plant_info(target: str, params_json: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(actuator names, model files) of a plant config, by the plant's ``check_config``
+    classmethod if it has one (see :class:`plants.base.Plant`), else by building it (for MJCF
+    plants that compiles the model: no simulation)."""
+    import json
+
+    cls = _import_target(target, "plant")
+    params = json.loads(params_json)
+    check = getattr(cls, "check_config", None)
+    if check is not None:
+        names, files = check(**params)
+    else:
+        from hydra.utils import instantiate
+
+        plant = instantiate({"_target_": target, **params}, _convert_="all")
+        names, files = plant.muscles, plant.model_files()
+    return tuple(names), tuple(str(f) for f in files)
+
+
+def _plant_info_checked(where: str, node: dict[str, Any]) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    import json
+
+    params = {k: v for k, v in strip_meta(node).items() if k != "_target_"}
+    try:
+        return _plant_info(node["_target_"], json.dumps(params, sort_keys=True, default=str))
+    except ConfigError:
+        raise
+    except Exception as e:
+        key = _check_key(e, params)
+        raise ConfigError(f"{where}{'.' + key if key else ''}: {_one_line(e)}") from None
+
+
+def plant_actuators(where: str, node: dict[str, Any]) -> tuple[str, ...]:
+    """Actuator names of the plant a config describes, by every check that needs no simulation
+    (for MJCF plants: the file exists, parses and compiles as MJCF, the site, actuators and
+    keyframe exist). Raises ConfigError naming the parameter at fault."""
+    return _plant_info_checked(where, node)[0]
+
+
+def is_plant(node: dict[str, Any]) -> bool:
+    try:
+        cls = _import_target(str(node.get("_target_")), "plant")
+    except ConfigError:
+        return False
+    return isinstance(cls, type) and all(hasattr(cls, a) for a in ("settle", "activation_bounds", "model_files"))
+
+
+def _check_built(where: str, node: dict[str, Any]) -> None:
+    """Components whose constructor checks its inputs (a task reading a waypoint CSV): build it."""
+    cls = _import_target(node["_target_"], where)
+    if not getattr(cls, "_check_at_plan_", False):
+        return
+    from hydra.utils import instantiate
+
+    params = {k: v for k, v in strip_meta(node).items() if k != "_target_"}
+    try:
+        instantiate(strip_meta(node), _convert_="all")
+    except Exception as e:
+        key = _check_key(e, params)
+        raise ConfigError(f"{where}{'.' + key if key else ''}: {_one_line(e)}") from None
+
+
+def _resolve_actuators(node: Any) -> int:
+    """Resolver ``${motorlab_actuators:${plant}}``: the plant's actuator count (0 when the plant
+    config is not valid yet: :func:`validate` then names what is wrong)."""
+    from omegaconf import DictConfig, OmegaConf
+
+    try:
+        cfg = OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else node
+        return len(plant_actuators("plant", cfg))
+    except Exception:
+        return 0
+
+
+def _register_resolvers() -> None:
+    from omegaconf import OmegaConf
+
+    if not OmegaConf.has_resolver("motorlab_actuators"):
+        OmegaConf.register_new_resolver("motorlab_actuators", _resolve_actuators)
+
+
+_register_resolvers()
+
+
+def derive(cfg: dict[str, Any]) -> None:
+    """Fill each plant subtree's ``_files_`` with the plant's ``model_files()`` (in place, also
+    inside the pipeline's stage configs): the model files cache keys hash come from the plant,
+    not from a hand-kept list. Paths inside the checkout are made relative by the keys."""
+    def walk(v: Any, where: str) -> None:
+        if isinstance(v, dict):
+            if isinstance(v.get("_target_"), str) and is_plant(v):
+                v["_files_"] = list(_plant_info_checked(where, v)[1])
+            for k, x in v.items():
+                if not str(k).startswith("_"):
+                    walk(x, f"{where}.{k}" if where else str(k))
+        elif isinstance(v, list):
+            for i, x in enumerate(v):
+                walk(x, f"{where}[{i}]")
+
+    walk(cfg, "")

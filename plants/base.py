@@ -62,3 +62,21 @@ class Plant(Protocol):
     def settle(self, u: np.ndarray) -> tuple[np.ndarray, bool, int]: ...
     def settle_batch(self, U: np.ndarray, progress=None) -> Equilibria: ...
     def model_files(self) -> list[Path]: ...
+
+    # Optional abilities (stages check for them with :func:`has_ability`):
+    #   settle_states(U, progress) -> (Equilibria, states); limit_mask(states) -> (n,) bool
+    #       (MJCF plants: which settled states sit at a joint limit);
+    #   extra_activation_matrix() -> (k, m) (named activations for gain scheduling);
+    #   check_config(**params) -> (actuator names, model files), a classmethod: the plan-time
+    #       check without building the plant (default: build it; MJCF plants compile the model).
+
+
+#: Optional plant abilities, by the methods that provide them.
+ABILITIES = {"joint_limits": ("settle_states", "limit_mask"),
+             "extra_activations": ("extra_activation_matrix",),
+             "plan_check": ("check_config",)}
+
+
+def has_ability(plant, ability: str) -> bool:
+    """Whether ``plant`` (an instance or a class) offers an optional ability of :data:`ABILITIES`."""
+    return all(callable(getattr(plant, m, None)) for m in ABILITIES[ability])

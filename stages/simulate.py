@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from plants.base import has_ability
 from stages.common import null_progress
 
 
@@ -10,7 +11,7 @@ def _bounds(plant, U: np.ndarray) -> np.ndarray:
     lo, hi = plant.activation_bounds()
     if U.ndim != 2 or U.shape[1] != len(plant.muscles):
         raise ValueError(f"design has shape {U.shape}, but the plant has {len(plant.muscles)} "
-                         f"actuators ({', '.join(plant.muscles)}); set plant._muscles_ to match")
+                         f"actuators ({', '.join(plant.muscles)})")
     return lo + np.clip(U, 0.0, 1.0) * (hi - lo)
 
 
@@ -25,7 +26,7 @@ def equilibria(*, design: np.ndarray, plant, chunk: int = 2000, progress=null_pr
     U = _bounds(plant, np.asarray(design, dtype=float))
     n = U.shape[0]
     qs, conv, steps, limits = [], [], [], []
-    has_limits = hasattr(plant, "settle_states") and hasattr(plant, "limit_mask")
+    has_limits = has_ability(plant, "joint_limits")
     with progress(total=n, desc="settle") as bar:
         for i in range(0, n, chunk):
             if has_limits:

@@ -18,8 +18,12 @@ from controllers.selection import (gain_candidates, schedule_candidates, select_
 from controllers.tasks import PLANES
 from stages.common import fig_to_png, null_progress
 
-__all__ = ["select_gains", "select_smoothing", "select_schedule", "track", "trajectory_figure",
-           "activation_figure", "gains_polar_figure"]
+__all__ = ["select_gains", "select_smoothing", "select_schedule", "track", "track_table",
+           "trajectory_figure", "activation_figure", "gains_polar_figure"]
+
+#: The columns of tables 5.1 / 5.2 (and of the one-controller table).
+TABLE_COLUMNS = ("avg_error_cm", "max_error_cm", "smoothness", "mean_activation",
+                 "real_time_factor", "diverged")
 
 _RECORD_ARRAYS = ("t", "target", "target_velocity", "fingertip", "velocity", "observed",
                   "activation", "command", "velocity_command", "passive_command", "kp", "kd",
@@ -227,6 +231,35 @@ def track(*, plant, controller, task, avm: dict, gains: dict | None = None,
         out["fig_activations"] = activation_figure(rec)
         if ctrl.gains == "scheduled":
             out["fig_gains_polar"] = gains_polar_figure(rec, plane=plane)
+    return out
+
+
+def controller_label(controller, presets: dict | None) -> str:
+    """The name of the preset (``conf/controller/*.yaml``, as given in ``presets``) whose
+    hyperparameters ``controller`` has, else ``"custom"``."""
+    own = controller.get_params()
+    for name, p in (presets or {}).items():
+        if p.get_params() == own:
+            return str(name)
+    return "custom"
+
+
+def track_table(*, result: dict, controller, presets: dict | None = None,
+                thesis: dict | None = None) -> dict:
+    """One closed-loop run as a one-row table with the columns of tables 5.1 / 5.2: the
+    ``controller`` label (the preset it equals, or ``custom``), :data:`TABLE_COLUMNS`, and the
+    thesis's values for that preset (``thesis_*``); the run's metrics as flat values (what a
+    sweep's comparison table shows, one row per controller), figures and the MCAP rollout."""
+    from stages.report import table
+
+    label = controller_label(controller, presets)
+    out = table(results=result, labels=[{"controller": label}], columns=list(TABLE_COLUMNS),
+                thesis=thesis)
+    for k in ("fig_trajectory", "fig_activations", "fig_gains_polar"):
+        if isinstance(result.get(k), (bytes, bytearray)):
+            out[k[4:]] = bytes(result[k])
+    if isinstance(result.get("mcap"), (bytes, bytearray)):
+        out[f"{label}_rollout"] = bytes(result["mcap"])
     return out
 
 

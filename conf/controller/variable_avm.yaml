@@ -1,16 +1,7 @@
 # Thesis §5.2: configuration-dependent AVM (IDW mean of the 3 nearest of the AVM table).
-_target_: controllers.hierarchical.HierarchicalController
+# Extends baseline.yaml (the thesis's components are cumulative); only what changes is here.
+defaults:
+  - baseline
+  - _self_
+
 avm: variable
-avm_k: 3
-gains: fixed
-kp: 1.9          # the thesis's selected baseline gains; the pipeline's select_gains stage overrides them
-kd: 7.6          # thesis convention: before x dt/2
-gains_k: 30
-gains_scale: 1.0    # level of Algorithm 3's gains; the select_schedule stage overrides it
-kd_scale: 1.0       # extra damping on Algorithm 3's kd; select_schedule overrides it
-gains_metric: standardized   # position and velocity scaled comparably in the gains lookup
-passive: false
-alpha: 1.0
-beta: 0.0
-gamma: 0.0
-dt: 0.003

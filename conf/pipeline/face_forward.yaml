@@ -4,14 +4,14 @@ report: report
 stages:
   train_design:
     run: stages.design.sample
-    with: ["${design}", {n: "${scale.face_n_train}", dim: "${plant._muscles_}"}]
+    with: ["${design}", {n: "${scale.face_n_train}", dim: "${motorlab_actuators:${plant}}"}]
   train:
     run: stages.face.forward_data
     inputs: {design: train_design}
     with: {plant: "${plant}"}
   test_design:
     run: stages.face.uniform_activations
-    with: {n_samples: "${scale.face_n_test}", n_muscles: "${plant._muscles_}"}
+    with: {n_samples: "${scale.face_n_test}", n_muscles: "${motorlab_actuators:${plant}}"}
   test:
     run: stages.face.forward_data
     inputs: {design: test_design}

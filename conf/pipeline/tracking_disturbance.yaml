@@ -5,7 +5,7 @@ report: report
 stages:
   train_design:          # the equilibrium pairs (shared with chapter 4 when the plant is the same)
     run: stages.design.sample
-    with: ["${design}", {n: "${scale.n_train}", dim: "${plant._muscles_}"}]
+    with: ["${design}", {n: "${scale.n_train}", dim: "${motorlab_actuators:${plant}}"}]
   train_data:
     run: stages.simulate.equilibria
     inputs: {design: train_design}

@@ -1,7 +1,5 @@
 # The MuJoCo index finger (plants/finger/): 4 DoF, six muscles DI, EDC, FDP, FDS, LU, PI; q = fingertip (m).
 _target_: plants.finger.Finger
-_muscles_: 6
-_files_: [plants/finger/finger.xml, plants/finger/scene.xml, plants/finger/tablet.xml]
 variant: free
 speed_tol: 5.0e-4
 act_tol: 1.0e-3

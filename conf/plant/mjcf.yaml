@@ -1,8 +1,10 @@
 # Any MuJoCo model with muscle or general actuators and an end-effector site:
-#   motorlab run experiment=table_4_1 plant=mjcf plant.model=path/to/model.xml plant.site=hand plant._muscles_=8
-# actuators: null = all actuators in model order (set _muscles_ to their count).
+#   motorlab run experiment=table_4_1 plant=mjcf plant.model=path/to/model.xml plant.site=hand
+# actuators: null = all actuators in model order, or a subset by name: plant.actuators=[a,b,c].
+# The design's dimension is the actuator count (read from the model), and the model files the
+# cache keys hash are the MJCF and everything it includes or loads (MjcfPlant.model_files()).
+# `motorlab plan` already parses and compiles the model and checks the site and actuators.
 _target_: plants.mjcf.MjcfPlant
-_muscles_: ???
 model: ???
 site: ???
 actuators: null

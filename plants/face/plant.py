@@ -399,5 +399,17 @@ class FacePlant:
     def model_files(self) -> list[Path]:
         return [Path(__file__).with_name("mesh.py"), Path(__file__).with_name("membrane.py")]
 
+    @classmethod
+    def check_config(cls, **params) -> tuple[tuple[str, ...], list[Path]]:
+        """Plan-time check without building the mesh or solving (:class:`plants.base.Plant`):
+        (actuator names, model files)."""
+        import inspect
+
+        inspect.signature(cls).bind(**params)  # TypeError naming an unknown parameter
+        gains = params.get("muscle_gains", (0.8, 0.8, 1.5, 1.5, 1.5, 1.5, 1.5))
+        if gains is not None and len(gains) != len(MUSCLES):
+            raise ValueError(f"muscle_gains must have {len(MUSCLES)} entries, got {len(gains)}")
+        return MUSCLES, [Path(__file__).with_name("mesh.py"), Path(__file__).with_name("membrane.py")]
+
     def get_params(self) -> dict:
         return {k: getattr(self, k) for k in self._parameter_constraints}

@@ -1,0 +1,56 @@
+# Chapter 5 for one controller, the `controller` group (experiments track_2d / track_3d):
+# identification and the automatic selections exactly as in tracking.yaml (same stages, same
+# config, so the same keys: a sweep over controllers shares them), then one closed-loop run of
+# ${controller} and a one-row table with the columns of tables 5.1 / 5.2.
+name: tracking_single
+report: report
+stages:
+  train_design:          # the equilibrium pairs (shared with chapter 4 when the plant is the same)
+    run: stages.design.sample
+    with: ["${design}", {n: "${scale.n_train}", dim: "${motorlab_actuators:${plant}}"}]
+  train_data:
+    run: stages.simulate.equilibria
+    inputs: {design: train_design}
+    with: {plant: "${plant}"}
+    shard: {input: design, size: "${scale.chunk}"}
+  avm:
+    run: stages.identify.avm_table
+    with: {plant: "${plant}", n_locations: "${scale.avm_locations}", dt: "${params.dt}",
+           probe_steps: "${params.avm_probe_steps}"}
+  gains:
+    run: stages.identify.gains_table
+    inputs: {avm: avm}
+    with: {plant: "${plant}", n_lhs: "${scale.gains_lhs}", n_extra: "${scale.gains_extra}",
+           durations_ms: "${params.durations_ms}", dt: "${params.dt}"}
+  locations:
+    run: stages.identify.location_figures
+    inputs: {avm: avm, gains: gains}
+  select_gains:
+    run: stages.tracking.select_gains
+    inputs: {avm: avm, gains: gains, equilibria: train_data}
+    with: {plant: "${plant}", controller: "${params.controllers.baseline}", task: "${task}",
+           kp: "${params.select.kp}", kd: "${params.select.kd}", trial_laps: "${params.select.trial_laps}"}
+  select_smoothing:
+    run: stages.tracking.select_smoothing
+    inputs: {avm: avm, gains: gains, equilibria: train_data, selected_gains: select_gains}
+    with: {plant: "${plant}", controller: "${params.controllers.smoothed}", task: "${task}",
+           weights: "${params.select.weights}", trial_laps: "${params.select.trial_laps}",
+           tolerance: "${params.select.smoothing_tolerance}"}
+  select_schedule:      # level and damping of Algorithm 3's gains + smoothing, per scheduled controller
+    run: stages.tracking.select_schedule
+    inputs: {avm: avm, gains: gains, equilibria: train_data}
+    with: {plant: "${plant}", task: "${task}",
+           controllers: {gain_scheduled: "${params.controllers.gain_scheduled}",
+                         passive: "${params.controllers.passive}"},
+           gains_scale: "${params.select.gains_scale}", kd_scale: "${params.select.kd_scale}",
+           weights: "${params.select.weights}", trial_laps: "${params.select.trial_laps}"}
+  track:
+    run: stages.tracking.track
+    inputs: {avm: avm, gains: gains, equilibria: train_data, selected_gains: select_gains,
+             selected_smoothing: select_smoothing, selected_schedule: select_schedule}
+    with: {plant: "${plant}", task: "${task}", controller: "${controller}"}
+  report:
+    run: stages.tracking.track_table
+    inputs: {result: track}
+    allow_nonfinite: true
+    with: {controller: "${controller}", presets: "${params.controllers}", thesis: "${params.thesis}"}
