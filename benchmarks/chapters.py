@@ -170,7 +170,7 @@ def tracking_rtf() -> dict[str, Any]:
     interleaved in this process."""
     import mujoco
 
-    from controllers.hierarchical import PRESETS, HierarchicalController
+    from pipeline.presets import controller as controller_preset  # issue 12: presets are the YAML files
     from controllers.tasks import CircleTask
     from stages.tracking import track
 
@@ -186,7 +186,7 @@ def tracking_rtf() -> dict[str, Any]:
     mj = float("inf")
     for _ in range(10):  # shared machines are noisy: interleave, keep the best of each
         for scale, (plant, avm, gains, eq) in setups.items():
-            out = track(plant=plant, controller=HierarchicalController(**PRESETS["passive"]),
+            out = track(plant=plant, controller=controller_preset("passive"),
                         task=task, avm=avm, gains=gains, equilibria=eq, mcap=False,
                         figures=False, rng=np.random.default_rng(0))
             n, t = len(out["t"]), out["timing"]

@@ -25,7 +25,8 @@ gain_scheduled  variable  scheduled    False   .984, .014, .002      (table)
 passive         variable  scheduled    True    .984, .014, .002      (table)
 ============== ========= ============ ======= ===================== ===========
 
-(see :data:`PRESETS`). Tables are attached with :meth:`HierarchicalController.attach`. In the
+(defined once, in ``conf/controller/*.yaml``: each extends the one above it by ``defaults:``;
+``pipeline.presets.controller(name)`` builds one outside the pipeline). Tables are attached with :meth:`HierarchicalController.attach`. In the
 pipeline the selection stages replace the presets' numbers: ``select_gains`` (kp, kd of the fixed-
 gain presets), ``select_smoothing`` (α, β, γ of ``smoothed``) and ``select_schedule``
 (``gains_scale``, ``kd_scale`` and α, β, γ of each scheduled preset; see ``gains_scale``).
@@ -42,22 +43,7 @@ import numpy as np
 from controllers.interp import IDWInterpolator
 from controllers.qp import BoxQP
 
-__all__ = ["HierarchicalController", "ControlStep", "PRESETS", "validate_params"]
-
-
-#: The thesis's controllers as constructor keyword sets (Tables 5.1 / 5.2, cumulative).
-PRESETS: dict[str, dict[str, Any]] = {
-    "baseline": dict(avm="fixed", gains="fixed", kp=1.9, kd=7.6, passive=False,
-                     alpha=1.0, beta=0.0, gamma=0.0),
-    "variable_avm": dict(avm="variable", gains="fixed", kp=1.9, kd=7.6, passive=False,
-                         alpha=1.0, beta=0.0, gamma=0.0),
-    "smoothed": dict(avm="variable", gains="fixed", kp=1.9, kd=7.6, passive=False,
-                     alpha=0.984, beta=0.014, gamma=0.002),
-    "gain_scheduled": dict(avm="variable", gains="scheduled", kp=1.9, kd=7.6, passive=False,
-                           alpha=0.984, beta=0.014, gamma=0.002),
-    "passive": dict(avm="variable", gains="scheduled", kp=1.9, kd=7.6, passive=True,
-                    alpha=0.984, beta=0.014, gamma=0.002),
-}
+__all__ = ["HierarchicalController", "ControlStep", "validate_params"]
 
 
 @dataclass(frozen=True)
@@ -413,10 +399,3 @@ class HierarchicalController:
     def act(self, q, qd, q_ref, qd_ref, u_prev=None) -> np.ndarray:
         """Activation u_t (m,) for state (q, q̇), reference (q_r, q̇_r) and previous u."""
         return self.compute(q, qd, q_ref, qd_ref, u_prev).u
-
-    @classmethod
-    def preset(cls, name: str, **overrides) -> "HierarchicalController":
-        """One of the thesis's five controllers (:data:`PRESETS`), with overrides."""
-        if name not in PRESETS:
-            raise ValueError(f"unknown controller preset {name!r}; choose one of {list(PRESETS)}")
-        return cls(**{**PRESETS[name], **overrides})

@@ -1,4 +1,5 @@
 """Timing checks (slow: run with ``pytest -m slow tests/controllers``); numbers are printed."""
+from pipeline.presets import controller as controller_preset
 import time
 
 import numpy as np
@@ -44,7 +45,7 @@ def test_fast_qp_at_least_10x_faster_than_cvxpy(w):
 
 @pytest.mark.slow
 def test_toy_real_time_factor(toy, toy_tables):
-    c = HierarchicalController.preset("passive").attach(
+    c = controller_preset("passive").attach(
         avm_table=toy_tables["avm"], gains_table=toy_tables["gains"],
         equilibria=toy_tables["equilibria"])
     tr = CircleTask(plane="q1q3", radius=0.01, centre=[0.01, 0, 0], laps=3).trajectory()

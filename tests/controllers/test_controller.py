@@ -1,19 +1,20 @@
 import numpy as np
 import pytest
 
-from controllers.hierarchical import PRESETS, HierarchicalController
+from controllers.hierarchical import HierarchicalController
+from pipeline.presets import controller as controller_preset, options
 from controllers.rollout import rollout
 from controllers.tasks import CircleTask
 
 TOY_GAINS = {"kp": 60.0, "kd": 100.0}  # the thesis's 1.9 / 7.6 are far too soft for the toy
 
 
-@pytest.mark.parametrize("name", list(PRESETS))
+@pytest.mark.parametrize("name", options("controller"))
 def test_preset_tracks_small_circle(name, toy, toy_tables):
-    over = TOY_GAINS if PRESETS[name]["gains"] == "fixed" else {}
+    over = TOY_GAINS if controller_preset(name).gains == "fixed" else {}
     if name == "smoothed":
         over = {**over, "alpha": 0.998, "beta": 0.0015, "gamma": 0.0005}
-    c = HierarchicalController.preset(name, **over).attach(
+    c = controller_preset(name, **over).attach(
         avm_table=toy_tables["avm"], gains_table=toy_tables["gains"],
         equilibria=toy_tables["equilibria"], bounds=toy.activation_bounds())
     task = CircleTask(plane="q1q3", radius=0.01, centre=[0.01, 0.0, 0.0], period=1.0,
@@ -26,9 +27,10 @@ def test_preset_tracks_small_circle(name, toy, toy_tables):
 
 
 def test_thesis_presets_parameters():
-    assert PRESETS["baseline"] == dict(avm="fixed", gains="fixed", kp=1.9, kd=7.6,
-                                       passive=False, alpha=1.0, beta=0.0, gamma=0.0)
-    p = HierarchicalController.preset("passive").get_params()
+    b = controller_preset("baseline").get_params()
+    assert {k: b[k] for k in ("avm", "gains", "kp", "kd", "passive", "alpha", "beta", "gamma")} == dict(
+        avm="fixed", gains="fixed", kp=1.9, kd=7.6, passive=False, alpha=1.0, beta=0.0, gamma=0.0)
+    p = controller_preset("passive").get_params()
     assert p["passive"] and p["gains"] == "scheduled" and p["avm"] == "variable"
     assert (p["alpha"], p["beta"], p["gamma"]) == (0.984, 0.014, 0.002)
     assert p["avm_k"] == 3 and p["gains_k"] == 30 and p["dt"] == 0.003
@@ -46,7 +48,7 @@ def test_feedback_law_and_kd_convention(toy_tables):
 
 def test_passive_term(toy, toy_tables):
     eq = toy_tables["equilibria"]
-    c = HierarchicalController.preset("passive").attach(
+    c = controller_preset("passive").attach(
         avm_table=toy_tables["avm"], gains_table=toy_tables["gains"], equilibria=eq)
     j = 17
     qr = eq["q"][j]
@@ -55,7 +57,7 @@ def test_passive_term(toy, toy_tables):
 
 
 def test_get_set_params_and_clone(toy_tables):
-    c = HierarchicalController.preset("smoothed")
+    c = controller_preset("smoothed")
     assert HierarchicalController(**c.get_params()).get_params() == c.get_params()
     c.attach(avm_table=toy_tables["avm"])
     c2 = c.clone().set_params(kp=3.0)

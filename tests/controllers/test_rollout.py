@@ -1,3 +1,4 @@
+from pipeline.presets import controller as controller_preset
 import io
 import json
 
@@ -14,7 +15,7 @@ ARRAYS = ("t", "target", "fingertip", "velocity", "activation", "velocity_comman
 
 
 def _run(toy, tables, seed, **task_kw):
-    c = HierarchicalController.preset("passive").attach(
+    c = controller_preset("passive").attach(
         avm_table=tables["avm"], gains_table=tables["gains"], equilibria=tables["equilibria"])
     task = CircleTask(plane="q1q2", radius=0.01, centre=[0.01, 0.0, 0.0], period=1.0,
                       laps=0.5, hold=0.1, **task_kw)

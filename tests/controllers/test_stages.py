@@ -1,3 +1,4 @@
+from pipeline.presets import controller as controller_preset
 import numpy as np
 
 from controllers.hierarchical import HierarchicalController
@@ -27,16 +28,16 @@ def test_selection_and_track_stages(toy, toy_tables):
     kw = dict(plant=toy, avm=toy_tables["avm"], gains=toy_tables["gains"],
               equilibria=toy_tables["equilibria"])
     task = CircleTask(plane="q1q3", radius_fraction=0.1, period=1.0, hold=0.1)
-    sg = select_gains(controller=HierarchicalController.preset("variable_avm"), task=task,
+    sg = select_gains(controller=controller_preset("variable_avm"), task=task,
                       kp=[1.9, 60.0], kd=[7.6, 100.0], trial_laps=0.5,
                       rng=np.random.default_rng(0), **kw)
     assert len(sg["table"]) == 4 and sg["best"]["kp"] == 60.0
     assert sg["table"].loc[sg["table"]["rank"] == 1, "kp"].item() == 60.0
-    ss = select_smoothing(controller=HierarchicalController.preset("smoothed"), task=task,
+    ss = select_smoothing(controller=controller_preset("smoothed"), task=task,
                           weights=[(1, 0, 0), (0.998, 0.0015, 0.0005)], selected_gains=sg,
                           trial_laps=0.5, rng=np.random.default_rng(0), **kw)
     assert set(ss["best"]) == {"alpha", "beta", "gamma"} and len(ss["table"]) == 2
-    out = track(controller=HierarchicalController.preset("passive"), task=task,
+    out = track(controller=controller_preset("passive"), task=task,
                 rng=np.random.default_rng(0), **kw)
     for k in ("metrics", "timing", "params", "info", "t", "target", "fingertip", "velocity",
               "activation", "velocity_command", "kp", "kd", "error", "scored", "mcap"):
@@ -47,7 +48,7 @@ def test_selection_and_track_stages(toy, toy_tables):
     for k in ("fig_trajectory", "fig_activations", "fig_gains_polar"):
         assert out[k][:4] == PNG
     assert out["metrics"]["avg_error_cm"] < 0.2
-    out2 = track(controller=HierarchicalController.preset("smoothed"), task=task,
+    out2 = track(controller=controller_preset("smoothed"), task=task,
                  selected_gains=sg, selected_smoothing=ss, rng=np.random.default_rng(0),
                  mcap=False, figures=False, **kw)
     assert out2["params"]["kp"] == 60.0 and "mcap" not in out2
@@ -64,7 +65,7 @@ def test_stage_outputs_encode_with_the_pipeline_serializer(toy, toy_tables):
             location_figures(avm=toy_tables["avm"], gains=toy_tables["gains"]),
             select_gains(controller=HierarchicalController(), task=task, kp=[30.0], kd=[100.0],
                          **kw),
-            track(controller=HierarchicalController.preset("passive"), task=task, **kw)]
+            track(controller=controller_preset("passive"), task=task, **kw)]
     for out in outs:
         kind, parts = serialize.encode(out)
         assert kind == "dict" and parts
@@ -78,8 +79,8 @@ def test_schedule_selection_per_controller_and_its_use_in_track(toy, toy_tables)
     kw = dict(plant=toy, avm=toy_tables["avm"], gains=toy_tables["gains"],
               equilibria=toy_tables["equilibria"])
     task = CircleTask(plane="q1q3", radius_fraction=0.1, period=1.0, hold=0.1)
-    gs = HierarchicalController.preset("gain_scheduled")
-    pa = HierarchicalController.preset("passive")
+    gs = controller_preset("gain_scheduled")
+    pa = controller_preset("passive")
     sel = select_schedule(controllers={"gain_scheduled": gs, "passive": pa}, task=task,
                           gains_scale=[0.25, 1.0], kd_scale=[1.0, 4.0],
                           weights=[(1, 0, 0), (0.99, 0, 0.01)], trial_laps=0.5,
@@ -101,11 +102,11 @@ def test_schedule_selection_per_controller_and_its_use_in_track(toy, toy_tables)
         for k, v in sel["choices"][label].items():
             assert out["params"][k] == v, (label, k)
     # a fixed-gain controller ignores the schedule, and keeps its own (1, 0, 0) weights
-    out = track(controller=HierarchicalController.preset("variable_avm"), task=task,
+    out = track(controller=controller_preset("variable_avm"), task=task,
                 selected_schedule=sel, mcap=False, figures=False, **kw)
     assert out["params"]["gains_scale"] == 1.0 and out["params"]["alpha"] == 1.0
     with pytest.raises(ValueError, match="gains='scheduled'"):
-        select_schedule(controller=HierarchicalController.preset("smoothed"), task=task,
+        select_schedule(controller=controller_preset("smoothed"), task=task,
                         gains_scale=[1.0], kd_scale=[1.0], **kw)
 
 
@@ -119,7 +120,7 @@ def test_selection_tolerance_prefers_the_smoothest_near_the_best(toy, toy_tables
     traj = CircleTask(plane="q1q3", radius_fraction=0.1, period=1.0, hold=0.1,
                       laps=0.5).trajectory(toy_tables["equilibria"])
     cands = smoothing_candidates([(1, 0, 0), (0.99, 0, 0.01), (0.9, 0, 0.1), (0.5, 0, 0.5)])
-    ctrl = HierarchicalController.preset("smoothed", kp=60.0, kd=100.0)
+    ctrl = controller_preset("smoothed", kp=60.0, kd=100.0)
     common = dict(plant=toy, controller=ctrl, trajectory=traj, candidates=cands, tables=tables,
                   equilibria=toy_tables["equilibria"])
     b0, df = select_parameters(**common)
