@@ -23,7 +23,6 @@ scored (the plant starts at rest at the start point's 1-NN equilibrium, see
 """
 from __future__ import annotations
 
-import io
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -224,8 +223,18 @@ class WaypointTask:
 
     Parameters
     ----------
-    csv : path to, or the text of, a CSV with header ``t,x,y,z`` (s, m; extra columns ignored;
-        fewer spatial columns allowed for lower-dimensional plants).
+    csv : path to (absolute, or relative to the repository root, then the working directory),
+        or the text of, a CSV whose header names the columns ``t`` (or ``time``, s) and ``x``
+        [, ``y``, ``z``] (m, the configuration variable: the fingertip position), in any order;
+        extra columns are ignored. At least two rows, every value a finite number, times
+        strictly increasing. Checked when the task is built (at ``motorlab plan``): a bad file
+        is rejected with the file, the line and the reason.
+    plane : "q1q2" | "q1q3" | "q2q3" — the plane the trajectory figures are drawn in and, with
+        ``project``, the plane the waypoints are projected on.
+    project : bool — replace the coordinates off ``plane`` by the workspace centre's (the
+        2-D tablet task: the fingertip is held on the tablet plane, so its height is the
+        tablet's whatever the CSV says). Coordinates the CSV lacks (only ``t, x, y``) are
+        always taken from the workspace centre.
     offset : list of floats (m) added to every waypoint, or "workspace": shift so the
         waypoints' mean sits at the workspace centre.
     dt, hold, sensory_noise_cm, sensory_delay_ms, motor_noise : as in :class:`CircleTask`.
@@ -234,42 +243,120 @@ class WaypointTask:
     analytic derivative as the reference velocity.
     """
 
-    def __init__(self, *, csv: str, offset: list[float] | str | None = None, dt: float = 0.003,
+    _parameter_constraints = {
+        "plane": ("choice", tuple(PLANES)),
+        "project": ("bool",),
+        "dt": ("float", 1e-5, 1.0),
+        "hold": ("float", 0.0, 1e3),
+        "sensory_noise_cm": ("float", 0.0, 1e3),
+        "sensory_delay_ms": ("float", 0.0, 1e4),
+        "motor_noise": ("float", 0.0, 10.0),
+    }
+    _check_at_plan_ = True   # pipeline.schema builds the task at plan time (reads the CSV)
+
+    def __init__(self, *, csv: str, plane: str = "q1q2", project: bool = False,
+                 offset: list[float] | str | None = None, dt: float = 0.003,
                  hold: float = 0.3, sensory_noise_cm: float = 0.0,
                  sensory_delay_ms: float = 0.0, motor_noise: float = 0.0):
         self.csv = csv
+        self.plane = plane
+        self.project = project
         self.offset = offset
         self.dt = dt
         self.hold = hold
         self.sensory_noise_cm = sensory_noise_cm
         self.sensory_delay_ms = sensory_delay_ms
         self.motor_noise = motor_noise
+        validate_params(self._parameter_constraints, self.__dict__, "WaypointTask")
+        if isinstance(offset, str) and offset != "workspace":
+            raise ValueError(f"WaypointTask: offset must be a list of numbers or 'workspace', "
+                             f"got {offset!r}")
+        self._table()
 
     def get_params(self, deep: bool = False) -> dict:
-        return dict(self.__dict__)
+        return {k: v for k, v in self.__dict__.items() if not k.startswith("_")}
+
+    def _source(self) -> tuple[str, str]:
+        """(text, name for messages) of the CSV."""
+        text = self.csv
+        if not isinstance(text, str):
+            raise ValueError(f"WaypointTask: csv must be a path or CSV text, got {text!r}")
+        if "\n" in text:
+            return text, "csv (inline text)"
+        p = Path(text)
+        import controllers
+
+        root = Path(controllers.__file__).resolve().parent.parent
+        for c in ([p] if p.is_absolute() else [root / p, Path.cwd() / p]):
+            if c.is_dir():
+                raise ValueError(f"csv: {text} is a directory, not a CSV file")
+            if c.is_file():
+                try:
+                    return c.read_text(), str(c)
+                except (OSError, UnicodeDecodeError) as e:
+                    raise ValueError(f"csv: {c}: cannot be read as text ({e})") from None
+        raise ValueError(f"csv: file {text!r} not found")
 
     def _table(self) -> np.ndarray:
-        text = self.csv
-        if "\n" not in text and Path(text).exists():
-            text = Path(text).read_text()
-        data = np.genfromtxt(io.StringIO(text), delimiter=",", names=True)
-        cols = [c for c in ("x", "y", "z") if c in data.dtype.names]
-        if "t" not in data.dtype.names or not cols:
-            raise ValueError("waypoint CSV needs columns t and at least x (then y, z)")
-        arr = np.column_stack([data["t"]] + [data[c] for c in cols])
-        if np.any(np.diff(arr[:, 0]) <= 0):
-            raise ValueError("waypoint times must be strictly increasing")
-        return arr
+        """(n, 1 + k) array: time, then x[, y, z]; raises ValueError naming file, line, reason."""
+        text, name = self._source()
+        lines = [(i + 1, ln.strip()) for i, ln in enumerate(text.splitlines())]
+        lines = [(i, ln) for i, ln in lines if ln and not ln.startswith("#")]
+        if not lines:
+            raise ValueError(f"csv: {name}: the file is empty (expected a header t,x,y,z and "
+                             "at least two rows)")
+        hline, header = lines[0]
+        cols = [c.strip().lower() for c in header.split(",")]
+        tcol = "t" if "t" in cols else "time" if "time" in cols else None
+        space = [c for c in ("x", "y", "z") if c in cols]
+        if tcol is None or "x" not in space or space != ["x", "y", "z"][: len(space)]:
+            raise ValueError(f"csv: {name}, line {hline}: header {header!r} must name the "
+                             "columns t (or time) and x, then optionally y and z")
+        idx = [cols.index(tcol)] + [cols.index(c) for c in space]
+        rows = []
+        for ln, row in lines[1:]:
+            cells = [c.strip() for c in row.split(",")]
+            if len(cells) != len(cols):
+                raise ValueError(f"csv: {name}, line {ln}: {len(cells)} values, the header has "
+                                 f"{len(cols)} columns")
+            vals = []
+            for j in idx:
+                try:
+                    v = float(cells[j])
+                except ValueError:
+                    raise ValueError(f"csv: {name}, line {ln}: column {cols[j]!r}: "
+                                     f"{cells[j]!r} is not a number") from None
+                if not np.isfinite(v):
+                    raise ValueError(f"csv: {name}, line {ln}: column {cols[j]!r}: "
+                                     f"{cells[j]!r} is not a finite number")
+                vals.append(v)
+            if rows and vals[0] <= rows[-1][0]:
+                raise ValueError(f"csv: {name}, line {ln}: time {vals[0]:g} does not increase "
+                                 f"(previous row: {rows[-1][0]:g}); times must be strictly "
+                                 "increasing")
+            rows.append(vals)
+        if len(rows) < 2:
+            raise ValueError(f"csv: {name}: {len(rows)} waypoint row(s); a trajectory needs at "
+                             "least two")
+        return np.asarray(rows, float)
 
     def trajectory(self, equilibria: dict | None = None) -> Trajectory:
         from scipy.interpolate import PchipInterpolator
 
         arr = self._table()
         tw, P = arr[:, 0] - arr[0, 0], arr[:, 1:]
+        d = P.shape[1]
+        if equilibria is not None:
+            d = max(d, np.asarray(equilibria["q"]).shape[1])
+        if P.shape[1] < d or self.project:
+            centre = workspace_summary(equilibria)["centre"]
+            full = np.tile(centre[:d], (len(P), 1))
+            full[:, : P.shape[1]] = P
+            if self.project:
+                off = [k for k in range(d) if k not in PLANES[self.plane]]
+                full[:, off] = centre[off]
+            P = full
         if isinstance(self.offset, str):
-            if self.offset != "workspace":
-                raise ValueError(f"WaypointTask: offset must be a list or 'workspace', got "
-                                 f"{self.offset!r}")
             ws = workspace_summary(equilibria)
             P = P - P.mean(axis=0) + ws["centre"][: P.shape[1]]
         elif self.offset is not None:

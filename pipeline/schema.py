@@ -245,9 +245,23 @@ def _one_line(e: BaseException) -> str:
     return " ".join(lines[:2]) if lines else type(e).__name__
 
 
+def _named(where: str, e: BaseException, params: dict) -> ConfigError:
+    """One line: ``where.key: reason`` (the key the error is about, when it names one)."""
+    while e.__cause__ is not None and type(e).__name__ == "InstantiationException":
+        e = e.__cause__   # Hydra's wrapper around the constructor's own error
+    key, msg = _check_key(e, params), _one_line(e)
+    for prefix in (f"{key}: ", f"{key}=", ):
+        if key and msg.startswith(prefix) and prefix.endswith(": "):
+            msg = msg[len(prefix):]
+    return ConfigError(f"{where}{'.' + key if key else ''}: {msg}")
+
+
 def _check_key(e: BaseException, params: dict) -> str:
     """The parameter an error message is about (the first parameter name it mentions)."""
     msg = str(e)
+    lead = re.match(r"(?:\w+: )?(\w+)[:=]", msg)   # "csv: …", "Owner: key=…"
+    if lead and lead.group(1) in params:
+        return lead.group(1)
     for k in params:
         if re.search(rf"\b{re.escape(k)}\b", msg):
             return k
@@ -283,8 +297,7 @@ def _plant_info_checked(where: str, node: dict[str, Any]) -> tuple[tuple[str, ..
     except ConfigError:
         raise
     except Exception as e:
-        key = _check_key(e, params)
-        raise ConfigError(f"{where}{'.' + key if key else ''}: {_one_line(e)}") from None
+        raise _named(where, e, params) from None
 
 
 def plant_actuators(where: str, node: dict[str, Any]) -> tuple[str, ...]:
@@ -313,8 +326,7 @@ def _check_built(where: str, node: dict[str, Any]) -> None:
     try:
         instantiate(strip_meta(node), _convert_="all")
     except Exception as e:
-        key = _check_key(e, params)
-        raise ConfigError(f"{where}{'.' + key if key else ''}: {_one_line(e)}") from None
+        raise _named(where, e, params) from None
 
 
 def _resolve_actuators(node: Any) -> int:

@@ -74,8 +74,31 @@ def resolve_model_path(model: str | Path) -> Path:
     for c in candidates:
         if c.is_file():
             return c.resolve()
+    if any(c.is_dir() for c in candidates):
+        raise FileNotFoundError(f"model: {str(model)!r} is a directory, not an MJCF file")
     raise FileNotFoundError(
-        f"MJCF model {str(model)!r} not found (tried {', '.join(str(c) for c in candidates)})")
+        f"model: MJCF model {str(model)!r} not found (tried {', '.join(str(c) for c in candidates)})")
+
+
+def load_spec(path: Path) -> mujoco.MjSpec:
+    """Parse an MJCF by its content (a ``<mujoco>`` XML document, whatever the file is called);
+    raises ValueError naming the file and what is wrong with it."""
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, UnicodeDecodeError, OSError) as e:
+        raise ValueError(f"model: {str(path)!r} is not an MJCF file (not XML: {e})") from None
+    if root.tag != "mujoco":
+        raise ValueError(f"model: {str(path)!r} is not an MJCF file (root element <{root.tag}>, "
+                         "expected <mujoco>)")
+    try:
+        if path.suffix.lower() == ".xml":
+            return mujoco.MjSpec.from_file(str(path))
+        spec = mujoco.MjSpec.from_string(path.read_text())
+        spec.modelfiledir = str(path.parent)
+        return spec
+    except ValueError as e:
+        msg = " ".join(str(e).split())
+        raise ValueError(f"model: {str(path)!r} does not parse as MJCF ({msg})") from None
 
 
 def _state_offsets(m: mujoco.MjModel, spec: int) -> dict[int, tuple[int, int]]:
@@ -284,18 +307,22 @@ class MjcfPlant:
 
     def _load(self) -> None:
         self.model_path_ = resolve_model_path(self.model)
-        spec = mujoco.MjSpec.from_file(str(self.model_path_))
+        spec = load_spec(self.model_path_)
         # Site position and velocity are recorded at every step of a rollout by two sensors
         # added here (the MJCF on disk is unchanged).
         site_names = [s.name for s in spec.sites]
         if self.site not in site_names:
-            raise ValueError(f"unknown site {self.site!r} in {self.model_path_.name}; "
+            raise ValueError(f"site: unknown site {self.site!r} in {self.model_path_.name}; "
                              f"sites: {[s for s in site_names if s]}")
         for stype, suffix in ((mujoco.mjtSensor.mjSENS_FRAMEPOS, "pos"),
                               (mujoco.mjtSensor.mjSENS_FRAMELINVEL, "vel")):
             spec.add_sensor(name=f"{_SENSOR_PREFIX}site_{suffix}", type=stype,
                             objtype=mujoco.mjtObj.mjOBJ_SITE, objname=self.site)
-        m = spec.compile()
+        try:
+            m = spec.compile()
+        except ValueError as e:
+            raise ValueError(f"model: {self.model_path_.name} does not compile "
+                             f"({' '.join(str(e).split())})") from None
         self._m = m
         self.timestep = float(m.opt.timestep)
         self._site_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, self.site)
@@ -307,10 +334,10 @@ class MjcfPlant:
             names = list(self.actuators)
             unknown = [a for a in names if a not in all_act]
             if unknown:
-                raise ValueError(f"unknown actuator(s) {unknown} in {self.model_path_.name}; "
+                raise ValueError(f"actuators: unknown actuator(s) {unknown} in {self.model_path_.name}; "
                                  f"actuators: {all_act}")
             if len(set(names)) != len(names):
-                raise ValueError(f"actuators listed twice: {names}")
+                raise ValueError(f"actuators: listed twice: {names}")
         if not names:
             raise ValueError(f"{self.model_path_.name} has no actuators")
         self.muscles = tuple(names)

@@ -14,6 +14,7 @@ defaults:
 name: table_5_2
 params:
   dt: 0.003
+  plane: q1q3             # task=waypoints: the plane of the figures
   avm_probe_steps: 1   # Algorithm 2 probe length in controller steps (1 = the thesis; see controllers/identify.py)
   durations_ms: [50, 100, 200, 300, 400, 600, 800, 1000, 1300, 1600, 2000]
   select:                       # §5.1.1 / §5.3.1 automatic selection on a half-lap trial
