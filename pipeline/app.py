@@ -21,7 +21,7 @@ from pipeline.engine import Engine
 from pipeline.fingerprint import library_versions
 from pipeline.graph import Graph
 from pipeline.paths import conf_dir, default_store
-from pipeline.schema import validate
+from pipeline.schema import check_overrides, validate
 from pipeline.store import Store
 
 log = logging.getLogger("motorlab")
@@ -97,6 +97,7 @@ def build(plain: dict[str, Any], overrides: list[str] | None = None) -> tuple[Gr
     store = make_store(plain)
     stamps = store.root / "validated"
     new_stamps = validate(plain, stamps if stamps.is_dir() else None)
+    check_overrides(plain, overrides)  # issue 12 hook: an override no stage reads is an error
     pipe = plain.get("pipeline")
     if not isinstance(pipe, dict):
         from pipeline.graph import GraphError

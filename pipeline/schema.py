@@ -367,3 +367,107 @@ def derive(cfg: dict[str, Any]) -> None:
                 walk(x, f"{where}[{i}]")
 
     walk(cfg, "")
+
+
+# -- overrides the selected pipeline does not read -----------------------------------------------
+#: Root keys whose overrides must be read by a stage of the selected pipeline (``executor`` is
+#: read by the engine, the others are the run's own settings).
+CHECKED_ROOTS = ("plant", "design", "learner", "controller", "task", "scale", "params")
+
+_INTERP = re.compile(r"\$\{([A-Za-z_][\w.]*)\}")
+_SELECT = re.compile(r"oc\.select:\s*([A-Za-z_][\w.]*)")
+
+
+def _strings(v: Any) -> list[str]:
+    if isinstance(v, dict):
+        return [s for x in v.values() for s in _strings(x)]
+    if isinstance(v, list):
+        return [s for x in v for s in _strings(x)]
+    return [v] if isinstance(v, str) else []
+
+
+def _subtree(raw: dict[str, Any], path: str) -> Any:
+    node: Any = raw
+    for part in path.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return None
+        node = node[part]
+    return node
+
+
+def pipeline_reads(raw: dict[str, Any]) -> set[str]:
+    """The config paths the stages of ``raw``'s pipeline read (unresolved config): every
+    interpolation in the stage graph, then, transitively, every interpolation in what those
+    name (``task.plane: ${oc.select:params.plane,…}`` makes ``params.plane`` read)."""
+    todo = [s for s in _strings(raw.get("pipeline")) if "${" in s]
+    reads: set[str] = set()
+    while todo:
+        s = todo.pop()
+        for path in _INTERP.findall(s) + _SELECT.findall(s):
+            if path in reads:
+                continue
+            reads.add(path)
+            todo.extend(x for x in _strings(_subtree(raw, path)) if "${" in x)
+    return reads
+
+
+def _is_read(key: str, reads: set[str]) -> bool:
+    return any(key == r or key.startswith(r + ".") or r.startswith(key + ".") for r in reads)
+
+
+def _raw(overrides: list[str]) -> dict[str, Any]:
+    from omegaconf import OmegaConf
+
+    from pipeline.app import compose
+
+    raw = OmegaConf.to_container(compose(overrides), resolve=False)
+    assert isinstance(raw, dict)
+    return raw
+
+
+def experiments_reading(key: str) -> list[str]:
+    """The experiments (``conf/experiment/*.yaml``) whose pipeline reads ``key``."""
+    from pipeline.paths import conf_dir
+
+    out = []
+    for f in sorted((conf_dir() / "experiment").glob("*.yaml")):
+        try:
+            raw = _raw([f"experiment={f.stem}"])
+        except Exception:
+            continue
+        if not (raw.get("pipeline") or {}).get("parts") and _is_read(key, pipeline_reads(raw)):
+            out.append(f.stem)
+    return out
+
+
+def check_overrides(plain: dict[str, Any], overrides: list[str] | None) -> None:
+    """A group override (``controller=passive``) or a ``plant.*``/``params.*``/… key that no
+    stage of the selected pipeline reads is an error, before anything runs: one line naming the
+    key and the experiments that do read it. Composite pipelines (``parts``) are checked part
+    by part elsewhere; overrides of ``hydra``, ``experiment``, root settings pass."""
+    pipe = plain.get("pipeline")
+    if not overrides or not isinstance(pipe, dict) or pipe.get("parts"):
+        return
+    keys = []
+    for o in overrides:
+        k = o.split("=", 1)[0].lstrip("+~")
+        if "@" in k or k.split(".")[0] not in CHECKED_ROOTS:
+            continue
+        keys.append(k)
+    if not keys:
+        return
+    reads = pipeline_reads(_raw(list(overrides)))
+    for k in keys:
+        if _is_read(k, reads):
+            continue
+        users = experiments_reading(k)
+        name = plain.get("name") or "?"
+        group = k.split(".")[0]
+        hint = (f"experiments whose pipeline reads it: {', '.join(users)}" if users
+                else "no experiment reads it")
+        what = "the config group" if "." not in k else "the key"
+        raise ConfigError(f"{k}: {what} {k!r} is not read by any stage of pipeline "
+                          f"{pipe.get('name', '?')!r} (experiment {name!r}), so overriding it "
+                          f"would change nothing; {hint}"
+                          + (" (the tracking tables read params.controllers.<label>)"
+                             if group == "controller" and "params.controllers" in " ".join(sorted(reads)) else ""))
