@@ -425,17 +425,25 @@ def _raw(overrides: list[str]) -> dict[str, Any]:
     return raw
 
 
+@lru_cache(maxsize=None)
+def _experiment_reads(path: str, mtime: float) -> frozenset[str] | None:
+    try:
+        raw = _raw([f"experiment={Path(path).stem}"])
+    except Exception:
+        return None
+    if (raw.get("pipeline") or {}).get("parts"):
+        return None
+    return frozenset(pipeline_reads(raw))
+
+
 def experiments_reading(key: str) -> list[str]:
     """The experiments (``conf/experiment/*.yaml``) whose pipeline reads ``key``."""
     from pipeline.paths import conf_dir
 
     out = []
     for f in sorted((conf_dir() / "experiment").glob("*.yaml")):
-        try:
-            raw = _raw([f"experiment={f.stem}"])
-        except Exception:
-            continue
-        if not (raw.get("pipeline") or {}).get("parts") and _is_read(key, pipeline_reads(raw)):
+        reads = _experiment_reads(str(f), f.stat().st_mtime)
+        if reads is not None and _is_read(key, set(reads)):
             out.append(f.stem)
     return out
 
