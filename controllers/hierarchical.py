@@ -34,16 +34,18 @@ gain presets), ``select_smoothing`` (α, β, γ of ``smoothed``) and ``select_sc
 from __future__ import annotations
 
 import inspect
-import math
 from dataclasses import dataclass
+from numbers import Integral, Real
 from typing import Any
 
 import numpy as np
+from sklearn.base import BaseEstimator
+from sklearn.utils._param_validation import Interval, StrOptions
 
 from controllers.interp import IDWInterpolator
 from controllers.qp import BoxQP
 
-__all__ = ["HierarchicalController", "ControlStep", "validate_params"]
+__all__ = ["HierarchicalController", "ControlStep"]
 
 
 @dataclass(frozen=True)
@@ -71,30 +73,7 @@ def _control_step(u, v, v_b, v_p, kp, kd, R) -> ControlStep:
 _new_object = object.__new__
 
 
-def validate_params(constraints: dict, params: dict, owner: str) -> None:
-    """Check params against ``_parameter_constraints``; raise ValueError naming the key."""
-    for key, spec in constraints.items():
-        val = params[key]
-        kind = spec[0]
-        if kind == "choice":
-            if val not in spec[1]:
-                raise ValueError(f"{owner}: {key}={val!r} is not allowed; choose one of "
-                                 f"{list(spec[1])}")
-        elif kind == "bool":
-            if not isinstance(val, (bool, np.bool_)):
-                raise ValueError(f"{owner}: {key} must be a bool (True/False), got {val!r}")
-        elif kind in ("int", "float"):
-            ok_type = isinstance(val, (int, np.integer)) if kind == "int" else (
-                isinstance(val, (int, float, np.integer, np.floating))
-                and not isinstance(val, bool))
-            if not ok_type or not math.isfinite(float(val)) or not spec[1] <= val <= spec[2]:
-                raise ValueError(f"{owner}: {key}={val!r} must be a{'n' if kind == 'int' else ''}"
-                                 f" {kind} in [{spec[1]}, {spec[2]}]")
-        else:  # pragma: no cover - programming error
-            raise TypeError(f"unknown constraint kind {kind!r} for {key}")
-
-
-class HierarchicalController:
+class HierarchicalController(BaseEstimator):
     """Hierarchical PD + constrained-least-squares controller (thesis ch. 5).
 
     Parameters
@@ -128,21 +107,23 @@ class HierarchicalController:
 
     _qp: BoxQP | None = None  # built by attach(); None = no tables yet
 
+    # scikit-learn's constraint system: checked by BaseEstimator._validate_params here and by
+    # pipeline.schema at compose time (the same code).
     _parameter_constraints = {
-        "avm": ("choice", ("fixed", "variable")),
-        "avm_k": ("int", 1, 10_000),
-        "gains": ("choice", ("fixed", "scheduled")),
-        "kp": ("float", 0.0, 1e9),
-        "kd": ("float", 0.0, 1e9),
-        "gains_k": ("int", 1, 100_000),
-        "gains_scale": ("float", 1e-9, 1e9),
-        "kd_scale": ("float", 1e-9, 1e9),
-        "gains_metric": ("choice", ("dt", "standardized")),
-        "passive": ("bool",),
-        "alpha": ("float", 0.0, 1.0),
-        "beta": ("float", 0.0, 1.0),
-        "gamma": ("float", 0.0, 1.0),
-        "dt": ("float", 1e-6, 1.0),
+        "avm": [StrOptions({"fixed", "variable"})],
+        "avm_k": [Interval(Integral, 1, 10_000, closed="both")],
+        "gains": [StrOptions({"fixed", "scheduled"})],
+        "kp": [Interval(Real, 0.0, 1e9, closed="both")],
+        "kd": [Interval(Real, 0.0, 1e9, closed="both")],
+        "gains_k": [Interval(Integral, 1, 100_000, closed="both")],
+        "gains_scale": [Interval(Real, 1e-9, 1e9, closed="both")],
+        "kd_scale": [Interval(Real, 1e-9, 1e9, closed="both")],
+        "gains_metric": [StrOptions({"dt", "standardized"})],
+        "passive": ["boolean"],
+        "alpha": [Interval(Real, 0.0, 1.0, closed="both")],
+        "beta": [Interval(Real, 0.0, 1.0, closed="both")],
+        "gamma": [Interval(Real, 0.0, 1.0, closed="both")],
+        "dt": [Interval(Real, 1e-6, 1.0, closed="both")],
     }
 
     def __init__(self, *, avm: str = "variable", avm_k: int = 3, gains: str = "fixed",
@@ -205,7 +186,7 @@ class HierarchicalController:
         return f"HierarchicalController({args})"
 
     def _validate(self) -> None:
-        validate_params(self._parameter_constraints, self.get_params(), "HierarchicalController")
+        self._validate_params()
         s = self.alpha + self.beta + self.gamma
         if abs(s - 1.0) > 1e-6:
             raise ValueError(f"HierarchicalController: alpha + beta + gamma must equal 1, got "

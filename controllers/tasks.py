@@ -24,11 +24,13 @@ scored (the plant starts at rest at the start point's 1-NN equilibrium, see
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from numbers import Integral, Real
 from pathlib import Path
 
 import numpy as np
 
-from controllers.hierarchical import validate_params
+from sklearn.base import BaseEstimator
+from sklearn.utils._param_validation import Interval, StrOptions
 
 __all__ = ["Trajectory", "Disturbances", "CircleTask", "WaypointTask", "workspace_summary",
            "reachable_centre", "PLANES"]
@@ -113,12 +115,23 @@ def reachable_centre(q: np.ndarray, near: np.ndarray, radius: float, axes: tuple
     return cand[int(np.argmin(worst))].copy()
 
 
+#: Constraints of the parameters every task has (scikit-learn's constraint system, checked by
+#: BaseEstimator._validate_params in the constructor and by pipeline.schema at compose time).
+_COMMON_CONSTRAINTS = {
+    "dt": [Interval(Real, 1e-5, 1.0, closed="both")],
+    "hold": [Interval(Real, 0.0, 1e3, closed="both")],
+    "sensory_noise_cm": [Interval(Real, 0.0, 1e3, closed="both")],
+    "sensory_delay_ms": [Interval(Real, 0.0, 1e4, closed="both")],
+    "motor_noise": [Interval(Real, 0.0, 10.0, closed="both")],
+}
+
+
 def _disturbances(noise_cm, delay_ms, motor) -> Disturbances:
     return Disturbances(sensory_noise_cm=float(noise_cm), sensory_delay_ms=float(delay_ms),
                         motor_noise=float(motor))
 
 
-class CircleTask:
+class CircleTask(BaseEstimator):
     """Circle tracing (thesis ch. 5): ``q1q2`` = the 2-D tablet task, ``q1q3`` = the 3-D task.
 
     Parameters
@@ -135,18 +148,16 @@ class CircleTask:
     """
 
     _parameter_constraints = {
-        "plane": ("choice", tuple(PLANES)),
-        "radius_fraction": ("float", 1e-6, 0.5),
-        "placement": ("choice", ("reachable", "median")),
-        "n_candidates": ("int", 1, 1_000_000),
-        "period": ("float", 1e-3, 1e4),
-        "laps": ("float", 1e-3, 1e3),
-        "phase": ("float", -1e3, 1e3),
-        "dt": ("float", 1e-5, 1.0),
-        "hold": ("float", 0.0, 1e3),
-        "sensory_noise_cm": ("float", 0.0, 1e3),
-        "sensory_delay_ms": ("float", 0.0, 1e4),
-        "motor_noise": ("float", 0.0, 10.0),
+        "plane": [StrOptions(set(PLANES))],
+        "centre": ["array-like", None],
+        "radius": [Interval(Real, 0.0, None, closed="neither"), None],
+        "radius_fraction": [Interval(Real, 1e-6, 0.5, closed="both")],
+        "placement": [StrOptions({"reachable", "median"})],
+        "n_candidates": [Interval(Integral, 1, 1_000_000, closed="both")],
+        "period": [Interval(Real, 1e-3, 1e4, closed="both")],
+        "laps": [Interval(Real, 1e-3, 1e3, closed="both")],
+        "phase": [Interval(Real, -1e3, 1e3, closed="both")],
+        **_COMMON_CONSTRAINTS,
     }
 
     def __init__(self, *, plane: str = "q1q2", centre: list[float] | None = None,
@@ -169,12 +180,7 @@ class CircleTask:
         self.sensory_noise_cm = sensory_noise_cm
         self.sensory_delay_ms = sensory_delay_ms
         self.motor_noise = motor_noise
-        validate_params(self._parameter_constraints, self.__dict__, "CircleTask")
-        if radius is not None and not radius > 0:
-            raise ValueError(f"CircleTask: radius must be > 0 (m) or null, got {radius!r}")
-
-    def get_params(self, deep: bool = False) -> dict:
-        return dict(self.__dict__)
+        self._validate_params()
 
     def geometry(self, equilibria: dict | None = None, dim: int | None = None):
         """(centre (d,), radius, axes) — resolved against the workspace when not given."""
@@ -218,7 +224,7 @@ class CircleTask:
                                                      self.sensory_delay_ms, self.motor_noise))
 
 
-class WaypointTask:
+class WaypointTask(BaseEstimator):
     """Trajectory through timed waypoints (e.g. recorded human motion, §6.2).
 
     Parameters
@@ -244,13 +250,11 @@ class WaypointTask:
     """
 
     _parameter_constraints = {
-        "plane": ("choice", tuple(PLANES)),
-        "project": ("bool",),
-        "dt": ("float", 1e-5, 1.0),
-        "hold": ("float", 0.0, 1e3),
-        "sensory_noise_cm": ("float", 0.0, 1e3),
-        "sensory_delay_ms": ("float", 0.0, 1e4),
-        "motor_noise": ("float", 0.0, 10.0),
+        "csv": [str],
+        "plane": [StrOptions(set(PLANES))],
+        "project": ["boolean"],
+        "offset": ["array-like", StrOptions({"workspace"}), None],
+        **_COMMON_CONSTRAINTS,
     }
     _check_at_plan_ = True   # pipeline.schema builds the task at plan time (reads the CSV)
 
@@ -267,14 +271,8 @@ class WaypointTask:
         self.sensory_noise_cm = sensory_noise_cm
         self.sensory_delay_ms = sensory_delay_ms
         self.motor_noise = motor_noise
-        validate_params(self._parameter_constraints, self.__dict__, "WaypointTask")
-        if isinstance(offset, str) and offset != "workspace":
-            raise ValueError(f"WaypointTask: offset must be a list of numbers or 'workspace', "
-                             f"got {offset!r}")
+        self._validate_params()
         self._table()
-
-    def get_params(self, deep: bool = False) -> dict:
-        return {k: v for k, v in self.__dict__.items() if not k.startswith("_")}
 
     def _source(self) -> tuple[str, str]:
         """(text, name for messages) of the CSV."""

@@ -39,6 +39,10 @@ ROOT_KEYS = {
 }
 
 
+#: Config groups whose options have no ``_target_``: the class holding their contract.
+GROUP_CONTRACTS = {"design": "stages.design.Design"}
+
+
 class ConfigError(ValueError):
     """A config value is unknown, of the wrong type, or out of range."""
 
@@ -107,34 +111,6 @@ def _import_target(path: str, where: str):
     return obj
 
 
-def _check_simple(where: str, name: str, value: Any, spec: tuple) -> None:
-    kind, lo, hi = (spec + (None, None))[:3]
-    optional = kind.endswith("?")
-    kind = kind.rstrip("?")
-    if value is None:
-        if optional:
-            return
-        raise ConfigError(f"{where}.{name}: must not be null")
-    if kind in ("int", "float"):
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-        if kind == "int":
-            ok = ok and float(value).is_integer()
-        if not ok or (isinstance(value, float) and not math.isfinite(value)):
-            raise ConfigError(f"{where}.{name}: expected {'an integer' if kind == 'int' else 'a finite number'}"
-                              f" in [{lo}, {hi}], got {value!r}")
-        if (lo is not None and value < lo) or (hi is not None and value > hi):
-            raise ConfigError(f"{where}.{name}: {value!r} is out of range [{lo}, {hi}]")
-    elif kind == "choice":
-        if value not in lo:
-            raise ConfigError(f"{where}.{name}: {value!r} is not one of {list(lo)}")
-    elif kind == "str":
-        if not isinstance(value, str):
-            raise ConfigError(f"{where}.{name}: expected a string, got {value!r}")
-    elif kind == "bool":
-        if not isinstance(value, bool):
-            raise ConfigError(f"{where}.{name}: expected true/false, got {value!r}")
-
-
 def check_target(where: str, node: dict[str, Any]) -> None:
     target = node["_target_"]
     obj = _import_target(target, where)
@@ -160,25 +136,26 @@ def check_target(where: str, node: dict[str, Any]) -> None:
     constraints = getattr(obj, "_parameter_constraints", None)
     if not isinstance(constraints, dict):
         return
-    simple = {k: v for k, v in constraints.items() if isinstance(v, tuple)}
-    for k, spec in simple.items():
-        if k in params:
-            _check_simple(where, k, params[k], spec)
-    if len(simple) < len(constraints):  # scikit-learn's constraint system
-        try:
-            from sklearn.utils._param_validation import InvalidParameterError, validate_parameter_constraints
-        except ImportError:
-            return
-        sk = {k: v for k, v in constraints.items() if not isinstance(v, tuple)}
-        vals = {k: _tuplify(v) for k, v in params.items() if k in sk}
-        try:
-            validate_parameter_constraints(sk, vals, caller_name=target)
-        except InvalidParameterError as e:
-            raise ConfigError(f"{where}: {e}") from None
+    # one checker for every component kind: scikit-learn's constraint system, the code the
+    # components' own BaseEstimator._validate_params runs
+    from sklearn.utils._param_validation import InvalidParameterError, validate_parameter_constraints
+
+    for k in constraints:
+        if k in params and not (isinstance(params[k], dict) and "_target_" in params[k]):
+            # (a nested component, e.g. MultiOutputRegressor's estimator, is checked as its own
+            # target; here it is still a config, not an object with fit/predict)
+            try:
+                validate_parameter_constraints({k: constraints[k]}, {k: _tuplify(params[k], constraints[k])},
+                                               caller_name=target)
+            except InvalidParameterError as e:
+                raise ConfigError(f"{where}.{k}: {e}") from None
 
 
-def _tuplify(v: Any) -> Any:
-    return tuple(v) if isinstance(v, list) else v
+def _tuplify(v: Any, constraint: Any) -> Any:
+    """Config lists arrive as lists; a constraint that allows tuples but not lists gets a tuple."""
+    if isinstance(v, list) and tuple in constraint and list not in constraint and "array-like" not in constraint:
+        return tuple(v)
+    return v
 
 
 def _walk_targets(v: Any, where: str, found: list[tuple[str, dict]]) -> None:
@@ -211,6 +188,10 @@ def validate(cfg: dict[str, Any], stamps: "Path | None" = None) -> list[str]:
     """
     _check_root(cfg)
     found: list[tuple[str, dict]] = []
+    for group, target in GROUP_CONTRACTS.items():   # groups whose options carry no _target_
+        node = cfg.get(group)
+        if isinstance(node, dict) and "_target_" not in node:
+            found.append((group, {"_target_": target, **node}))
     for group in ("plant", "learner", "controller", "task", "design", "executor", "params"):
         if cfg.get(group) is not None:
             _walk_targets(cfg[group], group, found)

@@ -29,17 +29,19 @@ Defaults: ``speed_tol`` 0.5 mm/s, ``act_tol`` 1e-3, ``hold_time`` 20 ms, ``min_t
 """
 from __future__ import annotations
 
-import inspect
 import math
 import xml.etree.ElementTree as ET
 from contextlib import contextmanager
 from functools import cached_property
+from numbers import Integral, Real
 from pathlib import Path
 from typing import Any, Callable, Iterator, Sequence
 
 import mujoco
 import numpy as np
 from mujoco import rollout as mj_rollout
+from sklearn.base import BaseEstimator
+from sklearn.utils._param_validation import Interval
 
 from plants.base import Equilibria, UnstableSimulation
 
@@ -182,7 +184,7 @@ def _rebuild(cls, params):
     return cls(**params)
 
 
-class MjcfPlant:
+class MjcfPlant(BaseEstimator):
     """A MuJoCo model driven by constant activations; configuration = one site's position.
 
     Parameters
@@ -208,20 +210,22 @@ class MjcfPlant:
     See the module docstring for the settling criterion.
     """
 
-    _parameter_constraints: dict[str, tuple] = {
-        "model": ("str",),
-        "site": ("str",),
-        "actuators": ("list[str]?",),
-        "keyframe": ("str?",),
-        "speed_tol": ("float", 1e-9, 10.0),
-        "act_tol": ("float", 1e-9, 1.0),
-        "hold_time": ("float", 0.0, 10.0),
-        "min_time": ("float", 0.0, 100.0),
-        "max_time": ("float", 1e-4, 1000.0),
-        "chunk_time": ("float", 1e-4, 100.0),
-        "limit_margin": ("float", 0.0, 1.0),
-        "n_threads": ("int", 1, 256),
-        "extra_gain_activations": ("list[dict[str,float]]",),
+    # scikit-learn's constraint system: checked by BaseEstimator._validate_params here and by
+    # pipeline.schema at compose time (the same code).
+    _parameter_constraints: dict[str, list] = {
+        "model": [str, Path],
+        "site": [str],
+        "actuators": [list, tuple, None],
+        "keyframe": [str, None],
+        "speed_tol": [Interval(Real, 1e-9, 10.0, closed="both")],
+        "act_tol": [Interval(Real, 1e-9, 1.0, closed="both")],
+        "hold_time": [Interval(Real, 0.0, 10.0, closed="both")],
+        "min_time": [Interval(Real, 0.0, 100.0, closed="both")],
+        "max_time": [Interval(Real, 1e-4, 1000.0, closed="both")],
+        "chunk_time": [Interval(Real, 1e-4, 100.0, closed="both")],
+        "limit_margin": [Interval(Real, 0.0, 1.0, closed="both")],
+        "n_threads": [Interval(Integral, 1, 256, closed="both")],
+        "extra_gain_activations": [list, tuple],
     }
 
     config_names: tuple[str, ...] = ("x", "y", "z")
@@ -248,15 +252,6 @@ class MjcfPlant:
         self._load()
 
     # -- construction ----------------------------------------------------------------------
-    @classmethod
-    def _get_param_names(cls) -> list[str]:
-        sig = inspect.signature(cls.__init__)
-        return [p for p in sig.parameters if p != "self"]
-
-    def get_params(self, deep: bool = False) -> dict[str, Any]:
-        """Constructor arguments, as stored (scikit-learn style)."""
-        return {k: getattr(self, k) for k in self._get_param_names()}
-
     def __reduce__(self):
         # MjModel/MjData are rebuilt from the parameters in the receiving process.
         return (_rebuild, (self.__class__, self.get_params()))
@@ -266,42 +261,15 @@ class MjcfPlant:
         return f"{type(self).__name__}({args})"
 
     def _check_params(self) -> None:
+        self._validate_params()   # _parameter_constraints (raises naming the parameter)
         name = type(self).__name__
-        for key, spec in self._parameter_constraints.items():
-            v = getattr(self, key)
-            kind = spec[0]
-            optional = kind.endswith("?")
-            kind = kind.rstrip("?")
-            if kind == "choice":
-                if v not in spec[1]:
-                    raise ValueError(f"{name}: {key}={v!r} is not one of {list(spec[1])}")
-                continue
-            if v is None:
-                if optional:
-                    continue
-                raise ValueError(f"{name}: {key} must not be None")
-            if kind == "str":
-                ok = isinstance(v, (str, Path))
-            elif kind == "int":
-                ok = isinstance(v, (int, np.integer)) and not isinstance(v, bool)
-            elif kind == "float":
-                ok = isinstance(v, _REAL) and not isinstance(v, bool)
-            elif kind == "list[str]":
-                ok = isinstance(v, Sequence) and not isinstance(v, str) and all(
-                    isinstance(x, str) for x in v)
-            elif kind == "list[dict[str,float]]":
-                ok = isinstance(v, Sequence) and not isinstance(v, str) and all(
-                    hasattr(x, "items") and all(isinstance(a, str) and isinstance(b, _REAL)
-                                                for a, b in x.items()) for x in v)
-            else:  # pragma: no cover - a constraint typo
-                raise TypeError(f"unknown constraint kind {kind!r}")
-            if not ok:
-                raise TypeError(f"{name}: {key} must be {spec[0]}, got {type(v).__name__} {v!r}")
-            if kind in ("int", "float") and len(spec) == 3:
-                lo, hi = spec[1], spec[2]
-                if not (lo <= v <= hi) or (kind == "float" and not math.isfinite(v)):
-                    raise ValueError(
-                        f"{name}: {key}={v!r} is outside the allowed range [{lo}, {hi}]")
+        if self.actuators is not None and not all(isinstance(a, str) for a in self.actuators):
+            raise TypeError(f"{name}: actuators must be a list of actuator names, got {self.actuators!r}")
+        for i, row in enumerate(self.extra_gain_activations):
+            if not (hasattr(row, "items") and all(isinstance(a, str) and isinstance(b, _REAL)
+                                                  and not isinstance(b, bool) for a, b in row.items())):
+                raise TypeError(f"{name}: extra_gain_activations[{i}] must map muscle names to "
+                                f"numbers, got {row!r}")
         if self.min_time > self.max_time:
             raise ValueError(f"{name}: min_time={self.min_time} exceeds max_time={self.max_time}")
 

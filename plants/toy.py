@@ -14,7 +14,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from numbers import Integral, Real
+
 import numpy as np
+from sklearn.base import BaseEstimator
+from sklearn.utils._param_validation import Interval
 from scipy.linalg import expm
 from scipy.optimize import lsq_linear
 
@@ -31,7 +35,7 @@ def _default_B(dim: int, n_muscles: int) -> np.ndarray:
     return B
 
 
-class ToyPlant:
+class ToyPlant(BaseEstimator):
     """Linear mass-spring-damper plant (see module docstring).
 
     Parameters
@@ -46,16 +50,18 @@ class ToyPlant:
     nan_above : float or None — failure injection for tests: a NaN state when u[0] > nan_above.
     """
 
+    # scikit-learn's constraint system: checked by BaseEstimator._validate_params here and by
+    # pipeline.schema at compose time (the same code).
     _parameter_constraints = {
-        "dim": ("int", 1, 6),
-        "n_muscles": ("int", 1, 32),
-        "stiffness": ("float", 1e-6, 1e6),
-        "damping": ("float", 0.0, 1e6),
-        "gain": ("float", 1e-9, 1e6),
-        "timestep": ("float", 1e-6, 1.0),
-        "settle_tol": ("float", 0.0, 1e3),
-        "max_time": ("float", 1e-6, 1e4),
-        "nan_above": ("float?", 0.0, 1.0),
+        "dim": [Interval(Integral, 1, 6, closed="both")],
+        "n_muscles": [Interval(Integral, 1, 32, closed="both")],
+        "stiffness": [Interval(Real, 1e-6, 1e6, closed="both")],
+        "damping": [Interval(Real, 0.0, 1e6, closed="both")],
+        "gain": [Interval(Real, 1e-9, 1e6, closed="both")],
+        "timestep": [Interval(Real, 1e-6, 1.0, closed="both")],
+        "settle_tol": [Interval(Real, 0.0, 1e3, closed="both")],
+        "max_time": [Interval(Real, 1e-6, 1e4, closed="both")],
+        "nan_above": [Interval(Real, 0.0, 1.0, closed="both"), None],
     }
 
     def __init__(self, *, dim: int = 3, n_muscles: int = 6, stiffness: float = 400.0,
@@ -71,6 +77,7 @@ class ToyPlant:
         self.settle_tol = settle_tol
         self.max_time = max_time
         self.nan_above = nan_above
+        self._validate_params()
         self.muscles = tuple(f"m{i}" for i in range(n_muscles))
         self.config_names = ("x", "y", "z", "w", "v", "s")[:dim]
         self.B = gain * _default_B(dim, n_muscles)

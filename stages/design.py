@@ -56,6 +56,8 @@ from typing import Literal
 
 import numpy as np
 from scipy.spatial.distance import pdist
+from sklearn.base import BaseEstimator
+from sklearn.utils._param_validation import Interval, StrOptions
 
 Kind = Literal["grid", "uniform", "stratified", "lhs", "maximin_lhs"]
 KINDS: tuple[str, ...] = ("grid", "uniform", "stratified", "lhs", "maximin_lhs")
@@ -222,6 +224,42 @@ def _maximin_lhs(n: int, dim: int, rng: np.random.Generator, centered: bool, n_s
 
 
 # -- stage functions -------------------------------------------------------------------------------
+class Design(BaseEstimator):
+    """The ``design`` group's contract (``conf/design/*.yaml``: ``kind`` and its options), as
+    the other component kinds have it: the constructor stores the parameters, constraints are
+    ``_parameter_constraints`` (scikit-learn's), checked here and by ``pipeline.schema`` at
+    compose time; :meth:`sample` draws with :func:`sample`. Options a kind does not read are an
+    error (``_OPTIONS_OF``)."""
+
+    _check_at_plan_ = True   # pipeline.schema builds it at plan time (the kind/option rule)
+    _parameter_constraints = {
+        "kind": [StrOptions(set(KINDS))],
+        "levels": [Interval(Integral, 1, None, closed="left"), "array-like", None],
+        "subset": [StrOptions({"first", "even"}), None],
+        "centered": ["boolean", None],
+        "n_starts": [Interval(Integral, 1, None, closed="left"), None],
+        "n_iter": [Interval(Integral, 0, None, closed="left"), None],
+    }
+
+    def __init__(self, *, kind: Kind = "uniform", levels=None, subset=None, centered=None,
+                 n_starts=None, n_iter=None):
+        self.kind = kind
+        self.levels = levels
+        self.subset = subset
+        self.centered = centered
+        self.n_starts = n_starts
+        self.n_iter = n_iter
+        self._validate_params()
+        given = {k for k, v in self.get_params().items() if k != "kind" and v is not None}
+        unused = sorted(given - _OPTIONS_OF[kind])
+        if unused:
+            raise ValueError(f"design kind {kind!r} does not take option(s) {unused}; it takes "
+                             f"{sorted(_OPTIONS_OF[kind]) or 'none'}")
+
+    def sample(self, *, n: int, dim: int, rng: np.random.Generator, lower=0.0, upper=1.0) -> np.ndarray:
+        return sample(**self.get_params(), n=n, dim=dim, rng=rng, lower=lower, upper=upper)
+
+
 def sample(*, kind: Kind, n: int, dim: int, rng: np.random.Generator,
            lower: float | Sequence[float] = 0.0, upper: float | Sequence[float] = 1.0,
            levels: int | Sequence[int] | None = None,
@@ -258,18 +296,12 @@ def sample(*, kind: Kind, n: int, dim: int, rng: np.random.Generator,
     """
     if kind not in KINDS:
         raise ValueError(f"unknown design kind {kind!r}; allowed kinds: {list(KINDS)}")
+    Design(kind=kind, levels=levels, subset=subset, centered=centered, n_starts=n_starts,
+           n_iter=n_iter)   # the group's constraints, the same check as at compose time
     n = _check_int("n", n, 1)
     dim = _check_int("dim", dim, 1)
     rng = _check_rng(rng)
     lo, hi = _check_bounds(lower, upper, dim)
-    given = {k for k, v in dict(levels=levels, subset=subset, centered=centered,
-                                 n_starts=n_starts, n_iter=n_iter).items() if v is not None}
-    unused = sorted(given - _OPTIONS_OF[kind])
-    if unused:
-        raise ValueError(f"design kind {kind!r} does not take option(s) {unused}; it takes "
-                         f"{sorted(_OPTIONS_OF[kind]) or 'none'}")
-    if centered is not None and not isinstance(centered, (bool, np.bool_)):
-        raise TypeError(f"centered must be a bool, got {centered!r}")
 
     if kind == "grid":
         U = _grid(n, dim, levels, "even" if subset is None else subset)

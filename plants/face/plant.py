@@ -15,12 +15,15 @@ was solved before; caching only saves time.
 """
 from __future__ import annotations
 
+from numbers import Integral, Real
 from pathlib import Path
 
 import numpy as np
 from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import reverse_cuthill_mckee
+from sklearn.base import BaseEstimator
+from sklearn.utils._param_validation import Interval
 
 from plants.base import ConvergenceError, Equilibria
 from plants.face.membrane import element_operators, element_terms, fibre_law
@@ -42,7 +45,7 @@ def _shared_anchors(params: dict) -> dict[tuple[int, ...], tuple[np.ndarray, np.
     return _ANCHOR_CACHE[key]
 
 
-class FacePlant:
+class FacePlant(BaseEstimator):
     """Quasistatic hyperelastic mid-face membrane, 163 nodes, 7 muscles (no dynamics).
 
     Parameters
@@ -63,16 +66,16 @@ class FacePlant:
     """
 
     _parameter_constraints = {
-        "shear_modulus": ("float", 1e-6, 1e6),
-        "lame_lambda": ("float", 0.0, 1e6),
-        "fibre_stiffness": ("float", 0.0, 1e6),
-        "fibre_exponent": ("float", 0.0, 50.0),
-        "max_shortening": ("float", 0.0, 0.9),
-        "muscle_gains": ("float-tuple?", 0.0, 3.0),
-        "lid_tether": ("float", 0.0, 1e3),
-        "anchor_levels": ("int", 1, 5),
-        "max_iter": ("int", 1, 500),
-        "xtol": ("float", 1e-15, 1e-3),
+        "shear_modulus": [Interval(Real, 1e-6, 1e6, closed="both")],
+        "lame_lambda": [Interval(Real, 0.0, 1e6, closed="both")],
+        "fibre_stiffness": [Interval(Real, 0.0, 1e6, closed="both")],
+        "fibre_exponent": [Interval(Real, 0.0, 50.0, closed="both")],
+        "max_shortening": [Interval(Real, 0.0, 0.9, closed="both")],
+        "muscle_gains": ["array-like", None],
+        "lid_tether": [Interval(Real, 0.0, 1e3, closed="both")],
+        "anchor_levels": [Interval(Integral, 1, 5, closed="both")],
+        "max_iter": [Interval(Integral, 1, 500, closed="both")],
+        "xtol": [Interval(Real, 1e-15, 1e-3, closed="both")],
     }
 
     timestep: float = 0.0
@@ -93,6 +96,7 @@ class FacePlant:
         self.anchor_levels = anchor_levels
         self.max_iter = max_iter
         self.xtol = xtol
+        self._validate_params()   # _parameter_constraints (raises naming the parameter)
 
         self.mesh: FaceMesh = build_face_mesh()
         self.muscles: tuple[str, ...] = MUSCLES
@@ -405,11 +409,14 @@ class FacePlant:
         (actuator names, model files)."""
         import inspect
 
+        from sklearn.utils._param_validation import validate_parameter_constraints
+
         inspect.signature(cls).bind(**params)  # TypeError naming an unknown parameter
+        validate_parameter_constraints(cls._parameter_constraints, params, caller_name=cls.__name__)
         gains = params.get("muscle_gains", (0.8, 0.8, 1.5, 1.5, 1.5, 1.5, 1.5))
         if gains is not None and len(gains) != len(MUSCLES):
             raise ValueError(f"muscle_gains must have {len(MUSCLES)} entries, got {len(gains)}")
         return MUSCLES, [Path(__file__).with_name("mesh.py"), Path(__file__).with_name("membrane.py")]
 
-    def get_params(self) -> dict:
+    def get_params(self, deep: bool = True) -> dict:
         return {k: getattr(self, k) for k in self._parameter_constraints}

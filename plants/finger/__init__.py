@@ -8,6 +8,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
+from sklearn.utils._param_validation import StrOptions
+
 from plants.mjcf import MjcfPlant, workspace_figure
 
 __all__ = ["Finger", "VARIANTS", "MUSCLES", "workspace_figure"]
@@ -35,7 +37,7 @@ class Finger(MjcfPlant):
     """
 
     _parameter_constraints = {
-        "variant": ("choice", tuple(VARIANTS)),
+        "variant": [StrOptions(set(VARIANTS))],
         **{k: v for k, v in MjcfPlant._parameter_constraints.items()
            if k not in ("model", "site", "actuators", "keyframe")},
     }

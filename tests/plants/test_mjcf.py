@@ -201,9 +201,9 @@ def test_wrong_activation_length():
 
 
 def test_bad_parameters():
-    with pytest.raises(ValueError, match=r"n_threads=0 is outside the allowed range \[1, 256\]"):
+    with pytest.raises(ValueError, match=r"'n_threads' parameter of MjcfPlant must be an int in the range \[1, 256\]. Got 0"):
         MjcfPlant(**MODELS["chain3"], n_threads=0)
-    with pytest.raises(TypeError, match="speed_tol must be float"):
+    with pytest.raises(TypeError, match="'speed_tol' parameter of MjcfPlant must be a float"):
         MjcfPlant(**MODELS["chain3"], speed_tol="fast")
     with pytest.raises(ValueError, match=r"extra_gain_activations\[0\].*'EDX'"):
         MjcfPlant(model="plants/finger/finger.xml", site="fingertip",

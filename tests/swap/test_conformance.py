@@ -1,0 +1,112 @@
+"""One contract per component kind, checked over every file of conf/plant, conf/controller,
+conf/task, conf/design and conf/learner (adding a YAML adds its tests): composes and builds;
+plants compile, step warning-free and are deterministic; ``clone`` round-trips ``get_params``;
+a bad value of each declared parameter is rejected naming it, by the component and by
+``pipeline.schema`` at compose time (one checker: scikit-learn's constraint system)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from sklearn.base import BaseEstimator, clone
+from sklearn.utils._param_validation import generate_invalid_param_val, make_constraint
+
+from pipeline.presets import component_config, options
+from pipeline.schema import GROUP_CONTRACTS, ConfigError, _import_target, check_target, strip_meta
+
+#: what a group option needs to compose (mandatory values a user gives on the command line)
+EXTRA = {("plant", "mjcf"): ("plant.model=tests/models/chain3_general.xml", "plant.site=tip"),
+         ("task", "waypoints"): ("task.csv=tests/swap/waypoints.csv",)}
+CASES = [(g, o) for g in ("plant", "controller", "task", "design", "learner") for o in options(g)]
+
+
+def _config(group: str, name: str) -> dict:
+    node = strip_meta(component_config(group, name, *EXTRA.get((group, name), ())))
+    if "_target_" not in node:
+        node = {"_target_": GROUP_CONTRACTS[group], **node}
+    return node
+
+
+def _build(node: dict):
+    cls = _import_target(node["_target_"], "test")
+    return cls(**{k: v for k, v in node.items() if not (k.startswith("_") and k.endswith("_"))})
+
+
+def _instantiated(node: dict) -> dict:
+    """Nested components (a wrapper's estimator, a pipeline's steps) built as Hydra would."""
+    from pipeline.app import instantiate
+
+    return {k: instantiate(v) if k != "_target_" else v for k, v in node.items()}
+
+
+def _invalid(constraints: list):
+    """A value that satisfies none of a parameter's constraints (None if none can be made)."""
+    cs = [make_constraint(c) for c in constraints]
+    cands = []
+    for c in cs:
+        try:
+            cands.append(generate_invalid_param_val(c))
+        except NotImplementedError:
+            pass
+    cands += ["not-a-valid-option", -1, 1e30, object()]
+    for v in cands:
+        if not any(c.is_satisfied_by(v) for c in cs):
+            return v
+    return None
+
+
+@pytest.mark.parametrize("group,name", CASES, ids=[f"{g}={o}" for g, o in CASES])
+def test_builds_and_clone_round_trips(group, name):
+    node = _config(group, name)
+    check_target(group, node)            # what plan runs
+    obj = _build(_instantiated(node))
+    assert isinstance(obj, BaseEstimator), f"{type(obj).__name__} is not a BaseEstimator"
+    params = obj.get_params(deep=False)
+    assert {k for k in node if not k.startswith("_")} <= set(params)
+    twin = clone(obj)
+    assert type(twin) is type(obj)
+    assert repr(sorted(twin.get_params(deep=False).items())) == repr(sorted(params.items()))
+
+
+@pytest.mark.parametrize("group,name", CASES, ids=[f"{g}={o}" for g, o in CASES])
+def test_bad_value_of_each_parameter_is_rejected_naming_it(group, name):
+    node = _config(group, name)
+    cls = _import_target(node["_target_"], group)
+    if not isinstance(cls, type):
+        pytest.skip(f"{node['_target_']} is a factory function; its parts are components with their own tests")
+    constraints = getattr(cls, "_parameter_constraints", None)
+    assert isinstance(constraints, dict) and constraints, f"{cls.__name__} declares no constraints"
+    checked = 0
+    for k, cons in constraints.items():
+        bad = _invalid(cons)
+        if bad is None:
+            continue
+        with pytest.raises(ConfigError, match=rf"^{group}\.{k}: .*'{k}'"):
+            check_target(group, {**node, k: bad})
+        if group != "learner":  # scikit-learn estimators check in fit; ours when built
+            with pytest.raises((ValueError, TypeError), match=k):
+                _build({**node, k: bad})
+        checked += 1
+    assert checked, "no parameter could be given a bad value"
+
+
+PLANTS = [o for g, o in CASES if g == "plant"]
+
+
+@pytest.mark.parametrize("name", PLANTS)
+def test_plants_step_warning_free_and_deterministic(name):
+    plant = _build(_config("plant", name))
+    lo, hi = plant.activation_bounds()
+    assert len(lo) == len(plant.muscles) and np.all(lo < hi)
+    u = lo + 0.4 * (hi - lo)
+    if plant.timestep > 0:   # dynamic plants: step from the initial state, twice
+        runs = []
+        for _ in range(2):
+            plant.reset()
+            plant.step(u, 0.03)   # MJCF plants raise on any MuJoCo warning
+            runs.append(np.array(plant.config()))
+        assert np.all(np.isfinite(runs[0]))
+        np.testing.assert_array_equal(runs[0], runs[1])
+    q1, ok1, _ = plant.settle(u)
+    q2, ok2, _ = plant.settle(u)
+    assert ok1 and np.all(np.isfinite(q1))
+    np.testing.assert_array_equal(q1, q2)
