@@ -177,7 +177,7 @@ def local_search(*, plant, targets: dict, pose_range: dict, rng: np.random.Gener
     targets : dict with ``U`` (n, 7), ``poses`` (n, 326), optional ``labels``.
     starts : "random" (uniform u0 from ``rng``) or "kriging" (u0 = clamped inverse prediction).
     inverse_model : fit_inverse output, required for starts="kriging".
-    controller : a controllers.local_search.KohlStoneLocalSearch (None → thesis defaults).
+    controller : a stages.face_search.KohlStoneLocalSearch (None → thesis defaults).
     exact_tol : a case "converged exactly" when max_j |û_j − u_j| < exact_tol.
     max_cases : evaluate only the first max_cases targets (quick runs).
 
@@ -187,7 +187,7 @@ def local_search(*, plant, targets: dict, pose_range: dict, rng: np.random.Gener
     iterations, evaluations, wall_s, n_exact, n_cases) and ``histories`` (dict of per-case lists:
     value, activation_error per iteration — thesis Fig. 3.6).
     """
-    from controllers.local_search import KohlStoneLocalSearch
+    from stages.face_search import KohlStoneLocalSearch
 
     ctrl = controller if controller is not None else KohlStoneLocalSearch()
     U_true = np.asarray(targets["U"], dtype=float)

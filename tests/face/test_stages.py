@@ -5,7 +5,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from controllers.local_search import KohlStoneLocalSearch
+from stages.face_search import KohlStoneLocalSearch
 from learners.kriging import KrigingRegressor
 from plants.face import FacePlant
 from stages import face as S

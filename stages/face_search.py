@@ -21,10 +21,13 @@ One iteration (Algorithm 1, lines 6–29):
 from __future__ import annotations
 
 import time
+from numbers import Integral, Real
 from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
+from sklearn.base import BaseEstimator
+from sklearn.utils._param_validation import Interval
 
 
 @dataclass
@@ -51,7 +54,7 @@ class LocalSearchResult:
     extra: dict = field(default_factory=dict)
 
 
-class KohlStoneLocalSearch:
+class KohlStoneLocalSearch(BaseEstimator):
     """Algorithm 1 of the thesis (see module docstring).
 
     Parameters
@@ -67,13 +70,13 @@ class KohlStoneLocalSearch:
         max_iter; False rejects ties (V(U') ≤ V(U)) and stops after max_fails instead.
     """
 
-    _parameter_constraints = {
-        "n_perturbations": ("int", 1, 100000),
-        "epsilon": ("float", 1e-9, 0.5),
-        "eta0": ("float", 1e-9, 10.0),
-        "max_fails": ("int", 1, 100000),
-        "max_iter": ("int", 1, 10 ** 7),
-        "accept_ties": ("bool",),
+    _parameter_constraints = {   # scikit-learn's constraint system (pipeline.schema checks it)
+        "n_perturbations": [Interval(Integral, 1, 100000, closed="both")],
+        "epsilon": [Interval(Real, 1e-9, 0.5, closed="both")],
+        "eta0": [Interval(Real, 1e-9, 10.0, closed="both")],
+        "max_fails": [Interval(Integral, 1, 100000, closed="both")],
+        "max_iter": [Interval(Integral, 1, 10 ** 7, closed="both")],
+        "accept_ties": ["boolean"],
     }
 
     def __init__(self, *, n_perturbations: int = 30, epsilon: float = 0.01, eta0: float = 0.1,
@@ -84,6 +87,7 @@ class KohlStoneLocalSearch:
         self.max_fails = max_fails
         self.max_iter = max_iter
         self.accept_ties = accept_ties
+        self._validate_params()
 
     def get_params(self, deep: bool = True) -> dict:
         return {k: getattr(self, k) for k in self._parameter_constraints}
