@@ -198,13 +198,14 @@ def validate(cfg: dict[str, Any], stamps: "Path | None" = None) -> list[str]:
     new = []
     for where, node in found:
         d = _stamp(where, node)
-        if stamps is not None and (stamps / d).exists():
-            continue
-        check_target(where, node)
+        if stamps is None or not (stamps / d).exists():
+            check_target(where, node)
+            new.append(d)
+        # checks that read files (an MJCF, a waypoint CSV) run every time: the stamp digests
+        # the config and code, not the files' content
         if is_plant(node):
             plant_actuators(where, node)
         _check_built(where, node)
-        new.append(d)
     derive(cfg)
     return new
 

@@ -58,3 +58,17 @@ def test_csv_columns_time_alias_and_projection():
     np.testing.assert_allclose(free.q[-1], [0.01, 0.004, 0.8], atol=1e-12)
     two = WaypointTask(csv="t,x,y\n0,0.01,0\n1,0.02,0.01\n", hold=0.0).trajectory(eq)
     np.testing.assert_allclose(two.q[:, 2], 0.05)                # missing z: workspace centre
+
+
+def test_csv_edited_after_a_valid_plan_is_checked_again(tmp_path):
+    """The validation stamps skip re-checking an unchanged config; a file it names is re-read."""
+    from tests.helpers import env_for, motorlab
+
+    f = tmp_path / "w.csv"
+    f.write_text(GOOD)
+    env, cwd = env_for(tmp_path / "store"), tmp_path
+    motorlab("plan", "experiment=track_3d", "task=waypoints", f"task.csv={f}", env=env, cwd=cwd)
+    f.write_text("t,x,y,z\n0,0,0,0\n")
+    p = motorlab("plan", "experiment=track_3d", "task=waypoints", f"task.csv={f}", env=env, cwd=cwd,
+                 check=False)
+    assert p.returncode != 0 and "1 waypoint row(s)" in p.stderr, p.stderr
