@@ -99,14 +99,15 @@ def test_cli_plan_time_error_writes_nothing(tmp_path):
 
 
 def _tiny(*extra: str) -> tuple[str, ...]:
-    return ("scale.n_train=200", "scale.n_test=10", "scale.chunk=200", *extra)
+    return ("scale.n_train=200", "scale.chunk=200", *extra)
 
 
 def test_chapter_4_runs_on_another_model(tmp_path):
     cwd = tmp_path / "cwd"
     cwd.mkdir()
     env = env_for(tmp_path / "store")
-    motorlab("run", "experiment=table_4_4", *CHAIN, *_tiny("scale.mlp_max_iter=20"), env=env, cwd=cwd)
+    motorlab("run", "experiment=table_4_4", *CHAIN, *_tiny("scale.n_test=10", "scale.mlp_max_iter=20"),
+             env=env, cwd=cwd)
     csv = next(cwd.glob("outputs/*/*/report/table_4_4.csv")).read_text().splitlines()
     assert len(csv) > 1 and "nan" not in ",".join(csv[1:]).lower()
 

@@ -51,12 +51,12 @@ def test_csv_columns_time_alias_and_projection():
     eq = {"q": np.array([[0.0, 0.0, 0.05], [0.02, 0.02, 0.05], [0.01, 0.01, 0.05]]),
           "converged": np.ones(3, bool)}
     text = "time,y,x,z,extra\n0,0.0,0.01,0.9,1\n1,0.004,0.01,0.8,2\n"
-    tr = WaypointTask(csv=text, plane="q1q2", project=True, hold=0.0).trajectory(eq)
+    tr = WaypointTask(csv=text, plane="q1q2", project=True, hold=0.0, dt=0.001).trajectory(eq)
     np.testing.assert_allclose(tr.q[:, 2], 0.05)                 # on the tablet plane
     np.testing.assert_allclose(tr.q[-1, :2], [0.01, 0.004], atol=1e-12)
-    free = WaypointTask(csv=text, plane="q1q3", hold=0.0).trajectory(eq)
+    free = WaypointTask(csv=text, plane="q1q3", hold=0.0, dt=0.001).trajectory(eq)
     np.testing.assert_allclose(free.q[-1], [0.01, 0.004, 0.8], atol=1e-12)
-    two = WaypointTask(csv="t,x,y\n0,0.01,0\n1,0.02,0.01\n", hold=0.0).trajectory(eq)
+    two = WaypointTask(csv="t,x,y\n0,0.01,0\n1,0.02,0.01\n", hold=0.0, dt=0.001).trajectory(eq)
     np.testing.assert_allclose(two.q[:, 2], 0.05)                # missing z: workspace centre
 
 
