@@ -25,7 +25,8 @@ gain_scheduled  variable  scheduled    False   .984, .014, .002      (table)
 passive         variable  scheduled    True    .984, .014, .002      (table)
 ============== ========= ============ ======= ===================== ===========
 
-(see :data:`PRESETS`). Tables are attached with :meth:`HierarchicalController.attach`. In the
+(defined once, in ``conf/controller/*.yaml``: each extends the one above it by ``defaults:``;
+``pipeline.presets.controller(name)`` builds one outside the pipeline). Tables are attached with :meth:`HierarchicalController.attach`. In the
 pipeline the selection stages replace the presets' numbers: ``select_gains`` (kp, kd of the fixed-
 gain presets), ``select_smoothing`` (α, β, γ of ``smoothed``) and ``select_schedule``
 (``gains_scale``, ``kd_scale`` and α, β, γ of each scheduled preset; see ``gains_scale``).
@@ -33,31 +34,18 @@ gain presets), ``select_smoothing`` (α, β, γ of ``smoothed``) and ``select_sc
 from __future__ import annotations
 
 import inspect
-import math
 from dataclasses import dataclass
+from numbers import Integral, Real
 from typing import Any
 
 import numpy as np
+from sklearn.base import BaseEstimator
+from sklearn.utils._param_validation import Interval, StrOptions
 
 from controllers.interp import IDWInterpolator
 from controllers.qp import BoxQP
 
-__all__ = ["HierarchicalController", "ControlStep", "PRESETS", "validate_params"]
-
-
-#: The thesis's controllers as constructor keyword sets (Tables 5.1 / 5.2, cumulative).
-PRESETS: dict[str, dict[str, Any]] = {
-    "baseline": dict(avm="fixed", gains="fixed", kp=1.9, kd=7.6, passive=False,
-                     alpha=1.0, beta=0.0, gamma=0.0),
-    "variable_avm": dict(avm="variable", gains="fixed", kp=1.9, kd=7.6, passive=False,
-                         alpha=1.0, beta=0.0, gamma=0.0),
-    "smoothed": dict(avm="variable", gains="fixed", kp=1.9, kd=7.6, passive=False,
-                     alpha=0.984, beta=0.014, gamma=0.002),
-    "gain_scheduled": dict(avm="variable", gains="scheduled", kp=1.9, kd=7.6, passive=False,
-                           alpha=0.984, beta=0.014, gamma=0.002),
-    "passive": dict(avm="variable", gains="scheduled", kp=1.9, kd=7.6, passive=True,
-                    alpha=0.984, beta=0.014, gamma=0.002),
-}
+__all__ = ["HierarchicalController", "ControlStep"]
 
 
 @dataclass(frozen=True)
@@ -85,30 +73,7 @@ def _control_step(u, v, v_b, v_p, kp, kd, R) -> ControlStep:
 _new_object = object.__new__
 
 
-def validate_params(constraints: dict, params: dict, owner: str) -> None:
-    """Check params against ``_parameter_constraints``; raise ValueError naming the key."""
-    for key, spec in constraints.items():
-        val = params[key]
-        kind = spec[0]
-        if kind == "choice":
-            if val not in spec[1]:
-                raise ValueError(f"{owner}: {key}={val!r} is not allowed; choose one of "
-                                 f"{list(spec[1])}")
-        elif kind == "bool":
-            if not isinstance(val, (bool, np.bool_)):
-                raise ValueError(f"{owner}: {key} must be a bool (True/False), got {val!r}")
-        elif kind in ("int", "float"):
-            ok_type = isinstance(val, (int, np.integer)) if kind == "int" else (
-                isinstance(val, (int, float, np.integer, np.floating))
-                and not isinstance(val, bool))
-            if not ok_type or not math.isfinite(float(val)) or not spec[1] <= val <= spec[2]:
-                raise ValueError(f"{owner}: {key}={val!r} must be a{'n' if kind == 'int' else ''}"
-                                 f" {kind} in [{spec[1]}, {spec[2]}]")
-        else:  # pragma: no cover - programming error
-            raise TypeError(f"unknown constraint kind {kind!r} for {key}")
-
-
-class HierarchicalController:
+class HierarchicalController(BaseEstimator):
     """Hierarchical PD + constrained-least-squares controller (thesis ch. 5).
 
     Parameters
@@ -142,21 +107,23 @@ class HierarchicalController:
 
     _qp: BoxQP | None = None  # built by attach(); None = no tables yet
 
+    # scikit-learn's constraint system: checked by BaseEstimator._validate_params here and by
+    # pipeline.schema at compose time (the same code).
     _parameter_constraints = {
-        "avm": ("choice", ("fixed", "variable")),
-        "avm_k": ("int", 1, 10_000),
-        "gains": ("choice", ("fixed", "scheduled")),
-        "kp": ("float", 0.0, 1e9),
-        "kd": ("float", 0.0, 1e9),
-        "gains_k": ("int", 1, 100_000),
-        "gains_scale": ("float", 1e-9, 1e9),
-        "kd_scale": ("float", 1e-9, 1e9),
-        "gains_metric": ("choice", ("dt", "standardized")),
-        "passive": ("bool",),
-        "alpha": ("float", 0.0, 1.0),
-        "beta": ("float", 0.0, 1.0),
-        "gamma": ("float", 0.0, 1.0),
-        "dt": ("float", 1e-6, 1.0),
+        "avm": [StrOptions({"fixed", "variable"})],
+        "avm_k": [Interval(Integral, 1, 10_000, closed="both")],
+        "gains": [StrOptions({"fixed", "scheduled"})],
+        "kp": [Interval(Real, 0.0, 1e9, closed="both")],
+        "kd": [Interval(Real, 0.0, 1e9, closed="both")],
+        "gains_k": [Interval(Integral, 1, 100_000, closed="both")],
+        "gains_scale": [Interval(Real, 1e-9, 1e9, closed="both")],
+        "kd_scale": [Interval(Real, 1e-9, 1e9, closed="both")],
+        "gains_metric": [StrOptions({"dt", "standardized"})],
+        "passive": ["boolean"],
+        "alpha": [Interval(Real, 0.0, 1.0, closed="both")],
+        "beta": [Interval(Real, 0.0, 1.0, closed="both")],
+        "gamma": [Interval(Real, 0.0, 1.0, closed="both")],
+        "dt": [Interval(Real, 1e-6, 1.0, closed="both")],
     }
 
     def __init__(self, *, avm: str = "variable", avm_k: int = 3, gains: str = "fixed",
@@ -219,7 +186,7 @@ class HierarchicalController:
         return f"HierarchicalController({args})"
 
     def _validate(self) -> None:
-        validate_params(self._parameter_constraints, self.get_params(), "HierarchicalController")
+        self._validate_params()
         s = self.alpha + self.beta + self.gamma
         if abs(s - 1.0) > 1e-6:
             raise ValueError(f"HierarchicalController: alpha + beta + gamma must equal 1, got "
@@ -413,10 +380,3 @@ class HierarchicalController:
     def act(self, q, qd, q_ref, qd_ref, u_prev=None) -> np.ndarray:
         """Activation u_t (m,) for state (q, q̇), reference (q_r, q̇_r) and previous u."""
         return self.compute(q, qd, q_ref, qd_ref, u_prev).u
-
-    @classmethod
-    def preset(cls, name: str, **overrides) -> "HierarchicalController":
-        """One of the thesis's five controllers (:data:`PRESETS`), with overrides."""
-        if name not in PRESETS:
-            raise ValueError(f"unknown controller preset {name!r}; choose one of {list(PRESETS)}")
-        return cls(**{**PRESETS[name], **overrides})

@@ -29,7 +29,7 @@ from pipeline.paths import default_store
 from pipeline.records import finish_sweep, sweep_records, sweep_table  # noqa: F401 (re-exported)
 from pipeline.report_files import (fill_provenance, render_report, rendered_report,  # noqa: F401
                                    table_files, write_files, write_table)
-from pipeline.schema import validate
+from pipeline.schema import check_overrides, validate
 from pipeline.store import Store
 
 log = logging.getLogger("motorlab")
@@ -63,6 +63,7 @@ def build(plain: dict[str, Any], overrides: list[str] | None = None,
     store = make_store(plain)
     stamps = store.root / "validated"
     new_stamps = validate(plain, stamps if stamps.is_dir() else None)
+    check_overrides(plain, overrides)  # issue 12 hook: an override no stage reads is an error
     pipe = plain.get("pipeline")
     if not isinstance(pipe, dict):
         from pipeline.graph import GraphError

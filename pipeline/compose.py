@@ -20,6 +20,15 @@ def _register_resolvers() -> None:
     if not OmegaConf.has_resolver("motorlab_uid"):
         # distinct run/sweep dirs even for two launches in the same second
         OmegaConf.register_new_resolver("motorlab_uid", lambda: _UID, use_cache=True)
+    if not OmegaConf.has_resolver("motorlab_actuators"):
+        # the design's dimension = the plant's actuator count (pipeline.schema; imported on use so
+        # that composing stays light for --cfg / --info / completion)
+        def actuators(node: Any) -> int:
+            from pipeline.schema import _resolve_actuators
+
+            return _resolve_actuators(node)
+
+        OmegaConf.register_new_resolver("motorlab_actuators", actuators)
 
 
 _register_resolvers()

@@ -6,13 +6,23 @@
   satisfy the target's ``_parameter_constraints`` (scikit-learn's own constraint system for
   estimators, a small ``(type, lo, hi)`` table for Motorlab's classes).
 * The stage graph itself (unknown stage, cycle, unknown function).
+* Every check that needs no simulation runs here, at plan time: plants are checked by their
+  class's ``check_config`` (an MJCF is parsed and compiled by content, its site and actuators
+  looked up), tasks are built (a waypoint CSV is read and checked line by line).
+* Derived values, never typed by hand: ``${motorlab_actuators:${plant}}`` (a resolver) is the
+  plant's actuator count (the design's dimension), and each plant subtree gets ``_files_`` =
+  the plant's own ``model_files()`` (what the cache keys hash), see :func:`derive`.
+* :func:`check_overrides`: a group or ``params.*`` override the selected pipeline never reads
+  is an error naming it and the experiments that do read it.
 """
 from __future__ import annotations
 
 import importlib
-from pathlib import Path
 import inspect
 import math
+import re
+from functools import lru_cache
+from pathlib import Path
 from typing import Any
 
 ROOT_KEYS = {
@@ -28,6 +38,10 @@ ROOT_KEYS = {
     "params": "experiment parameters (mapping)", "report": "report options (mapping)",
     "objective": "table metric a job returns to the sweeper as a float (str) or null",
 }
+
+
+#: Config groups whose options have no ``_target_``: the class holding their contract.
+GROUP_CONTRACTS = {"design": "stages.design.Design"}
 
 
 class ConfigError(ValueError):
@@ -69,7 +83,36 @@ def _check_root(cfg: dict[str, Any]) -> None:
         if k == "name":
             continue
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-            raise ConfigError(f"scale.{k}: expected a positive number, got {v!r}")
+            raise ConfigError(f"scale.{k}: expected a positive integer (a sample count), got {v!r}")
+        if isinstance(v, float) and not v.is_integer():
+            raise ConfigError(f"scale.{k}: expected a positive integer (a sample count), got {v!r}")
+    _check_executor(cfg.get("executor"))
+
+
+#: executor kinds and their keys (pipeline/executors.py reads these).
+EXECUTOR_KEYS = {"local": {"kind", "workers"}, "ray": {"kind", "address", "num_cpus"}}
+
+
+def _check_executor(ex: Any) -> None:
+    if ex is None:
+        return
+    if not isinstance(ex, dict):
+        raise ConfigError(f"executor: expected a mapping (executor=local or executor=ray), got {ex!r}")
+    kind = ex.get("kind")
+    if kind not in EXECUTOR_KEYS:
+        raise ConfigError(f"executor.kind: {kind!r} is not one of {sorted(EXECUTOR_KEYS)}")
+    unknown = sorted(set(ex) - EXECUTOR_KEYS[kind])
+    if unknown:
+        raise ConfigError(f"executor.{unknown[0]}: unknown key for executor kind {kind!r} "
+                          f"(allowed: {', '.join(sorted(EXECUTOR_KEYS[kind]))})")
+    for k in ("workers", "num_cpus"):
+        v = ex.get(k)
+        if k in ex and not (k == "num_cpus" and v is None) and (
+                isinstance(v, bool) or not isinstance(v, int) or v < 1):
+            raise ConfigError(f"executor.{k}: expected a positive integer, got {v!r}")
+    addr = ex.get("address")
+    if addr is not None and not isinstance(addr, str):
+        raise ConfigError(f"executor.address: expected a string (auto, ray://host:port) or null, got {addr!r}")
 
 
 def _import_target(path: str, where: str):
@@ -79,34 +122,6 @@ def _import_target(path: str, where: str):
     except (ImportError, AttributeError, ValueError):
         raise ConfigError(f"{where}._target_: cannot import {path!r}") from None
     return obj
-
-
-def _check_simple(where: str, name: str, value: Any, spec: tuple) -> None:
-    kind, lo, hi = (spec + (None, None))[:3]
-    optional = kind.endswith("?")
-    kind = kind.rstrip("?")
-    if value is None:
-        if optional:
-            return
-        raise ConfigError(f"{where}.{name}: must not be null")
-    if kind in ("int", "float"):
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-        if kind == "int":
-            ok = ok and float(value).is_integer()
-        if not ok or (isinstance(value, float) and not math.isfinite(value)):
-            raise ConfigError(f"{where}.{name}: expected {'an integer' if kind == 'int' else 'a finite number'}"
-                              f" in [{lo}, {hi}], got {value!r}")
-        if (lo is not None and value < lo) or (hi is not None and value > hi):
-            raise ConfigError(f"{where}.{name}: {value!r} is out of range [{lo}, {hi}]")
-    elif kind == "choice":
-        if value not in lo:
-            raise ConfigError(f"{where}.{name}: {value!r} is not one of {list(lo)}")
-    elif kind == "str":
-        if not isinstance(value, str):
-            raise ConfigError(f"{where}.{name}: expected a string, got {value!r}")
-    elif kind == "bool":
-        if not isinstance(value, bool):
-            raise ConfigError(f"{where}.{name}: expected true/false, got {value!r}")
 
 
 def check_target(where: str, node: dict[str, Any]) -> None:
@@ -128,29 +143,32 @@ def check_target(where: str, node: dict[str, Any]) -> None:
         if isinstance(v, str) and Path(v).suffix.lower() in MODEL_SUFFIXES and "://" not in v:
             if resolve_model_file(v) is None:
                 looked = ", ".join(map(str, model_file_candidates(v)))
-                raise ConfigError(f"{where}.{k}: file {v!r} not found (looked at {looked})")
+                kind = "is a directory, not a file" if any(c.is_dir() for c in model_file_candidates(v)) \
+                    else "not found"
+                raise ConfigError(f"{where}.{k}: file {v!r} {kind} (looked at {looked})")
     constraints = getattr(obj, "_parameter_constraints", None)
     if not isinstance(constraints, dict):
         return
-    simple = {k: v for k, v in constraints.items() if isinstance(v, tuple)}
-    for k, spec in simple.items():
-        if k in params:
-            _check_simple(where, k, params[k], spec)
-    if len(simple) < len(constraints):  # scikit-learn's constraint system
-        try:
-            from sklearn.utils._param_validation import InvalidParameterError, validate_parameter_constraints
-        except ImportError:
-            return
-        sk = {k: v for k, v in constraints.items() if not isinstance(v, tuple)}
-        vals = {k: _tuplify(v) for k, v in params.items() if k in sk}
-        try:
-            validate_parameter_constraints(sk, vals, caller_name=target)
-        except InvalidParameterError as e:
-            raise ConfigError(f"{where}: {e}") from None
+    # one checker for every component kind: scikit-learn's constraint system, the code the
+    # components' own BaseEstimator._validate_params runs
+    from sklearn.utils._param_validation import InvalidParameterError, validate_parameter_constraints
+
+    for k in constraints:
+        if k in params and not (isinstance(params[k], dict) and "_target_" in params[k]):
+            # (a nested component, e.g. MultiOutputRegressor's estimator, is checked as its own
+            # target; here it is still a config, not an object with fit/predict)
+            try:
+                validate_parameter_constraints({k: constraints[k]}, {k: _tuplify(params[k], constraints[k])},
+                                               caller_name=target)
+            except InvalidParameterError as e:
+                raise ConfigError(f"{where}.{k}: {e}") from None
 
 
-def _tuplify(v: Any) -> Any:
-    return tuple(v) if isinstance(v, list) else v
+def _tuplify(v: Any, constraint: Any) -> Any:
+    """Config lists arrive as lists; a constraint that allows tuples but not lists gets a tuple."""
+    if isinstance(v, list) and tuple in constraint and list not in constraint and "array-like" not in constraint:
+        return tuple(v)
+    return v
 
 
 def _walk_targets(v: Any, where: str, found: list[tuple[str, dict]]) -> None:
@@ -183,14 +201,276 @@ def validate(cfg: dict[str, Any], stamps: "Path | None" = None) -> list[str]:
     """
     _check_root(cfg)
     found: list[tuple[str, dict]] = []
+    for group, target in GROUP_CONTRACTS.items():   # groups whose options carry no _target_
+        node = cfg.get(group)
+        if isinstance(node, dict) and "_target_" not in node:
+            found.append((group, {"_target_": target, **node}))
     for group in ("plant", "learner", "controller", "task", "design", "executor", "params"):
         if cfg.get(group) is not None:
             _walk_targets(cfg[group], group, found)
     new = []
     for where, node in found:
         d = _stamp(where, node)
-        if stamps is not None and (stamps / d).exists():
-            continue
-        check_target(where, node)
-        new.append(d)
+        if stamps is None or not (stamps / d).exists():
+            check_target(where, node)
+            new.append(d)
+        # checks that read files (an MJCF, a waypoint CSV) run every time: the stamp digests
+        # the config and code, not the files' content
+        if is_plant(node):
+            plant_actuators(where, node)
+        _check_built(where, node)
+    derive(cfg)
     return new
+
+
+# -- plan-time checks that need the component itself (no simulation) ---------------------------
+def strip_meta(v: Any) -> Any:
+    """A config without Motorlab's own ``_name_`` metadata keys (``_files_``), as instantiated."""
+    keep = {"_target_", "_recursive_", "_convert_", "_partial_", "_args_"}
+    if isinstance(v, dict):
+        return {k: strip_meta(x) for k, x in v.items()
+                if not (k.startswith("_") and k.endswith("_") and k not in keep)}
+    if isinstance(v, list):
+        return [strip_meta(x) for x in v]
+    return v
+
+
+def _one_line(e: BaseException) -> str:
+    lines = [ln.strip() for ln in str(e).strip().splitlines() if ln.strip()]
+    return " ".join(lines[:2]) if lines else type(e).__name__
+
+
+def _named(where: str, e: BaseException, params: dict) -> ConfigError:
+    """One line: ``where.key: reason`` (the key the error is about, when it names one)."""
+    while e.__cause__ is not None and type(e).__name__ == "InstantiationException":
+        e = e.__cause__   # Hydra's wrapper around the constructor's own error
+    key, msg = _check_key(e, params), _one_line(e)
+    for prefix in (f"{key}: ", f"{key}=", ):
+        if key and msg.startswith(prefix) and prefix.endswith(": "):
+            msg = msg[len(prefix):]
+    return ConfigError(f"{where}{'.' + key if key else ''}: {msg}")
+
+
+def _check_key(e: BaseException, params: dict) -> str:
+    """The parameter an error message is about (the first parameter name it mentions)."""
+    msg = str(e)
+    lead = re.match(r"(?:\w+: )?(\w+)[:=]", msg)   # "csv: …", "Owner: key=…"
+    if lead and lead.group(1) in params:
+        return lead.group(1)
+    for k in params:
+        if re.search(rf"\b{re.escape(k)}\b", msg):
+            return k
+    return ""
+
+
+@lru_cache(maxsize=16)
+def _plant_info(target: str, params_json: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(actuator names, model files) of a plant config, by the plant's ``check_config``
+    classmethod if it has one (see :class:`plants.base.Plant`), else by building it (for MJCF
+    plants that compiles the model: no simulation)."""
+    import json
+
+    cls = _import_target(target, "plant")
+    params = json.loads(params_json)
+    check = getattr(cls, "check_config", None)
+    if check is not None:
+        names, files = check(**params)
+    else:
+        from hydra.utils import instantiate
+
+        plant = instantiate({"_target_": target, **params}, _convert_="all")
+        names, files = plant.muscles, plant.model_files()
+    return tuple(names), tuple(str(f) for f in files)
+
+
+def _plant_info_checked(where: str, node: dict[str, Any]) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    import json
+
+    params = {k: v for k, v in strip_meta(node).items() if k != "_target_"}
+    try:
+        return _plant_info(node["_target_"], json.dumps(params, sort_keys=True, default=str))
+    except ConfigError:
+        raise
+    except Exception as e:
+        raise _named(where, e, params) from None
+
+
+def plant_actuators(where: str, node: dict[str, Any]) -> tuple[str, ...]:
+    """Actuator names of the plant a config describes, by every check that needs no simulation
+    (for MJCF plants: the file exists, parses and compiles as MJCF, the site, actuators and
+    keyframe exist). Raises ConfigError naming the parameter at fault."""
+    return _plant_info_checked(where, node)[0]
+
+
+def is_plant(node: dict[str, Any]) -> bool:
+    try:
+        cls = _import_target(str(node.get("_target_")), "plant")
+    except ConfigError:
+        return False
+    return isinstance(cls, type) and all(hasattr(cls, a) for a in ("settle", "activation_bounds", "model_files"))
+
+
+def _check_built(where: str, node: dict[str, Any]) -> None:
+    """Components whose constructor checks its inputs (a task reading a waypoint CSV): build it."""
+    cls = _import_target(node["_target_"], where)
+    if not getattr(cls, "_check_at_plan_", False):
+        return
+    from hydra.utils import instantiate
+
+    params = {k: v for k, v in strip_meta(node).items() if k != "_target_"}
+    try:
+        instantiate(strip_meta(node), _convert_="all")
+    except Exception as e:
+        raise _named(where, e, params) from None
+
+
+def _resolve_actuators(node: Any) -> int:
+    """Resolver ``${motorlab_actuators:${plant}}``: the plant's actuator count (0 when the plant
+    config is not valid yet: :func:`validate` then names what is wrong)."""
+    from omegaconf import DictConfig, OmegaConf
+
+    try:
+        cfg = OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else node
+        return len(plant_actuators("plant", cfg))
+    except Exception:
+        return 0
+
+
+def _register_resolvers() -> None:
+    from omegaconf import OmegaConf
+
+    if not OmegaConf.has_resolver("motorlab_actuators"):
+        OmegaConf.register_new_resolver("motorlab_actuators", _resolve_actuators)
+
+
+_register_resolvers()
+
+
+def derive(cfg: dict[str, Any]) -> None:
+    """Fill each plant subtree's ``_files_`` with the plant's ``model_files()`` (in place, also
+    inside the pipeline's stage configs): the model files cache keys hash come from the plant,
+    not from a hand-kept list. Paths inside the checkout are made relative by the keys."""
+    def walk(v: Any, where: str) -> None:
+        if isinstance(v, dict):
+            if isinstance(v.get("_target_"), str) and is_plant(v):
+                v["_files_"] = list(_plant_info_checked(where, v)[1])
+            for k, x in v.items():
+                if not str(k).startswith("_"):
+                    walk(x, f"{where}.{k}" if where else str(k))
+        elif isinstance(v, list):
+            for i, x in enumerate(v):
+                walk(x, f"{where}[{i}]")
+
+    walk(cfg, "")
+
+
+# -- overrides the selected pipeline does not read -----------------------------------------------
+#: Root keys whose overrides must be read by a stage of the selected pipeline (``executor`` is
+#: read by the engine, the others are the run's own settings).
+CHECKED_ROOTS = ("plant", "design", "learner", "controller", "task", "scale", "params")
+
+_INTERP = re.compile(r"\$\{([A-Za-z_][\w.]*)\}")
+_SELECT = re.compile(r"oc\.select:\s*([A-Za-z_][\w.]*)")
+
+
+def _strings(v: Any) -> list[str]:
+    if isinstance(v, dict):
+        return [s for x in v.values() for s in _strings(x)]
+    if isinstance(v, list):
+        return [s for x in v for s in _strings(x)]
+    return [v] if isinstance(v, str) else []
+
+
+def _subtree(raw: dict[str, Any], path: str) -> Any:
+    node: Any = raw
+    for part in path.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return None
+        node = node[part]
+    return node
+
+
+def pipeline_reads(raw: dict[str, Any]) -> set[str]:
+    """The config paths the stages of ``raw``'s pipeline read (unresolved config): every
+    interpolation in the stage graph, then, transitively, every interpolation in what those
+    name (``task.plane: ${oc.select:params.plane,…}`` makes ``params.plane`` read)."""
+    todo = [s for s in _strings(raw.get("pipeline")) if "${" in s]
+    reads: set[str] = set()
+    while todo:
+        s = todo.pop()
+        for path in _INTERP.findall(s) + _SELECT.findall(s):
+            if path in reads:
+                continue
+            reads.add(path)
+            todo.extend(x for x in _strings(_subtree(raw, path)) if "${" in x)
+    return reads
+
+
+def _is_read(key: str, reads: set[str]) -> bool:
+    return any(key == r or key.startswith(r + ".") or r.startswith(key + ".") for r in reads)
+
+
+def _raw(overrides: list[str]) -> dict[str, Any]:
+    from omegaconf import OmegaConf
+
+    from pipeline.app import compose
+
+    raw = OmegaConf.to_container(compose(overrides), resolve=False)
+    assert isinstance(raw, dict)
+    return raw
+
+
+@lru_cache(maxsize=None)
+def _experiment_reads(path: str, mtime: float) -> frozenset[str] | None:
+    try:
+        raw = _raw([f"experiment={Path(path).stem}"])
+    except Exception:
+        return None
+    if (raw.get("pipeline") or {}).get("parts"):
+        return None
+    return frozenset(pipeline_reads(raw))
+
+
+def experiments_reading(key: str) -> list[str]:
+    """The experiments (``conf/experiment/*.yaml``) whose pipeline reads ``key``."""
+    from pipeline.paths import conf_dir
+
+    out = []
+    for f in sorted((conf_dir() / "experiment").glob("*.yaml")):
+        reads = _experiment_reads(str(f), f.stat().st_mtime)
+        if reads is not None and _is_read(key, set(reads)):
+            out.append(f.stem)
+    return out
+
+
+def check_overrides(plain: dict[str, Any], overrides: list[str] | None) -> None:
+    """A group override (``controller=passive``) or a ``plant.*``/``params.*``/… key that no
+    stage of the selected pipeline reads is an error, before anything runs: one line naming the
+    key and the experiments that do read it. Composite pipelines (``parts``) are checked part
+    by part elsewhere; overrides of ``hydra``, ``experiment``, root settings pass."""
+    pipe = plain.get("pipeline")
+    if not overrides or not isinstance(pipe, dict) or pipe.get("parts"):
+        return
+    keys = []
+    for o in overrides:
+        k = o.split("=", 1)[0].lstrip("+~")
+        if "@" in k or k.split(".")[0] not in CHECKED_ROOTS:
+            continue
+        keys.append(k)
+    if not keys:
+        return
+    reads = pipeline_reads(_raw(list(overrides)))
+    for k in keys:
+        if _is_read(k, reads):
+            continue
+        users = experiments_reading(k)
+        name = plain.get("name") or "?"
+        group = k.split(".")[0]
+        hint = (f"experiments whose pipeline reads it: {', '.join(users)}" if users
+                else "no experiment reads it")
+        what = "the config group" if "." not in k else "the key"
+        raise ConfigError(f"{k}: {what} {k!r} is not read by any stage of pipeline "
+                          f"{pipe.get('name', '?')!r} (experiment {name!r}), so overriding it "
+                          f"would change nothing; {hint}"
+                          + (" (the tracking tables read params.controllers.<label>)"
+                             if group == "controller" and "params.controllers" in " ".join(sorted(reads)) else ""))
