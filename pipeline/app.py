@@ -137,6 +137,10 @@ def compose(overrides: list[str]) -> DictConfig:
     saved_hc = HydraConfig.instance().cfg
     if saved is not None:
         gh.clear()
+    # -- issue 14 hook: the project's config dirs join Hydra's search path --
+    from pipeline.project import with_search_path
+    overrides = with_search_path(overrides)
+    # -- end hook --
     try:
         with initialize_config_dir(config_dir=str(conf_dir()), version_base=None, job_name="motorlab"):
             return hcompose(config_name="config", overrides=overrides)

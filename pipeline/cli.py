@@ -110,6 +110,10 @@ def cmd_run(argv: list[str]) -> int:
             failed_single["log"] = logpath
             return None
 
+    # -- issue 14 hook: the project's config dirs join Hydra's search path --
+    from pipeline.project import with_search_path
+    overrides = with_search_path(overrides)
+    # -- end hook --
     sys.argv = ["motorlab"] + (["-m"] if multirun else []) + overrides
     main = hydra.main(version_base=None, config_path=str(conf_dir()), config_name="config")(task)
     code = 0

@@ -154,7 +154,7 @@ class Engine:
                        for kw, ups in sorted(node.inputs.items())},
             "code": code_fingerprint(modules),
             "files": file_hashes(node.params),
-            "libs": library_versions(),
+            "libs": library_versions(modules),   # the distributions this stage reaches (issue 14)
             "seed": self.seed if node.uses_rng else None,
             "salt": self.salt,
         }

@@ -4,7 +4,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-#: Top-level packages whose code is fingerprinted into cache keys.
+#: Motorlab's own top-level packages (what a wheel of this repository installs). Cache keys do
+#: not use this list: pipeline/fingerprint.py follows every import, wherever it leads.
 FIRST_PARTY = ("pipeline", "stages", "plants", "learners", "controllers")
 
 
@@ -32,12 +33,18 @@ def conf_dir() -> Path:
 
 
 def default_store() -> Path:
-    """``$MOTORLAB_STORE``, else ``artifacts/`` in the checkout (or editable install), else — a
+    """``$MOTORLAB_STORE``, else the project's ``[tool.motorlab] store`` (``artifacts/`` in the
+    project root by default), else ``artifacts/`` in the checkout (or editable install), else — a
     non-editable install, whose packages sit in site-packages — ``./artifacts`` under the
     working directory (like Hydra's ``outputs/``)."""
     env = os.environ.get("MOTORLAB_STORE")
     if env:
         return Path(env)
+    from pipeline.project import find_project
+
+    project = find_project()
+    if project is not None and project.store is not None:
+        return project.store
     root = project_root()
     if (root / "conf").is_dir():
         return root / "artifacts"
@@ -46,6 +53,10 @@ def default_store() -> Path:
 
 def project_search_path() -> list[str]:
     """Extra Hydra config search-path entries (``file://DIR`` or ``pkg://module``) of the user's
-    project, placed beside Motorlab's own ``conf/``. Filled from the project's
-    ``[tool.motorlab]`` table (see issue 14); empty when there is no project."""
-    return []
+    project, placed beside Motorlab's own ``conf/``: the ``config_dirs`` of the nearest
+    ``pyproject.toml`` (working directory or a parent) with a ``[tool.motorlab]`` table, whose
+    ``packages`` this also makes importable (pipeline/project.py). Empty when there is no project.
+    Installed plugin packages add theirs through Hydra's ``SearchPathPlugin`` instead."""
+    from pipeline.project import search_path_entries
+
+    return search_path_entries()
