@@ -254,11 +254,19 @@ def _required_name(req: str) -> str | None:
 
 
 def _is_editable(d: md.Distribution) -> bool:
+    """An editable install (PEP 660 ``direct_url.json``), or the ``*.egg-info`` that a build
+    leaves in a source tree (a checkout on ``sys.path``): its code is hashed, not versioned."""
     try:
         txt = d.read_text("direct_url.json")
-        return bool(txt and json.loads(txt).get("dir_info", {}).get("editable"))
+        if txt and json.loads(txt).get("dir_info", {}).get("editable"):
+            return True
     except (OSError, ValueError):
-        return False
+        pass
+    meta = getattr(d, "_path", None)
+    if isinstance(meta, Path) and meta.name.endswith(".egg-info"):
+        src = meta.parent
+        return (src / "pyproject.toml").is_file() or (src / "setup.py").is_file()
+    return False
 
 
 _index: _Index | None = None
