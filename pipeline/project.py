@@ -19,7 +19,6 @@ import os
 import sys
 import tomllib
 from dataclasses import dataclass
-from functools import lru_cache
 from pathlib import Path
 
 ALLOWED_KEYS = ("config_dirs", "packages", "store")
@@ -78,7 +77,6 @@ def read_project(pyproject: Path) -> Project | None:
                    store=root / store)
 
 
-@lru_cache(maxsize=8)
 def _find(start: Path) -> Project | None:
     for d in (start, *start.parents):
         f = d / "pyproject.toml"

@@ -53,3 +53,70 @@ def test_every_config_folder_ships_in_the_wheel():
     for f in folders:
         rel = f.relative_to(root).as_posix()
         assert f"{rel}/*.yaml" in shipped, f"{rel} is not in [tool.setuptools.data-files]"
+
+
+# -- projects (issue 14) ---------------------------------------------------------------------------
+def _pyproject(d: Path, table: str) -> Path:
+    d.mkdir(parents=True, exist_ok=True)
+    (d / "pyproject.toml").write_text('[project]\nname = "p"\nversion = "0"\n\n' + table)
+    return d
+
+
+def test_project_is_found_from_a_subdirectory_and_fills_search_path_and_store(monkeypatch, tmp_path):
+    from pipeline.project import find_project
+
+    root = _pyproject(tmp_path / "lab", '[tool.motorlab]\nconfig_dirs = ["conf", "more"]\nstore = "cache"\n')
+    (root / "conf").mkdir()
+    (root / "more").mkdir()
+    (root / "a" / "b").mkdir(parents=True)
+    _pyproject(root / "a", "")          # a pyproject without the table is passed over
+    monkeypatch.chdir(root / "a" / "b")
+    monkeypatch.delenv("MOTORLAB_STORE", raising=False)
+    p = find_project()
+    assert p is not None and p.root == root.resolve()
+    assert paths.project_search_path() == [f"file://{root.resolve() / 'conf'}", f"file://{root.resolve() / 'more'}"]
+    assert paths.default_store() == root.resolve() / "cache"
+    monkeypatch.chdir(tmp_path)
+    assert find_project() is None and paths.project_search_path() == []
+
+
+def test_project_packages_become_importable(monkeypatch, tmp_path):
+    import sys
+
+    root = _pyproject(tmp_path / "lab2", '[tool.motorlab]\npackages = ["zz_lab_pkg"]\n')
+    (root / "conf").mkdir()
+    (root / "zz_lab_pkg").mkdir()
+    (root / "zz_lab_pkg" / "__init__.py").write_text("X = 1\n")
+    monkeypatch.chdir(root)
+    monkeypatch.setattr(sys, "path", [p for p in sys.path if p not in ("", str(root))])
+    monkeypatch.setenv("PYTHONPATH", "")
+    paths.project_search_path()
+    import importlib
+
+    assert importlib.import_module("zz_lab_pkg").X == 1
+    sys.modules.pop("zz_lab_pkg", None)
+
+
+def test_a_bad_project_table_is_one_clear_error(tmp_path):
+    import pytest
+
+    from pipeline.project import ProjectError, read_project
+
+    f = _pyproject(tmp_path / "x", '[tool.motorlab]\nconf = ["conf"]\n') / "pyproject.toml"
+    with pytest.raises(ProjectError, match=r"unknown key 'conf' \(allowed: config_dirs, packages, store\)"):
+        read_project(f)
+    f = _pyproject(tmp_path / "y", '[tool.motorlab]\nconfig_dirs = ["nope"]\n') / "pyproject.toml"
+    with pytest.raises(ProjectError, match=r"config_dirs: 'nope' is not a directory"):
+        read_project(f)
+    f = _pyproject(tmp_path / "z", '[tool.motorlab]\nconfig_dirs = "conf"\npackages = ["my-lab"]\n') / "pyproject.toml"
+    (f.parent / "conf").mkdir()
+    with pytest.raises(ProjectError, match=r"packages: 'my-lab' is not an importable"):
+        read_project(f)
+
+
+def test_search_path_override_merges_with_the_users():
+    from pipeline.project import with_search_path
+
+    assert with_search_path(["seed=1"], []) == ["seed=1"]
+    out = with_search_path(["seed=1", "hydra.searchpath=[file:///a,pkg://b]"], ["file:///p/conf", "pkg://b"])
+    assert out == ["seed=1", "hydra.searchpath=['file:///a','pkg://b','file:///p/conf']"]
