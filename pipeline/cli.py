@@ -24,6 +24,7 @@ commands:
   export --to FILE [overrides]   pack the store entries a run needs (for CI caches)
   import FILE [--store PATH]     unpack a pack after verifying every digest (all or nothing)
   key [overrides]             one digest of every stage key of a run (a CI cache key)
+  new DIR [--package NAME]    write a new project (config, plant, stage, experiment, sweep, tests)
 """
 
 
@@ -409,7 +410,27 @@ def cmd_import(argv: list[str]) -> int:
     return 0
 
 
-COMMANDS = {"run": cmd_run, "export": cmd_export, "import": cmd_import, "plan": cmd_plan, "verify": cmd_verify, "gc": cmd_gc,
+# -- issue 14 hook: `motorlab new DIR` --
+def cmd_new(argv: list[str]) -> int:
+    """Scaffold a project (pipeline/scaffold.py)."""
+    ap = argparse.ArgumentParser(prog="motorlab new")
+    ap.add_argument("directory")
+    ap.add_argument("--package", help="import name of the project's code (default: from DIR)")
+    a = ap.parse_args(argv)
+    from pipeline.scaffold import ScaffoldError, new_project
+
+    try:
+        files = new_project(Path(a.directory), a.package)
+    except ScaffoldError as e:
+        return _err(str(e))
+    exp = next(f.stem for f in files if f.parent.name == "experiment" and not f.stem.endswith("_sweep"))
+    print(f"wrote {len(files)} files to {a.directory}; next: cd {a.directory} && pip install -e . "
+          f"&& motorlab run experiment={exp}")
+    return 0
+# -- end hook --
+
+
+COMMANDS = {"new": cmd_new, "run": cmd_run, "export": cmd_export, "import": cmd_import, "plan": cmd_plan, "verify": cmd_verify, "gc": cmd_gc,
             "show": cmd_show, "pin": cmd_pin, "key": cmd_key}
 
 

@@ -1,0 +1,75 @@
+"""``motorlab new DIR``: write a working project from the templates in ``pipeline/templates/project``.
+
+Template files are package data. In their contents and paths ``{{package}}`` becomes the
+project's import name and ``{{name}}`` its distribution name; a leading ``dot-`` in a path
+becomes ``.`` (``dot-gitignore`` → ``.gitignore``: wheels drop nothing, globs miss no dotfile).
+"""
+from __future__ import annotations
+
+import re
+from importlib import resources
+from pathlib import Path
+
+TEMPLATE = "project"
+
+
+class ScaffoldError(ValueError):
+    pass
+
+
+def package_name(name: str) -> str:
+    """An importable name for a directory name: ``My-Lab 2`` → ``my_lab_2``."""
+    pkg = re.sub(r"\W+", "_", name.strip().lower()).strip("_")
+    if not pkg:
+        raise ScaffoldError(f"cannot make a package name from {name!r}; pass --package NAME")
+    return pkg if not pkg[0].isdigit() else f"lab_{pkg}"
+
+
+def _files(root) -> list[tuple[str, bytes]]:
+    out = []
+
+    def walk(node, rel: str) -> None:
+        for child in node.iterdir():
+            if child.name == "__pycache__":
+                continue
+            r = f"{rel}/{child.name}" if rel else child.name
+            if child.is_dir():
+                walk(child, r)
+            else:
+                out.append((r, child.read_bytes()))
+
+    walk(root, "")
+    return sorted(out)
+
+
+def new_project(directory: Path, package: str | None = None) -> list[Path]:
+    """Write the project into ``directory`` (absent or empty); returns the files written."""
+    directory = Path(directory)
+    if directory.exists() and (not directory.is_dir() or any(directory.iterdir())):
+        raise ScaffoldError(f"{directory} exists and is not an empty directory; choose a new one")
+    name = directory.resolve().name
+    pkg = package or package_name(name)
+    if not pkg.isidentifier() or pkg in ("pipeline", "stages", "plants", "learners", "controllers"):
+        raise ScaffoldError(f"package name {pkg!r} must be a Python identifier other than Motorlab's "
+                            "own packages (pipeline, stages, plants, learners, controllers)")
+    dist = re.sub(r"[^A-Za-z0-9._-]+", "-", name).strip("-._") or pkg
+    subst = {"{{package}}": pkg, "{{name}}": dist}
+    written = []
+    for rel, data in _files(resources.files("pipeline") / "templates" / TEMPLATE):
+        parts = [("." + p[4:]) if p.startswith("dot-") else p for p in rel.split("/")]
+        target = "/".join(parts)
+        for k, v in subst.items():
+            target = target.replace(k, v)
+        try:
+            text = data.decode("utf-8")
+        except UnicodeDecodeError:
+            out = data
+        else:
+            for k, v in subst.items():
+                text = text.replace(k, v)
+            out = text.encode("utf-8")
+        p = directory / target
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_bytes(out)
+        written.append(p)
+    return written

@@ -1,0 +1,56 @@
+"""Issue 14, item 3: `motorlab new DIR` writes a project that runs, tests itself and caches."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from tests.helpers import ROOT, env_for, motorlab
+
+
+def test_new_writes_a_project_whose_experiment_and_tests_pass(tmp_path):
+    env = env_for(tmp_path / "store")
+    p = motorlab("new", str(tmp_path / "Arm-Lab"), env=env, cwd=tmp_path)
+    assert "experiment=arm_lab" in p.stdout
+    proj = tmp_path / "Arm-Lab"
+    py = tomllib.loads((proj / "pyproject.toml").read_text())
+    assert py["project"]["dependencies"] == ["motorlab"]
+    assert py["tool"]["motorlab"] == {"config_dirs": ["conf"], "packages": ["arm_lab"], "store": "artifacts"}
+    for rel in ("conf/plant/arm_lab_arm.yaml", "models/arm.xml", "arm_lab/stages.py",
+                "conf/experiment/arm_lab.yaml", "conf/experiment/arm_lab_sweep.yaml",
+                "conf/pipeline/arm_lab.yaml", "tests/test_project.py", ".gitignore", "README.md",
+                ".github/workflows/ci.yml"):
+        assert (proj / rel).is_file(), rel
+    assert "{{" not in "".join(f.read_text() for f in proj.rglob("*") if f.is_file() and f.suffix != ".yml")
+    readme = (proj / "README.md").read_text()
+    assert "pip install -e .\nmotorlab run experiment=arm_lab\n" in readme
+    assert "motorlab key experiment=arm_lab" in (proj / ".github" / "workflows" / "ci.yml").read_text()
+    # the project's own tests: every config composes, the experiment runs, a rerun is cached
+    t = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider"], cwd=proj,
+                       env=dict(env, PYTHONPATH=str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")),
+                       capture_output=True, text=True, timeout=900)
+    assert t.returncode == 0, t.stdout + t.stderr
+    assert "5 passed" in t.stdout.splitlines()[-1], t.stdout
+
+
+def test_new_refuses_a_non_empty_directory_and_bad_names(tmp_path):
+    env = env_for(tmp_path / "store")
+    (tmp_path / "taken").mkdir()
+    (tmp_path / "taken" / "x").write_text("")
+    p = motorlab("new", str(tmp_path / "taken"), env=env, cwd=tmp_path, check=False)
+    assert p.returncode == 2 and "exists and is not an empty directory" in p.stderr
+    assert p.stderr.count("\n") == 1
+    p = motorlab("new", str(tmp_path / "ok"), "--package", "stages", env=env, cwd=tmp_path, check=False)
+    assert p.returncode == 2 and "other than Motorlab's own packages" in p.stderr
+    assert not (tmp_path / "ok").exists()
+
+
+@pytest.mark.parametrize("name,pkg", [("my-lab", "my_lab"), ("My Lab 2", "my_lab_2"), ("3arms", "lab_3arms")])
+def test_package_name_from_directory(name, pkg):
+    from pipeline.scaffold import package_name
+
+    assert package_name(name) == pkg
