@@ -83,9 +83,9 @@ class _Index:
 
     # distributions ------------------------------------------------------------------------------
     def owners(self, top: str) -> list[str]:
-        """Distributions that claim top-level import name ``top`` (importlib.metadata)."""
+        """Distributions that claim top-level import name ``top``."""
         if self._owners is None:
-            self._owners = {k: sorted(set(v)) for k, v in md.packages_distributions().items()}
+            self._owners = _top_level_map()
         return self._owners.get(top, [])
 
     def dist(self, name: str) -> md.Distribution | None:
@@ -225,6 +225,39 @@ def _find_file(spec: Any, parts: list[str]) -> tuple[Path | None, str, Path] | N
     for _ in range(up):
         root = root.parent
     return file, ".".join(parts[:depth]), root
+
+
+def _top_level_map() -> dict[str, list[str]]:
+    """{top-level import name: [distribution, …]} for every distribution on ``sys.path``: what
+    ``importlib.metadata.packages_distributions`` gives, read as plain text (its RECORD parsing
+    builds a path object per line and dominated ``plan`` on large environments)."""
+    out: dict[str, set[str]] = {}
+    for d in md.distributions():
+        meta = getattr(d, "_path", None)
+        if isinstance(meta, Path):
+            name = meta.name.rpartition(".")[0].split("-")[0]
+        else:
+            name = d.metadata["Name"] or ""
+        if not name:
+            continue
+        tops: set[str] = set()
+        declared = d.read_text("top_level.txt")
+        if declared:
+            tops = {t.strip().split("/")[0] for t in declared.splitlines() if t.strip()}
+        else:
+            for line in (d.read_text("RECORD") or "").splitlines():
+                first = line.split(",", 1)[0].split("/", 1)
+                head = first[0]
+                if not head or head.startswith(".") or head.endswith((".dist-info", ".data", ".pth")) \
+                        or head == "__pycache__":
+                    continue
+                if len(first) == 1:          # a top-level module file: foo.py, foo.cpython-311-….so
+                    head = head.split(".", 1)[0] if head.endswith((".py", *_EXT_SUFFIXES)) else ""
+                if head:
+                    tops.add(head)
+        for t in tops:
+            out.setdefault(t, set()).add(name)
+    return {k: sorted(v) for k, v in out.items()}
 
 
 def _canon(name: str) -> str:
