@@ -25,11 +25,20 @@ def test_project_options_sit_beside_motorlabs_and_run(project, tmp_path):
     project's experiment runs Motorlab's pipeline with its own plant, and Motorlab's experiment
     accepts the project's plant option."""
     env = env_for(tmp_path / "store", tmp_path / "counter")
-    motorlab("run", "experiment=mytoy", env=env, cwd=project / "notebooks")
-    assert {s for s, _ in executions(tmp_path / "counter")} >= {"train_design", "train_data", "report"}
+    # four chunks: the simulate stage's worker processes import the project's plant too
+    motorlab("run", "experiment=mytoy", "scale.chunk=500", env=env, cwd=project / "notebooks")
+    ran = {s for s, _ in executions(tmp_path / "counter")}
+    assert {"train_design", "train_data", "report", "train_data#chunk3"} <= ran, ran
     assert list((project / "notebooks" / "outputs").rglob("report/mytoy.csv"))
-    mixed = plan("experiment=toy", "plant=mytoy", env=env, cwd=project / "notebooks")
+    mixed = plan("experiment=toy", "plant=mytoy", "scale.chunk=500", env=env, cwd=project / "notebooks")
     assert all(v["status"] == "cached" for v in mixed.values()), mixed
+
+
+def test_a_bad_project_table_is_one_error_line(project, tmp_path):
+    edit(project / "pyproject.toml", 'packages = ["mylab"]', 'packages = ["mylab"]\nstores = "x"')
+    p = motorlab("plan", "experiment=mytoy", env=env_for(tmp_path / "store"), cwd=project, check=False)
+    assert p.returncode == 2
+    assert p.stderr.count("\n") == 1 and "unknown key 'stores' (allowed: config_dirs, packages, store)" in p.stderr
 
 
 def test_default_store_comes_from_the_project(project, tmp_path):
