@@ -54,3 +54,16 @@ def test_package_name_from_directory(name, pkg):
     from pipeline.scaffold import package_name
 
     assert package_name(name) == pkg
+
+
+def test_every_template_file_ships_as_package_data():
+    """pyproject's package-data glob (templates/**/*) misses dotfiles: templates use dot-NAME."""
+    import tomllib
+
+    data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
+    assert "templates/**/*" in data["pipeline"]
+    tpl = ROOT / "pipeline" / "templates"
+    files = [p for p in tpl.rglob("*") if p.is_file() and "__pycache__" not in p.parts]
+    assert len(files) >= 12
+    for f in files:
+        assert not any(part.startswith(".") for part in f.relative_to(tpl).parts), f
