@@ -79,6 +79,7 @@ class _Index:
         self._dists: dict[str, md.Distribution | None] = {}
         self._records: dict[str, frozenset[str]] = {}
         self._closure: dict[str, dict[str, str]] = {}
+        self._metas: dict[str, tuple[str, tuple[str, ...]] | None] = {}
         self._top_owners: dict[str, tuple[str, ...]] = {}
 
     # distributions ------------------------------------------------------------------------------
@@ -104,22 +105,35 @@ class _Index:
             self._records[name] = frozenset(str(Path(str(d.locate_file(f))).resolve()) for f in files)  # type: ignore[union-attr]
         return self._records[name]
 
+    def _meta(self, name: str) -> tuple[str, tuple[str, ...]] | None:
+        """(version, names of the installed distributions it requires here), or None."""
+        key = _canon(name)
+        if key not in self._metas:
+            d = self.dist(name)
+            if d is None:
+                self._metas[key] = None
+            else:
+                deps = (_required_name(r) for r in d.requires or [])
+                self._metas[key] = (d.version, tuple(x for x in deps if x and self.dist(x) is not None))
+        return self._metas[key]
+
     def closure(self, name: str) -> dict[str, str]:
         """{distribution: version} for ``name`` and everything it requires, transitively."""
         key = _canon(name)
-        if key in self._closure:
-            return self._closure[key]
-        self._closure[key] = {}          # cycles end here
-        d = self.dist(name)
-        if d is None:
-            return {}
-        out = {key: d.version}
-        for req in d.requires or []:
-            dep = _required_name(req)
-            if dep and self.dist(dep) is not None:
-                out.update(self.closure(dep))
-        self._closure[key] = out
-        return out
+        if key not in self._closure:
+            out: dict[str, str] = {}
+            todo = [name]
+            while todo:
+                n = todo.pop()
+                if _canon(n) in out:
+                    continue
+                m = self._meta(n)
+                if m is None:
+                    continue
+                out[_canon(n)] = m[0]
+                todo.extend(m[1])
+            self._closure[key] = out
+        return self._closure[key]
 
     # modules ------------------------------------------------------------------------------------
     def top(self, top: str) -> Any:
