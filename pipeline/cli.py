@@ -35,6 +35,8 @@ EXIT_CODES = """exit codes:
 ENV_VARS = """environment:
   MOTORLAB_STORE        store directory (default: artifacts/ beside the code)
   MOTORLAB_CONF         Motorlab's config directory (default: conf/ beside the code)
+  MOTORLAB_PACK_KEY     HMAC key (>= 16 characters) for export --sign / import --require-signature
+  MOTORLAB_IMPORT_MAX_BYTES   total size a pack may unpack to (default 1 GiB)
   MOTORLAB_PROGRESS     0: no progress output; bar / lines: force tqdm bars / plain lines
                         (default: bars on a terminal, periodic lines otherwise)
   MOTORLAB_LOG          file for full tracebacks of errors outside a job
@@ -58,12 +60,13 @@ def _user_error_types() -> tuple[type, ...]:
 
     from pipeline.graph import GraphError
     from pipeline.pack import PackError
+    from pipeline.project import ProjectError
     from pipeline.safepath import UnsafePath
     from pipeline.schema import ConfigError
     from pipeline.store import StoreError
 
     return (UsageError, ConfigError, GraphError, HydraException, OmegaConfBaseException,
-            UnsafePath, StoreError, PackError)
+            UnsafePath, StoreError, PackError, ProjectError)
 
 
 def _message(e: BaseException) -> str:
@@ -843,6 +846,31 @@ def cmd_import(a: argparse.Namespace) -> int:
 
 register(Verb("import", "unpack a pack after verifying every digest (all or nothing)", _import_args, cmd_import,
               epilog=EXIT_CODES))
+
+
+# -- new: a project scaffold ------------------------------------------------------------------------
+def _new_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("directory", metavar="DIR", help="the project directory to create (must not exist or be empty)")
+    p.add_argument("--package", metavar="NAME", help="import name of the project's code (default: from DIR)")
+    _verbosity(p)
+
+
+def cmd_new(a: argparse.Namespace) -> int:
+    """Scaffold a project (pipeline/scaffold.py)."""
+    from pipeline.scaffold import ScaffoldError, new_project
+
+    try:
+        files = new_project(Path(a.directory), a.package)
+    except ScaffoldError as e:
+        return _err(str(e))
+    exp = next(f.stem for f in files if f.parent.name == "experiment" and not f.stem.endswith("_sweep"))
+    print(f"wrote {len(files)} files to {a.directory}; next: cd {a.directory} && pip install -e . "
+          f"&& motorlab run experiment={exp}")
+    return OK
+
+
+register(Verb("new", "write a new project (config, plant, stage, experiment, sweep, tests, CI)",
+              _new_args, cmd_new, epilog=EXIT_CODES))
 
 
 # -- the top level --------------------------------------------------------------------------------
