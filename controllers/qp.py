@@ -545,7 +545,7 @@ class CvxpyQP:
     """
 
     def __init__(self, d: int, m: int, solver: str = "CLARABEL"):
-        import cvxpy as cp
+        import cvxpy as cp  # motorlab: unkeyed (a reference solver for tests and benchmarks)
 
         self.d, self.m, self.solver = d, m, solver
         self._u = cp.Variable(m)
