@@ -349,6 +349,8 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
     finally:
         run_dir.mkdir(parents=True, exist_ok=True)
         (run_dir / "job.json").write_text(json.dumps(record, indent=1, default=str))
+        from pipeline.runs import link_latest  # issue 16 hook: outputs/latest, multirun/latest
+        link_latest(run_dir, Path(hc.sweep.dir) if is_multi else None)
         if store is None:
             try:
                 store = make_store(plain)

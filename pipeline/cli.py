@@ -16,7 +16,7 @@ USAGE = """usage: motorlab COMMAND [options] [overrides]
 
 commands:
   run [-m] [overrides]        run an experiment (Hydra override syntax; -m for a sweep)
-  plan [--json] [overrides]   per stage: cached or run, and why
+  plan [--json|--dot|--mermaid] [overrides]   per stage: cached or run, and why (or the graph)
   verify [--repair] [--store PATH]   check every store entry (exit 1 if any is bad)
   gc [--yes] [--keep-days N] [--store PATH]   remove entries unreachable from recent runs and pins
   pin NAME [overrides]        pin the keys of a run (GC roots)
@@ -24,6 +24,8 @@ commands:
   export --to FILE [overrides]   pack the store entries a run needs (for CI caches)
   import FILE [--store PATH]     unpack a pack after verifying every digest (all or nothing)
   key [overrides]             one digest of every stage key of a run (a CI cache key)
+  runs [--experiment NAME] [--status S] [--json]   list recorded runs and sweeps, newest first
+  compare RUN... | --experiment NAME [--last N] [--sort COL] [--out DIR]   one table across runs
 """
 
 
@@ -140,6 +142,8 @@ def cmd_run(argv: list[str]) -> int:
 def cmd_plan(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(prog="motorlab plan")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--dot", action="store_true", help="print the stage graph as Graphviz DOT")  # issue 16
+    ap.add_argument("--mermaid", action="store_true", help="print the stage graph as Mermaid")  # issue 16
     ap.add_argument("overrides", nargs="*")
     a = ap.parse_args(argv)
     _setup_logging()
@@ -150,6 +154,11 @@ def cmd_plan(argv: list[str]) -> int:
         items = engine.plan(targets)
     except Exception as e:
         return _err(_friendly(e))
+    if a.dot or a.mermaid:  # issue 16 hook
+        from pipeline.drawgraph import to_dot, to_mermaid
+
+        print((to_dot if a.dot else to_mermaid)(graph, items))
+        return 0
     if a.json:
         print(json.dumps({"stages": [i.as_json() for i in items]}, indent=1))
     else:
@@ -340,6 +349,14 @@ def cmd_show(argv: list[str]) -> int:
     if not a.what:
         return _err("show needs a key, a table file, or --sweep ID")
     p = Path(a.what)
+    if p.is_dir():  # issue 16 hook: run and sweep directories
+        from pipeline.runs import RunsError, show_dir
+
+        try:
+            print(show_dir(p, store.root))
+        except RunsError as e:
+            return _err(str(e))
+        return 0
     if p.is_file():
         df = pd.read_parquet(p) if p.suffix == ".parquet" else pd.read_csv(p)
         print(df.to_string(index=False))
@@ -405,8 +422,56 @@ def cmd_import(argv: list[str]) -> int:
     return 0
 
 
+# -- issue 16: runs / compare (pipeline.runs) ------------------------------------------------------
+def cmd_runs(argv: list[str]) -> int:
+    ap = argparse.ArgumentParser(prog="motorlab runs")
+    ap.add_argument("--experiment")
+    ap.add_argument("--status", help="ok, failed or partial (a sweep with some failed jobs)")
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--store")
+    a = ap.parse_args(argv)
+    from pipeline.runs import RunsError, format_runs, list_runs
+
+    try:
+        entries = list_runs(_store(a.store).root, experiment=a.experiment, status=a.status)
+    except RunsError as e:
+        return _err(str(e))
+    print(json.dumps(entries, indent=1, default=str) if a.json else format_runs(entries))
+    return 0
+
+
+def cmd_compare(argv: list[str]) -> int:
+    ap = argparse.ArgumentParser(prog="motorlab compare")
+    ap.add_argument("runs", nargs="*", help="run or sweep directories, sweep ids, run record names")
+    ap.add_argument("--experiment")
+    ap.add_argument("--last", type=int)
+    ap.add_argument("--sort")
+    ap.add_argument("--out", help="directory to write <name>.csv/.md/.parquet into")
+    ap.add_argument("--name", default="compare")
+    ap.add_argument("--store")
+    a = ap.parse_args(argv)
+    from pipeline.runs import RunsError, compare_table, select_records
+
+    try:
+        df = compare_table(select_records(_store(a.store).root, a.runs, experiment=a.experiment,
+                                          last=a.last), sort=a.sort)
+    except RunsError as e:
+        return _err(str(e))
+    if a.out:
+        from pipeline.app import write_table
+
+        files = write_table(df, Path(a.out), a.name)
+        print(f"comparison table: {', '.join(map(str, files))} ({len(df)} rows)", file=sys.stderr)
+    import pandas as pd
+
+    with pd.option_context("display.width", 200, "display.max_columns", 50):
+        print(df.to_string(index=False))
+    return 0
+
+
 COMMANDS = {"run": cmd_run, "export": cmd_export, "import": cmd_import, "plan": cmd_plan, "verify": cmd_verify, "gc": cmd_gc,
-            "show": cmd_show, "pin": cmd_pin, "key": cmd_key}
+            "show": cmd_show, "pin": cmd_pin, "key": cmd_key,
+            "runs": cmd_runs, "compare": cmd_compare}  # runs/compare: issue 16
 
 
 def main(argv: list[str] | None = None) -> int:
