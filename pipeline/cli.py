@@ -450,11 +450,10 @@ def cmd_compare(argv: list[str]) -> int:
     ap.add_argument("--name", default="compare")
     ap.add_argument("--store")
     a = ap.parse_args(argv)
-    from pipeline.runs import RunsError, compare_table, select_records
+    from pipeline.runs import RunsError, compare
 
     try:
-        df = compare_table(select_records(_store(a.store).root, a.runs, experiment=a.experiment,
-                                          last=a.last), sort=a.sort)
+        df = compare(_store(a.store).root, a.runs, experiment=a.experiment, last=a.last, sort=a.sort)
     except RunsError as e:
         return _err(str(e))
     if a.out:

@@ -9,6 +9,7 @@ module only reads them. Reading is plain JSON (1,000 records in well under the b
 """
 from __future__ import annotations
 
+import functools
 import json
 import os
 import time
@@ -25,7 +26,7 @@ class RunsError(ValueError):
 # -- reading records -----------------------------------------------------------------------------
 def read_records(store_root: Path) -> list[dict[str, Any]]:
     """Every job record under ``<store>/runs`` (unreadable files are skipped), newest first."""
-    d = Path(store_root) / "runs"
+    d = os.path.join(store_root, "runs")
     out = []
     try:
         names = os.listdir(d)
@@ -35,7 +36,7 @@ def read_records(store_root: Path) -> list[dict[str, Any]]:
         if not n.endswith(".json"):
             continue
         try:
-            with open(d / n, "rb") as f:
+            with open(os.path.join(d, n), "rb") as f:
                 r = json.loads(f.read())
         except (OSError, ValueError):
             continue
@@ -54,6 +55,7 @@ def override_map(overrides: Iterable[str]) -> dict[str, str]:
     return out
 
 
+@functools.lru_cache(maxsize=4096)
 def _parse(v: str) -> Any:
     import yaml
 
@@ -68,17 +70,60 @@ class Defaults:
     experiment and remembered, so "the overrides that differ from the experiment's defaults" can
     be told without re-composing for every record."""
 
-    def __init__(self) -> None:
-        self._cache: dict[str, tuple[dict[str, Any], dict[str, Any]] | None] = {}
+    def __init__(self, cache_file: Path | None = None) -> None:
+        self._cache: dict[tuple, tuple[dict[str, Any], dict[str, Any]] | None] = {}
+        self._file = cache_file
+        self._disk: dict[str, Any] = {}
+        self._dirty = False
+        self._stamp = ""
+        if cache_file is not None:
+            self._stamp = _conf_stamp()
+            try:
+                d = json.loads(Path(cache_file).read_text())
+                if d.get("conf") == self._stamp:
+                    self._disk = d.get("defaults", {})
+            except (OSError, ValueError, AttributeError):
+                pass
 
-    def get(self, experiment: str | None) -> tuple[dict[str, Any], dict[str, Any]] | None:
+    def get(self, experiment: str | None, groups: tuple[str, ...] = ()) -> tuple[dict[str, Any], dict[str, Any]] | None:
         exp = experiment or ""
-        if exp not in self._cache:
-            self._cache[exp] = self._compose(exp)
-        return self._cache[exp]
+        key = (exp, groups)
+        if key not in self._cache:
+            dk = json.dumps([exp, list(groups)])
+            if dk in self._disk:
+                v = self._disk[dk]
+                self._cache[key] = (v[0], v[1]) if v else None
+            else:
+                self._cache[key] = self._compose(exp, groups)
+                self._disk[dk] = list(self._cache[key]) if self._cache[key] else None
+                self._dirty = True
+        return self._cache[key]
+
+    def save(self) -> None:
+        """Write the composed defaults beside the records (keyed by the conf files' sizes and
+        times, so an edited config is composed afresh); a read-only store is left alone."""
+        if self._file is None or not self._dirty:
+            return
+        try:
+            self._file.parent.mkdir(parents=True, exist_ok=True)
+            tmp = self._file.with_name(f".{self._file.name}.{os.getpid()}")
+            tmp.write_text(json.dumps({"conf": self._stamp, "defaults": self._disk}, default=str))
+            os.replace(tmp, self._file)
+            self._dirty = False
+        except OSError:
+            pass
+
+    def for_overrides(self, overrides: list[str]) -> tuple[dict[str, Any], dict[str, Any]] | None:
+        """Defaults under a record's config-group choices (``learner=rf``: rf's own defaults)."""
+        m = override_map(overrides)
+        base = self.get(m.get("experiment"))
+        if base is None:
+            return None
+        groups = tuple(sorted(f"{k}={v}" for k, v in m.items() if k in base[1] and k != "experiment"))
+        return self.get(m.get("experiment"), groups) if groups else base
 
     @staticmethod
-    def _compose(exp: str) -> tuple[dict[str, Any], dict[str, Any]] | None:
+    def _compose(exp: str, groups: tuple[str, ...] = ()) -> tuple[dict[str, Any], dict[str, Any]] | None:
         try:
             from hydra import compose, initialize_config_dir
             from hydra.core.global_hydra import GlobalHydra
@@ -89,7 +134,7 @@ class Defaults:
             if GlobalHydra.instance().is_initialized():
                 GlobalHydra.instance().clear()
             with initialize_config_dir(config_dir=str(conf_dir()), version_base=None, job_name="motorlab"):
-                cfg = compose(config_name="config", overrides=[f"experiment={exp}"] if exp else [],
+                cfg = compose(config_name="config", overrides=([f"experiment={exp}"] if exp else []) + list(groups),
                               return_hydra_config=True)
             choices = dict(OmegaConf.to_container(cfg.hydra.runtime.choices, resolve=False) or {})
             plain = OmegaConf.to_container(cfg, resolve=False)
@@ -97,6 +142,29 @@ class Defaults:
             return plain, choices
         except Exception:  # an experiment this checkout no longer has: keep every override
             return None
+
+
+def _conf_stamp() -> str:
+    import hashlib
+
+    from pipeline.paths import conf_dir
+
+    h = hashlib.sha256()
+    root = conf_dir()
+    for dp, dns, fns in sorted(os.walk(root)):
+        dns.sort()
+        for fn in sorted(fns):
+            try:
+                st = os.stat(os.path.join(dp, fn))
+            except OSError:
+                continue
+            h.update(f"{os.path.relpath(os.path.join(dp, fn), root)}|{st.st_size}|{st.st_mtime_ns}\n".encode())
+    return f"{root}|{h.hexdigest()}"
+
+
+def defaults_for(store_root: Path) -> Defaults:
+    """A :class:`Defaults` remembered in ``<store>/indexes/run-defaults.json``."""
+    return Defaults(Path(store_root) / "indexes" / "run-defaults.json")
 
 
 def _lookup(d: Any, path: str) -> tuple[bool, Any]:
@@ -148,8 +216,9 @@ def list_runs(store_root: Path, *, experiment: str | None = None, status: str | 
     if status is not None and status not in STATUSES:
         raise RunsError(f"--status {status!r}: allowed values are {', '.join(STATUSES)}")
     recs = read_records(store_root) if records is None else records
+    own = defaults is None
     if defaults is None:
-        defaults = Defaults()
+        defaults = defaults_for(store_root)
     singles, sweeps = [], {}
     for r in recs:
         if r.get("sweep"):
@@ -164,16 +233,18 @@ def list_runs(store_root: Path, *, experiment: str | None = None, status: str | 
                     "overrides": differing_overrides(r.get("overrides", []), defaults),
                     "status": r.get("status", "?"), "jobs": 1, "failed": int(r.get("status") != "ok"),
                     "wall_s": r.get("wall_s"), "dir": rd,
-                    "report": str(Path(rd) / "report") if rd else "", "error": r.get("error")})
+                    "report": os.path.join(rd, "report") if rd else "", "error": r.get("error")})
     for sid, jobs in sweeps.items():
         jobs.sort(key=lambda r: r.get("job", 0))
-        maps = [override_map(differing_overrides(j.get("overrides", []), defaults)) for j in jobs]
-        keys = sorted({k for m in maps for k in m}, key=lambda k: min(
-            (list(m).index(k) for m in maps if k in m), default=0))
+        raw = [{k: v for k, v in override_map(j.get("overrides", [])).items()
+                if k != "experiment" and not k.startswith("hydra")} for j in jobs]
+        differ = {k for j in jobs for k in override_map(differing_overrides(j.get("overrides", []), defaults))}
+        keys = list(dict.fromkeys(k for m in raw for k in m))
         ov = []
-        for k in keys:
-            vals = list(dict.fromkeys(m.get(k, "(default)") for m in maps))
-            ov.append(f"{k}={','.join(vals)}")
+        for k in keys:  # swept keys show every value; fixed ones only when not the default
+            vals = list(dict.fromkeys(m.get(k, "(default)") for m in raw))
+            if len(vals) > 1 or k in differ:
+                ov.append(f"{k}={','.join(vals)}")
         n_bad = sum(j.get("status") != "ok" for j in jobs)
         st = "ok" if n_bad == 0 else "failed" if n_bad == len(jobs) else "partial"
         rd = jobs[0].get("run_dir") or ""
@@ -185,6 +256,8 @@ def list_runs(store_root: Path, *, experiment: str | None = None, status: str | 
                     "jobs": len(jobs), "failed": n_bad, "wall_s": sum(walls) if walls else None,
                     "dir": sd, "report": str(Path(sd) / "report") if sd else "", "error": None})
     out.sort(key=lambda e: -float(e.get("started") or 0))
+    if own:
+        defaults.save()
     if experiment is not None:
         out = [e for e in out if e["experiment"] == experiment]
     if status is not None:
@@ -289,7 +362,7 @@ def compare_table(records: list[dict[str, Any]], *, sort: str | None = None,
     keys = list(dict.fromkeys(k for m in maps for k in m))
 
     def default_of(r: dict, k: str) -> Any:
-        got = defaults.get(override_map(r.get("overrides", [])).get("experiment"))
+        got = defaults.for_overrides(r.get("overrides", []))
         if got is None:
             return None
         plain, choices = got
@@ -350,6 +423,16 @@ def select_records(store_root: Path, runs: list[str], *, experiment: str | None 
         raise RunsError(f"no runs of experiment {experiment!r} recorded in {store_root}")
     recs = recs[:last] if last else recs
     return list(reversed(recs))
+
+
+def compare(store_root: Path, runs: list[str], *, experiment: str | None = None, last: int | None = None,
+            sort: str | None = None):
+    """``motorlab compare``: :func:`select_records` then :func:`compare_table` (defaults
+    remembered in the store)."""
+    d = defaults_for(store_root)
+    df = compare_table(select_records(store_root, runs, experiment=experiment, last=last), sort=sort, defaults=d)
+    d.save()
+    return df
 
 
 # -- latest links -----------------------------------------------------------------------------------
