@@ -333,6 +333,8 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
             files, metrics = rendered_report(engine, graph, name)
             record["wall_s"] = time.perf_counter() - t0
             files = fill_provenance(files, engine, graph, targets, plain, record["wall_s"])
+            from pipeline.drawgraph import embed_graphs  # issue 16 hook: the report's stage graphs
+            files = embed_graphs(files, graph, engine.executed)
             write_files(run_dir / "report", files)
         record["wall_s"] = time.perf_counter() - t0
         record.update(status="ok", metrics=metrics)

@@ -205,3 +205,68 @@ def dot_to_svg(dot: str, timeout: float = 60) -> bytes | None:
     except (OSError, subprocess.TimeoutExpired):
         return None
     return p.stdout if p.returncode == 0 and p.stdout.lstrip().startswith((b"<?xml", b"<svg")) else None
+
+
+# -- the report's graph figures --------------------------------------------------------------------
+class _Mark:
+    """A plan-item stand-in for a finished run: computed now, or taken from the store."""
+
+    def __init__(self, stage: str, ran: bool):
+        self.stage, self.status = stage, ("run" if ran else "cached")
+        self.reason = "computed in this run"
+
+
+class _Sub:
+    """The nodes of one part of a composite graph (names keep their ``part/`` prefix)."""
+
+    def __init__(self, graph, names: list[str], name: str):
+        self.nodes = {n: graph.nodes[n] for n in names}
+        self.order = names
+        self.name = name
+
+
+def part_graphs(graph, executed: Iterable[str] = ()) -> dict[str, tuple[Any, list[Any]]]:
+    """Per part of a composite graph (``table_4_1/…``; a plain graph is one part named after it):
+    its sub-graph and cached / computed-now marks."""
+    ran = set(executed)
+    parts: dict[str, list[str]] = {}
+    for n in graph.order:
+        parts.setdefault(n.split("/", 1)[0] if "/" in n else str(graph.name), []).append(n)
+    return {p: (_Sub(graph, ns, p), [_Mark(n, n in ran) for n in ns]) for p, ns in parts.items()}
+
+
+def embed_graphs(files: dict[str, bytes], graph, executed: Iterable[str] = ()) -> dict[str, bytes]:
+    """Fill each ``<!--GRAPH:part-->`` slot of the report's HTML with that part's stage graph as a
+    captioned figure: ``figures/graph_<part>.svg`` rendered by Graphviz when ``dot`` is installed,
+    else the Mermaid text (readable as is, and rendered by any Mermaid viewer) in a ``<pre>``. The
+    Markdown gets the Mermaid block either way (GitHub renders it)."""
+    import html as _html
+
+    marks = [f"<!--GRAPH:{p}-->".encode() for p in part_graphs(graph)]
+    if not any(m in v for v in files.values() for m in marks):
+        return files
+    out = dict(files)
+    for part, (sub, items) in part_graphs(graph, executed).items():
+        slot = f"<!--GRAPH:{part}-->".encode()
+        if not any(slot in v for v in files.values()):
+            continue
+        n_run = sum(i.status == "run" for i in items)
+        cap = (f"Stage graph of {part}: {len(items)} stages, {n_run} computed in this run (orange), "
+               f"{len(items) - n_run} from the store (green); boxes group a fan-out's variants.")
+        svg = dot_to_svg(to_dot(sub, items))
+        mer = to_mermaid(sub, items)
+        if svg is not None:
+            out[f"figures/graph_{part}.svg"] = svg
+            fig = (f"<figure class='graph'><div class='scroll'><img src='figures/graph_{part}.svg' "
+                   f"alt='stage graph of {_html.escape(part)}'></div><figcaption>{_html.escape(cap)}</figcaption></figure>")
+        else:
+            fig = (f"<figure class='graph'><pre class='mermaid scroll'>{_html.escape(mer)}</pre>"
+                   f"<figcaption>{_html.escape(cap)} (Mermaid text; Graphviz was not installed)</figcaption></figure>")
+        for k, v in list(out.items()):
+            if slot not in v:
+                continue
+            if k.endswith(".html"):
+                out[k] = v.replace(slot, fig.encode())
+            elif k.endswith(".md"):
+                out[k] = v.replace(slot, f"```mermaid\n{mer}```\n\n*{cap}*".encode())
+    return out

@@ -140,56 +140,109 @@ def check_claim(claim: dict, tables: dict[str, pd.DataFrame]) -> dict:
     return {**res, "holds": bool(ok), "detail": " | ".join(details)}
 
 
-_CSS = """body{font-family:system-ui,sans-serif;margin:2em auto;max-width:1100px;color:#222}
-table{border-collapse:collapse;margin:0.6em 0 1.4em;font-size:0.85em}
-td,th{border:1px solid #ccc;padding:3px 7px;text-align:right}th{background:#f0f0f0}
-.holds{color:#176a17;font-weight:600}.fails{color:#a31515;font-weight:600}
-img{max-width:48%;margin:4px;border:1px solid #ddd}h2{border-bottom:2px solid #ddd;margin-top:2em}
-code{background:#f5f5f5;padding:1px 4px}"""
+_FIGURES = {  # figure key (or suffix after a controller name) -> what it shows
+    "trajectory": "fingertip path against the target, controller {c}",
+    "activations": "muscle activations over the task, controller {c}",
+    "gains_polar": "scheduled K_P / K_D gains around the circle (polar), controller {c}",
+    "avm_locations": "configurations of the AVM table's entries",
+    "gains_locations": "configurations of the gains table's entries",
+    "workspace": "workspace of the training equilibria (thesis fig. 4.3)",
+    "error_vs_param": "mean reaching error against the swept parameter",
+    "face_mesh": "face mesh and muscle regions (thesis fig. 3.1)",
+    "moving_points": "points that move, by range (thesis fig. 3.3)",
+    "forward": "test pose against the forward prediction, method {c} (thesis fig. 3.4)",
+    "boundary_regression": "a boundary case, regression only (thesis fig. 3.5)",
+    "boundary_regression_local_search": "the same boundary case, regression + local search (thesis fig. 3.5)",
+    "local_search_history": "local-search history of a boundary case (thesis fig. 3.6)",
+}
+
+
+def part_title(part: str) -> str:
+    title = re.sub(r"^table_(\d+)_(\d+)", r"Table \1.\2", part).replace("_", " ")
+    return title[:1].upper() + title[1:]
+
+
+def figure_caption(part: str, key: str) -> str:
+    """What a report figure shows, named by its table and (chapter 5) controller or (chapter 3)
+    method, e.g. ``Table 5.1: fingertip path against the target, controller passive.``"""
+    title = part_title(part)
+    if key in _FIGURES:
+        return f"{title}: {_FIGURES[key]}."
+    for suf in ("trajectory", "activations", "gains_polar"):
+        if key.endswith("_" + suf):
+            return f"{title}: {_FIGURES[suf].format(c=key[:-len(suf) - 1])}."
+    if key.startswith("forward_"):
+        return f"{title}: {_FIGURES['forward'].format(c=key[8:])}."
+    return f"{title}: {key.replace('_', ' ')}."
+
+
+def _cell(v: Any) -> dict:
+    if v is None or (isinstance(v, float) and np.isnan(v)):
+        return {"value": "—", "text": False}
+    if isinstance(v, (float, np.floating)):
+        return {"value": f"{float(v):.4g}", "text": False}
+    if isinstance(v, (bool, np.bool_, int, np.integer)):
+        return {"value": str(v), "text": False}
+    return {"value": str(v), "text": True}
+
+
+def table_data(df: pd.DataFrame, *, heading: str = "", collapsed: bool = False, caption: str = "") -> dict:
+    """A table as template data: column names and formatted cells (floats to 4 significant
+    digits, missing as —; text cells left-aligned)."""
+    rows = [[_cell(v) for v in r] for r in df.itertuples(index=False, name=None)]
+    return {"columns": [str(c) for c in df.columns], "rows": rows, "heading": heading,
+            "collapsed": collapsed, "caption": caption or heading}
+
+
+COLLAPSE_ROWS = 15  # tables longer than this (and every selection table) start collapsed
+
+
+def render_html(data: dict) -> str:
+    """The report page from :mod:`stages.templates` ``thesis_report.html.j2`` (autoescaped)."""
+    from jinja2 import Environment, PackageLoader, select_autoescape
+
+    env = Environment(loader=PackageLoader("stages", "templates"), autoescape=select_autoescape(["html", "j2"]),
+                      keep_trailing_newline=True)
+    return env.get_template("thesis_report.html.j2").render(**data)
 
 
 def thesis_report(*, tables: list, labels: list[dict] | None = None, claims: list | None = None,
                   thesis_times: dict | None = None) -> dict:
     """One report for all thesis tables: ours, the thesis's, the difference; claims; figures.
 
-    Writes ``files`` (``index.html``, ``thesis.md``), every part's figures (``<part>__<fig>``),
-    and a long ``table`` (part, row, metric, ours, thesis, diff). The engine's provenance
-    (keys, timings, versions) is filled in by the runner at the ``<!--PROVENANCE-->`` mark.
+    Writes ``files`` (``index.html`` from the Jinja2 template ``stages/templates/
+    thesis_report.html.j2``, ``thesis.md``), every part's figures (``<part>__<fig>``), and a long
+    ``table`` (part, row, metric, ours, thesis, diff). The engine's provenance (keys, timings,
+    versions) is filled in by the runner at the ``<!--PROVENANCE-->`` mark, each part's stage
+    graph at ``<!--GRAPH:<part>-->``.
     """
-    import html
-
     labels = labels or [{"part": f"part{i}"} for i in range(len(tables))]
     parts = {lab["part"]: t for lab, t in zip(labels, tables)}
     dfs = {p: t["table"] for p, t in parts.items() if isinstance(t.get("table"), pd.DataFrame)}
     out: dict[str, Any] = {}
     long_rows = []
-    html_parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>Motorlab: thesis reproduction</title>"
-                  f"<style>{_CSS}</style></head><body>",
-                  "<h1>Reproducing Bradley (2015), <i>Applications of Machine Learning in Sensorimotor Control</i></h1>",
-                  "<p>Every table regenerated from config by Motorlab; ours beside the thesis's values "
-                  "(<code>thesis_*</code>) and the difference (<code>diff_*</code> = ours − thesis).</p>"]
     md = ["# Thesis reproduction (Bradley 2015)", "",
           "Ours beside the thesis's values (`thesis_*`) and the difference (`diff_*` = ours − thesis).", ""]
     checked = [check_claim(c, dfs) for c in (claims or [])]
-    html_parts.append("<h2>Claims of the thesis</h2><table><tr><th>claim</th><th>table</th><th>holds here</th><th>detail</th></tr>")
     md += ["## Claims of the thesis", "", "| claim | table | holds here | detail |", "|---|---|---|---|"]
+    claim_rows = []
     for c in checked:
         word = {True: "yes", False: "no", None: "not run"}[c["holds"]]
         cls = {True: "holds", False: "fails", None: ""}[c["holds"]]
-        html_parts.append(f"<tr><td style='text-align:left'>{html.escape(c['claim'])}</td><td>{c['part']}</td>"
-                          f"<td class='{cls}'>{word}</td><td style='text-align:left'>{html.escape(c['detail'])}</td></tr>")
+        claim_rows.append({"claim": c["claim"], "part": c["part"], "word": word, "css": cls, "detail": c["detail"]})
         md.append(f"| {c['claim']} | {c['part']} | {word} | {c['detail']} |")
-    html_parts.append("</table>")
     md.append("")
+    page_parts = []
     for part, t in parts.items():
-        title = re.sub(r"^table_(\d+)_(\d+)$", r"Table \1.\2", part).replace("_", " ")
-        html_parts.append(f"<h2 id='{part}'>{title[:1].upper() + title[1:]}</h2>")
+        title = part_title(part)
         md += [f"## {part}", ""]
+        ptables, pfigs, rollouts, notes = [], [], [], []
         for k, v in t.items():
             if isinstance(v, pd.DataFrame):
                 d = with_differences(v)
-                title = "" if k == "table" else f"<h3>{html.escape(k)}</h3>"
-                html_parts.append(title + d.to_html(index=False, float_format=lambda x: f"{x:.4g}", na_rep="—", border=0))
+                collapsed = k != "table" and ("selection" in k or len(d) > COLLAPSE_ROWS)
+                ptables.append(table_data(d, heading="" if k == "table" else k, collapsed=collapsed,
+                                          caption=f"{title}: {k.replace('table_', '').replace('_', ' ')}"))
                 md.append(d.to_markdown(index=False, floatfmt=".4g") if _has_tabulate() else d.to_csv(index=False))
                 md.append("")
                 if k == "table":
@@ -206,33 +259,28 @@ def thesis_report(*, tables: list, labels: list[dict] | None = None, claims: lis
                             long_rows.append({"part": part, "row": str(row[lab]), "metric": str(c),
                                               "ours": float(val), "thesis": ref, "diff": float(val) - ref})
         figs = [(k, v) for k, v in t.items() if isinstance(v, (bytes, bytearray))]
-        rollouts = []
         for k, v in figs:
             name = f"{part}__{k}"
             out[name] = bytes(v)
             if v[:5] == b"\x89MCAP":
-                rollouts.append(f"<a href='rollouts/{name}.mcap'>{html.escape(k)}</a>")
+                rollouts.append({"href": f"rollouts/{name}.mcap", "name": k})
                 continue
             ext = "png" if v[:4] == b"\x89PNG" else "svg"
-            html_parts.append(f"<img src='figures/{name}.{ext}' alt='{part} {k}' title='{part}: {k}'>")
-            md.append(f"![{part} {k}](figures/{name}.{ext})")
-        if rollouts:
-            html_parts.append("<p>Rollouts (MCAP, open in Foxglove): " + ", ".join(rollouts) + "</p>")
+            pfigs.append({"src": f"figures/{name}.{ext}", "alt": f"{part}: {k}", "caption": figure_caption(part, k)})
+            md.append(f"![{figure_caption(part, k)}](figures/{name}.{ext})")
         for k, v in t.items():
             if k == "notes" and isinstance(v, (list, str)):
-                notes = v if isinstance(v, list) else [v]
-                html_parts.append("<ul>" + "".join(f"<li>{html.escape(str(n))}</li>" for n in notes) + "</ul>")
+                notes = [str(n) for n in (v if isinstance(v, list) else [v])]
                 md += [f"- {n}" for n in notes]
-        md.append("")
+        md += ["", f"<!--GRAPH:{part}-->", ""]
+        page_parts.append({"id": part, "title": title, "tables": ptables, "figures": pfigs,
+                           "rollouts": rollouts, "notes": notes, "graph_slot": f"<!--GRAPH:{part}-->"})
     if thesis_times:
-        html_parts.append("<h2>Compute time</h2><p>The thesis's reported times (MATLAB, Core i5-3570):</p><ul>"
-                          + "".join(f"<li>{html.escape(k)}: {html.escape(str(v))}</li>" for k, v in thesis_times.items())
-                          + "</ul>")
         md += ["## Compute time", "", "The thesis's reported times:", ""] + [f"- {k}: {v}" for k, v in thesis_times.items()] + [""]
-    html_parts.append("<!--PROVENANCE-->")
-    html_parts.append("</body></html>")
     md.append("<!--PROVENANCE-->")
-    out["files"] = {"index.html": "\n".join(html_parts), "thesis.md": "\n".join(md) + "\n"}
+    page = render_html({"parts": page_parts, "claims": claim_rows,
+                        "thesis_times": {str(k): str(v) for k, v in (thesis_times or {}).items()}})
+    out["files"] = {"index.html": page, "thesis.md": "\n".join(md) + "\n"}
     out["table"] = pd.DataFrame(long_rows, columns=["part", "row", "metric", "ours", "thesis", "diff"])
     out["claims"] = [{k: v for k, v in c.items()} for c in checked]
     return out

@@ -12,9 +12,25 @@ CHECK = """
 window.addEventListener('load', () => {
   const imgs = [...document.images].map(i => ({src: i.getAttribute('src'), ok: i.complete && i.naturalWidth > 0}));
   const tables = [...document.querySelectorAll('table')].map(t => t.querySelectorAll('tr td').length > 0 ? t.querySelectorAll('tr').length - 1 : 0);
+  const vw = document.documentElement.clientWidth;
+  // a table may be wider than the page only inside its own scrolling box
+  const wide = [...document.querySelectorAll('table')].filter(t => {
+    const box = t.closest('.scroll');
+    const r = (box || t).getBoundingClientRect();
+    const scrolls = box && ['auto', 'scroll'].includes(getComputedStyle(box).overflowX);
+    return r.right > vw + 1 || (t.getBoundingClientRect().right > vw + 1 && !scrolls);
+  }).map(t => (t.querySelector('th') || {}).textContent);
+  const uncaptioned = [...document.images].filter(i => {
+    const f = i.closest('figure');
+    return !f || !f.querySelector('figcaption') || !f.querySelector('figcaption').textContent.trim();
+  }).map(i => i.getAttribute('src'));
+  const toc = [...document.querySelectorAll('nav#toc a')].map(a => ({href: a.getAttribute('href'),
+    ok: !!document.getElementById(a.getAttribute('href').slice(1))}));
   const out = document.createElement('pre');
   out.id = 'motorlab-check';
-  out.textContent = JSON.stringify({imgs, tables, title: document.title});
+  out.textContent = JSON.stringify({imgs, tables, title: document.title, viewport: vw,
+    page_width: document.documentElement.scrollWidth, wide, uncaptioned, toc,
+    details: document.querySelectorAll('details').length});
   document.body.appendChild(out);
 });
 </script>
@@ -29,13 +45,17 @@ def chromium() -> str | None:
     return shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
 
 
-def check_page(index: Path, profile: Path) -> dict:
+def check_page(index: Path, profile: Path, width: int = 1280) -> dict:
     """Load a copy of ``index`` (beside it, so relative figure paths resolve) with a checking
-    script appended; return {"imgs": [{src, ok}], "tables": [rows per table], "title"}."""
+    script appended, in a ``width``-pixel window; return {"imgs": [{src, ok}], "tables": [rows per
+    table], "title", "viewport", "page_width", "wide": [tables wider than the page outside a
+    scrolling box], "uncaptioned": [images without a figure caption], "toc": [{href, ok}],
+    "details": number of collapsible blocks}."""
     probe = index.with_name("_browser_check.html")
     probe.write_text(index.read_text().replace("</body>", CHECK + "</body>"))
     try:
         p = subprocess.run([chromium(), *FLAGS, f"--user-data-dir={profile}", "--virtual-time-budget=10000",
+                        f"--window-size={width},900",
                             "--dump-dom", probe.as_uri()], capture_output=True, text=True, timeout=180)
     finally:
         probe.unlink(missing_ok=True)
