@@ -1,0 +1,85 @@
+"""`motorlab plan --dot / --mermaid` (issue 16): the stage graph, fan-outs grouped, stages marked."""
+from __future__ import annotations
+
+import shutil
+import subprocess
+
+import pytest
+
+from tests.helpers import env_for, motorlab
+
+
+@pytest.fixture()
+def ws(tmp_path):
+    cwd = tmp_path / "cwd"
+    cwd.mkdir()
+    return cwd, env_for(tmp_path / "store")
+
+
+def test_mermaid_of_table_5_1_parses_with_fanout_grouped(ws):
+    from pipeline.drawgraph import parse_mermaid
+
+    cwd, env = ws
+    p = motorlab("plan", "--mermaid", "experiment=table_5_1", env=env, cwd=cwd)
+    g = parse_mermaid(p.stdout)
+    labels = {v.split("<br/>")[0]: k for k, v in g["nodes"].items()}
+    tracks = [n for n in labels if n.startswith("track[")]
+    assert len(tracks) == 5 and "report" in labels
+    (grp,) = [grp for grp in g["groups"].values() if grp[0].startswith("track (")]
+    assert grp[0] == "track (5 variants)" and sorted(grp[1]) == sorted(labels[t] for t in tracks)
+    assert all(v.endswith("to run: new") for v in g["nodes"].values())  # empty store: all to run
+    assert set(g["classes"].values()) == {"run"} and len(g["classes"]) == len(g["nodes"])
+    # every track variant feeds the report
+    assert {a for a, kw, b in g["edges"] if b == labels["report"]} >= {labels[t] for t in tracks}
+
+
+def test_dot_parses_and_marks_cached_after_a_run(ws):
+    pydot = pytest.importorskip("pydot")
+    cwd, env = ws
+    small = ["experiment=toy", "scale.n_train=200", "scale.n_test=10"]
+    motorlab("run", *small, env=env, cwd=cwd)
+    dot = motorlab("plan", "--dot", *small, "learner=rf", env=env, cwd=cwd).stdout
+    (graph,) = pydot.graph_from_dot_data(dot)
+    nodes = {n.get_name(): n.get_label().strip('"') for n in graph.get_nodes() if n.get_name()[1:].isdigit()}
+    by = {v.split("\\n")[0]: v for v in nodes.values()}
+    assert set(by) == {"train_design", "train_data", "test_targets", "predictor", "reaching", "report"}
+    assert by["train_data"].endswith("\\ncached")
+    assert "to run: config learner._target_" in by["predictor"] and "to run: input" in by["reaching"]
+    assert len(graph.get_edges()) == 6
+    if shutil.which("dot"):
+        svg = subprocess.run(["dot", "-Tsvg"], input=dot.encode(), capture_output=True, check=True).stdout
+        assert b"<svg" in svg and b"predictor" in svg
+
+
+def test_thesis_graph_groups_parts_and_renders(ws):
+    from pipeline.drawgraph import parse_mermaid
+
+    cwd, env = ws
+    p = motorlab("plan", "--mermaid", "experiment=thesis", "params.parts=[table_4_1,table_4_4]", env=env, cwd=cwd)
+    g = parse_mermaid(p.stdout)
+    tops = {lab for lab, _ in g["groups"].values()}
+    assert {"table_4_1", "table_4_4"} <= tops
+    dot = motorlab("plan", "--dot", "experiment=thesis", "params.parts=[table_4_1,table_4_4]", env=env, cwd=cwd).stdout
+    if shutil.which("dot"):
+        subprocess.run(["dot", "-Tsvg"], input=dot.encode(), capture_output=True, check=True)
+
+
+@pytest.mark.parametrize("bad, why", [
+    ("graph\n  n0[\"a\"]", "flowchart"),
+    ("flowchart LR\n  subgraph g0[\"x\"]\n  n0[\"a\"]", "not closed"),
+    ("flowchart LR\n  n0[\"a\"]\n  n0 -->|x| n1", "undeclared node n1"),
+    ("flowchart LR\n  n0[\"a\"]\n  end", "without subgraph"),
+    ("flowchart LR\n  n0[a b]", "not a flowchart statement"),
+])
+def test_mermaid_checker_rejects_malformed_text(bad, why):
+    from pipeline.drawgraph import parse_mermaid
+
+    with pytest.raises(ValueError, match=why):
+        parse_mermaid(bad)
+
+
+def test_labels_with_quotes_stay_valid():
+    from pipeline.drawgraph import _mq, parse_mermaid, to_dot
+
+    text = "flowchart LR\n  n0[" + _mq('a "quoted" reason\nsecond line') + "]\n"
+    assert parse_mermaid(text)["nodes"]["n0"] == "a #quot;quoted#quot; reason<br/>second line"
