@@ -55,7 +55,7 @@ def test_mcap_roundtrip(toy, toy_tables):
     reader = make_reader(io.BytesIO(data))
     summary = reader.get_summary()
     topics = {ch.topic for ch in summary.channels.values()}
-    assert topics == {"/target", "/fingertip", "/activation", "/velocity_command", "/gains"}
+    assert topics >= {"/target", "/fingertip", "/activation", "/velocity_command", "/gains"}  # + Foxglove (issue 16)
     counts = {summary.channels[c].topic: n
               for c, n in summary.statistics.channel_message_counts.items()}
     assert all(n == len(rec["t"]) for n in counts.values())
