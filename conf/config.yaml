@@ -8,6 +8,7 @@ defaults:
   - executor: local
   - controller: null
   - task: null
+  - logger: null     # logger=mlflow: MLflow tracking (issue 16)
   - _self_
   - experiment: null
 

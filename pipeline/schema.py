@@ -26,6 +26,7 @@ ROOT_KEYS = {
     "pipeline": "config group", "experiment": "config group", "thesis": "thesis reference values",
     "executor": "config group (simulate chunk executor)", "hydra": "Hydra's own settings",
     "params": "experiment parameters (mapping)", "report": "report options (mapping)",
+    "logger": "config group (logger=mlflow: MLflow tracking; null: none)",  # issue 16
 }
 
 
