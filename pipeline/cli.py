@@ -20,7 +20,7 @@ commands:
   verify [--repair] [--store PATH]   check every store entry (exit 1 if any is bad)
   gc [--yes] [--keep-days N] [--store PATH]   remove entries unreachable from recent runs and pins
   pin NAME [overrides]        pin the keys of a run (GC roots)
-  show [--sweep ID | KEY | FILE] [--store PATH]   print a stored table
+  show [--sweep ID | KEY | FILE | DIR] [--store PATH]   print a stored table (DIR: a run or sweep directory)
   export --to FILE [overrides]   pack the store entries a run needs (for CI caches)
   import FILE [--store PATH]     unpack a pack after verifying every digest (all or nothing)
   key [overrides]             one digest of every stage key of a run (a CI cache key)

@@ -78,7 +78,7 @@ def test_multirun_shares_upstream_and_tables(ws):
     for s in ("train_design", "train_data", "test_targets"):
         assert sum(1 for n, _ in ran if n == s) == 1, ran
     assert sum(1 for n, _ in ran if n == "predictor") == 2
-    tables = list(cwd.glob("multirun/*/*/report/toy.csv"))
+    tables = list(cwd.glob("multirun/[0-9]*/*/report/toy.csv"))
     assert len(tables) == 1
     df = pd.read_csv(tables[0])
     assert len(df) == 2 and set(df["learner"]) == {"knn", "rf"} and "error_cm" in df
@@ -94,7 +94,7 @@ def test_failed_job_in_sweep_is_named(ws):
     p = motorlab("run", "-m", "experiment=toy", "plant.nan_above=null,0.5", env=env, cwd=cwd, check=False)
     assert p.returncode != 0
     assert "nan_above=0.5" in p.stderr
-    tables = list(cwd.glob("multirun/*/*/report/toy.csv"))
+    tables = list(cwd.glob("multirun/[0-9]*/*/report/toy.csv"))
     assert len(tables) == 1
     df = pd.read_csv(tables[0])
     assert sorted(df["status"]) == ["failed", "ok"]

@@ -136,7 +136,7 @@ def test_ray_launcher_sweep_shares_upstream(tmp_path):
     ran = executions(counter)
     for s in ("train_design", "train_data", "test_targets"):
         assert sum(1 for n, _ in ran if n == s) == 1, (s, ran)
-    tables = list(cwd.glob("multirun/*/*/report/toy.csv"))
+    tables = list(cwd.glob("multirun/[0-9]*/*/report/toy.csv"))
     assert len(tables) == 1
     df = pd.read_csv(tables[0])
     assert sorted(df["learner"]) == ["knn", "mlp", "rf"] and (df["status"] == "ok").all()
@@ -164,7 +164,7 @@ def test_submitit_local_dry_run_and_slurm_preset_composes(tmp_path):
     env = env_for(store, counter)
     motorlab("run", "-m", "experiment=toy", "learner=knn,rf", "hydra/launcher=submitit_local",
              env=env, cwd=cwd, timeout=900)
-    tables = list(cwd.glob("multirun/*/*/report/toy.csv"))
+    tables = list(cwd.glob("multirun/[0-9]*/*/report/toy.csv"))
     assert len(tables) == 1 and len(pd.read_csv(tables[0])) == 2
     code = ("from hydra import compose, initialize_config_dir; from pipeline.paths import conf_dir\n"
             "with initialize_config_dir(config_dir=str(conf_dir()), version_base=None):\n"

@@ -71,13 +71,13 @@ def test_gc_during_a_running_sweep_keeps_what_the_sweep_uses(primed):
 def test_two_sweeps_started_in_the_same_second_get_distinct_dirs(ws):
     same_second = False
     for attempt in range(3):
-        before = set((ws.cwd / "multirun").glob("*/*")) if (ws.cwd / "multirun").exists() else set()
+        before = set((ws.cwd / "multirun").glob("[0-9]*/*")) if (ws.cwd / "multirun").exists() else set()
         a = _popen(ws, "run", "-m", "experiment=toy", "outputs=[train_design]", "seed=0,1")
         b = _popen(ws, "run", "-m", "experiment=toy", "outputs=[train_design]", "seed=0,1")
         for p in (a, b):
             out, err = p.communicate(timeout=300)
             assert p.returncode == 0, err
-        dirs = sorted(set((ws.cwd / "multirun").glob("*/*")) - before)
+        dirs = sorted(set((ws.cwd / "multirun").glob("[0-9]*/*")) - before)
         assert len(dirs) == 2, dirs
         for d in dirs:   # each sweep has its own job dirs and its own table
             assert {p.name for p in d.iterdir()} >= {"0", "1"}
