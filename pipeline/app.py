@@ -149,6 +149,8 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
             files, metrics = rendered_report(engine, graph, name)
             record["wall_s"] = time.perf_counter() - t0
             files = fill_provenance(files, engine, graph, targets, plain, record["wall_s"])
+            from pipeline.drawgraph import embed_graphs  # issue 16 hook: the report's stage graphs
+            files = embed_graphs(files, graph, engine.executed)
             write_files(run_dir / "report", files)
         record["wall_s"] = time.perf_counter() - t0
         record.update(status="ok", metrics=metrics)
@@ -168,6 +170,8 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
     finally:
         run_dir.mkdir(parents=True, exist_ok=True)
         (run_dir / "job.json").write_text(json.dumps(record, indent=1, default=str))
+        from pipeline.runs import link_latest  # issue 16 hook: outputs/latest, multirun/latest
+        link_latest(run_dir, Path(hc.sweep.dir) if is_multi else None)
         if store is None:
             try:
                 store = make_store(plain)

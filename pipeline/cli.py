@@ -489,6 +489,10 @@ register(Verb("run", "run an experiment or a sweep (-m); Hydra's flags work as i
 def _plan_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true",
                    help='print {"stages": [{"stage", "key", "status", "reason"}, ...]} and nothing else on stdout')
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--dot", action="store_true",
+                   help="print the stage graph as Graphviz DOT (fan-outs grouped; cached / to run and why)")
+    g.add_argument("--mermaid", action="store_true", help="print the stage graph as a Mermaid flowchart")
     _verbosity(p)
     _overrides_args(p)
 
@@ -498,6 +502,15 @@ def cmd_plan(a: argparse.Namespace) -> int:
     try:
         _require_overrides(a, "plan")
         jobs = build_jobs(a)
+        if a.dot or a.mermaid:   # the stage graph of one job (issue 16)
+            if len(jobs) > 1:
+                raise UsageError(f"--dot/--mermaid draw one job's graph; this sweep has {len(jobs)} jobs "
+                                 "(drop -m or sweep a single value)")
+            from pipeline.drawgraph import to_dot, to_mermaid
+
+            graph, engine, targets = jobs[0][1]
+            print((to_dot if a.dot else to_mermaid)(graph, engine.plan(targets)))
+            return OK
         items: list[dict[str, Any]] = []
         earlier: dict[str, dict[str, Any]] = {}   # key -> item: a stage shared with an earlier job is listed once
         for i, (_, (graph, engine, targets)) in enumerate(jobs):
@@ -778,6 +791,14 @@ def cmd_show(a: argparse.Namespace) -> int:
     if not a.what:
         return _err("show needs a key, a table file, or --sweep ID")
     p = Path(a.what)
+    if p.is_dir():  # issue 16 hook: run and sweep directories
+        from pipeline.runs import RunsError, show_dir
+
+        try:
+            print(show_dir(p, store.root))
+        except RunsError as e:
+            return _err(str(e))
+        return 0
     if p.is_file():
         if p.suffix not in (".parquet", ".csv"):
             return _err(f"{p} is not a table file (expected a .csv or .parquet file, a store key, or --sweep ID)")
@@ -846,6 +867,70 @@ def cmd_import(a: argparse.Namespace) -> int:
 
 register(Verb("import", "unpack a pack after verifying every digest (all or nothing)", _import_args, cmd_import,
               epilog=EXIT_CODES))
+
+
+# -- runs / compare (pipeline.runs) --------------------------------------------------------------
+def _runs_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--experiment", metavar="NAME", help="only runs and sweeps of this experiment")
+    p.add_argument("--status", choices=["ok", "failed", "partial"],
+                   help="only this status (partial: a sweep with some failed jobs)")
+    p.add_argument("--json", action="store_true", help="print the list as JSON")
+    _store_arg(p)
+    _verbosity(p)
+
+
+def cmd_runs(a: argparse.Namespace) -> int:
+    _setup_logging(_level(a))
+    from pipeline.runs import RunsError, format_runs, list_runs
+
+    try:
+        entries = list_runs(_store(a.store).root, experiment=a.experiment, status=a.status)
+    except RunsError as e:
+        return _err(str(e))
+    print(json.dumps(entries, indent=1, default=str) if a.json else format_runs(entries))
+    return OK
+
+
+register(Verb("runs", "list recorded runs and sweeps, newest first (filter by experiment, status)",
+              _runs_args, cmd_runs, epilog=EXIT_CODES))
+
+
+def _compare_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("runs", nargs="*", metavar="RUN",
+                   help="run or sweep directories, sweep ids or run record names")
+    p.add_argument("--experiment", metavar="NAME", help="compare the recorded jobs of this experiment")
+    p.add_argument("--last", type=int, metavar="N", help="with --experiment: only the newest N jobs")
+    p.add_argument("--sort", metavar="COL", help="sort the rows by this column (e.g. error_cm)")
+    p.add_argument("--out", metavar="DIR", help="also write NAME.csv/.md/.parquet into DIR")
+    p.add_argument("--name", default="compare", help="file name stem for --out (default: compare)")
+    _store_arg(p)
+    _verbosity(p)
+
+
+def cmd_compare(a: argparse.Namespace) -> int:
+    _setup_logging(_level(a))
+    from pipeline.runs import RunsError, compare
+    from pipeline.safepath import UnsafePath, check_name
+
+    try:
+        check_name(a.name, "--name")
+        df = compare(_store(a.store).root, a.runs, experiment=a.experiment, last=a.last, sort=a.sort)
+    except (RunsError, UnsafePath) as e:
+        return _err(str(e))
+    if a.out:
+        from pipeline.report_files import write_table
+
+        files = write_table(df, Path(a.out), a.name)
+        print(f"comparison table: {', '.join(map(str, files))} ({len(df)} rows)", file=sys.stderr)
+    import pandas as pd
+
+    with pd.option_context("display.width", 200, "display.max_columns", 50):
+        print(df.to_string(index=False))
+    return OK
+
+
+register(Verb("compare", "one table across runs, sweeps or an experiment's last N jobs",
+              _compare_args, cmd_compare, epilog=EXIT_CODES))
 
 
 # -- new: a project scaffold ------------------------------------------------------------------------

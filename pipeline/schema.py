@@ -37,6 +37,7 @@ ROOT_KEYS = {
     "executor": "config group (simulate chunk executor)", "hydra": "Hydra's own settings",
     "params": "experiment parameters (mapping)", "report": "report options (mapping)",
     "objective": "table metric a job returns to the sweeper as a float (str) or null",
+    "logger": "config group (logger=mlflow: MLflow tracking; null: none)",  # issue 16
 }
 
 
