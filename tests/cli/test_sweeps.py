@@ -73,7 +73,7 @@ def test_optuna_study_is_cached_and_tabled(ws):
     assert [n for n, _ in ran].count("train_data") == 1      # trials share upstream artifacts
     assert p.stdout.strip().splitlines()[-1].startswith("sweep table: ")
     assert "Best value" in p.stdout and "job 6/6" in p.stdout
-    tables = sorted(cwd.glob("multirun/*/*/report/toy.csv"))
+    tables = sorted(cwd.glob("multirun/[0-9]*/*/report/toy.csv"))
     assert len(tables) == 1
     df = pd.read_csv(tables[0])
     assert len(df) == 6 and (df["status"] == "ok").all()
@@ -85,7 +85,7 @@ def test_optuna_study_is_cached_and_tabled(ws):
     p = ml("run", *STUDY, env=env, cwd=cwd)
     assert p.returncode == 0, p.stderr
     assert len(executions(counter)) == n
-    tables = sorted(cwd.glob("multirun/*/*/report/toy.csv"))
+    tables = sorted(cwd.glob("multirun/[0-9]*/*/report/toy.csv"))
     assert len(tables) == 2
     again = pd.read_csv(tables[1])
     pd.testing.assert_frame_equal(df.drop(columns=[c for c in df if "time" in c]),
