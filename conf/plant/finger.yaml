@@ -1,7 +1,9 @@
 # The MuJoCo index finger (plants/finger/): 4 DoF, six muscles DI, EDC, FDP, FDS, LU, PI; q = fingertip (m).
 _target_: plants.finger.Finger
+# muscle_model: from the `muscles` group (conf/muscles/; default mujoco = Finger's default)
 _muscles_: 6
-_files_: [plants/finger/finger.xml, plants/finger/scene.xml, plants/finger/tablet.xml]
+_files_: [plants/finger/finger.xml, plants/finger/scene.xml, plants/finger/tablet.xml,
+          plants/finger/scene_thesis.xml, plants/finger/tablet_thesis.xml]
 variant: free
 speed_tol: 5.0e-4
 act_tol: 1.0e-3
