@@ -87,6 +87,24 @@ def _part_overrides(overrides: list[str], part: str, scale: str | None = None) -
     return [f"experiment={part}"] + keep
 
 
+# -- issue-19 hook (muscles group): a composite passes `muscles=` to its finger parts only -------
+def _finger_parts_only(plain: dict[str, Any]) -> dict[str, Any]:
+    """Drop ``plant.muscle_model`` (set by ``muscles=``) where the plant takes no such parameter
+    (returns a new dict then, else ``plain`` itself): a composite's own plant, or a non-finger part
+    (which is recomposed without ``muscles=``). Run alone, such a config is refused."""
+    import inspect
+
+    from pipeline.schema import _import_target
+
+    plant = plain.get("plant")
+    if isinstance(plant, dict) and "muscle_model" in plant and "_target_" in plant:
+        target = _import_target(plant["_target_"], "plant")
+        if "muscle_model" not in inspect.signature(target).parameters:
+            plain = {**plain, "plant": {k: v for k, v in plant.items() if k != "muscle_model"}}
+    return plain
+# -- end of issue-19 hook ---------------------------------------------------------------------
+
+
 def build(plain: dict[str, Any], overrides: list[str] | None = None) -> tuple[Graph, Engine, list[str]]:
     """Validate a composed config and build its graph and engine.
 
@@ -94,6 +112,8 @@ def build(plain: dict[str, Any], overrides: list[str] | None = None) -> tuple[Gr
     own experiment with the same overrides and merges their graphs: keys are those of the parts
     run alone, so the thesis and the single tables share every artifact.
     """
+    if isinstance(plain.get("pipeline"), dict) and plain["pipeline"].get("parts"):
+        plain = _finger_parts_only(plain)  # issue-19 hook
     store = make_store(plain)
     stamps = store.root / "validated"
     new_stamps = validate(plain, stamps if stamps.is_dir() else None)
@@ -106,7 +126,10 @@ def build(plain: dict[str, Any], overrides: list[str] | None = None) -> tuple[Gr
     if pipe.get("parts"):
         parts = {}
         for part in pipe["parts"]:
-            sub = to_plain(compose(_part_overrides(overrides or [], part, (plain.get("scale") or {}).get("name"))))
+            part_ov = _part_overrides(overrides or [], part, (plain.get("scale") or {}).get("name"))
+            sub = to_plain(compose(part_ov))
+            if _finger_parts_only(sub) is not sub:  # issue-19 hook: compose it without muscles=
+                sub = to_plain(compose([o for o in part_ov if o.lstrip("+~").split("=")[0] != "muscles"]))
             g, _, _ = build(sub)
             parts[part] = g
         pipe = {k: v for k, v in pipe.items() if k != "parts"}

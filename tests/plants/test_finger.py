@@ -1,4 +1,5 @@
-"""The MuJoCo index finger (plants/finger): compiles, anatomy, tablet, workspace, speed."""
+"""The MuJoCo index finger (plants/finger): compiles, anatomy, tablet, workspace, speed — on both
+muscle models (``mujoco`` and ``thesis``; the thesis model's own checks: test_finger_muscles.py)."""
 from __future__ import annotations
 
 import time
@@ -8,7 +9,7 @@ import numpy as np
 import pytest
 
 from plants.base import Plant
-from plants.finger import MUSCLES, VARIANTS, Finger, workspace_figure
+from plants.finger import MUSCLE_MODELS, MUSCLES, VARIANTS, Finger, workspace_figure
 from plants.mjcf import resolve_model_path
 
 # joint-space effect of adding one muscle: +1 = increases the angle, -1 = decreases, 0 = free
@@ -18,19 +19,25 @@ ANATOMY = {"DI": [+1, 0, 0, 0], "PI": [-1, 0, 0, 0], "FDP": [0, +1, +1, +1],
 JOINTS = ("mcp_abd", "mcp_flex", "pip", "dip")
 
 
-@pytest.fixture(scope="module")
-def free() -> Finger:
-    return Finger()
+@pytest.fixture(scope="module", params=sorted(MUSCLE_MODELS))
+def muscle_model(request) -> str:
+    return request.param
 
 
 @pytest.fixture(scope="module")
-def tablet() -> Finger:
-    return Finger(variant="tablet")
+def free(muscle_model) -> Finger:
+    return Finger(muscle_model=muscle_model)
 
 
+@pytest.fixture(scope="module")
+def tablet(muscle_model) -> Finger:
+    return Finger(variant="tablet", muscle_model=muscle_model)
+
+
+@pytest.mark.parametrize("muscle_model", sorted(MUSCLE_MODELS))
 @pytest.mark.parametrize("variant", sorted(VARIANTS))
-def test_every_file_compiles_and_steps_without_warnings(variant):
-    p = Finger(variant=variant)
+def test_every_file_compiles_and_steps_without_warnings(variant, muscle_model):
+    p = Finger(variant=variant, muscle_model=muscle_model)
     rng = np.random.default_rng(0)
     for u in np.vstack([np.eye(6), np.ones(6), rng.random((3, 6))]):
         p.reset()
@@ -47,11 +54,15 @@ def test_names_and_structure(free):
     assert free.muscles == MUSCLES
     assert tuple(m.actuator(i).name for i in range(m.nu)) == MUSCLES
     assert free.limited_joints == JOINTS
-    assert all(int(m.actuator_dyntype[i]) == int(mujoco.mjtDyn.mjDYN_MUSCLE) for i in range(6))
     assert np.allclose(m.opt.gravity, [0, 0, -9.81])
     assert tuple(m.camera(i).name for i in range(m.ncam)) == ("top", "left")
-    # explicit forces (PLANTS.md: never the scale-derived default)
-    assert np.all(m.actuator_gainprm[:, 2] > 0)
+    if free.muscle_model == "mujoco":
+        assert all(int(m.actuator_dyntype[i]) == int(mujoco.mjtDyn.mjDYN_MUSCLE) for i in range(6))
+        # explicit forces (PLANTS.md: never the scale-derived default)
+        assert np.all(m.actuator_gainprm[:, 2] > 0)
+    else:
+        assert all(int(m.actuator_dyntype[i]) == int(mujoco.mjtDyn.mjDYN_NONE) for i in range(6))
+        assert m.na == 0
 
 
 def test_each_muscle_moves_the_finger_the_anatomical_way(free):
@@ -104,27 +115,40 @@ def test_tablet_holds_the_fingertip_on_the_plane(tablet):
     assert np.ptp(eq.q[:, 0]) > 0.02 and np.ptp(eq.q[:, 1]) > 0.01  # it still moves in-plane
 
 
-def test_settling_is_deterministic_across_variants_and_threads():
+@pytest.mark.parametrize("muscle_model", sorted(MUSCLE_MODELS))
+def test_settling_is_deterministic_across_variants_and_threads(muscle_model):
     U = np.random.default_rng(7).random((10, 6))
     for v in VARIANTS:
-        a = Finger(variant=v, n_threads=1).settle_batch(U)
-        b = Finger(variant=v, n_threads=2).settle_batch(U)
+        a = Finger(variant=v, muscle_model=muscle_model, n_threads=1).settle_batch(U)
+        b = Finger(variant=v, muscle_model=muscle_model, n_threads=2).settle_batch(U)
         assert np.array_equal(a.q, b.q) and np.array_equal(a.steps, b.steps)
 
 
-def test_params_and_extra_activations(free):
+def test_params_and_extra_activations(free, muscle_model):
     assert free.get_params()["variant"] == "free"
+    assert free.get_params()["muscle_model"] == muscle_model
     assert "model" not in free.get_params()
     A = free.extra_activation_matrix()
     assert A.shape == (2, 6)
     assert A[0, MUSCLES.index("EDC")] == 1 and A[1, MUSCLES.index("LU")] == 1
     with pytest.raises(ValueError, match=r"variant='plane' is not one of \['free', 'tablet'\]"):
         Finger(variant="plane")
+    with pytest.raises(ValueError, match=r"muscle_model='hill' is not one of \['mujoco', 'thesis'\]"):
+        Finger(muscle_model="hill")
 
 
-def test_model_files(free, tablet):
-    assert [f.name for f in free.model_files()] == ["finger.xml", "scene.xml"]
-    assert [f.name for f in tablet.model_files()] == ["finger.xml", "scene.xml", "tablet.xml"]
+def test_model_files(free, tablet, muscle_model):
+    body = ["finger_body.xml", f"muscles_{muscle_model}.xml"]
+    if muscle_model == "mujoco":
+        assert [f.name for f in free.model_files()] == sorted(body + ["finger.xml", "scene.xml",
+                                                                      "scene_parts.xml"])
+        assert [f.name for f in tablet.model_files()] == sorted(
+            body + ["finger.xml", "scene.xml", "scene_parts.xml", "tablet.xml", "tablet_parts.xml"])
+    else:
+        assert [f.name for f in free.model_files()] == sorted(body + ["scene_parts.xml",
+                                                                      "scene_thesis.xml"])
+        assert [f.name for f in tablet.model_files()] == sorted(
+            body + ["scene_parts.xml", "scene_thesis.xml", "tablet_parts.xml", "tablet_thesis.xml"])
 
 
 def test_workspace_figure_is_png():

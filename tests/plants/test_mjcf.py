@@ -149,7 +149,8 @@ def test_model_files_follow_includes_and_meshes():
     names = sorted(f.name for f in files)
     assert names == ["chain3_body.xml", "chain3_general.xml", "tetra.obj"]
     assert [f.name for f in model_files(resolve_model_path("plants/finger/tablet.xml"))] == [
-        "finger.xml", "scene.xml", "tablet.xml"]
+        "finger.xml", "finger_body.xml", "muscles_mujoco.xml", "scene.xml", "scene_parts.xml",
+        "tablet.xml", "tablet_parts.xml"]  # issue 19: the finger is split into body + muscles
 
 
 def test_relative_model_path_resolves_against_repo_root(tmp_path, monkeypatch):
