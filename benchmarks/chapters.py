@@ -142,7 +142,7 @@ _TRACKING_SCALES = {"bench": dict(n_locations=30, n_lhs=40, n_extra=10),
                     "thesis": dict(n_locations=154, n_lhs=500, n_extra=100)}
 
 
-def _finger_tracking_setup(seed: int = 0, scale: str = "bench"):
+def _finger_tracking_setup(seed: int = 0, scale: str = "bench", muscle_model: str = "mujoco"):
     """Finger + the tables of the tracking benchmark: AVMs at 30 locations and a 40 + 10 gains
     table (≈230 entries) for ``scale="bench"``, or the thesis's sizes for ``"thesis"`` (154
     locations, 500 + 100 → ≈2,700 entries); equilibria of 2,000 uniform activations (dict u,
@@ -152,7 +152,7 @@ def _finger_tracking_setup(seed: int = 0, scale: str = "bench"):
     from stages.identify import avm_table, gains_table
 
     sizes = _TRACKING_SCALES[scale]
-    plant = Finger()
+    plant = Finger(muscle_model=muscle_model)
     rng = np.random.default_rng(seed)
     avm = avm_table(plant=plant, n_locations=sizes["n_locations"], rng=rng)
     gains = gains_table(plant=plant, avm=avm, n_lhs=sizes["n_lhs"], n_extra=sizes["n_extra"],
@@ -226,6 +226,59 @@ def tracking_rtf() -> dict[str, Any]:
     return {**res, "target": "real_time_factor >= 25 (controller + plant.step <= 120 us per 3 ms "
             "step), benchmark tables; thesis-size tables reported (thesis_ok: >= 25 there too)",
             "thesis_ok": rtf_thesis >= 25, "ok": rtf >= 25}
+
+
+@bench()
+def tracking_rtf_muscles() -> dict[str, Any]:
+    """Closed-loop real-time factor of the passive controller (3-D circle, q1q3, Δt = 3 ms, the
+    benchmark's tables) on both finger muscle models — ``mujoco`` and ``thesis`` (issue 19) —
+    in one run, interleaved, best of 10 each; plus each one's ratio to the ceiling of its raw
+    MuJoCo steps (3 × mj_step) and the thesis/mujoco ratio of the per-step cost."""
+    import mujoco
+
+    from controllers.hierarchical import PRESETS, HierarchicalController
+    from controllers.tasks import CircleTask
+    from stages.tracking import track
+
+    models = ("mujoco", "thesis")
+    setups = {mm: _finger_tracking_setup(scale="bench", muscle_model=mm) for mm in models}
+    task = CircleTask(plane="q1q3")
+    dt = task.dt
+    best = {mm: (float("inf"), 0.0, 0.0) for mm in models}
+    ceiling = {mm: float("inf") for mm in models}
+    err = {}
+    for _ in range(10):  # shared machines are noisy: interleave, keep the best of each
+        for mm, (plant, avm, gains, eq) in setups.items():
+            out = track(plant=plant, controller=HierarchicalController(**PRESETS["passive"]),
+                        task=task, avm=avm, gains=gains, equilibria=eq, mcap=False,
+                        figures=False, rng=np.random.default_rng(0))
+            n, t = len(out["t"]), out["timing"]
+            ctrl, ps = t["controller_s"] / n, t["plant_s"] / n
+            if ctrl + ps < best[mm][0]:
+                best[mm] = (ctrl + ps, ctrl, ps)
+            err[mm] = out["metrics"]["avg_error_cm"]
+            n_sub = max(1, int(round(dt / plant.timestep)))
+            m, d = plant.mj_model, plant.mj_data
+            plant.reset()
+            d.ctrl[:] = 0.3
+            t1 = time.perf_counter()
+            for _ in range(n):
+                for _ in range(n_sub):
+                    mujoco.mj_step(m, d)
+            ceiling[mm] = min(ceiling[mm], (time.perf_counter() - t1) / n)
+            plant.reset()
+    res: dict[str, Any] = {"control_steps": n}
+    for mm in models:
+        total, ctrl, ps = best[mm]
+        res.update({f"{mm}_controller_us_per_step": ctrl * 1e6,
+                    f"{mm}_plant_step_us_per_step": ps * 1e6,
+                    f"{mm}_real_time_factor": dt / total,
+                    f"{mm}_mujoco_ceiling_rtf": dt / ceiling[mm],
+                    f"{mm}_fraction_of_ceiling": ceiling[mm] / total,
+                    f"{mm}_avg_error_cm": err[mm]})
+    res["thesis_over_mujoco_cost"] = best["thesis"][0] / best["mujoco"][0]
+    ok = all(res[f"{mm}_real_time_factor"] >= 25 for mm in models)
+    return {**res, "target": "real_time_factor >= 25 on each muscle model", "ok": ok}
 
 
 def _qp_loop_problems(n: int = 600, seed: int = 0):
