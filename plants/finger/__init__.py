@@ -38,12 +38,12 @@ MUSCLES = ("DI", "EDC", "FDP", "FDS", "LU", "PI")
 #: shift at full activation s (m), damping b (N·s/m), tension cap (N). Tension
 #: T = max(0, k (L − L_s + s u) + b V), at most the cap.
 THESIS_MUSCLES: dict[str, dict[str, float]] = {
-    "DI": dict(k=3860.0, slack=0.05342, shift=0.0101, damping=19.3, cap=195.0),
-    "EDC": dict(k=464.0, slack=0.13886, shift=0.0979, damping=2.32, cap=227.0),
-    "FDP": dict(k=490.0, slack=0.13375, shift=0.12249, damping=2.45, cap=300.0),
-    "FDS": dict(k=618.0, slack=0.11134, shift=0.08088, damping=3.09, cap=250.0),
-    "LU": dict(k=347.0, slack=0.11386, shift=0.05331, damping=1.735, cap=92.0),
-    "PI": dict(k=570.0, slack=0.12265, shift=0.05636, damping=2.85, cap=160.0),
+    "DI": dict(k=3860.0, slack=0.05342, shift=0.0101, damping=347.4, cap=195.0),
+    "EDC": dict(k=464.0, slack=0.13886, shift=0.0979, damping=41.76, cap=227.0),
+    "FDP": dict(k=490.0, slack=0.13375, shift=0.12249, damping=44.1, cap=300.0),
+    "FDS": dict(k=618.0, slack=0.11134, shift=0.08088, damping=55.62, cap=250.0),
+    "LU": dict(k=347.0, slack=0.11386, shift=0.05331, damping=31.23, cap=92.0),
+    "PI": dict(k=570.0, slack=0.12265, shift=0.05636, damping=51.3, cap=160.0),
 }
 
 
