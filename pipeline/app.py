@@ -51,6 +51,24 @@ def _part_overrides(overrides: list[str], part: str, scale: str | None = None) -
     return [f"experiment={part}"] + keep
 
 
+# -- issue-19 hook (muscles group): a composite passes `muscles=` to its finger parts only -------
+def _finger_parts_only(plain: dict[str, Any]) -> dict[str, Any]:
+    """Drop ``plant.muscle_model`` (set by ``muscles=``) where the plant takes no such parameter
+    (returns a new dict then, else ``plain`` itself): a composite's own plant, or a non-finger part
+    (which is recomposed without ``muscles=``). Run alone, such a config is refused."""
+    import inspect
+
+    from pipeline.schema import _import_target
+
+    plant = plain.get("plant")
+    if isinstance(plant, dict) and "muscle_model" in plant and "_target_" in plant:
+        target = _import_target(plant["_target_"], "plant")
+        if "muscle_model" not in inspect.signature(target).parameters:
+            plain = {**plain, "plant": {k: v for k, v in plant.items() if k != "muscle_model"}}
+    return plain
+# -- end of issue-19 hook ---------------------------------------------------------------------
+
+
 def build(plain: dict[str, Any], overrides: list[str] | None = None,
           source: "Source | None" = None) -> tuple[Graph, Engine, list[str]]:
     """Validate a composed config and build its graph and engine.
@@ -60,6 +78,8 @@ def build(plain: dict[str, Any], overrides: list[str] | None = None,
     graphs: keys are those of the parts run alone, so the thesis and the single tables share
     every artifact.
     """
+    if isinstance(plain.get("pipeline"), dict) and plain["pipeline"].get("parts"):
+        plain = _finger_parts_only(plain)  # issue-19 hook
     store = make_store(plain)
     stamps = store.root / "validated"
     new_stamps = validate(plain, stamps if stamps.is_dir() else None)
@@ -74,7 +94,10 @@ def build(plain: dict[str, Any], overrides: list[str] | None = None,
         parts = {}
         for part in pipe["parts"]:
             sub_ov = _part_overrides(overrides or [], part, (plain.get("scale") or {}).get("name"))
-            g, _, _ = build(to_plain(compose(sub_ov, source)), source=source)
+            sub = to_plain(compose(sub_ov, source))
+            if _finger_parts_only(sub) is not sub:  # issue-19 hook: compose it without muscles=
+                sub = to_plain(compose([o for o in sub_ov if o.lstrip("+~").split("=")[0] != "muscles"], source))
+            g, _, _ = build(sub, source=source)
             parts[part] = g
         pipe = {k: v for k, v in pipe.items() if k != "parts"}
     graph = Graph.from_spec(pipe, parts=parts)
