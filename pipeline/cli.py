@@ -872,8 +872,8 @@ register(Verb("import", "unpack a pack after verifying every digest (all or noth
 # -- runs / compare (pipeline.runs) --------------------------------------------------------------
 def _runs_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--experiment", metavar="NAME", help="only runs and sweeps of this experiment")
-    p.add_argument("--status", choices=["ok", "failed", "partial"],
-                   help="only this status (partial: a sweep with some failed jobs)")
+    p.add_argument("--status", metavar="S",
+                   help="only this status: ok, failed or partial (a sweep with some failed jobs)")
     p.add_argument("--json", action="store_true", help="print the list as JSON")
     _store_arg(p)
     _verbosity(p)

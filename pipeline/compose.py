@@ -102,11 +102,13 @@ class Source:
         return cls(primary=primary, name=str(hc.job.config_name or "config"), extra=tuple(extra))
 
 
-def compose(overrides: list[str], source: Source | None = None, *, with_hydra: bool = False) -> DictConfig:
+def compose(overrides: list[str], source: Source | None = None, *, with_hydra: bool = False,
+            resolve: bool = True) -> DictConfig:
     """Compose the root config with overrides (also from inside a running Hydra job).
 
-    Interpolations are resolved as Hydra's run would (``${hydra:job.config_name}`` included); the
-    ``hydra`` node is dropped unless ``with_hydra`` (then it is returned unresolved)."""
+    Interpolations are resolved as Hydra's run would (``${hydra:job.config_name}`` included)
+    unless ``resolve`` is false (pre-validation reads which keys the stage graph interpolates);
+    the ``hydra`` node is dropped unless ``with_hydra`` (then it is returned unresolved)."""
     from hydra import compose as hcompose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
     from hydra.core.hydra_config import HydraConfig
@@ -127,7 +129,8 @@ def compose(overrides: list[str], source: Source | None = None, *, with_hydra: b
             HydraConfig.instance().set_config(cfg)
             with open_dict(cfg):
                 del cfg["hydra"]
-            OmegaConf.resolve(cfg)
+            if resolve:
+                OmegaConf.resolve(cfg)
             return cfg
     finally:
         if saved is not None:

@@ -414,9 +414,9 @@ def _is_read(key: str, reads: set[str]) -> bool:
 def _raw(overrides: list[str]) -> dict[str, Any]:
     from omegaconf import OmegaConf
 
-    from pipeline.app import compose
+    from pipeline.compose import compose
 
-    raw = OmegaConf.to_container(compose(overrides), resolve=False)
+    raw = OmegaConf.to_container(compose(overrides, resolve=False), resolve=False)
     assert isinstance(raw, dict)
     return raw
 

@@ -30,7 +30,8 @@ def test_cfg_job_prints_config_and_runs_nothing(ws):
     assert p.returncode == 0, p.stderr
     assert "name: toy" in p.stdout and "plant:" in p.stdout and "hydra:" not in p.stdout
     p = ml("run", "-c", "job", "--resolve", "experiment=toy", env=env, cwd=cwd)
-    assert p.returncode == 0 and "_muscles_: 6" in p.stdout, p.stdout   # ${.n_muscles} resolved
+    # resolved: the design's dimension is the toy plant's actuator count (${motorlab_actuators:${plant}})
+    assert p.returncode == 0 and "motorlab_actuators" not in p.stdout and "dim: 6" in p.stdout, p.stdout
     p = ml("run", "--cfg", "job", "--package", "learner", "experiment=toy", "learner=rf", env=env, cwd=cwd)
     assert p.returncode == 0 and "RandomForestRegressor" in p.stdout and "plant" not in p.stdout, p.stdout
     p = ml("run", "--cfg", "hydra", "experiment=toy", env=env, cwd=cwd)

@@ -229,7 +229,7 @@ def test_muscles_override_on_an_experiment_without_a_finger_is_refused(tmp_path,
         assert len(err) == 1, err
         assert "plant.muscle_model: unknown parameter of plants." in err[0], err[0]
     assert not (tmp_path / "store").exists() or not any((tmp_path / "store").rglob("*.npy"))
-    with pytest.raises(ValueError, match=r"muscle_model: 'hill' is not one of \['mujoco', 'thesis'\]"):
+    with pytest.raises(ValueError, match=r"muscle_model.*must be a str among.*'mujoco'.*Got 'hill'"):
         from pipeline.app import build
 
         build(_compose(["experiment=table_5_2", "+plant.muscle_model=hill"]), [])

@@ -129,7 +129,7 @@ def test_a_stage_key_has_only_the_distributions_it_reaches():
     _, engine, targets = build(plain, ["experiment=toy"])
     design = engine.components("train_design")["libs"]
     assert "numpy" in design and "python" in design
-    assert "mujoco" not in design and "scikit-learn" not in design
+    assert "mujoco" not in design   # (scikit-learn is reached: a design is a BaseEstimator, issue 12)
     fit = engine.components("predictor")["libs"]
     assert "scikit-learn" in fit and "numpy" in fit
     for name in engine.graph.needed(targets):

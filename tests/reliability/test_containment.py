@@ -313,3 +313,12 @@ def test_directory_at_an_object_path_does_not_make_a_stage_uncacheable(primed):
     ws.run("run", "experiment=toy")
     assert not ws.executions()
     Store(ws.store).check(key, full=True)
+
+
+def test_the_checkouts_default_store_is_a_store():
+    """artifacts/ ships with its README; without the shipped marker it would count as a foreign
+    directory and a run from the checkout would cache nothing."""
+    from pipeline.paths import project_root
+    from pipeline.store import Store
+
+    assert Store(project_root() / "artifacts").kind() == "store"

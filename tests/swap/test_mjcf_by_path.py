@@ -35,9 +35,13 @@ def test_model_files_come_from_the_plant(keyed):
     assert sorted(files) == sorted(p.relative_to(ROOT).as_posix() for p in expect)
     assert {"tests/models/chain3_general.xml", "tests/models/chain3_body.xml",
             "tests/models/meshes/tetra.obj"} <= set(files)
-    _, engine, _ = keyed("experiment=table_5_1")   # the tablet finger: its three MJCF files
-    assert sorted(engine.components("train_data")["files"]) == [
-        "plants/finger/finger.xml", "plants/finger/scene.xml", "plants/finger/tablet.xml"]
+    _, engine, _ = keyed("experiment=table_5_1")   # the tablet finger: its MJCF files and their includes
+    from plants.finger import Finger
+
+    tablet = Finger(variant="tablet").model_files()
+    assert sorted(engine.components("train_data")["files"]) == sorted(p.relative_to(ROOT).as_posix() for p in tablet)
+    assert {"plants/finger/finger_body.xml", "plants/finger/muscles_mujoco.xml",
+            "plants/finger/tablet.xml"} <= set(engine.components("train_data")["files"])
     from pipeline.paths import conf_dir
 
     for f in (conf_dir() / "plant").glob("*.yaml"):
