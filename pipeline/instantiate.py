@@ -8,13 +8,13 @@ from typing import Any
 HYDRA_RESERVED = {"_target_", "_recursive_", "_convert_", "_partial_", "_args_"}
 
 
-def _strip_meta(v: Any) -> Any:
-    """Drop Motorlab's own ``_name_`` metadata keys (e.g. ``_muscles_``) before instantiation."""
+def strip_meta(v: Any) -> Any:
+    """Drop Motorlab's own ``_name_`` metadata keys (e.g. ``_files_``) before instantiation."""
     if isinstance(v, dict):
-        return {k: _strip_meta(x) for k, x in v.items()
+        return {k: strip_meta(x) for k, x in v.items()
                 if not (k.startswith("_") and k.endswith("_") and k not in HYDRA_RESERVED)}
     if isinstance(v, list):
-        return [_strip_meta(x) for x in v]
+        return [strip_meta(x) for x in v]
     return v
 
 
@@ -22,7 +22,7 @@ def instantiate(v: Any) -> Any:
     from hydra.utils import instantiate as hy
 
     if isinstance(v, dict) and "_target_" in v:
-        return hy(_strip_meta(v), _convert_="all")
+        return hy(strip_meta(v), _convert_="all")
     if isinstance(v, list):
         return [instantiate(x) for x in v]
     if isinstance(v, dict):

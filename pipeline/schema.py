@@ -227,13 +227,9 @@ def validate(cfg: dict[str, Any], stamps: "Path | None" = None) -> list[str]:
 # -- plan-time checks that need the component itself (no simulation) ---------------------------
 def strip_meta(v: Any) -> Any:
     """A config without Motorlab's own ``_name_`` metadata keys (``_files_``), as instantiated."""
-    keep = {"_target_", "_recursive_", "_convert_", "_partial_", "_args_"}
-    if isinstance(v, dict):
-        return {k: strip_meta(x) for k, x in v.items()
-                if not (k.startswith("_") and k.endswith("_") and k not in keep)}
-    if isinstance(v, list):
-        return [strip_meta(x) for x in v]
-    return v
+    from pipeline.instantiate import strip_meta as strip
+
+    return strip(v)
 
 
 def _one_line(e: BaseException) -> str:
