@@ -171,7 +171,7 @@ def tracking_rtf() -> dict[str, Any]:
     import mujoco
 
     from pipeline.presets import controller as controller_preset  # issue 12: presets are the YAML files
-    from controllers.tasks import CircleTask
+    from tasks import CircleTask
     from stages.tracking import track
 
     setups, setup_s = {}, {}
@@ -237,7 +237,7 @@ def tracking_rtf_muscles() -> dict[str, Any]:
     import mujoco
 
     from controllers.hierarchical import PRESETS, HierarchicalController
-    from controllers.tasks import CircleTask
+    from tasks import CircleTask
     from stages.tracking import track
 
     models = ("mujoco", "thesis")

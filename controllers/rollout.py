@@ -63,7 +63,7 @@ def rollout(plant, controller, trajectory, *, rng: np.random.Generator | None = 
     ----------
     plant : Plant. controller : object with ``compute(q, qd, q_ref, qd_ref, u_prev)``
         returning a :class:`controllers.hierarchical.ControlStep`.
-    trajectory : :class:`controllers.tasks.Trajectory`.
+    trajectory : :class:`tasks.Trajectory`.
     rng : Generator for the disturbances (required only if any is active).
     start, equilibria, settle_time : see :func:`initial_state`.
 

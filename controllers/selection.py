@@ -60,7 +60,7 @@ def select_parameters(*, plant, controller, trajectory, candidates: list[dict],
     ----------
     plant, controller : the plant and an (unattached or attached) HierarchicalController whose
         other hyperparameters are kept.
-    trajectory : trial :class:`controllers.tasks.Trajectory`.
+    trajectory : trial :class:`tasks.Trajectory`.
     candidates : list of dicts of constructor overrides.
     tables : kwargs for ``controller.attach`` (avm_table, gains_table, equilibria, bounds).
     equilibria : start-state equilibrium data (see :func:`controllers.rollout.initial_state`).

@@ -6,7 +6,7 @@ from pathlib import Path
 
 #: Motorlab's own top-level packages (what a wheel of this repository installs). Cache keys do
 #: not use this list: pipeline/fingerprint.py follows every import, wherever it leads.
-FIRST_PARTY = ("pipeline", "stages", "plants", "learners", "controllers")
+FIRST_PARTY = ("pipeline", "stages", "plants", "learners", "controllers", "tasks")
 
 
 def project_root() -> Path:

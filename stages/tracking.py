@@ -2,7 +2,7 @@
 
 Pure functions per :mod:`stages.common`. ``controller`` arrives as an instantiated
 :class:`controllers.hierarchical.HierarchicalController` (unattached; the stage attaches the
-tables), ``task`` as a :class:`controllers.tasks.CircleTask` / ``WaypointTask``, ``avm`` /
+tables), ``task`` as a :class:`tasks.CircleTask` / ``WaypointTask``, ``avm`` /
 ``gains`` as the dicts of :mod:`stages.identify`, and ``equilibria`` as the simulate stage's
 dict (``u`` (n, m), ``q`` (n, d), ``converged`` (n,)).
 """
@@ -15,7 +15,7 @@ import numpy as np
 from controllers.rollout import rollout, rollout_to_mcap
 from controllers.selection import (gain_candidates, schedule_candidates, select_parameters,
                                    smoothing_candidates)
-from controllers.tasks import PLANES
+from tasks import PLANES
 from stages.common import fig_to_png, null_progress
 
 __all__ = ["select_gains", "select_smoothing", "select_schedule", "track", "track_table",

@@ -2,8 +2,8 @@
 # Radius and period are not given by the thesis: radius = 15 % of the smaller 5-95 % workspace
 # extent of the plane's axes, 2 s per lap; centre (placement: reachable) = the equilibrium near the
 # workspace median whose circle stays closest to the sampled workspace (placement: median = the
-# median itself). See controllers/tasks.py.
-_target_: controllers.tasks.CircleTask
+# median itself). See tasks/__init__.py.
+_target_: tasks.CircleTask
 plane: q1q2
 centre: null
 radius: null

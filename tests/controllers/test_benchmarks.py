@@ -8,7 +8,7 @@ import pytest
 from controllers.hierarchical import HierarchicalController
 from controllers.qp import CvxpyQP, solve_qp
 from controllers.rollout import rollout
-from controllers.tasks import CircleTask
+from tasks import CircleTask
 
 
 def _loop_problems(n=600, seed=0):

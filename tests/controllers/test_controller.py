@@ -4,7 +4,7 @@ import pytest
 from controllers.hierarchical import HierarchicalController
 from pipeline.presets import controller as controller_preset, options
 from controllers.rollout import rollout
-from controllers.tasks import CircleTask
+from tasks import CircleTask
 
 TOY_GAINS = {"kp": 60.0, "kd": 100.0}  # the thesis's 1.9 / 7.6 are far too soft for the toy
 

@@ -5,7 +5,7 @@ import pytest
 finger = pytest.importorskip("plants.finger")
 
 from controllers.hierarchical import HierarchicalController  # noqa: E402
-from controllers.tasks import CircleTask  # noqa: E402
+from tasks import CircleTask  # noqa: E402
 from stages.identify import avm_table  # noqa: E402
 from stages.tracking import track  # noqa: E402
 

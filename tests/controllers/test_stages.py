@@ -2,7 +2,7 @@ from pipeline.presets import controller as controller_preset
 import numpy as np
 
 from controllers.hierarchical import HierarchicalController
-from controllers.tasks import CircleTask
+from tasks import CircleTask
 from stages.identify import location_figures
 from stages.tracking import select_gains, select_smoothing, track
 

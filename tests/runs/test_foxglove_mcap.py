@@ -13,7 +13,7 @@ from mcap.reader import make_reader
 
 from controllers.hierarchical import HierarchicalController
 from controllers.rollout import rollout, rollout_to_mcap
-from controllers.tasks import CircleTask
+from tasks import CircleTask
 
 
 def _read(data: bytes):

@@ -1,0 +1,372 @@
+"""Tracking tasks: reference trajectories plus optional sensorimotor disturbances (§6.2).
+
+A task object holds hyperparameters only (Hydra ``_target_``-friendly, keyword-only);
+:meth:`trajectory` turns it into a :class:`Trajectory` (arrays, SI units) given, when the task
+is placed relative to the workspace, the equilibrium data of the plant.
+
+Circle defaults (the thesis gives neither radius nor period — our choice, documented here):
+radius = ``radius_fraction`` (0.15) × the smaller 5–95 % extent of the equilibrium cloud along
+the two plane axes; centre by ``placement``:
+
+* ``"median"`` — the median of the converged equilibrium configurations (a point the plant can
+  hold; the bounding-box centre of a curved workspace may be unreachable);
+* ``"reachable"`` (the tasks' default) — among the ``n_candidates`` converged equilibria
+  nearest that median, the one whose circle stays closest to the sampled workspace: it
+  minimises the largest distance from a circle point (120 around the lap) to its nearest
+  equilibrium. A thin or curved workspace (the free finger's is 2.8 cm thick in q2 against
+  10 cm in q1) can leave part of a median-centred circle outside the reachable set, where
+  every controller saturates; this keeps the task about tracking, and transfers to any plant;
+
+period 2 s, one lap, controller step 3 ms, and a ``hold`` of 0.3 s at the start point which is not
+scored (the plant starts at rest at the start point's 1-NN equilibrium, see
+:func:`controllers.rollout.rollout`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from numbers import Integral, Real
+from pathlib import Path
+
+import numpy as np
+
+from sklearn.base import BaseEstimator
+from sklearn.utils._param_validation import Interval, StrOptions
+
+__all__ = ["Trajectory", "Disturbances", "CircleTask", "WaypointTask", "workspace_summary",
+           "reachable_centre", "PLANES"]
+
+#: Plane name → the two configuration axes spanned by the circle.
+PLANES = {"q1q2": (0, 1), "q1q3": (0, 2), "q2q3": (1, 2)}
+
+
+@dataclass
+class Disturbances:
+    """Sensorimotor disturbances for the §6.2 "beyond" experiments (all off by default).
+
+    sensory_noise_cm : std of Gaussian noise on the observed position (cm); the observed
+        velocity is not perturbed.
+    sensory_delay_ms : observation delay (ms), rounded to whole controller steps (a FIFO).
+    motor_noise : std of Gaussian noise added to each activation before clipping.
+    """
+
+    sensory_noise_cm: float = 0.0
+    sensory_delay_ms: float = 0.0
+    motor_noise: float = 0.0
+
+    @property
+    def active(self) -> bool:
+        return bool(self.sensory_noise_cm or self.sensory_delay_ms or self.motor_noise)
+
+
+@dataclass
+class Trajectory:
+    """Reference trajectory sampled at the controller step.
+
+    t : (T,) s; q : (T, d) m; qd : (T, d) m/s; scored : (T,) bool — points counted by the
+    metrics; dt : s; name : str; disturbances : Disturbances.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    scored: np.ndarray
+    dt: float
+    name: str = "task"
+    disturbances: Disturbances = field(default_factory=Disturbances)
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+
+def workspace_summary(equilibria: dict | None) -> dict:
+    """Centre (median) and 5–95 % extent (d,) of the converged equilibrium configurations."""
+    if equilibria is None:
+        raise ValueError("placing a task relative to the workspace needs equilibrium data "
+                         "(dict with q and converged); or give an explicit centre and radius")
+    q = np.asarray(equilibria["q"], float)
+    ok = np.asarray(equilibria.get("converged", np.ones(len(q), bool)), bool)
+    ok &= np.all(np.isfinite(q), axis=1)
+    q = q[ok]
+    if len(q) == 0:
+        raise ValueError("no converged equilibrium configurations to place the task in")
+    lo, hi = np.percentile(q, [5, 95], axis=0)
+    return {"centre": np.median(q, axis=0), "extent": hi - lo, "lo": lo, "hi": hi, "q": q}
+
+
+def reachable_centre(q: np.ndarray, near: np.ndarray, radius: float, axes: tuple[int, int],
+                     *, n_candidates: int = 2000, n_ring: int = 120) -> np.ndarray:
+    """The centre for a circle of ``radius`` in the ``axes`` plane that stays in the sampled
+    workspace ``q`` (n, d): among the ``n_candidates`` samples nearest ``near``, the one
+    minimising the largest 1-NN distance (to ``q``) over ``n_ring`` points of its circle
+    (ties: the candidate nearer ``near``). Exact k-d tree queries; deterministic."""
+    from scipy.spatial import cKDTree
+
+    q = np.asarray(q, float)
+    tree = cKDTree(q)
+    k = min(int(n_candidates), len(q))
+    _, idx = tree.query(np.asarray(near, float), k=k)
+    cand = q[np.atleast_1d(idx)]
+    th = np.linspace(0.0, 2.0 * np.pi, n_ring, endpoint=False)
+    ring = np.zeros((n_ring, q.shape[1]))
+    ring[:, axes[0]] = radius * np.cos(th)
+    ring[:, axes[1]] = radius * np.sin(th)
+    d, _ = tree.query((cand[:, None, :] + ring[None]).reshape(-1, q.shape[1]))
+    worst = d.reshape(len(cand), n_ring).max(axis=1)
+    return cand[int(np.argmin(worst))].copy()
+
+
+#: Constraints of the parameters every task has (scikit-learn's constraint system, checked by
+#: BaseEstimator._validate_params in the constructor and by pipeline.schema at compose time).
+_COMMON_CONSTRAINTS = {
+    "dt": [Interval(Real, 1e-5, 1.0, closed="both")],
+    "hold": [Interval(Real, 0.0, 1e3, closed="both")],
+    "sensory_noise_cm": [Interval(Real, 0.0, 1e3, closed="both")],
+    "sensory_delay_ms": [Interval(Real, 0.0, 1e4, closed="both")],
+    "motor_noise": [Interval(Real, 0.0, 10.0, closed="both")],
+}
+
+
+def _disturbances(noise_cm, delay_ms, motor) -> Disturbances:
+    return Disturbances(sensory_noise_cm=float(noise_cm), sensory_delay_ms=float(delay_ms),
+                        motor_noise=float(motor))
+
+
+class CircleTask(BaseEstimator):
+    """Circle tracing (thesis ch. 5): ``q1q2`` = the 2-D tablet task, ``q1q3`` = the 3-D task.
+
+    Parameters
+    ----------
+    plane : "q1q2" | "q1q3" | "q2q3" — the configuration axes of the circle.
+    centre : list of d floats (m) or None → placed in the workspace from equilibrium data.
+    placement : "reachable" | "median" — how a null centre is chosen (module docstring).
+    n_candidates : int — equilibria tried as centres by ``placement="reachable"``.
+    radius : float (m) or None → ``radius_fraction`` × smaller extent along the plane axes.
+    radius_fraction : float in (0, 0.5].
+    period : s per lap. laps : number of laps. phase : start angle (rad, 0 = +first axis).
+    dt : controller step (s). hold : s holding the start point first (not scored).
+    sensory_noise_cm, sensory_delay_ms, motor_noise : see :class:`Disturbances`.
+    """
+
+    _parameter_constraints = {
+        "plane": [StrOptions(set(PLANES))],
+        "centre": ["array-like", None],
+        "radius": [Interval(Real, 0.0, None, closed="neither"), None],
+        "radius_fraction": [Interval(Real, 1e-6, 0.5, closed="both")],
+        "placement": [StrOptions({"reachable", "median"})],
+        "n_candidates": [Interval(Integral, 1, 1_000_000, closed="both")],
+        "period": [Interval(Real, 1e-3, 1e4, closed="both")],
+        "laps": [Interval(Real, 1e-3, 1e3, closed="both")],
+        "phase": [Interval(Real, -1e3, 1e3, closed="both")],
+        **_COMMON_CONSTRAINTS,
+    }
+
+    def __init__(self, *, plane: str = "q1q2", centre: list[float] | None = None,
+                 radius: float | None = None, radius_fraction: float = 0.15,
+                 placement: str = "reachable", n_candidates: int = 2000,
+                 period: float = 2.0, laps: float = 1.0, phase: float = 0.0,
+                 dt: float = 0.003, hold: float = 0.3, sensory_noise_cm: float = 0.0,
+                 sensory_delay_ms: float = 0.0, motor_noise: float = 0.0):
+        self.plane = plane
+        self.centre = centre
+        self.radius = radius
+        self.radius_fraction = radius_fraction
+        self.placement = placement
+        self.n_candidates = n_candidates
+        self.period = period
+        self.laps = laps
+        self.phase = phase
+        self.dt = dt
+        self.hold = hold
+        self.sensory_noise_cm = sensory_noise_cm
+        self.sensory_delay_ms = sensory_delay_ms
+        self.motor_noise = motor_noise
+        self._validate_params()
+
+    def geometry(self, equilibria: dict | None = None, dim: int | None = None):
+        """(centre (d,), radius, axes) — resolved against the workspace when not given."""
+        a, b = PLANES[self.plane]
+        if self.centre is not None and self.radius is not None:
+            return np.asarray(self.centre, float), float(self.radius), (a, b)
+        ws = workspace_summary(equilibria)
+        radius = (self.radius if self.radius is not None
+                  else self.radius_fraction * float(min(ws["extent"][a], ws["extent"][b])))
+        if self.centre is not None:
+            centre = np.asarray(self.centre, float)
+        elif self.placement == "median":
+            centre = ws["centre"]
+        else:
+            centre = reachable_centre(ws["q"], ws["centre"], float(radius), (a, b),
+                                      n_candidates=self.n_candidates)
+        return centre, float(radius), (a, b)
+
+    def trajectory(self, equilibria: dict | None = None) -> Trajectory:
+        centre, r, (a, b) = self.geometry(equilibria)
+        if centre.size <= max(a, b):
+            raise ValueError(f"CircleTask(plane={self.plane!r}) needs a configuration of "
+                             f"dimension ≥ {max(a, b) + 1}, got {centre.size}")
+        n_hold = int(round(self.hold / self.dt))
+        n_move = int(round(self.laps * self.period / self.dt)) + 1
+        tm = np.arange(n_move) * self.dt
+        w = 2 * np.pi / self.period
+        th = self.phase + w * tm
+        q = np.tile(centre, (n_move, 1))
+        qd = np.zeros_like(q)
+        q[:, a] += r * np.cos(th)
+        q[:, b] += r * np.sin(th)
+        qd[:, a] = -r * w * np.sin(th)
+        qd[:, b] = r * w * np.cos(th)
+        qh = np.tile(q[0], (n_hold, 1))
+        t = np.arange(n_hold + n_move) * self.dt
+        scored = np.r_[np.zeros(n_hold, bool), np.ones(n_move, bool)]
+        return Trajectory(t=t, q=np.vstack([qh, q]), qd=np.vstack([np.zeros_like(qh), qd]),
+                          scored=scored, dt=self.dt, name=f"circle_{self.plane}",
+                          disturbances=_disturbances(self.sensory_noise_cm,
+                                                     self.sensory_delay_ms, self.motor_noise))
+
+
+class WaypointTask(BaseEstimator):
+    """Trajectory through timed waypoints (e.g. recorded human motion, §6.2).
+
+    Parameters
+    ----------
+    csv : path to (absolute, or relative to the repository root, then the working directory),
+        or the text of, a CSV whose header names the columns ``t`` (or ``time``, s) and ``x``
+        [, ``y``, ``z``] (m, the configuration variable: the fingertip position), in any order;
+        extra columns are ignored. At least two rows, every value a finite number, times
+        strictly increasing. Checked when the task is built (at ``motorlab plan``): a bad file
+        is rejected with the file, the line and the reason.
+    plane : "q1q2" | "q1q3" | "q2q3" — the plane the trajectory figures are drawn in and, with
+        ``project``, the plane the waypoints are projected on.
+    project : bool — replace the coordinates off ``plane`` by the workspace centre's (the
+        2-D tablet task: the fingertip is held on the tablet plane, so its height is the
+        tablet's whatever the CSV says). Coordinates the CSV lacks (only ``t, x, y``) are
+        always taken from the workspace centre.
+    offset : list of floats (m) added to every waypoint, or "workspace": shift so the
+        waypoints' mean sits at the workspace centre.
+    dt, hold, sensory_noise_cm, sensory_delay_ms, motor_noise : as in :class:`CircleTask`.
+
+    Interpolation is shape-preserving cubic (PCHIP: no overshoot between waypoints) with its
+    analytic derivative as the reference velocity.
+    """
+
+    _parameter_constraints = {
+        "csv": [str],
+        "plane": [StrOptions(set(PLANES))],
+        "project": ["boolean"],
+        "offset": ["array-like", StrOptions({"workspace"}), None],
+        **_COMMON_CONSTRAINTS,
+    }
+    _check_at_plan_ = True   # pipeline.schema builds the task at plan time (reads the CSV)
+
+    def __init__(self, *, csv: str, plane: str = "q1q2", project: bool = False,
+                 offset: list[float] | str | None = None, dt: float = 0.003,
+                 hold: float = 0.3, sensory_noise_cm: float = 0.0,
+                 sensory_delay_ms: float = 0.0, motor_noise: float = 0.0):
+        self.csv = csv
+        self.plane = plane
+        self.project = project
+        self.offset = offset
+        self.dt = dt
+        self.hold = hold
+        self.sensory_noise_cm = sensory_noise_cm
+        self.sensory_delay_ms = sensory_delay_ms
+        self.motor_noise = motor_noise
+        self._validate_params()
+        self._table()
+
+    def _source(self) -> tuple[str, str]:
+        """(text, name for messages) of the CSV."""
+        text = self.csv
+        if not isinstance(text, str):
+            raise ValueError(f"WaypointTask: csv must be a path or CSV text, got {text!r}")
+        if "\n" in text:
+            return text, "csv (inline text)"
+        p = Path(text)
+        import controllers
+
+        root = Path(controllers.__file__).resolve().parent.parent
+        for c in ([p] if p.is_absolute() else [root / p, Path.cwd() / p]):
+            if c.is_dir():
+                raise ValueError(f"csv: {text} is a directory, not a CSV file")
+            if c.is_file():
+                try:
+                    return c.read_text(), str(c)
+                except (OSError, UnicodeDecodeError) as e:
+                    raise ValueError(f"csv: {c}: cannot be read as text ({e})") from None
+        raise ValueError(f"csv: file {text!r} not found")
+
+    def _table(self) -> np.ndarray:
+        """(n, 1 + k) array: time, then x[, y, z]; raises ValueError naming file, line, reason."""
+        text, name = self._source()
+        lines = [(i + 1, ln.strip()) for i, ln in enumerate(text.splitlines())]
+        lines = [(i, ln) for i, ln in lines if ln and not ln.startswith("#")]
+        if not lines:
+            raise ValueError(f"csv: {name}: the file is empty (expected a header t,x,y,z and "
+                             "at least two rows)")
+        hline, header = lines[0]
+        cols = [c.strip().lower() for c in header.split(",")]
+        tcol = "t" if "t" in cols else "time" if "time" in cols else None
+        space = [c for c in ("x", "y", "z") if c in cols]
+        if tcol is None or "x" not in space or space != ["x", "y", "z"][: len(space)]:
+            raise ValueError(f"csv: {name}, line {hline}: header {header!r} must name the "
+                             "columns t (or time) and x, then optionally y and z")
+        idx = [cols.index(tcol)] + [cols.index(c) for c in space]
+        rows = []
+        for ln, row in lines[1:]:
+            cells = [c.strip() for c in row.split(",")]
+            if len(cells) != len(cols):
+                raise ValueError(f"csv: {name}, line {ln}: {len(cells)} values, the header has "
+                                 f"{len(cols)} columns")
+            vals = []
+            for j in idx:
+                try:
+                    v = float(cells[j])
+                except ValueError:
+                    raise ValueError(f"csv: {name}, line {ln}: column {cols[j]!r}: "
+                                     f"{cells[j]!r} is not a number") from None
+                if not np.isfinite(v):
+                    raise ValueError(f"csv: {name}, line {ln}: column {cols[j]!r}: "
+                                     f"{cells[j]!r} is not a finite number")
+                vals.append(v)
+            if rows and vals[0] <= rows[-1][0]:
+                raise ValueError(f"csv: {name}, line {ln}: time {vals[0]:g} does not increase "
+                                 f"(previous row: {rows[-1][0]:g}); times must be strictly "
+                                 "increasing")
+            rows.append(vals)
+        if len(rows) < 2:
+            raise ValueError(f"csv: {name}: {len(rows)} waypoint row(s); a trajectory needs at "
+                             "least two")
+        return np.asarray(rows, float)
+
+    def trajectory(self, equilibria: dict | None = None) -> Trajectory:
+        from scipy.interpolate import PchipInterpolator
+
+        arr = self._table()
+        tw, P = arr[:, 0] - arr[0, 0], arr[:, 1:]
+        d = P.shape[1]
+        if equilibria is not None:
+            d = max(d, np.asarray(equilibria["q"]).shape[1])
+        if P.shape[1] < d or self.project:
+            centre = workspace_summary(equilibria)["centre"]
+            full = np.tile(centre[:d], (len(P), 1))
+            full[:, : P.shape[1]] = P
+            if self.project:
+                off = [k for k in range(d) if k not in PLANES[self.plane]]
+                full[:, off] = centre[off]
+            P = full
+        if isinstance(self.offset, str):
+            ws = workspace_summary(equilibria)
+            P = P - P.mean(axis=0) + ws["centre"][: P.shape[1]]
+        elif self.offset is not None:
+            P = P + np.asarray(self.offset, float)[: P.shape[1]]
+        f = PchipInterpolator(tw, P, axis=0)
+        tm = np.arange(int(np.floor(tw[-1] / self.dt)) + 1) * self.dt
+        q, qd = f(tm), f.derivative()(tm)
+        n_hold = int(round(self.hold / self.dt))
+        qh = np.tile(q[0], (n_hold, 1))
+        return Trajectory(t=np.arange(n_hold + len(tm)) * self.dt, q=np.vstack([qh, q]),
+                          qd=np.vstack([np.zeros_like(qh), qd]),
+                          scored=np.r_[np.zeros(n_hold, bool), np.ones(len(tm), bool)],
+                          dt=self.dt, name="waypoints",
+                          disturbances=_disturbances(self.sensory_noise_cm,
+                                                     self.sensory_delay_ms, self.motor_noise))
