@@ -314,11 +314,52 @@ def prevalidate(overrides: list[str], multirun: bool, source=None) -> int:
     from pipeline.app import Source, build, compose, to_plain
 
     source = source or Source()
-    jobs, complete = expand_jobs(overrides, multirun, source)
-    for job in jobs:
-        user = [o for o in job if not o.lstrip("+~").startswith("hydra")]
-        build(to_plain(compose(job, source)), user, source)
+    try:
+        jobs, complete = expand_jobs(overrides, multirun, source)
+        for i, job in enumerate(jobs):
+            user = [o for o in job if not o.lstrip("+~").startswith("hydra")]
+            build(to_plain(compose(job, source)), user, source)
+            if i == 0:
+                _check_output_dir(job, multirun, source)
+    except UnicodeDecodeError as e:
+        raise _not_text(e, overrides, source) from None
     return len(jobs) if complete else 0
+
+
+def _check_output_dir(job: list[str], multirun: bool, source) -> None:
+    """``hydra.run.dir`` (``hydra.sweep.dir`` for -m) must be a directory that can be created,
+    before anything runs (else Hydra fails with a raw traceback once the job starts)."""
+    from omegaconf import OmegaConf
+
+    from pipeline.compose import compose
+    from pipeline.safepath import check_creatable_dir
+
+    key = "sweep.dir" if multirun else "run.dir"
+    try:
+        d = OmegaConf.select(compose(job, source, with_hydra=True).hydra, key, throw_on_missing=True)
+    except Exception:   # not resolvable outside a run (a custom resolver): Hydra will say
+        return
+    if d:
+        check_creatable_dir(str(d), f"hydra.{key}")
+
+
+def _not_text(e: UnicodeDecodeError, overrides: list[str], source) -> Exception:
+    """A config file that is not UTF-8 text, named (Hydra's own error names no file)."""
+    from pipeline import paths
+    from pipeline.compose import user_searchpath
+    from pipeline.safepath import first_non_utf8
+    from pipeline.schema import ConfigError
+
+    dirs = [source.primary or str(paths.conf_dir())]
+    for entry in list(source.extra) + list(paths.project_search_path()) + user_searchpath(overrides):
+        if entry.startswith("file://"):
+            dirs.append(entry[len("file://"):])
+    for d in dirs:
+        bad = first_non_utf8(d) if Path(d).is_dir() else None
+        if bad is not None:
+            return ConfigError(f"{bad}: not a YAML text file (not UTF-8: {e.reason} at byte {e.start}); "
+                               "config files must be UTF-8 YAML")
+    return ConfigError(f"a config file is not UTF-8 text ({e.reason} at byte {e.start})")
 
 
 # -- run ------------------------------------------------------------------------------------------

@@ -10,6 +10,7 @@ import pytest
 
 from pipeline.cli import VERBS
 from tests.cli.conftest import BIN, ml
+from tests.cli.test_hydra_flags import _nothing_ran
 
 # exit code of each verb with no arguments at all (the default store is the test's, which does not
 # exist yet: verify and gc refuse a directory that is not a store, issue 15)
@@ -116,3 +117,29 @@ def test_ctrl_c_prints_one_line_and_exits_130(ws):
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, (proc.returncode, err)
     assert "Traceback" not in err and err.strip().splitlines()[-1] == "motorlab: interrupted", err
+
+
+def test_a_binary_experiment_file_is_named(ws):
+    """Issue 15, item 10: a binary file as an experiment YAML -> one line naming the file, exit 2."""
+    store, counter, cwd, env = ws
+    (cwd / "conf" / "experiment").mkdir(parents=True)
+    bad = cwd / "conf" / "experiment" / "bad.yaml"
+    bad.write_bytes(bytes(range(128, 256)) * 3)
+    p = ml("run", "-cd", "conf", "experiment=bad", env=env, cwd=cwd)
+    assert p.returncode == 2, p.stderr
+    assert "Traceback" not in p.stderr and len(p.stderr.strip().splitlines()) == 1, p.stderr
+    assert str(bad) in p.stderr and "UTF-8" in p.stderr, p.stderr
+    _nothing_ran(counter, cwd)
+
+
+def test_an_output_dir_that_cannot_be_created_is_refused_before_running(ws, tmp_path):
+    """Issue 15, item 10: an unwritable / uncreatable hydra.run.dir -> one line, exit 2, nothing run."""
+    store, counter, cwd, env = ws
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a directory")
+    for args in (["experiment=toy", f"hydra.run.dir={blocker}/run"],
+                 ["-m", "experiment=toy", "seed=0,1", f"hydra.sweep.dir={blocker}/sweep"]):
+        p = ml("run", *args, env=env, cwd=cwd)
+        assert p.returncode == 2, p.stderr
+        assert "Traceback" not in p.stderr and "hydra." in p.stderr and str(blocker) in p.stderr, p.stderr
+    _nothing_ran(counter, cwd)
