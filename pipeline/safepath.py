@@ -81,12 +81,8 @@ def object_path(root: Path, digest: str) -> Path:
     return root / "objects" / digest[:2] / digest
 
 
-def unlink_object(root: Path, path: Path) -> bool:
-    """Delete ``path`` only if it is a regular file at ``root/objects/<ab>/<digest>`` whose name
-    is a valid digest with the right prefix, reached through no symlink. True if deleted."""
-    rel = path.relative_to(root).parts if root in path.parents else ()
-    if not (len(rel) == 3 and rel[0] == "objects" and is_digest(rel[2]) and rel[1] == rel[2][:2]):
-        raise UnsafePath(f"refusing to delete {path}: not an object path in {root}")
+def _unlink_regular(root: Path, path: Path) -> bool:
+    """Delete ``path`` if it is a regular file reached from ``root`` through no symlink."""
     no_links(root, path, "delete")
     try:
         st = os.lstat(path)
@@ -96,6 +92,15 @@ def unlink_object(root: Path, path: Path) -> bool:
         raise UnsafePath(f"refusing to delete {path}: not a regular file")
     os.unlink(path)
     return True
+
+
+def unlink_object(root: Path, path: Path) -> bool:
+    """Delete ``path`` only if it is a regular file at ``root/objects/<ab>/<digest>`` whose name
+    is a valid digest with the right prefix, reached through no symlink. True if deleted."""
+    rel = path.relative_to(root).parts if root in path.parents else ()
+    if not (len(rel) == 3 and rel[0] == "objects" and is_digest(rel[2]) and rel[1] == rel[2][:2]):
+        raise UnsafePath(f"refusing to delete {path}: not an object path in {root}")
+    return _unlink_regular(root, path)
 
 
 def unlink_manifest(root: Path, path: Path) -> bool:
@@ -104,15 +109,7 @@ def unlink_manifest(root: Path, path: Path) -> bool:
     if not (len(rel) == 3 and rel[0] == "manifests" and rel[2].endswith(".json")
             and is_digest(rel[2][:-5]) and rel[1] == rel[2][:2]):
         raise UnsafePath(f"refusing to delete {path}: not a manifest path in {root}")
-    no_links(root, path, "delete")
-    try:
-        st = os.lstat(path)
-    except FileNotFoundError:
-        return False
-    if not stat.S_ISREG(st.st_mode):
-        raise UnsafePath(f"refusing to delete {path}: not a regular file")
-    os.unlink(path)
-    return True
+    return _unlink_regular(root, path)
 
 
 def output_file(dest: str | os.PathLike, what: str = "output file") -> Path:

@@ -815,16 +815,23 @@ class Store:
         return os.path.lexists(path) and not self._stale(path)
 
     # -- enumeration -----------------------------------------------------------------------------
+    def _layout_dir(self, name: str) -> Path | None:
+        """``root/name`` if it is a real directory (never a symlink), else None (warned)."""
+        d = self.root / name
+        try:
+            if not stat.S_ISDIR(os.lstat(d).st_mode):
+                log.warning("%s is not a directory (a symlink?); ignoring it", d)
+                return None
+        except FileNotFoundError:
+            return None
+        return d
+
     def keys(self) -> Iterable[str]:
         """Keys with a manifest file. A symlinked ``manifests/`` or ``manifests/ab/`` is not
         followed (so nothing — verify, gc — ever acts on files outside the store); it is
         reported as a warning and ``quarantine_links`` moves it aside."""
-        d = self.root / "manifests"
-        try:
-            if not stat.S_ISDIR(os.lstat(d).st_mode):
-                log.warning("%s is not a directory (a symlink?); ignoring it", d)
-                return
-        except FileNotFoundError:
+        d = self._layout_dir("manifests")
+        if d is None:
             return
         for sub in sorted(d.iterdir()):
             if sub.is_symlink():
@@ -871,12 +878,8 @@ class Store:
     def objects(self) -> Iterable[tuple[Path, os.stat_result]]:
         """(path, lstat) of every regular file at a valid object address. Never follows a
         symlink; anything else under ``objects/`` is not listed (``anomalies`` reports it)."""
-        d = self.root / "objects"
-        try:
-            if not stat.S_ISDIR(os.lstat(d).st_mode):
-                log.warning("%s is not a directory (a symlink?); ignoring it", d)
-                return
-        except FileNotFoundError:
+        d = self._layout_dir("objects")
+        if d is None:
             return
         for sub in sorted(os.listdir(d)):
             sd = d / sub
