@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import re
 import socket
 import time
 import traceback
@@ -49,6 +50,27 @@ def _part_overrides(overrides: list[str], part: str, scale: str | None = None) -
     if scale and not any(o.lstrip("+~").split("=")[0] == "scale" for o in keep):
         keep = [f"scale={scale}"] + keep
     return [f"experiment={part}"] + keep
+
+
+def part_spec(entry: Any) -> tuple[str, str, list[str]]:
+    """A composite's part as ``(name, experiment, extra overrides)``: an experiment name
+    (``table_4_1``), or a mapping ``{name, experiment, overrides: [...]}`` that runs an experiment
+    under its own overrides (``{name: table_4_1_thesis_muscles, experiment: table_4_1,
+    overrides: [muscles=thesis]}``). The extra overrides come last, so they win over the
+    composite's own; the part's keys are those of ``motorlab run experiment=<experiment> <overrides>``."""
+    from pipeline.graph import GraphError
+
+    if isinstance(entry, str) and entry:
+        return entry, entry, []
+    if isinstance(entry, dict):
+        unknown = set(entry) - {"name", "experiment", "overrides"}
+        name, exp, ov = entry.get("name"), entry.get("experiment"), entry.get("overrides", [])
+        if (not unknown and isinstance(name, str) and re.fullmatch(r"[A-Za-z0-9_.-]+", name)
+                and isinstance(exp, str) and exp
+                and isinstance(ov, list) and all(isinstance(o, str) and "=" in o for o in ov)):
+            return name, exp, [str(o) for o in ov]
+    raise GraphError(f"composite part {entry!r}: expected an experiment name, or a mapping "
+                     "{name: <letters, digits, _ . ->, experiment: <name>, overrides: [key=value, ...]}")
 
 
 # -- issue-19 hook (muscles group): a composite passes `muscles=` to its finger parts only -------
@@ -92,8 +114,9 @@ def build(plain: dict[str, Any], overrides: list[str] | None = None,
     parts = None
     if pipe.get("parts"):
         parts = {}
-        for part in pipe["parts"]:
-            sub_ov = _part_overrides(overrides or [], part, (plain.get("scale") or {}).get("name"))
+        for entry in pipe["parts"]:
+            part, exp, extra = part_spec(entry)
+            sub_ov = _part_overrides(overrides or [], exp, (plain.get("scale") or {}).get("name")) + extra
             sub = to_plain(compose(sub_ov, source))
             if _finger_parts_only(sub) is not sub:  # issue-19 hook: compose it without muscles=
                 sub = to_plain(compose([o for o in sub_ov if o.lstrip("+~").split("=")[0] != "muscles"], source))
