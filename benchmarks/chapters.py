@@ -399,3 +399,40 @@ def thesis_cold() -> dict[str, Any]:
     return {"cold_s": cold, "cached_rerun_s": cached, "per_part_compute_s": per_part,
             "slowest_stages": [{"stage": s, "compute_s": t} for t, s in slowest],
             "target": "cold <= 1200 s, cached <= 10 s", "ok": cold <= 1200 and cached <= 10}
+
+
+CH45 = "[table_4_1,table_4_2,table_4_3,table_4_4,table_5_1,table_5_2]"
+
+
+@bench(slow=True)
+def thesis_muscles_cold() -> dict[str, Any]:
+    """Issue 19: every chapter-4/5 table at thesis scale with ``muscles=thesis`` from a cold store
+    (``motorlab run experiment=thesis muscles=thesis params.parts=[4.1 … 5.2]``), with the load
+    average beside it (the target, <= 12 min, is for a 2-core machine to itself)."""
+    import json
+    import os
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    with tempfile.TemporaryDirectory() as d:
+        d = Path(d)
+        env = dict(os.environ, MOTORLAB_STORE=str(d / "store"), MOTORLAB_PROGRESS="0",
+                   PYTHONPATH=str(root) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+        cmd = [sys.executable, "-m", "pipeline", "run", "experiment=thesis", "muscles=thesis",
+               f"params.parts={CH45}"]
+        load0 = os.getloadavg()[0]
+        t0 = time.perf_counter()
+        subprocess.run(cmd, env=env, cwd=d, check=True, capture_output=True)
+        cold = time.perf_counter() - t0
+        load1 = os.getloadavg()
+        prov = json.loads(sorted(d.glob("outputs/*/*/report/provenance.json"))[0].read_text())
+    per_part: dict[str, float] = {}
+    for stage, t in prov["timings"].items():
+        part = stage.split("/")[0] if "/" in stage else "report"
+        per_part[part] = per_part.get(part, 0.0) + float(t.get("compute_s", 0.0))
+    return {"cold_s": cold, "per_part_compute_s": per_part, "load_avg_start": load0,
+            "load_avg_end_1_5_15": list(load1), "cpus": os.cpu_count(),
+            "target": "cold <= 720 s on a 2-core machine", "ok": cold <= 720}
