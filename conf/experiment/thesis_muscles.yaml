@@ -28,6 +28,7 @@ params:
     - {suffix: "", column: ours_mujoco_muscles}
     - {suffix: _thesis_muscles, column: ours_thesis_muscles}
   claims:
+    - {text: "k = 1 is the most accurate LSH kNN (table 4.1) — MuJoCo muscles", part: table_4_1, column: error_cm, best: "1"}
     - {text: "1-nearest-neighbour is the most accurate reaching predictor — MuJoCo muscles", part: table_4_4, column: error_cm, best: [1-NN, 1-NN (KD-tree)]}
     - {text: "1-nearest-neighbour is the fastest to query (batched, and one target per call) — MuJoCo muscles", part: table_4_4, columns: [query_time_s, query_time_single_s], best: [1-NN, 1-NN (KD-tree)]}
     - {text: "Each chapter-5 component improves 2-D tracking (average error) — MuJoCo muscles", part: table_5_1, column: avg_error_cm, chain: [passive, gain_scheduled, smoothed, variable_avm, baseline]}
@@ -36,6 +37,7 @@ params:
     - {text: "The full controller (passive) beats the baseline on the 3-D task (average and maximum error) — MuJoCo muscles", part: table_5_2, columns: [avg_error_cm, max_error_cm], chain: [passive, baseline]}
     - {text: "The full controller (passive) is the best of the five on the 3-D task — MuJoCo muscles", part: table_5_2, columns: [avg_error_cm, max_error_cm], best: passive}
     - {text: "Passive-dynamics compensation cuts the 2-D maximum error — MuJoCo muscles", part: table_5_1, column: max_error_cm, chain: [passive, gain_scheduled]}
+    - {text: "k = 1 is the most accurate LSH kNN (table 4.1) — thesis muscles", part: table_4_1_thesis_muscles, column: error_cm, best: "1"}
     - {text: "1-nearest-neighbour is the most accurate reaching predictor — thesis muscles", part: table_4_4_thesis_muscles, column: error_cm, best: [1-NN, 1-NN (KD-tree)]}
     - {text: "1-nearest-neighbour is the fastest to query (batched, and one target per call) — thesis muscles", part: table_4_4_thesis_muscles, columns: [query_time_s, query_time_single_s], best: [1-NN, 1-NN (KD-tree)]}
     - {text: "Each chapter-5 component improves 2-D tracking (average error) — thesis muscles", part: table_5_1_thesis_muscles, column: avg_error_cm, chain: [passive, gain_scheduled, smoothed, variable_avm, baseline]}
