@@ -236,7 +236,7 @@ def tracking_rtf_muscles() -> dict[str, Any]:
     MuJoCo steps (3 × mj_step) and the thesis/mujoco ratio of the per-step cost."""
     import mujoco
 
-    from controllers.hierarchical import PRESETS, HierarchicalController
+    from pipeline.presets import controller as controller_preset  # issue 12: presets are the YAML files
     from tasks import CircleTask
     from stages.tracking import track
 
@@ -249,7 +249,7 @@ def tracking_rtf_muscles() -> dict[str, Any]:
     err = {}
     for _ in range(10):  # shared machines are noisy: interleave, keep the best of each
         for mm, (plant, avm, gains, eq) in setups.items():
-            out = track(plant=plant, controller=HierarchicalController(**PRESETS["passive"]),
+            out = track(plant=plant, controller=controller_preset("passive"),
                         task=task, avm=avm, gains=gains, equilibria=eq, mcap=False,
                         figures=False, rng=np.random.default_rng(0))
             n, t = len(out["t"]), out["timing"]
