@@ -20,6 +20,11 @@ cache_salt: ""
 store: null        # null: $MOTORLAB_STORE, else artifacts/ beside the code
 outputs: null      # stage names to produce; null: the pipeline's report stage
 objective: null    # a table metric (e.g. error_cm) each job returns to the sweeper (hydra/sweeper=optuna)
+remote:            # a remote store as a run-cache (issue 17; `motorlab remote add NAME URL`)
+  name: null       # a remote's name (null: the default remote)
+  url: null        # or a URL (s3://bucket/prefix, gs://…, file:///path) for machines without the config
+  pull: false      # true: look a missing stage up on the remote before computing it
+  push: false      # true: send every commit to the remote too (first complete writer wins)
 
 hydra:
   job:

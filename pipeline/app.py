@@ -34,9 +34,19 @@ from pipeline.store import Store
 
 log = logging.getLogger("motorlab")
 
+# -- issue-17 hook: the `remote:` block of the root config (pipeline/remote.py) ---------------
+from pipeline.schema import ROOT_KEYS as _ROOT_KEYS  # noqa: E402
+
+_ROOT_KEYS.setdefault("remote", "remote store: name/url, pull/push as a run-cache (mapping)")
+# -- end of issue-17 hook -------------------------------------------------------------------
+
+
 def make_store(plain: dict[str, Any]) -> Store:
     path = plain.get("store")
-    return Store(Path(path) if path else default_store())
+    store = Store(Path(path) if path else default_store())
+    from pipeline.remote import attach, check_block  # issue-17 hook: remote.pull / remote.push
+    check_block(plain.get("remote"))                 # issue-17 hook
+    return attach(store, plain)                      # issue-17 hook
 
 
 def _part_overrides(overrides: list[str], part: str, scale: str | None = None) -> list[str]:

@@ -245,6 +245,10 @@ class Engine:
         self._components[name] = comp
         return comp
 
+    def render_key(self) -> str:
+        """The store key of the report stage's rendering (pipeline.report_files)."""
+        return canonical.digest({"render_of": self.key(self.graph.report), "name": self.scope or "run", "v": 1})
+
     def key(self, name: str) -> str:
         if name not in self._keys:
             self._keys[name] = canonical.digest(self.components(name))
@@ -394,6 +398,16 @@ class Engine:
         chunks = self.chunk_keys(node.name, arr)
         results: dict[int, dict[str, Any]] = {}
         todo = []
+        cache = getattr(self.store, "remote", None)
+        if cache is not None and cache.pull_on:   # chunks another job pushed (issue 17)
+            missing = []
+            for _, ck in chunks:
+                try:
+                    if not self.store.has(ck):
+                        missing.append(ck)
+                except CorruptEntry:
+                    missing.append(ck)
+            cache.fetch(self.store, missing)
         for i, (sl, ck) in enumerate(chunks):
             try:
                 if self.store.has(ck):
@@ -447,6 +461,14 @@ class Engine:
         needed = self.graph.needed(targets)
         # Decide hits first: only stages that must run (and their missing inputs) are computed.
         status = {n: self._cached(self.key(n), n) for n in needed}
+        cache = getattr(self.store, "remote", None)
+        if cache is not None and cache.pull_on and not all(status.values()):
+            # issue 17: a missing stage is looked up on the remote before it is computed
+            want = [self.key(n) for n in needed if not status[n]]
+            if self.graph.report in needed and not status[self.graph.report]:
+                want.append(self.render_key())
+            if cache.fetch(self.store, want):
+                status = {n: status[n] or self._cached(self.key(n), n) for n in needed}
         for name in needed:
             if status[name]:
                 log.info("%s: hit %s", name, self.key(name)[:12])

@@ -213,6 +213,8 @@ class Store:
         self.host = socket.gethostname()
         self._writable: bool | None = None
         self._why: str | None = None
+        #: the run-cache of a remote store (pipeline.remote.RunCache; None: local only)
+        self.remote = None
 
     # -- paths -------------------------------------------------------------------------------
     def _obj(self, digest: str) -> Path:
@@ -620,7 +622,14 @@ class Store:
             pass
 
     def commit(self, key: str, kind: str, parts: list[Part], meta: dict[str, Any]) -> dict[str, Any]:
-        """Atomically commit parts under ``key``; returns the manifest that is in the store."""
+        """Atomically commit parts under ``key``; returns the manifest that is in the store.
+        With a run-cache that pushes (``remote.push``), the entry then goes to the remote too."""
+        manifest = self._commit(key, kind, parts, meta)
+        if self.remote is not None:
+            self.remote.send(self, [key])
+        return manifest
+
+    def _commit(self, key: str, kind: str, parts: list[Part], meta: dict[str, Any]) -> dict[str, Any]:
         stage = meta.get("stage", "?")
         if not self.writable:
             raise StoreError(f"{self.why_not_writable}; stage {stage} was not cached")
@@ -1101,7 +1110,10 @@ class Store:
             return None
         p = self.root / relpath
         try:
-            self._atomic_write(p, json.dumps(record, sort_keys=True, indent=1, default=str).encode())
+            data = json.dumps(record, sort_keys=True, indent=1, default=str).encode()
+            self._atomic_write(p, data)
+            if self.remote is not None:    # a sweep's job records reach the remote (one table)
+                self.remote.send_record(relpath, data)
             return p
         except (OSError, CorruptEntry) as e:
             log.warning("could not write record %s: %s", relpath, e)
