@@ -304,6 +304,9 @@ class Remote:
         self.local = self.scheme == "file"
         self.conditional = not self.local   # S3/GCS: If-None-Match / mode="create" where supported
         self._checked = False
+        #: entries a pull refused (an object altered or missing on the remote): a later push of
+        #: the same key from this process replaces them (their manifest is overwritten)
+        self.bad_keys: set[str] = set()
 
     def __repr__(self) -> str:
         return f"Remote({self.name}, {self.url})"
@@ -427,6 +430,10 @@ class Remote:
 
         def one(rel: str) -> dict | None:
             try:
+                if self.scheme == "s3":   # one HEAD (fs.info would also LIST for a missing file)
+                    bucket, _, key = self._p(rel).partition("/")
+                    r = self._call(self.fs.call_s3, "head_object", Bucket=bucket, Key=key)
+                    return {"size": r.get("ContentLength"), "ETag": r.get("ETag")}
                 return self._call(self.fs.info, self._local_safe(rel))
             except FileNotFoundError:
                 return None
@@ -544,6 +551,19 @@ class Remote:
         self._call(self.fs.pipe_file, self._p(rel), data)
         return True
 
+    def _put_over(self, rel: str, data: bytes) -> None:
+        """Overwrite a file (a manifest known to be bad there): temp + rename on file://."""
+        if self.local:
+            final = self._local_safe(rel)
+            tmp = self._local_safe(self._tmp_rel("replace"))
+            os.makedirs(os.path.dirname(tmp), exist_ok=True)
+            with open(tmp, "xb") as f:
+                f.write(data)
+                os.fsync(f.fileno())
+            os.replace(tmp, final)
+            return
+        self._call(self.fs.pipe_file, self._p(rel), data)
+
     def write_marker(self) -> None:
         if self._present([MARKER])[0] is None:
             try:
@@ -595,6 +615,8 @@ class Remote:
         keys = closure(store, keys)
         res.entries = len(keys)
         have = self.has_manifests(keys)
+        replace = have & self.bad_keys      # known bad there: ours replaces it
+        have -= replace
         todo: list[str] = []
         mans: dict[str, dict] = {}
         for k in keys:
@@ -644,8 +666,14 @@ class Remote:
         ok = [k for k in order if not any(o["digest"] in failed for o in mans[k]["outputs"])]
         for level in ([k for k in ok if k in chunks], [k for k in ok if k not in chunks]):
             with self._pool(len(level)) as pool:
-                for k, added in zip(level, pool.map(lambda k: self.put_manifest(k, store.read_manifest_bytes(k)),
-                                                    level)):
+                def put(k: str) -> bool:
+                    data = store.read_manifest_bytes(k)
+                    if k in replace:
+                        self._put_over(self.man_rel(k), data)
+                        self.bad_keys.discard(k)
+                        return True
+                    return self.put_manifest(k, data)
+                for k, added in zip(level, pool.map(put, level)):
                     if added:
                         res.transferred.append(k)
                     else:
@@ -771,6 +799,7 @@ class Remote:
                 why = next((bad[o["digest"]] for o in m["outputs"] if o["digest"] in bad), None)
                 if why:
                     res.refused[k] = why
+                    self.bad_keys.add(k)
                     log.warning("remote %s: entry %s (stage %s) refused: %s", self.name, k[:12],
                                 m.get("stage", "?"), why)
                     continue
