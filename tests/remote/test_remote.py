@@ -243,7 +243,7 @@ def test_run_cache_pull_and_push_and_plan_marks_remote(ws):
     env_b = ws["env"](ws["b"], ws["counter"] / "b")
     rc = [f"remote.url={ws['url']}", "remote.pull=true", "remote.push=true"]
     motorlab("run", *TOY, *rc, env=env_a, cwd=cwd)       # commits go to the remote
-    assert len(executions(ws["counter"] / "a")) == 6
+    assert len([n for n, _ in executions(ws["counter"] / "a") if "#" not in n]) == 6
     st = plan(*TOY, *rc, env=env_b, cwd=cwd)
     assert {s["status"] for s in st.values()} == {"remote"}, st
     assert {s["status"] for s in plan(*TOY, env=env_b, cwd=cwd).values()} == {"run"}   # not asked
@@ -254,7 +254,7 @@ def test_run_cache_pull_and_push_and_plan_marks_remote(ws):
     motorlab("run", *TOY, *rc, "learner=rf", env=env_b, cwd=cwd)
     assert sorted(n for n, _ in executions(ws["counter"] / "b")) == ["predictor", "reaching", "report"]
     r = Remote("lab", ws["url"])
-    assert r.verify()[0] == 12     # 6 stages + rendering, then 3 stages + rendering more
+    assert r.verify() == (12, [])   # 6 stages, a chunk, a rendering; then 3 stages, a rendering
 
 
 # -- bad input ---------------------------------------------------------------------------------
