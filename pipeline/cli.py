@@ -496,10 +496,37 @@ def cmd_run(a: argparse.Namespace) -> int:
     if failed_single:
         return _err(failed_single["msg"], failed_single["code"], failed_single["log"])
     if a.multirun and MotorlabCallback.last_sweep:
+        _gather_remote_records(a)   # issue 17: jobs with private stores share only the remote
         return _finish_sweep(code, n_jobs)
     if code == OK and MotorlabCallback.last_report:
         print(f"report: {MotorlabCallback.last_report}")   # always the last line
     return FAILED if code else OK
+
+
+def _gather_remote_records(a: argparse.Namespace) -> None:
+    """With ``remote.push`` the sweep's job records went to the remote (each job may have had a
+    private store): copy them into the store the sweep table is built from."""
+    from pipeline import remote as rm
+    from pipeline.app import MotorlabCallback, make_store
+    from pipeline.compose import compose, to_plain
+
+    try:
+        jobs, _ = expand_jobs(list(a.overrides), True, _source(a))
+        block = to_plain(compose(jobs[0], _source(a))).get("remote") or {}
+        if not (isinstance(block, dict) and block.get("push")):
+            return
+        r = rm.resolve(block.get("name"), block.get("url"))
+        sweep_id = Path(MotorlabCallback.last_sweep["dir"]).name
+        got = r.records(sweep_id)
+    except Exception as e:   # the table is then built from the local records only
+        log.warning("could not read the sweep's job records from the remote: %s", e)
+        return
+    store = make_store({"store": MotorlabCallback.last_sweep["store"]})
+    for name, data in got.items():
+        try:
+            store.write_record(f"sweeps/{sweep_id}/{name}", json.loads(data))
+        except ValueError:
+            log.warning("remote job record %s of sweep %s is not JSON; skipped", name, sweep_id)
 
 
 def _finish_sweep(code: int, n_jobs: int) -> int:
