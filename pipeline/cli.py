@@ -305,9 +305,11 @@ def build_jobs(a: argparse.Namespace) -> list[tuple[list[str], tuple]]:
     source = _source(a)
     jobs, _ = expand_jobs(list(a.overrides), bool(getattr(a, "multirun", False)), source)
     out = []
+    done = getattr(a, "composed", None) or {}   # configs composed already (push / pull)
     for job in jobs:
         user = [o for o in job if not o.lstrip("+~").startswith("hydra")]
-        out.append((user, build(to_plain(compose(job, source)), user, source)))
+        plain = done.get(tuple(job)) or to_plain(compose(job, source))
+        out.append((user, build(plain, user, source)))
     return out
 
 
@@ -816,19 +818,27 @@ def _transfer_args(p: argparse.ArgumentParser) -> None:
 
 
 def _job_remote(a: argparse.Namespace, verb: str):
-    """The remote of a push/pull, resolved and checked before anything is built or written."""
+    """The remote of a push/pull, resolved — and checked before anything is built or written,
+    unless this is a pull into an existing store (then only if something must be fetched: a
+    cached pull asks the remote nothing)."""
     from pipeline import remote as rm
+    from pipeline.compose import compose, to_plain
+    from pipeline.paths import default_store
 
+    jobs, _ = expand_jobs(list(a.overrides), bool(getattr(a, "multirun", False)), _source(a))
+    plain = to_plain(compose(jobs[0], _source(a)))
+    a.composed = {tuple(jobs[0]): plain}     # build_jobs reuses it
     if a.remote:
         r = rm.resolve(a.remote)
     else:
-        from pipeline.compose import compose, to_plain
-
-        jobs, _ = expand_jobs(list(a.overrides), bool(getattr(a, "multirun", False)), _source(a))
-        block = to_plain(compose(jobs[0], _source(a))).get("remote") or {}
+        block = plain.get("remote") or {}
         rm.check_block(block)
         r = rm.resolve(block.get("name"), block.get("url"))
-    r.check(create=verb == "push")
+    from pipeline.store import Store
+
+    local = Store(Path(plain["store"]) if plain.get("store") else default_store())
+    if verb == "push" or local.kind() not in ("store", "legacy"):
+        r.check(create=verb == "push")
     return r
 
 

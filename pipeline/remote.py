@@ -268,7 +268,7 @@ def _explain(e: BaseException, remote: "Remote") -> str:
     if names & {"EndpointConnectionError", "ConnectTimeoutError", "ConnectionError", "ClientConnectorError",
                 "ServerTimeoutError", "ConnectionRefusedError", "TimeoutError", "ReadTimeoutError",
                 "FSTimeoutError", "ClientOSError", "ProxyConnectionError"}:
-        where = getattr(remote.fs, "endpoint_url", None) or os.environ.get("AWS_ENDPOINT_URL") or "its endpoint"
+        where = getattr(remote._fs, "endpoint_url", None) or os.environ.get("AWS_ENDPOINT_URL") or "its endpoint"
         return f"cannot reach {where} ({text})"
     if isinstance(e, PermissionError):
         return f"access denied ({text}; check the credentials' permissions)"
@@ -296,7 +296,7 @@ class Remote:
     def __init__(self, name: str, url: str, *, workers: int | None = None):
         self.name, self.url = name, url
         self.scheme, self.root = parse_url(name, url)
-        self.fs = _filesystem(name, self.scheme)
+        self._fs = None   # made on first use: a cached pull never imports the backend
         try:
             self.workers = int(workers or os.environ.get(WORKERS_ENV, "16"))
         except ValueError:
@@ -307,6 +307,12 @@ class Remote:
         #: entries a pull refused (an object altered or missing on the remote): a later push of
         #: the same key from this process replaces them (their manifest is overwritten)
         self.bad_keys: set[str] = set()
+
+    @property
+    def fs(self):
+        if self._fs is None:
+            self._fs = _filesystem(self.name, self.scheme)
+        return self._fs
 
     def __repr__(self) -> str:
         return f"Remote({self.name}, {self.url})"
