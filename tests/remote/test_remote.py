@@ -4,7 +4,8 @@ Acceptance: push -> pull into an empty store elsewhere -> plan all cached, run e
 a flipped byte in a remote object -> that entry refused and recomputed, nothing else affected;
 a transfer killed with SIGKILL -> both sides verify clean and a retry completes; two stores
 pushing the same entries at once -> one copy, identical bytes; bad input -> one line naming the
-remote, bounded time, nothing written locally.
+remote, bounded time, nothing written locally. The CLI tests are marked slow (each runs the
+CLI several times); tests/remote/test_fast.py checks the same in process for CI.
 """
 from __future__ import annotations
 
@@ -68,6 +69,7 @@ def _synthetic(store: Path, n: int, size: int = 48 << 10, seed: int = 0) -> list
 
 
 # -- push -> pull -> cached --------------------------------------------------------------------
+@pytest.mark.slow   # several CLI runs (tests/remote/test_fast.py covers it in process)
 def test_push_pull_into_empty_store_then_everything_cached(ws):
     env_a = ws["env"](ws["a"], ws["counter"] / "a")
     env_b = ws["env"](ws["b"], ws["counter"] / "b")
@@ -97,6 +99,7 @@ def test_push_pull_into_empty_store_then_everything_cached(ws):
     assert "pulled 0 entries" in p.stdout and "8 already here" in p.stdout, p.stdout
 
 
+@pytest.mark.slow   # several CLI runs (tests/remote/test_fast.py covers it in process)
 def test_flipped_byte_on_remote_refused_and_only_that_entry_recomputed(ws):
     env_a = ws["env"](ws["a"])
     env_b = ws["env"](ws["b"], ws["counter"])
@@ -195,6 +198,7 @@ def test_sigkill_midway_leaves_both_sides_clean_and_a_retry_completes(ws, tmp_pa
 
 
 # -- two pushers at once -------------------------------------------------------------------------
+@pytest.mark.slow   # several CLI runs (tests/remote/test_fast.py covers it in process)
 def test_two_stores_pushing_the_same_entries_at_once_leave_one_copy(ws):
     cwd = ws["cwd"]
     env_a, env_b = ws["env"](ws["a"]), ws["env"](ws["b"])
@@ -237,6 +241,7 @@ def test_conditional_manifest_write_first_writer_wins(s3):
 
 
 # -- run-cache ---------------------------------------------------------------------------------
+@pytest.mark.slow   # several CLI runs (tests/remote/test_fast.py covers it in process)
 def test_run_cache_pull_and_push_and_plan_marks_remote(ws):
     cwd = ws["cwd"]
     env_a = ws["env"](ws["a"], ws["counter"] / "a")
@@ -266,6 +271,7 @@ def _one_line_naming(p, name: str) -> str:
     return lines[0]
 
 
+@pytest.mark.slow   # several CLI runs (tests/remote/test_fast.py covers it in process)
 def test_bad_input_one_line_bounded_time_nothing_written(ws, tmp_path, s3_endpoint):
     cwd, store = ws["cwd"], tmp_path / "never"
     env = ws["env"](store)
