@@ -232,9 +232,7 @@ def _filesystem(name: str, scheme: str):
     mod, extra = SCHEMES[scheme]
     t = _timeout()
     if scheme == "file":
-        from fsspec.implementations.local import LocalFileSystem
-
-        return LocalFileSystem()
+        return _LocalFS()
     try:
         __import__(mod)
     except ImportError:
@@ -255,6 +253,42 @@ def _filesystem(name: str, scheme: str):
     import gcsfs
 
     return gcsfs.GCSFileSystem(requests_timeout=max(30.0, 6 * t), skip_instance_cache=True)
+
+
+class _LocalFS:
+    """The few fsspec calls Remote makes, for ``file://`` (no dependency; never follows a
+    final symlink when reading)."""
+
+    @staticmethod
+    def cat_file(path: str, start: int = 0, end: int | None = None) -> bytes:
+        from pipeline.store import _read_nofollow
+
+        return bytes(_read_nofollow(Path(path), (end or MAX_MANIFEST) - start)[0])
+
+    @staticmethod
+    def info(path: str) -> dict:
+        st = os.lstat(path)
+        return {"size": st.st_size, "type": "directory" if os.path.isdir(path) else "file"}
+
+    @staticmethod
+    def find(path: str, detail: bool = False):
+        out = {}
+        for d, _dirs, files in os.walk(path, followlinks=False):
+            for f in files:
+                p = os.path.join(d, f)
+                out[p] = {"size": os.lstat(p).st_size}
+        return out if detail else sorted(out)
+
+    @staticmethod
+    def ls(path: str, detail: bool = False):
+        if not os.path.isdir(path):
+            raise FileNotFoundError(path)
+        return sorted(os.path.join(path, n) for n in os.listdir(path))
+
+    @staticmethod
+    def open(path: str, mode: str = "rb", block_size: int | None = None):
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
+        return os.fdopen(fd, mode)
 
 
 def _explain(e: BaseException, remote: "Remote") -> str:

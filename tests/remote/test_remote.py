@@ -369,3 +369,23 @@ def test_file_remote_push_pull_first_writer_wins(tmp_path):
     (share / "manifests" / k[:2]).symlink_to(tmp_path / "elsewhere")
     with pytest.raises(RemoteError, match="symlink"):
         r.manifest(k)
+
+
+# -- the verbs ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("verb", ["remote", "push", "pull"])
+def test_new_verbs_explain_their_options_and_refuse_bare_use(verb, tmp_path):
+    from pipeline.cli import VERBS, _parser
+
+    env = {k: v for k, v in os.environ.items() if not k.startswith("AWS_")}
+    env["MOTORLAB_STORE"] = str(tmp_path / "store")
+    p = motorlab(verb, "--help", env=env, cwd=tmp_path)
+    assert p.stdout.startswith(f"usage: motorlab {verb}")
+    for a in _parser(VERBS[verb])._actions:
+        assert a.help, (verb, a.dest)
+        for s in a.option_strings:
+            assert s in p.stdout, (verb, s)
+    p = motorlab(verb, env=env, cwd=tmp_path, check=False)
+    assert p.returncode == 2 and p.stderr.strip() and "Traceback" not in p.stderr, p.stderr
+    assert not (tmp_path / "store").exists()
+    p = motorlab(verb, "--no-such-option", env=env, cwd=tmp_path, check=False)
+    assert p.returncode == 2 and ("--no-such-option" in p.stderr or "required" in p.stderr)
