@@ -871,8 +871,15 @@ def cmd_push(a: argparse.Namespace) -> int:
         _require_overrides(a, "push")
         r = _job_remote(a, "push")
         keys, names, store = _entry_keys(a)
-        local = [k for k in keys if store.manifest(k) is not None]
-        absent = [n for k, n in zip(keys, names) if store.manifest(k) is None and not n.endswith("#render")]
+        from pipeline.store import CorruptEntry
+
+        def held(k: str) -> bool:
+            try:
+                return store.manifest(k) is not None
+            except CorruptEntry:
+                return True          # push checks it, reports it and does not send it
+        local = [k for k in keys if held(k)]
+        absent = [n for k, n in zip(keys, names) if k not in local and not n.endswith("#render")]
         res = r.push(store, local)
     except RemoteError as e:
         return _err(str(e))

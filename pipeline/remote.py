@@ -1,5 +1,6 @@
 """A remote store in object storage (issue 17): ``s3://bucket/prefix``, ``gs://bucket/prefix`` or
-``file:///path`` (a mounted share), all through fsspec, with the store's own layout::
+``file:///path`` (a mounted share) — s3fs / gcsfs (fsspec) or, for ``file://``, the few fsspec
+calls done with plain file operations — with one code path and the store's own layout::
 
     <remote>/motorlab-store.json       the store marker
     <remote>/objects/ab/<sha256>       immutable, content-addressed blobs

@@ -76,3 +76,15 @@ def test_bad_remotes_fail_in_one_line_quickly_and_write_nothing(s3, tmp_path, mo
     with pytest.raises(RemoteError, match="remote odd: unknown scheme 'ftp://'"):
         Remote("odd", "ftp://x/y")
     assert not store.root.exists()
+
+
+def test_remote_block_is_checked(tmp_path):
+    from pipeline.schema import ConfigError
+
+    for bad, words in [("+remote.nope=1", "remote.nope: unknown key"), ("remote.pull=yes", "remote.pull: expected true or false")]:
+        with pytest.raises(ConfigError, match=words):
+            _engine(tmp_path / "s", bad)
+    with pytest.raises(RemoteError, match="no remote named 'ghost'"):
+        _engine(tmp_path / "s", "remote.name=ghost", "remote.pull=true")
+    g, e, t = _engine(tmp_path / "s")                   # defaults: off
+    assert e.store.remote is None
