@@ -7,9 +7,6 @@
     packages = ["mylab"]        # the project's code packages, importable from its root
     store = "artifacts"         # default store, relative to the project root (default: artifacts)
 
-    [tool.motorlab.remotes]     # remote stores (issue 17; also `motorlab remote add`)
-    lab = "s3://lab-bucket/motorlab"
-
 The project is the nearest such ``pyproject.toml`` in the working directory or its parents
 (``pyproject.toml`` files without the table are passed over). Its config dirs join Hydra's search
 path as ``file://`` entries, so ``plant=myarm`` sits beside ``plant=finger``; its packages are
@@ -24,7 +21,7 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-ALLOWED_KEYS = ("config_dirs", "packages", "store", "remotes")
+ALLOWED_KEYS = ("config_dirs", "packages", "store")
 
 
 class ProjectError(ValueError):
@@ -37,7 +34,6 @@ class Project:
     config_dirs: tuple[Path, ...]
     packages: tuple[str, ...]
     store: Path | None
-    remotes: tuple[tuple[str, str], ...] = ()   # [tool.motorlab.remotes] NAME = "URL" (issue 17)
 
 
 def _str_list(v: object, where: str) -> tuple[str, ...]:
@@ -77,12 +73,8 @@ def read_project(pyproject: Path) -> Project | None:
     store = table.get("store", "artifacts")
     if not isinstance(store, str) or not store:
         raise ProjectError(f"{where} store: expected a path string, got {store!r}")
-    remotes = table.get("remotes", {})
-    if not isinstance(remotes, dict) or not all(isinstance(k, str) and isinstance(v, str) and v
-                                                for k, v in remotes.items()):
-        raise ProjectError(f"{where} remotes: expected a table of NAME = \"URL\", got {remotes!r}")
     return Project(root=root, config_dirs=tuple(dirs), packages=packages,
-                   store=root / store, remotes=tuple(remotes.items()))
+                   store=root / store)
 
 
 def _find(start: Path) -> Project | None:

@@ -33,8 +33,8 @@ S3-compatible server, ``GOOGLE_APPLICATION_CREDENTIALS``). Connect and read time
 (``MOTORLAB_REMOTE_TIMEOUT``, default 5 s to connect) so an unreachable endpoint fails in one line.
 
 Remotes are named in the project: ``motorlab remote add NAME URL`` writes ``.motorlab/config``
-beside the project's ``pyproject.toml`` (or in the working directory when there is no project);
-a ``[tool.motorlab.remotes]`` table in ``pyproject.toml`` (``NAME = "URL"``) is read too.
+beside the project's ``pyproject.toml`` (or in the working directory when there is no project),
+so ``pyproject.toml`` itself is never rewritten.
 """
 from __future__ import annotations
 
@@ -79,18 +79,10 @@ def config_path(start: Path | None = None) -> Path:
     return base / CONFIG_DIR / CONFIG_FILE
 
 
-def _project_remotes(start: Path | None = None) -> dict[str, str]:
-    from pipeline.project import find_project
-
-    project = find_project(start)
-    return dict(getattr(project, "remotes", None) or {}) if project is not None else {}
-
-
 def read_config(start: Path | None = None) -> dict[str, Any]:
-    """{"default": NAME | None, "remotes": {NAME: URL}} from ``.motorlab/config`` (and the
-    project's ``[tool.motorlab.remotes]``, which the file's entries override)."""
-    remotes = _project_remotes(start)
-    default = next(iter(remotes), None)
+    """{"default": NAME | None, "remotes": {NAME: URL}} from ``.motorlab/config``."""
+    remotes: dict[str, str] = {}
+    default = None
     p = config_path(start)
     if p.is_file():
         try:
@@ -173,9 +165,7 @@ def add_remote(name: str, url: str, *, default: bool = False, start: Path | None
 def remove_remote(name: str, start: Path | None = None) -> Path:
     mine = file_remotes(start)
     if name not in mine:
-        where = " (it is in pyproject.toml [tool.motorlab.remotes]; edit that file)" \
-            if name in _project_remotes(start) else ""
-        raise RemoteError(f"no remote named {name!r} in {config_path(start)}{where} "
+        raise RemoteError(f"no remote named {name!r} in {config_path(start)} "
                           f"(remotes: {', '.join(read_config(start)['remotes']) or 'none'})")
     del mine[name]
     p = config_path(start)

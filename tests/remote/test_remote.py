@@ -308,22 +308,28 @@ def test_remote_config_add_list_remove_default(tmp_path):
     (proj / "conf").mkdir(parents=True)
     sub = proj / "sub"
     sub.mkdir()
-    text = ('[project]\nname = "p"  # keep me\n\n[tool.motorlab]\nconfig_dirs = ["conf"]\n\n'
-            '[tool.motorlab.remotes]\nlab = "s3://lab-bucket/m"\n')
+    text = '[project]\nname = "p"  # keep me\n\n[tool.motorlab]\nconfig_dirs = ["conf"]\n'
     (proj / "pyproject.toml").write_text(text)
-    assert rm.read_config(sub) == {"default": "lab", "remotes": {"lab": "s3://lab-bucket/m"}}
-    p = rm.add_remote("share", "file:///mnt/share/m", start=sub, default=True)
+    assert rm.read_config(sub) == {"default": None, "remotes": {}}
+    rm.add_remote("lab", "s3://lab-bucket/m", start=sub)
+    p = rm.add_remote("share", "file:///mnt/share/m", start=sub)
     assert p == proj.resolve() / ".motorlab" / "config"     # beside the project's pyproject
     assert (proj / "pyproject.toml").read_text() == text     # byte-identical
     cfg = rm.read_config(sub)
-    assert cfg["default"] == "share" and cfg["remotes"]["lab"] == "s3://lab-bucket/m"
+    assert cfg == {"default": "lab", "remotes": {"lab": "s3://lab-bucket/m", "share": "file:///mnt/share/m"}}
+    rm.remove_remote("share", start=sub)
+    rm.add_remote("share", "file:///mnt/share/m", start=sub, default=True)
+    assert rm.read_config(sub)["default"] == "share"
     with pytest.raises(RemoteError, match="already exists"):
         rm.add_remote("share", "file:///x", start=sub)
-    with pytest.raises(RemoteError, match="pyproject.toml"):
-        rm.remove_remote("lab", start=sub)
+    with pytest.raises(RemoteError, match="no remote named 'nope'"):
+        rm.remove_remote("nope", start=sub)
     rm.remove_remote("share", start=sub)
-    assert rm.read_config(sub)["default"] == "lab"
+    assert rm.read_config(sub)["default"] == "lab"         # the default moves to what is left
+    assert rm.resolve(None, start=sub).url == "s3://lab-bucket/m"
     assert "AWS" not in (proj / ".motorlab" / "config").read_text().replace("AWS_*", "")
+    with pytest.raises(ValueError, match="not a plain name"):
+        rm.add_remote("../x", "file:///x", start=sub)
     for bad, why in [("s3://", "no valid bucket"), ("file://rel/x", "absolute"), ("s3://b/../x", "'..'"),
                      ("nourl", "not a URL")]:
         with pytest.raises(RemoteError, match=why):
