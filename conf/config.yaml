@@ -21,6 +21,13 @@ store: null        # null: $MOTORLAB_STORE, else artifacts/ beside the code
 outputs: null      # stage names to produce; null: the pipeline's report stage
 objective: null    # a table metric (e.g. error_cm) each job returns to the sweeper (hydra/sweeper=optuna)
 
+# -- issue 18: workspace diagnostics (the diagnose stage; README "Design ranges and diagnostics") --
+diagnostics:
+  strict: false       # true: a degenerate training design fails the run (exit 1, one line)
+  max_at_limit: 0.5   # degenerate when more than this fraction of settled samples rest on a joint limit
+  min_settled: 0.9    # ... or fewer than this fraction of all samples settle
+# -- end of issue 18 diagnostics block --
+
 hydra:
   job:
     chdir: false

@@ -116,6 +116,38 @@ def build(plain: dict[str, Any], overrides: list[str] | None = None,
     return graph, engine, targets
 
 
+# -- issue 18: workspace diagnostics, printed from the diagnose stages' outputs -------------------
+def check_diagnostics(engine: Engine, graph: Graph, targets: list[str], plain: dict[str, Any]) -> list[str]:
+    """Run (or load, when cached) every ``diagnose`` stage whose inputs the run needs anyway, and
+    log ONE warning line per distinct degenerate design (naming the fix to try); with
+    ``diagnostics.strict: true`` raise :class:`stages.diagnose.DegenerateDesign` instead (the run
+    fails, exit 1, one line). Runs before the rest of the pipeline, so a strict run stops before
+    the expensive stages. Returns the warning lines."""
+    needed = set(graph.needed(targets))
+    diag = [n for n, node in graph.nodes.items()
+            if node.base == "diagnose" and node.inputs
+            and all(u in needed for ups in node.inputs.values() for u in ups)]
+    if not diag:
+        return []
+    values = engine.run(diag, load=True)
+    by_text: dict[str, list[str]] = {}
+    for n in diag:
+        v = values.get(n)
+        text = v.get("warning") if isinstance(v, dict) else ""
+        if text:
+            by_text.setdefault(str(text), []).append(n.rpartition("/")[0] or n)
+    lines = [f"{text} ({', '.join(names)})" if any("/" in n for n in diag) else text
+             for text, names in by_text.items()]
+    strict = bool((plain.get("diagnostics") or {}).get("strict", False))
+    if lines and strict:
+        from stages.diagnose import DegenerateDesign
+
+        raise DegenerateDesign(lines[0] + " [diagnostics.strict=true]")
+    for line in lines:
+        log.warning("%s", line)
+    return lines
+
+
 def experiment_name(plain: dict[str, Any]) -> str:
     return str(plain.get("name") or "run")
 
@@ -164,6 +196,7 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
         graph, engine, targets = build(plain, overrides, Source.of_job())
         store = engine.store
         t0 = time.perf_counter()
+        check_diagnostics(engine, graph, targets, plain)   # issue 18 hook: warn / strict
         engine.run(targets, load=False)
         record["keys"] = {n: engine.key(n) for n in graph.needed(targets)}
         record["executed"] = engine.executed

@@ -38,6 +38,7 @@ ROOT_KEYS = {
     "params": "experiment parameters (mapping)", "report": "report options (mapping)",
     "objective": "table metric a job returns to the sweeper as a float (str) or null",
     "logger": "config group (logger=mlflow: MLflow tracking; null: none)",  # issue 16
+    "diagnostics": "workspace diagnostics (mapping: strict, max_at_limit, min_settled)",  # issue 18
 }
 
 
@@ -220,8 +221,81 @@ def validate(cfg: dict[str, Any], stamps: "Path | None" = None) -> list[str]:
         if is_plant(node):
             plant_actuators(where, node)
         _check_built(where, node)
+    _check_diagnostics(cfg)   # issue 18
+    _check_design_range(cfg)  # issue 18
     derive(cfg)
     return new
+
+
+# -- issue 18: the diagnostics block and the design range against the plant -----------------------
+_DIAGNOSTICS = {"strict": "true or false", "max_at_limit": "a number in [0, 1]",
+                "min_settled": "a number in [0, 1]"}
+
+
+def _check_diagnostics(cfg: dict[str, Any]) -> None:
+    d = cfg.get("diagnostics")
+    if d is None:
+        return
+    if not isinstance(d, dict):
+        raise ConfigError(f"diagnostics: expected a mapping ({', '.join(_DIAGNOSTICS)}), got {d!r}")
+    for k, v in d.items():
+        if k not in _DIAGNOSTICS:
+            raise ConfigError(f"diagnostics.{k}: unknown key (allowed: {', '.join(_DIAGNOSTICS)})")
+        ok = isinstance(v, bool) if k == "strict" else (
+            isinstance(v, (int, float)) and not isinstance(v, bool) and 0.0 <= float(v) <= 1.0)
+        if not ok:
+            raise ConfigError(f"diagnostics.{k}: {v!r} is not allowed; allowed: {_DIAGNOSTICS[k]}")
+
+
+@lru_cache(maxsize=16)
+def _plant_bounds(target: str, params_json: str) -> tuple[tuple[str, ...], tuple[float, ...],
+                                                          tuple[float, ...], bool]:
+    """(actuator names, ctrl low, ctrl high, reports joint limits) of a plant config, by building
+    the plant (an MJCF plant compiles its model: no simulation)."""
+    import json
+
+    from hydra.utils import instantiate
+
+    from plants.base import has_ability
+
+    plant = instantiate({"_target_": target, **json.loads(params_json)}, _convert_="all")
+    lo, hi = plant.activation_bounds()
+    return (tuple(plant.muscles), tuple(float(x) for x in lo), tuple(float(x) for x in hi),
+            has_ability(plant, "joint_limits"))
+
+
+def _check_design_range(cfg: dict[str, Any]) -> None:
+    """``design.low`` / ``design.high`` (and the plant's ``design_low`` / ``design_high``) against
+    the plant, at plan time: one number or one per actuator, ``ctrl_low <= low < high <=
+    ctrl_high``; ``high: auto`` needs a plant that reports joint limits."""
+    import json
+
+    design, plant = cfg.get("design"), cfg.get("plant")
+    if not (isinstance(design, dict) and isinstance(plant, dict) and isinstance(plant.get("_target_"), str)):
+        return
+    low, high = design.get("low"), design.get("high")
+    keys = ["design.low", "design.high"]
+    if low is None and plant.get("design_low") is not None:
+        low, keys[0] = plant["design_low"], "plant.design_low"
+    if high is None and plant.get("design_high") is not None:
+        high, keys[1] = plant["design_high"], "plant.design_high"
+    if low is None and high is None:
+        return   # the ctrlrange: nothing to check (and no plant to build)
+    from stages.design import check_range
+
+    params = {k: v for k, v in strip_meta(plant).items() if k != "_target_"}
+    try:
+        names, lo, hi, limits = _plant_bounds(plant["_target_"], json.dumps(params, sort_keys=True, default=str))
+    except Exception as e:
+        raise _named("plant", e, params) from None
+    try:
+        check_range(low, high, actuators=names, ctrl_low=lo, ctrl_high=hi, keys=tuple(keys))
+    except ValueError as e:
+        raise ConfigError(_one_line(e)) from None
+    if isinstance(high, str) and not limits:
+        raise ConfigError(f"{keys[1]}: auto needs a plant that reports joint limits (MJCF plants: "
+                          f"plant=finger, plant=mjcf); {plant['_target_']} does not; allowed here: "
+                          "a number or one number per actuator")
 
 
 # -- plan-time checks that need the component itself (no simulation) ---------------------------

@@ -32,11 +32,21 @@ class Equilibria:
     q : (n, dim_q) float array — configuration (e.g. fingertip position, m) at the end.
     converged : (n,) bool — the settling criterion was met before the cap.
     steps : (n,) int — simulator steps taken.
+    reason : (n,) int8 or None — why each row ended, an index into :data:`SETTLE_REASONS`
+        (``settled``; ``moving``: still moving at the cap, drifting; ``oscillating``: at the cap,
+        moving back and forth with little net displacement; ``unstable``: non-finite state or a
+        simulator warning). None: the plant does not tell (stages then use ``converged``:
+        settled, else moving).
     """
 
     q: np.ndarray
     converged: np.ndarray
     steps: np.ndarray
+    reason: np.ndarray | None = None
+
+
+#: Why a settling row ended (``Equilibria.reason`` codes, the simulate stage's ``reason``).
+SETTLE_REASONS: tuple[str, ...] = ("settled", "moving", "oscillating", "unstable")
 
 
 @runtime_checkable

@@ -25,7 +25,18 @@ depends only on its own activation: bit-identical between a single :meth:`settle
 composition and any ``n_threads``. Settling never changes the plant's current state.
 
 Defaults: ``speed_tol`` 0.5 mm/s, ``act_tol`` 1e-3, ``hold_time`` 20 ms, ``min_time`` 50 ms,
-``max_time`` 3 s, ``chunk_time`` 50 ms.
+``max_time`` 3 s (the cap, a plant parameter: ``plant.max_time``), ``chunk_time`` 50 ms.
+
+Why a row did not settle (``Equilibria.reason``, :data:`plants.base.SETTLE_REASONS`): over the
+last ``OSCILLATION_WINDOW`` (0.5 s, or the whole run if shorter) before the cap, the site's path
+length ``L`` and net displacement ``D`` are measured; ``D < OSCILLATION_RATIO · L`` (0.3) is
+``oscillating`` (back and forth), otherwise ``moving`` (still drifting, or activations still
+changing, at the cap). A non-finite state or a MuJoCo warning is ``unstable``: it raises
+:class:`~plants.base.UnstableSimulation` (NaNs never enter a data set).
+
+Design range defaults (issue 18): ``design_low`` / ``design_high`` (a number, one per actuator,
+or ``"auto"`` for ``design_high``; None = the ctrlrange) are this model's defaults for the
+``design.low`` / ``design.high`` options (which win when set). They change no simulation.
 """
 from __future__ import annotations
 
@@ -43,7 +54,7 @@ from mujoco import rollout as mj_rollout
 from sklearn.base import BaseEstimator
 from sklearn.utils._param_validation import Interval
 
-from plants.base import Equilibria, UnstableSimulation
+from plants.base import SETTLE_REASONS, Equilibria, UnstableSimulation
 
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
 # get_state/set_state also carry the constraint warm start, so that set_state → step is
@@ -57,6 +68,8 @@ _mj_kinematics, _mj_comPos, _mj_comVel = mujoco.mj_kinematics, mujoco.mj_comPos,
 _mj_objectVelocity = mujoco.mj_objectVelocity
 _OBJ_SITE = mujoco.mjtObj.mjOBJ_SITE
 _isfinite = math.isfinite
+OSCILLATION_WINDOW = 0.5   # s: the window before the cap that classifies an unsettled row
+OSCILLATION_RATIO = 0.3    # net displacement / path length below this: oscillating
 
 
 def repo_root() -> Path:
@@ -206,6 +219,8 @@ class MjcfPlant(BaseEstimator):
     n_threads : int — C threads for :meth:`settle_batch` (results do not depend on it).
     extra_gain_activations : list of dict — named activations (e.g. ``[{"EDC": 1.0}]``) used by
         gain scheduling; unnamed muscles are 0. See :meth:`extra_activation_matrix`.
+    design_low, design_high : number, list (one per actuator) or None (``design_high`` may be
+        ``"auto"``) — this model's default design range (``design.low`` / ``design.high`` win).
 
     See the module docstring for the settling criterion.
     """
@@ -226,6 +241,8 @@ class MjcfPlant(BaseEstimator):
         "limit_margin": [Interval(Real, 0.0, 1.0, closed="both")],
         "n_threads": [Interval(Integral, 1, 256, closed="both")],
         "extra_gain_activations": [list, tuple],
+        "design_low": [Real, list, tuple, None],
+        "design_high": [Real, list, tuple, str, None],
     }
 
     config_names: tuple[str, ...] = ("x", "y", "z")
@@ -234,7 +251,8 @@ class MjcfPlant(BaseEstimator):
                  keyframe: str | None = None, speed_tol: float = 5e-4, act_tol: float = 1e-3,
                  hold_time: float = 0.02, min_time: float = 0.05, max_time: float = 3.0,
                  chunk_time: float = 0.05, limit_margin: float = 0.01, n_threads: int = 2,
-                 extra_gain_activations: list[dict[str, float]] = []):  # noqa: B006 (stored only)
+                 extra_gain_activations: list[dict[str, float]] = [],  # noqa: B006 (stored only)
+                 design_low=None, design_high=None):
         self.model = model
         self.site = site
         self.actuators = actuators
@@ -248,6 +266,8 @@ class MjcfPlant(BaseEstimator):
         self.limit_margin = limit_margin
         self.n_threads = n_threads
         self.extra_gain_activations = extra_gain_activations
+        self.design_low = design_low
+        self.design_high = design_high
         self._check_params()
         self._load()
 
@@ -320,6 +340,11 @@ class MjcfPlant(BaseEstimator):
                 raise ValueError(f"actuator {all_act[i]!r} has no ctrlrange; activation bounds "
                                  "are needed (set ctrlrange in the MJCF)")
         self._lo, self._hi = lo, hi
+        if self.design_low is not None or self.design_high is not None:
+            from stages.design import check_range   # the design options' own check
+
+            check_range(self.design_low, self.design_high, actuators=self.muscles, ctrl_low=lo,
+                        ctrl_high=hi, keys=("design_low", "design_high"))
 
         # activation states to watch: actuators with dynamics (act) and their control index
         adr = m.actuator_actadr
@@ -558,6 +583,7 @@ class MjcfPlant(BaseEstimator):
         Q = np.zeros((n, 3))
         conv = np.zeros(n, dtype=bool)
         steps = np.zeros(n, dtype=np.int64)
+        reason = np.zeros(n, dtype=np.int8)
         final = np.zeros((n, self._nstate_full))
         if progress is None:
             progress = _null_progress
@@ -566,8 +592,8 @@ class MjcfPlant(BaseEstimator):
             with mj_rollout.Rollout(nthread=threads) as ro:
                 for start in range(0, n, _MAX_ROWS_PER_CALL):
                     rows = np.arange(start, min(n, start + _MAX_ROWS_PER_CALL))
-                    self._settle_rows(ro, U[rows], rows, Q, conv, steps, final, bar)
-        return Equilibria(q=Q, converged=conv, steps=steps), final
+                    self._settle_rows(ro, U[rows], rows, Q, conv, steps, final, bar, reason)
+        return Equilibria(q=Q, converged=conv, steps=steps, reason=reason), final
 
     # -- batched settling ------------------------------------------------------------------
     def _data_pool(self) -> list[mujoco.MjData]:
@@ -575,7 +601,7 @@ class MjcfPlant(BaseEstimator):
             self._thread_data.append(mujoco.MjData(self._m))
         return self._thread_data[: self.n_threads]
 
-    def _settle_rows(self, ro, U, rows, Q, conv, steps, final, bar) -> None:
+    def _settle_rows(self, ro, U, rows, Q, conv, steps, final, bar, reason=None) -> None:
         m = self._m
         dt = self.timestep
         cap = max(1, int(round(self.max_time / dt)))
@@ -583,7 +609,13 @@ class MjcfPlant(BaseEstimator):
         hold = max(1, int(round(self.hold_time / dt)))
         kmin = int(math.ceil(self.min_time / dt - 1e-9))
         a0, na = self._offsets[int(mujoco.mjtState.mjSTATE_ACT)]
-        sv = self._sens_vel
+        sv, sp = self._sens_vel, self._sens_pos
+        # why-unsettled window: per chunk, the site's start position, end position, path length
+        W = max(1, int(math.ceil(OSCILLATION_WINDOW / max(chunk * dt, 1e-12) - 1e-9)))
+        w_start = np.zeros((len(rows), W, 3))
+        w_end = np.zeros((len(rows), W, 3))
+        w_path = np.zeros((len(rows), W))
+        n_chunks = 0
         ctrl_all = self._ctrl(U)  # (r, nu)
         ctrl_watch = ctrl_all[:, self._act_watch]
         act_cols = a0 + self._act_adr
@@ -614,6 +646,13 @@ class MjcfPlant(BaseEstimator):
             if act_cols.size:
                 q_state &= np.all(np.abs(st[:, :, act_cols] - ctrl_watch[active][:, None, :])
                                   < self.act_tol, axis=2)
+            pos = sd[:, :, sp:sp + 3]   # site position of the state before each step
+            c = n_chunks % W
+            w_start[active, c] = pos[:, 0]
+            w_end[active, c] = pos[:, -1]
+            w_path[active, c] = (np.linalg.norm(np.diff(pos, axis=1), axis=2).sum(axis=1)
+                                 if T > 1 else 0.0)
+            n_chunks += 1
             done_at = np.full(active.size, -1)
             run = quiet_run[active].copy()
             for j in range(T):
@@ -633,6 +672,18 @@ class MjcfPlant(BaseEstimator):
             conv[g] = finished
             k0 += T
             ended = finished | (k0 >= cap)
+            if reason is not None:
+                reason[g[finished]] = SETTLE_REASONS.index("settled")
+                capped = ~finished & (k0 >= cap)
+                if capped.any():
+                    loc = active[capped]
+                    used = min(n_chunks, W)
+                    first = (n_chunks - used) % W
+                    path = w_path[loc].sum(axis=1)
+                    disp = np.linalg.norm(w_end[loc, c] - w_start[loc, first], axis=1)
+                    osc = (path > 0) & (disp < OSCILLATION_RATIO * path)
+                    reason[g[capped]] = np.where(osc, SETTLE_REASONS.index("oscillating"),
+                                                 SETTLE_REASONS.index("moving"))
             if ended.any():
                 Q[g[ended]] = self._site_positions(fin_state[ended])
                 bar.update(int(ended.sum()))

@@ -46,6 +46,19 @@ the box, so distances used by ``maximin_lhs`` are in box-normalised units. Kinds
 For ``lhs`` and ``maximin_lhs``, ``centered`` puts the points at the centres of their cells
 (values ``(k + 0.5) / n``) instead of uniformly inside them (the default, like MATLAB's
 ``'smooth', 'on'`` and scipy's ``scramble=True``).
+
+Design ranges (issue 18)
+------------------------
+Every kind takes ``low`` / ``high``: the box in actuator control units, a number (every
+actuator) or one number per actuator; ``high`` may also be ``"auto"``. ``null`` (the default)
+means the plant's own default (``plant.design_low`` / ``plant.design_high`` where the plant has
+them), else the actuators' ``ctrlrange``. The pipelines resolve them once, in the cached
+``design_range`` stage (:func:`ranges`), which also runs the ``auto`` search
+(:func:`auto_high`; ``auto_target``, default 0.2, is the largest fraction of pilot samples
+allowed at a joint limit, ``auto_pilot`` the pilot size); the design stage then draws in the
+resolved box (its ``bounds`` input) and chapter 5's identification designs (AVM and gains
+locations) use the same box. Plan time checks the values against the plant (length = number
+of actuators, ``ctrl_low <= low < high <= ctrl_high``) without simulating: :func:`check_range`.
 """
 from __future__ import annotations
 
@@ -57,6 +70,8 @@ from typing import Literal
 import numpy as np
 from scipy.spatial.distance import pdist
 from sklearn.base import BaseEstimator
+from numbers import Real
+
 from sklearn.utils._param_validation import Interval, StrOptions
 
 Kind = Literal["grid", "uniform", "stratified", "lhs", "maximin_lhs"]
@@ -70,6 +85,8 @@ _OPTIONS_OF: dict[str, frozenset[str]] = {
     "lhs": frozenset({"centered"}),
     "maximin_lhs": frozenset({"centered", "n_starts", "n_iter"}),
 }
+#: Options every kind takes (the design range, see the module docstring).
+_RANGE_OPTIONS = frozenset({"low", "high", "auto_target", "auto_pilot"})
 
 _MAXIMIN_P = 50.0       # Morris–Mitchell exponent: large enough to act like maximin
 _MAXIMIN_MAX_N = 20_000  # the swap search keeps an (n, n) matrix
@@ -239,18 +256,29 @@ class Design(BaseEstimator):
         "centered": ["boolean", None],
         "n_starts": [Interval(Integral, 1, None, closed="left"), None],
         "n_iter": [Interval(Integral, 0, None, closed="left"), None],
+        "low": [Real, "array-like", None],
+        "high": [Real, "array-like", StrOptions({"auto"}), None],
+        "auto_target": [Interval(Real, 0.0, 1.0, closed="neither"), None],
+        "auto_pilot": [Interval(Integral, 2, None, closed="left"), None],
     }
 
     def __init__(self, *, kind: Kind = "uniform", levels=None, subset=None, centered=None,
-                 n_starts=None, n_iter=None):
+                 n_starts=None, n_iter=None, low=None, high=None, auto_target=None,
+                 auto_pilot=None):
         self.kind = kind
         self.levels = levels
         self.subset = subset
         self.centered = centered
         self.n_starts = n_starts
         self.n_iter = n_iter
+        self.low = low
+        self.high = high
+        self.auto_target = auto_target
+        self.auto_pilot = auto_pilot
         self._validate_params()
-        given = {k for k, v in self.get_params().items() if k != "kind" and v is not None}
+        _range_values(low, high)   # numbers (or "auto" for high); the plant checks the rest
+        given = {k for k, v in self.get_params().items()
+                 if k != "kind" and v is not None and k not in _RANGE_OPTIONS}
         unused = sorted(given - _OPTIONS_OF[kind])
         if unused:
             raise ValueError(f"design kind {kind!r} does not take option(s) {unused}; it takes "
@@ -266,7 +294,12 @@ def sample(*, kind: Kind, n: int, dim: int, rng: np.random.Generator,
            subset: Literal["first", "even"] | None = None,
            centered: bool | None = None,
            n_starts: int | None = None,
-           n_iter: int | None = None) -> np.ndarray:
+           n_iter: int | None = None,
+           low: float | Sequence[float] | None = None,
+           high: float | Sequence[float] | str | None = None,
+           auto_target: float | None = None,
+           auto_pilot: int | None = None,
+           bounds: dict | None = None) -> np.ndarray:
     """Draw an ``(n, dim)`` sample design in the box ``[lower, upper]`` (see module docstring).
 
     Parameters
@@ -283,6 +316,11 @@ def sample(*, kind: Kind, n: int, dim: int, rng: np.random.Generator,
     centered : bool, optional -- ``lhs`` / ``maximin_lhs``: points at cell centres (default False).
     n_starts : int >= 1, optional -- ``maximin_lhs``: random LHS drawn, best kept (default 5).
     n_iter : int >= 0, optional -- ``maximin_lhs``: coordinate swaps tried (default ``20 * n``).
+    low, high : float or (dim,) floats, optional -- the design range (module docstring); when
+        given (numbers) they replace ``lower`` / ``upper``. ``high="auto"`` needs ``bounds``.
+    auto_target, auto_pilot -- read by the ``design_range`` stage (:func:`ranges`), not here.
+    bounds : dict, optional -- the ``design_range`` stage's output (``low``, ``high``): the box,
+        winning over ``low`` / ``high`` / ``lower`` / ``upper``.
 
     Returns
     -------
@@ -297,10 +335,19 @@ def sample(*, kind: Kind, n: int, dim: int, rng: np.random.Generator,
     if kind not in KINDS:
         raise ValueError(f"unknown design kind {kind!r}; allowed kinds: {list(KINDS)}")
     Design(kind=kind, levels=levels, subset=subset, centered=centered, n_starts=n_starts,
-           n_iter=n_iter)   # the group's constraints, the same check as at compose time
+           n_iter=n_iter, low=low, high=high, auto_target=auto_target,
+           auto_pilot=auto_pilot)   # the group's constraints, the same check as at compose time
     n = _check_int("n", n, 1)
     dim = _check_int("dim", dim, 1)
     rng = _check_rng(rng)
+    if bounds is not None:
+        lower, upper = bounds["low"], bounds["high"]
+    else:
+        if isinstance(high, str):
+            raise ValueError("high='auto' is resolved by the design_range stage; pass its output "
+                             "as bounds")
+        lower = lower if low is None else low
+        upper = upper if high is None else high
     lo, hi = _check_bounds(lower, upper, dim)
 
     if kind == "grid":
@@ -316,6 +363,200 @@ def sample(*, kind: Kind, n: int, dim: int, rng: np.random.Generator,
                          _check_int("n_starts", 5 if n_starts is None else n_starts, 1),
                          _check_int("n_iter", 20 * n if n_iter is None else n_iter, 0))
     return np.clip(lo + (hi - lo) * U, lo, hi)
+
+
+# -- design ranges (issue 18) ----------------------------------------------------------------------
+AUTO_TARGET = 0.2   #: design.auto_target default: at most 20 % of the pilot at a joint limit
+AUTO_PILOT = 64     #: design.auto_pilot default: pilot samples per bisection step
+
+
+def _range_values(low, high) -> None:
+    """Plant-free checks of ``design.low`` / ``design.high``: numbers, or one number per actuator
+    (``high`` may be ``"auto"``). Raises ValueError naming the option and what is allowed."""
+    for name, v in (("low", low), ("high", high)):
+        if v is None or (name == "high" and isinstance(v, str) and v == "auto"):
+            continue
+        allowed = ("a number or a list of numbers (one per actuator)"
+                   + (", or auto" if name == "high" else ""))
+        vals = v if isinstance(v, (list, tuple, np.ndarray)) else [v]
+        if len(vals) == 0 or not all(isinstance(x, (Real, np.floating, np.integer))
+                                     and not isinstance(x, bool) for x in vals):
+            raise ValueError(f"{name}: {v!r} is not allowed; allowed: {allowed}")
+        if not all(math.isfinite(float(x)) for x in vals):
+            raise ValueError(f"{name}: {v!r} is not finite; allowed: {allowed}")
+
+
+def check_range(low, high, *, actuators: Sequence[str], ctrl_low, ctrl_high,
+                keys: tuple[str, str] = ("design.low", "design.high")) -> tuple[np.ndarray, np.ndarray | str]:
+    """``design.low`` / ``design.high`` against a plant: each a number or one number per actuator
+    (``high`` may be ``"auto"``), ``ctrl_low <= low < high <= ctrl_high`` on every actuator.
+    ``None`` means the ctrlrange. Returns ``(low, high)`` as (m,) arrays (``high`` may be
+    ``"auto"``); raises ValueError with one line naming the option (``keys``), the value and what
+    is allowed."""
+    key = {"low": keys[0], "high": keys[1]}
+    m = len(actuators)
+    clo = np.asarray(ctrl_low, dtype=float).reshape(m)
+    chi = np.asarray(ctrl_high, dtype=float).reshape(m)
+    try:
+        _range_values(low, high)
+    except ValueError as e:
+        name, _, rest = str(e).partition(": ")
+        raise ValueError(f"{key.get(name, name)}: {rest}") from None
+    rng_txt = ", ".join(f"{a} [{lo:g}, {hi:g}]" for a, lo, hi in zip(actuators, clo, chi))
+
+    def arr(name: str, v, default: np.ndarray) -> np.ndarray:
+        if v is None:
+            return default.copy()
+        a = np.asarray(v, dtype=float)
+        if a.ndim == 0:
+            return np.full(m, float(a))
+        if a.shape != (m,):
+            raise ValueError(f"{key[name]}: {list(np.atleast_1d(v))} has {a.size} entries; allowed: a "
+                             f"number or {m} numbers, one per actuator ({', '.join(actuators)})")
+        return a
+
+    lo = arr("low", low, clo)
+    auto = isinstance(high, str)
+    hi = chi.copy() if auto else arr("high", high, chi)
+    for name, a in (("low", lo), ("high", hi)):
+        if auto and name == "high":
+            continue
+        below = np.flatnonzero(a < clo - 1e-12)
+        above = np.flatnonzero(a > chi + 1e-12)
+        bad = below if below.size else above
+        if bad.size:
+            j = int(bad[0])
+            side = "below its ctrlrange's low end" if below.size else "above its ctrlrange's high end"
+            raise ValueError(f"{key[name]}: {_show(low if name == 'low' else high)} puts "
+                             f"{actuators[j]} at {a[j]:g}, {side}; allowed: within each "
+                             f"actuator's ctrlrange ({rng_txt})")
+    if not auto:
+        bad = np.flatnonzero(hi <= lo)
+        if bad.size:
+            j = int(bad[0])
+            raise ValueError(f"{key['high']}: {_show(high)} is not above {key['low']} ({_show(low)}) for "
+                             f"{actuators[j]} ({hi[j]:g} <= {lo[j]:g}); allowed: low < high on "
+                             f"every actuator, within its ctrlrange ({rng_txt})")
+    elif np.any(lo >= chi):
+        j = int(np.flatnonzero(lo >= chi)[0])
+        raise ValueError(f"{key['low']}: {_show(low)} leaves no room above it for {actuators[j]} "
+                         f"(ctrlrange high end {chi[j]:g}); allowed: low < ctrlrange high end")
+    return lo, ("auto" if auto else hi)
+
+
+def _show(v) -> str:
+    if v is None:
+        return "null (the ctrlrange)"
+    if isinstance(v, np.ndarray):
+        v = v.tolist()
+    return repr(v) if isinstance(v, str) else str(v)
+
+
+def ranges(*, plant, low=None, high=None, auto_target: float | None = None,
+           auto_pilot: int | None = None, rng: np.random.Generator) -> dict:
+    """The ``design_range`` stage: the box every design of the pipeline draws in.
+
+    ``low`` / ``high``: ``design.low`` / ``design.high`` (``None``: the plant's ``design_low`` /
+    ``design_high`` when it has them, else the actuators' ctrlrange). ``high="auto"``: the
+    largest per-actuator upper bounds found by :func:`auto_high` (a pilot design, bisection).
+
+    Returns a dict: ``low``, ``high`` (m,) in control units, ``ctrl_low``, ``ctrl_high`` (m,),
+    and ``info`` (JSON: ``actuators``, ``auto`` (bool), and for ``auto`` the ``target``, the
+    pilot size, the number of pilot evaluations, the at-limit fraction of the chosen box).
+    """
+    names = tuple(plant.muscles)
+    clo, chi = (np.asarray(b, dtype=float) for b in plant.activation_bounds())
+    keys = ["design.low", "design.high"]
+    if low is None and getattr(plant, "design_low", None) is not None:
+        low, keys[0] = plant.design_low, "plant.design_low"
+    if high is None and getattr(plant, "design_high", None) is not None:
+        high, keys[1] = plant.design_high, "plant.design_high"
+    lo, hi = check_range(low, high, actuators=names, ctrl_low=clo, ctrl_high=chi, keys=tuple(keys))
+    info: dict = {"actuators": list(names), "auto": False}
+    if isinstance(hi, str):
+        res = auto_high(plant=plant, low=lo, target=AUTO_TARGET if auto_target is None else auto_target,
+                        n_pilot=AUTO_PILOT if auto_pilot is None else auto_pilot, rng=rng)
+        hi = res.pop("high")
+        info.update(auto=True, **res)
+    return {"low": lo, "high": np.asarray(hi, dtype=float), "ctrl_low": clo, "ctrl_high": chi,
+            "info": info}
+
+
+def _pilot_fraction(plant, U: np.ndarray) -> float:
+    """Fraction of the pilot activations ``U`` whose settled state rests on a joint limit."""
+    _, states = plant.settle_states(U)
+    return float(np.mean(np.asarray(plant.limit_mask(states), dtype=bool)))
+
+
+def auto_high(*, plant, low, target: float = AUTO_TARGET, n_pilot: int = AUTO_PILOT,
+              rng: np.random.Generator, scale_steps: int = 6, axis_steps: int = 4) -> dict:
+    """``design.high: auto``: the largest per-actuator upper bounds whose pilot samples keep the
+    fraction at a joint limit at most ``target``.
+
+    A pilot Latin hypercube ``P`` of ``n_pilot`` points in the unit cube is drawn once; a box
+    ``[low, h]`` is scored by settling ``low + P (h - low)`` and counting the samples whose
+    state rests on a joint limit (the plant's ``limit_mask``). The search, assuming the
+    fraction grows with ``h``:
+
+    1. the full ctrlrange; if it passes, it is kept (nothing to do);
+    2. bisection (``scale_steps``) on a common scale ``s`` in ``(0, 1]``: ``h = low + s
+       (ctrl_high - low)``, keeping the largest passing ``s``;
+    3. per actuator in order, bisection (``axis_steps``) of its own bound between the common
+       scale's value and its ctrlrange end, the others fixed: the bounds grow where the
+       actuator does not push the model onto a limit.
+
+    Cost: at most ``1 + scale_steps + m * axis_steps`` pilot settles (``n_pilot`` rows each).
+    If even the smallest tried scale fails, that box is returned and ``reached`` is False.
+    Returns dict: ``high`` (m,), ``target``, ``pilot``, ``evaluations``, ``at_limit`` (the
+    chosen box's pilot fraction), ``reached`` (bool).
+    """
+    from plants.base import has_ability
+
+    if not has_ability(plant, "joint_limits"):
+        raise ValueError(f"design.high: auto needs a plant that reports joint limits (MJCF plants); "
+                         f"{type(plant).__name__} does not")
+    clo, chi = (np.asarray(b, dtype=float) for b in plant.activation_bounds())
+    lo = np.asarray(low, dtype=float)
+    m = lo.size
+    P = _lhs(int(n_pilot), m, rng, centered=False)
+    evals = 0
+
+    def frac(h: np.ndarray) -> float:
+        nonlocal evals
+        evals += 1
+        return _pilot_fraction(plant, lo + P * (h - lo))
+
+    f = frac(chi)
+    if f <= target:
+        return {"high": chi.copy(), "target": float(target), "pilot": int(n_pilot),
+                "evaluations": evals, "at_limit": f, "reached": True}
+    a, b, fa = 0.0, 1.0, None    # largest passing / smallest failing scale
+    for _ in range(scale_steps):
+        s = 0.5 * (a + b)
+        fs = frac(lo + s * (chi - lo))
+        if fs <= target:
+            a, fa = s, fs
+        else:
+            b = s
+    reached = fa is not None
+    if not reached:   # nothing passed: the smallest scale tried
+        a = b
+        fa = frac(lo + a * (chi - lo))
+    h = lo + a * (chi - lo)
+    f_best = fa
+    for j in range(m):
+        ok, bad = h[j], chi[j]
+        for _ in range(axis_steps if reached else 0):
+            trial = h.copy()
+            trial[j] = 0.5 * (ok + bad)
+            ft = frac(trial)
+            if ft <= target:
+                ok, f_best = trial[j], ft
+            else:
+                bad = trial[j]
+        h[j] = ok
+    return {"high": h, "target": float(target), "pilot": int(n_pilot), "evaluations": evals,
+            "at_limit": float(f_best), "reached": bool(reached)}
 
 
 def test_targets(*, q, n: int, rng: np.random.Generator, window: int = 4,
@@ -363,4 +604,4 @@ def test_targets(*, q, n: int, rng: np.random.Generator, window: int = 4,
 test_targets.__test__ = False  # its name starts with "test_": tell pytest it is not a test
 
 
-__all__ = ["KINDS", "Kind", "sample", "test_targets"]
+__all__ = ["KINDS", "Kind", "sample", "test_targets", "ranges", "auto_high", "check_range"]

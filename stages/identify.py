@@ -5,7 +5,8 @@ instantiated, randomness from ``rng``, progress via the ``progress`` factory, no
 """
 from __future__ import annotations
 
-from typing import Sequence
+from contextlib import contextmanager
+from typing import Iterator, Sequence
 
 import numpy as np
 
@@ -17,9 +18,27 @@ from stages.common import fig_to_png, null_progress
 __all__ = ["avm_table", "gains_table", "location_figures"]
 
 
+@contextmanager
+def _design_box(plant, bounds: dict | None) -> Iterator[None]:
+    """Within the block, ``plant.activation_bounds()`` is the design range (``bounds``: the
+    ``design_range`` stage's ``low`` / ``high``), so the identification designs (AVM and gains
+    locations, the extra gains activations' clipping) draw in the same box as the training
+    design. ``None``: unchanged (the ctrlrange). The plant's own control clipping is untouched."""
+    if bounds is None:
+        yield
+        return
+    lo = np.asarray(bounds["low"], dtype=float).copy()
+    hi = np.asarray(bounds["high"], dtype=float).copy()
+    plant.activation_bounds = lambda: (lo.copy(), hi.copy())   # instance attribute, removed below
+    try:
+        yield
+    finally:
+        del plant.activation_bounds
+
+
 def avm_table(*, plant, n_locations: int = 154, dt: float = 0.003, probe_steps: int = 1,
               max_time: float = 2.0, settle_tol: float | None = None, rng: np.random.Generator,
-              progress=null_progress) -> dict:
+              progress=null_progress, bounds: dict | None = None) -> dict:
     """AVMs by Algorithm 2 at ``n_locations`` stationary configurations (+ the initial state).
 
     ``probe_steps`` > 1 holds each probe for that many controller steps (per-step average; see
@@ -27,7 +46,8 @@ def avm_table(*, plant, n_locations: int = 154, dt: float = 0.003, probe_steps: 
 
     Locations: a maximin Latin hypercube of activations, each settled from the reset state
     (:func:`controllers.identify.avm_locations`). The baseline's fixed AVM is identified at
-    the plant's reset (initial) state.
+    the plant's reset (initial) state. ``bounds``: the ``design_range`` stage's box (the
+    locations' activations are drawn in it; default the ctrlrange).
 
     Returns
     -------
@@ -35,7 +55,7 @@ def avm_table(*, plant, n_locations: int = 154, dt: float = 0.003, probe_steps: 
     step Δt), ``u`` (n, m) settling activations, ``converged`` (n,) bool, ``q_init`` (d,),
     ``R_init`` (d, m), ``dt`` (float, s), ``probe_steps`` (int).
     """
-    with progress(total=n_locations, desc="AVM locations") as bar:
+    with progress(total=n_locations, desc="AVM locations") as bar, _design_box(plant, bounds):
         U, states, conv = avm_locations(plant, n=n_locations, rng=rng, max_time=max_time,
                                         tol=settle_tol, progress=bar.update)
     Q, QD, R = [], [], []
@@ -57,7 +77,7 @@ def avm_table(*, plant, n_locations: int = 154, dt: float = 0.003, probe_steps: 
 def gains_table(*, plant, avm: dict | None = None, n_lhs: int = 500, n_extra: int = 100,
                 durations_ms: Sequence[float] = DURATIONS_MS, dt: float = 0.003,
                 avm_k: int = 3, settle_tol: float | None = None, rng: np.random.Generator,
-                progress=null_progress) -> dict:
+                progress=null_progress, bounds: dict | None = None) -> dict:
     """Optimal PD gains by Algorithm 3 at position-velocity locations (thesis §5.4).
 
     Locations: ``n_lhs`` maximin-LHS activations + ``n_extra`` activations built from
@@ -66,7 +86,8 @@ def gains_table(*, plant, avm: dict | None = None, n_lhs: int = 500, n_extra: in
     applied from rest for the cumulative ``durations_ms`` and abandoned once stable.
     R(q) in Algorithm 3 is the controller's variable AVM: the IDW mean of the ``avm_k`` nearest
     entries of ``avm`` (the thesis's "assume a variable AVM"); without ``avm`` the AVM is
-    identified at each location itself (Algorithm 2).
+    identified at each location itself (Algorithm 2). ``bounds``: the ``design_range`` stage's
+    box (both kinds of location activations lie in it; default the ctrlrange).
 
     Returns
     -------
@@ -74,9 +95,10 @@ def gains_table(*, plant, avm: dict | None = None, n_lhs: int = 500, n_extra: in
     (= kd·Δt/2), ``residual`` (N,) and ``rel_residual`` (N,) of the NNLS fit, ``u`` (N, m)
     activation that reached the location, ``t_ms`` (N,) checkpoint, ``dt`` (float).
     """
-    lo, hi = plant.activation_bounds()
-    U = np.vstack([maximin_lhs(n_lhs, lo, hi, rng) if n_lhs > 0 else np.zeros((0, len(lo))),
-                   extra_gain_activations(plant, n_extra, rng)])
+    with _design_box(plant, bounds):
+        lo, hi = plant.activation_bounds()
+        U = np.vstack([maximin_lhs(n_lhs, lo, hi, rng) if n_lhs > 0 else np.zeros((0, len(lo))),
+                       extra_gain_activations(plant, n_extra, rng)])
     with progress(total=len(U), desc="gains locations") as bar:
         states, src, tms = gains_locations(plant, U=U, durations_ms=durations_ms,
                                            tol=settle_tol, progress=bar.update)

@@ -12,8 +12,22 @@ def _as_list(x: Any) -> list:
     return x if isinstance(x, list) else [x]
 
 
+def _add_diagnostics(out: dict[str, Any], diagnostics: dict | None) -> None:
+    """The ``diagnose`` stage's table (``table_diagnostics``) and notes into a report part (beside
+    the table, never in it: the table's CSV is unchanged)."""
+    if not diagnostics:
+        return
+    if isinstance(diagnostics.get("table"), pd.DataFrame):
+        out["table_diagnostics"] = diagnostics["table"]
+    notes = [str(n) for n in (diagnostics.get("notes") or [])]
+    if notes:
+        prev = out.get("notes") or []
+        out["notes"] = (prev if isinstance(prev, list) else [str(prev)]) + notes
+
+
 def table(*, results: Any, labels: list[dict] | None = None, columns: list[str] | None = None,
-          thesis: dict | None = None, rename: dict | None = None, figures: dict | None = None) -> dict:
+          thesis: dict | None = None, rename: dict | None = None, figures: dict | None = None,
+          diagnostics: dict | None = None) -> dict:
     """One row per result (per fan-out variant): label columns, the chosen metric columns, and the
     thesis's values as ``thesis_<column>``.
 
@@ -26,6 +40,7 @@ def table(*, results: Any, labels: list[dict] | None = None, columns: list[str] 
         (a single-row table uses the key ``"all"``).
     rename : metric name -> column name.
     figures : a figure stage's output; its PNG/SVG entries are passed through to the report.
+    diagnostics : the ``diagnose`` stage's output: its table (``table_diagnostics``) and notes.
     """
     res = _as_list(results)
     labels = labels or [{} for _ in res]
@@ -48,6 +63,7 @@ def table(*, results: Any, labels: list[dict] | None = None, columns: list[str] 
             out[k] = bytes(v)
     if len(res) == 1:
         out["metrics"] = {k: v for k, v in rows[0].items() if isinstance(v, (int, float, str, bool))}
+    _add_diagnostics(out, diagnostics)
     return out
 
 
@@ -300,7 +316,8 @@ def _safe(name: Any) -> str:
 def tracking_table(*, results: list, labels: list[dict] | None = None, locations: dict | None = None,
                    selected_gains: dict | None = None, selected_smoothing: dict | None = None,
                    selected_schedule: dict | None = None,
-                   thesis: dict | None = None, plane: str = "q1q2") -> dict:
+                   thesis: dict | None = None, plane: str = "q1q2",
+                   diagnostics: dict | None = None) -> dict:
     """Tables 5.1 / 5.2: one row per controller, figures, MCAP rollouts, the automatic choices."""
     base = table(results=results, labels=labels,
                  columns=["avg_error_cm", "max_error_cm", "smoothness", "mean_activation",
@@ -350,6 +367,7 @@ def tracking_table(*, results: list, labels: list[dict] | None = None, locations
         if isinstance(selected_schedule.get("table"), pd.DataFrame):
             out["table_schedule_selection"] = selected_schedule["table"]
     out["notes"] = notes
+    _add_diagnostics(out, diagnostics)
     return out
 
 

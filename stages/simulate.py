@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from plants.base import has_ability
+from plants.base import SETTLE_REASONS, has_ability
 from stages.common import null_progress
 
 
@@ -12,20 +12,26 @@ def _bounds(plant, U: np.ndarray) -> np.ndarray:
     if U.ndim != 2 or U.shape[1] != len(plant.muscles):
         raise ValueError(f"design has shape {U.shape}, but the plant has {len(plant.muscles)} "
                          f"actuators ({', '.join(plant.muscles)})")
-    return lo + np.clip(U, 0.0, 1.0) * (hi - lo)
+    return np.clip(U, lo, hi)
 
 
 def equilibria(*, design: np.ndarray, plant, chunk: int = 2000, progress=null_progress) -> dict:
-    """Settle every activation of ``design`` (n, m) in [0,1] (scaled to the plant's bounds).
+    """Settle every activation of ``design`` (n, m), in actuator control units (the design
+    stage draws in the ``design_range`` box, by default the ctrlrange; values outside the
+    ctrlrange are clipped to it).
 
-    Returns a dict of arrays: ``u`` (n, m), ``q`` (n, dim q) in metres, ``converged`` (n,) bool,
-    ``steps`` (n,) int, and ``at_limit`` (n,) bool where the plant can tell (MJCF plants). Unconverged samples are kept but flagged; stages downstream use
-    ``converged`` to select. A sample whose state is not finite raises (the stage fails and is
-    not cached) — NaNs never enter the data set.
+    Returns a dict of per-sample arrays (the engine concatenates them over shards): ``u`` (n, m),
+    ``q`` (n, dim q) in metres, ``converged`` (n,) bool, ``steps`` (n,) int, ``reason`` (n,)
+    int8 (why the row ended, an index into :data:`plants.base.SETTLE_REASONS`: 0 settled,
+    1 moving at the cap, 2 oscillating at the cap; plants that do not tell get 0 / 1 from
+    ``converged``), and ``at_limit`` (n,) bool where the plant can tell (MJCF plants).
+    Unconverged samples are kept but flagged; stages downstream use ``converged`` to select. A
+    sample whose state is not finite (reason ``unstable``) raises (the stage fails and is not
+    cached) — NaNs never enter the data set.
     """
     U = _bounds(plant, np.asarray(design, dtype=float))
     n = U.shape[0]
-    qs, conv, steps, limits = [], [], [], []
+    qs, conv, steps, limits, reasons = [], [], [], [], []
     has_limits = has_ability(plant, "joint_limits")
     with progress(total=n, desc="settle") as bar:
         for i in range(0, n, chunk):
@@ -38,13 +44,18 @@ def equilibria(*, design: np.ndarray, plant, chunk: int = 2000, progress=null_pr
                 bad = int(np.count_nonzero(~np.all(np.isfinite(eq.q), axis=1)))
                 from plants.base import UnstableSimulation
 
-                raise UnstableSimulation(f"{bad} sample(s) in rows {i}..{i + len(eq.q) - 1} gave a non-finite state")
+                raise UnstableSimulation(f"{bad} sample(s) in rows {i}..{i + len(eq.q) - 1} gave a "
+                                         "non-finite state (reason: unstable)")
             qs.append(eq.q)
             conv.append(eq.converged)
             steps.append(eq.steps)
+            r = getattr(eq, "reason", None)
+            reasons.append(np.asarray(r, dtype=np.int8) if r is not None else
+                           np.where(np.asarray(eq.converged, dtype=bool), 0,
+                                    SETTLE_REASONS.index("moving")).astype(np.int8))
             bar.update(len(eq.q))
     out = {"u": U, "q": np.concatenate(qs), "converged": np.concatenate(conv).astype(bool),
-           "steps": np.concatenate(steps).astype(np.int64)}
+           "steps": np.concatenate(steps).astype(np.int64), "reason": np.concatenate(reasons)}
     if has_limits:
         out["at_limit"] = np.concatenate(limits)   # equilibrium rests on a joint limit
     return out

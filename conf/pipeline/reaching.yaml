@@ -2,14 +2,23 @@
 name: reaching
 report: report
 stages:
+  design_range:          # the box every design here draws in (design.low / design.high, auto: a pilot search)
+    run: stages.design.ranges
+    with: {plant: "${plant}", low: "${oc.select:design.low,null}", high: "${oc.select:design.high,null}",
+           auto_target: "${oc.select:design.auto_target,null}", auto_pilot: "${oc.select:design.auto_pilot,null}"}
   train_design:
     run: stages.design.sample
+    inputs: {bounds: design_range}
     with: ["${design}", {n: "${scale.n_train}", dim: "${motorlab_actuators:${plant}}"}]
   train_data:
     run: stages.simulate.equilibria
     inputs: {design: train_design}
     with: {plant: "${plant}"}
     shard: {input: design, size: "${scale.chunk}"}
+  diagnose:              # workspace diagnostics of the training design (the runner warns when degenerate)
+    run: stages.diagnose.workspace
+    inputs: {data: train_data, bounds: design_range}
+    with: {max_at_limit: "${diagnostics.max_at_limit}", min_settled: "${diagnostics.min_settled}"}
   test_targets:
     run: stages.simulate.targets
     inputs: {data: train_data}
@@ -24,4 +33,4 @@ stages:
     with: {plant: "${plant}"}
   report:
     run: stages.report.table
-    inputs: {results: reaching}
+    inputs: {results: reaching, diagnostics: diagnose}

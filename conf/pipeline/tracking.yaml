@@ -2,21 +2,31 @@
 name: tracking
 report: report
 stages:
+  design_range:          # the box every design here draws in (design.low / design.high, auto: a pilot search)
+    run: stages.design.ranges
+    with: {plant: "${plant}", low: "${oc.select:design.low,null}", high: "${oc.select:design.high,null}",
+           auto_target: "${oc.select:design.auto_target,null}", auto_pilot: "${oc.select:design.auto_pilot,null}"}
   train_design:          # the equilibrium pairs (shared with chapter 4 when the plant is the same)
     run: stages.design.sample
+    inputs: {bounds: design_range}
     with: ["${design}", {n: "${scale.n_train}", dim: "${motorlab_actuators:${plant}}"}]
   train_data:
     run: stages.simulate.equilibria
     inputs: {design: train_design}
     with: {plant: "${plant}"}
     shard: {input: design, size: "${scale.chunk}"}
+  diagnose:              # workspace diagnostics of the training design (the runner warns when degenerate)
+    run: stages.diagnose.workspace
+    inputs: {data: train_data, bounds: design_range}
+    with: {max_at_limit: "${diagnostics.max_at_limit}", min_settled: "${diagnostics.min_settled}"}
   avm:
     run: stages.identify.avm_table
+    inputs: {bounds: design_range}
     with: {plant: "${plant}", n_locations: "${scale.avm_locations}", dt: "${params.dt}",
            probe_steps: "${params.avm_probe_steps}"}
   gains:
     run: stages.identify.gains_table
-    inputs: {avm: avm}
+    inputs: {avm: avm, bounds: design_range}
     with: {plant: "${plant}", n_lhs: "${scale.gains_lhs}", n_extra: "${scale.gains_extra}",
            durations_ms: "${params.durations_ms}", dt: "${params.dt}"}
   locations:
@@ -56,7 +66,8 @@ stages:
   report:
     run: stages.report.tracking_table
     inputs: {results: track, locations: locations, selected_gains: select_gains,
-             selected_smoothing: select_smoothing, selected_schedule: select_schedule}
+             selected_smoothing: select_smoothing, selected_schedule: select_schedule,
+             diagnostics: diagnose}
     gather: true
     allow_nonfinite: true
     with: {thesis: "${params.thesis}", plane: "${task.plane}"}

@@ -18,3 +18,7 @@ chunk_time: 0.05
 limit_margin: 0.01
 n_threads: 2
 extra_gain_activations: []
+# default design range of this model (design.low / design.high win; null = the ctrlrange;
+# design_high may be auto). See README "Design ranges and diagnostics".
+design_low: null
+design_high: null

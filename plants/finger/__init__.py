@@ -61,6 +61,7 @@ class Finger(MjcfPlant):
         length, shifted by activation, no activation state). Same bones, joints, tendons, site.
     extra_gain_activations : list of dict — named activations for gain scheduling (thesis
         §5.4: EDC alone, EDC + lumbrical).
+    design_low, design_high : the finger's default design range (None: the ctrlrange, 0–1).
     The other parameters are those of :class:`plants.mjcf.MjcfPlant` (settling criterion,
     threads); model, site (``fingertip``), actuators (all six) and keyframe (``home``) are fixed.
     """
@@ -78,7 +79,8 @@ class Finger(MjcfPlant):
                  max_time: float = 3.0, chunk_time: float = 0.05, limit_margin: float = 0.01,
                  n_threads: int = 2,
                  extra_gain_activations: list[dict[str, float]] = [  # noqa: B006 (never mutated)
-                     {"EDC": 1.0}, {"EDC": 1.0, "LU": 1.0}]):
+                     {"EDC": 1.0}, {"EDC": 1.0, "LU": 1.0}],
+                 design_low=None, design_high=None):
         if variant not in VARIANTS:
             raise ValueError(f"Finger: variant={variant!r} is not one of {sorted(VARIANTS)}")
         if muscle_model not in MUSCLE_MODELS:
@@ -90,4 +92,5 @@ class Finger(MjcfPlant):
                          keyframe="home", speed_tol=speed_tol, act_tol=act_tol,
                          hold_time=hold_time, min_time=min_time, max_time=max_time,
                          chunk_time=chunk_time, limit_margin=limit_margin, n_threads=n_threads,
-                         extra_gain_activations=extra_gain_activations)
+                         extra_gain_activations=extra_gain_activations,
+                         design_low=design_low, design_high=design_high)
