@@ -411,7 +411,7 @@ def check_range(low, high, *, actuators: Sequence[str], ctrl_low, ctrl_high,
         if a.ndim == 0:
             return np.full(m, float(a))
         if a.shape != (m,):
-            raise ValueError(f"{key[name]}: {list(np.atleast_1d(v))} has {a.size} entries; allowed: a "
+            raise ValueError(f"{key[name]}: {_show(v)} has {a.size} entries; allowed: a "
                              f"number or {m} numbers, one per actuator ({', '.join(actuators)})")
         return a
 
@@ -452,18 +452,21 @@ def _show(v) -> str:
     return repr(v) if isinstance(v, str) else str(v)
 
 
-def ranges(*, plant, low=None, high=None, auto_target: float | None = None,
-           auto_pilot: int | None = None, rng: np.random.Generator) -> dict:
+def ranges(*, plant, design: dict | None = None, rng: np.random.Generator) -> dict:
     """The ``design_range`` stage: the box every design of the pipeline draws in.
 
-    ``low`` / ``high``: ``design.low`` / ``design.high`` (``None``: the plant's ``design_low`` /
-    ``design_high`` when it has them, else the actuators' ctrlrange). ``high="auto"``: the
-    largest per-actuator upper bounds found by :func:`auto_high` (a pilot design, bisection).
+    ``design``: the ``design`` group's config (``kind`` and its options, ``low``, ``high``,
+    ``auto_target``, ``auto_pilot``). ``low`` / ``high`` ``None``: the plant's ``design_low`` /
+    ``design_high`` when it has them, else the actuators' ctrlrange. ``high="auto"``: the
+    largest per-actuator upper bounds found by :func:`auto_high` on a pilot of ``auto_pilot``
+    points of the same design kind and options.
 
     Returns a dict: ``low``, ``high`` (m,) in control units, ``ctrl_low``, ``ctrl_high`` (m,),
     and ``info`` (JSON: ``actuators``, ``auto`` (bool), and for ``auto`` the ``target``, the
     pilot size, the number of pilot evaluations, the at-limit fraction of the chosen box).
     """
+    design = dict(design or {})
+    low, high = design.get("low"), design.get("high")
     names = tuple(plant.muscles)
     clo, chi = (np.asarray(b, dtype=float) for b in plant.activation_bounds())
     keys = ["design.low", "design.high"]
@@ -474,8 +477,18 @@ def ranges(*, plant, low=None, high=None, auto_target: float | None = None,
     lo, hi = check_range(low, high, actuators=names, ctrl_low=clo, ctrl_high=chi, keys=tuple(keys))
     info: dict = {"actuators": list(names), "auto": False}
     if isinstance(hi, str):
-        res = auto_high(plant=plant, low=lo, target=AUTO_TARGET if auto_target is None else auto_target,
-                        n_pilot=AUTO_PILOT if auto_pilot is None else auto_pilot, rng=rng)
+        n_pilot = AUTO_PILOT if design.get("auto_pilot") is None else int(design["auto_pilot"])
+        target = AUTO_TARGET if design.get("auto_target") is None else float(design["auto_target"])
+        kind_opts = {k: v for k, v in design.items() if k not in _RANGE_OPTIONS and not k.startswith("_")}
+        if "kind" in kind_opts:
+            if kind_opts["kind"] == "grid" and kind_opts.get("levels") is not None:
+                kind_opts["levels"] = None   # the pilot is a small grid of its own
+            if kind_opts["kind"] == "stratified":
+                kind_opts["levels"] = None
+            pilot = sample(**kind_opts, n=n_pilot, dim=len(names), rng=rng)
+        else:
+            pilot = None
+        res = auto_high(plant=plant, low=lo, target=target, n_pilot=n_pilot, rng=rng, pilot=pilot)
         hi = res.pop("high")
         info.update(auto=True, **res)
     return {"low": lo, "high": np.asarray(hi, dtype=float), "ctrl_low": clo, "ctrl_high": chi,
@@ -483,20 +496,26 @@ def ranges(*, plant, low=None, high=None, auto_target: float | None = None,
 
 
 def _pilot_fraction(plant, U: np.ndarray) -> float:
-    """Fraction of the pilot activations ``U`` whose settled state rests on a joint limit."""
-    _, states = plant.settle_states(U)
-    return float(np.mean(np.asarray(plant.limit_mask(states), dtype=bool)))
+    """Fraction of the settled pilot activations ``U`` whose state rests on a joint limit (as the
+    diagnose stage counts it; 1 when none settles)."""
+    eq, states = plant.settle_states(U)
+    ok = np.asarray(eq.converged, dtype=bool)
+    if not ok.any():
+        return 1.0
+    return float(np.mean(np.asarray(plant.limit_mask(states), dtype=bool)[ok]))
 
 
 def auto_high(*, plant, low, target: float = AUTO_TARGET, n_pilot: int = AUTO_PILOT,
-              rng: np.random.Generator, scale_steps: int = 6, axis_steps: int = 4) -> dict:
+              rng: np.random.Generator, scale_steps: int = 6, axis_steps: int = 4,
+              pilot: np.ndarray | None = None) -> dict:
     """``design.high: auto``: the largest per-actuator upper bounds whose pilot samples keep the
     fraction at a joint limit at most ``target``.
 
-    A pilot Latin hypercube ``P`` of ``n_pilot`` points in the unit cube is drawn once; a box
-    ``[low, h]`` is scored by settling ``low + P (h - low)`` and counting the samples whose
-    state rests on a joint limit (the plant's ``limit_mask``). The search, assuming the
-    fraction grows with ``h``:
+    A pilot ``P`` in the unit cube (``pilot``: the design kind's own ``n_pilot`` points, given
+    by :func:`ranges`; else a Latin hypercube of ``n_pilot`` points) is fixed; a box
+    ``[low, h]`` is scored by settling ``low + P (h - low)`` and counting the settled samples
+    whose state rests on a joint limit (the plant's ``limit_mask``), as a fraction of the
+    settled ones. The search, assuming the fraction grows with ``h``:
 
     1. the full ctrlrange; if it passes, it is kept (nothing to do);
     2. bisection (``scale_steps``) on a common scale ``s`` in ``(0, 1]``: ``h = low + s
@@ -518,7 +537,8 @@ def auto_high(*, plant, low, target: float = AUTO_TARGET, n_pilot: int = AUTO_PI
     clo, chi = (np.asarray(b, dtype=float) for b in plant.activation_bounds())
     lo = np.asarray(low, dtype=float)
     m = lo.size
-    P = _lhs(int(n_pilot), m, rng, centered=False)
+    P = _lhs(int(n_pilot), m, rng, centered=False) if pilot is None else np.asarray(pilot, dtype=float)
+    n_pilot = len(P)
     evals = 0
 
     def frac(h: np.ndarray) -> float:

@@ -7,8 +7,7 @@ report: report
 stages:
   design_range:          # the box every design here draws in (design.low / design.high, auto: a pilot search)
     run: stages.design.ranges
-    with: {plant: "${plant}", low: "${oc.select:design.low,null}", high: "${oc.select:design.high,null}",
-           auto_target: "${oc.select:design.auto_target,null}", auto_pilot: "${oc.select:design.auto_pilot,null}"}
+    with: {plant: "${plant}", design: "${design}"}
   train_design:          # the equilibrium pairs (shared with chapter 4 when the plant is the same)
     run: stages.design.sample
     inputs: {bounds: design_range}
