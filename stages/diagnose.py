@@ -9,10 +9,11 @@ summarises the simulate stage's per-sample flags over the design:
   have none);
 * **workspace extent and thickness**: the 5–95 % width of the settled site positions along
   their principal axes (largest = extent, smallest = thickness), and the range per axis;
-* **per-actuator site excursion**: settled samples are split into ``EXCURSION_BINS`` quantile
-  bins of that actuator's activation; the excursion is the largest distance between the bins'
-  mean site positions (how far the site moves, on average, as that actuator alone sweeps its
-  range); an actuator whose excursion is below ``max(NO_EFFECT_ABS, NO_EFFECT_REL × extent)``
+* **per-actuator site excursion**: each actuator's activation is split into ``EXCURSION_BINS``
+  quantile bins and an additive model of the settled site positions is fitted (one offset per
+  bin per actuator, least squares); the excursion is the largest distance between an
+  actuator's offsets (how far the site moves as that actuator alone sweeps its range, the
+  others' effects removed); an actuator whose excursion is below ``max(NO_EFFECT_ABS, NO_EFFECT_REL × extent)``
   has **no effect**.
 
 The design is **degenerate** when more than ``max_at_limit`` (0.5) of the settled samples rest
@@ -56,23 +57,32 @@ def _widths(q: np.ndarray) -> np.ndarray:
 
 
 def excursions(u: np.ndarray, q: np.ndarray, bins: int = EXCURSION_BINS) -> np.ndarray:
-    """(m,) site excursion (m) per actuator: the largest distance between the mean site
-    positions of ``bins`` quantile bins of that actuator's activation (module docstring)."""
+    """(m,) site excursion (m) per actuator (module docstring): each actuator's activation is
+    split into ``bins`` quantile bins, and an additive model ``q ≈ c + Σ_j f_j(bin of u_j)`` is
+    fitted by least squares (so the other actuators' effects do not leak into one actuator's,
+    whatever the design); the excursion is the largest distance between two of ``f_j``'s values."""
     u = np.asarray(u, dtype=float)
     q = np.asarray(q, dtype=float)
-    out = np.zeros(u.shape[1])
-    if len(u) < 2:
+    n, m = u.shape
+    out = np.zeros(m)
+    if n < 2:
         return out
-    for j in range(u.shape[1]):
-        col = u[:, j]
-        edges = np.unique(np.quantile(col, np.linspace(0, 1, bins + 1)))
+    cols, owner = [np.ones(n)], [-1]
+    for j in range(m):
+        edges = np.unique(np.quantile(u[:, j], np.linspace(0, 1, bins + 1)))
         if edges.size < 2:
             continue
-        idx = np.clip(np.searchsorted(edges, col, side="right") - 1, 0, edges.size - 2)
-        means = np.array([q[idx == b].mean(axis=0) for b in np.unique(idx)])
-        if len(means) > 1:
-            d = np.linalg.norm(means[:, None, :] - means[None, :, :], axis=2)
-            out[j] = float(d.max())
+        idx = np.clip(np.searchsorted(edges, u[:, j], side="right") - 1, 0, edges.size - 2)
+        for b in np.unique(idx)[1:]:   # the first bin is the reference (0)
+            cols.append((idx == b).astype(float))
+            owner.append(j)
+    X = np.stack(cols, axis=1)
+    coef, *_ = np.linalg.lstsq(X, q, rcond=None)
+    owner = np.asarray(owner)
+    for j in range(m):
+        f = np.vstack([np.zeros((1, q.shape[1])), coef[owner == j]])
+        if len(f) > 1:
+            out[j] = float(np.linalg.norm(f[:, None, :] - f[None, :, :], axis=2).max())
     return out
 
 
