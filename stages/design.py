@@ -55,9 +55,11 @@ means the plant's own default (``plant.design_low`` / ``plant.design_high`` wher
 them), else the actuators' ``ctrlrange``. The pipelines resolve them once, in the cached
 ``design_range`` stage (:func:`ranges`), which also runs the ``auto`` search
 (:func:`auto_high`; ``auto_target``, default 0.2, is the largest fraction of pilot samples
-allowed at a joint limit, ``auto_pilot`` the pilot size); the design stage then draws in the
-resolved box (its ``bounds`` input) and chapter 5's identification designs (AVM and gains
-locations) use the same box. Plan time checks the values against the plant (length = number
+allowed at a joint limit, ``auto_pilot`` the pilot size). The design stage still draws in the
+unit box (so its key does not depend on the plant); the simulate stage maps it onto the
+resolved box (its ``bounds`` input: ``low + U (high - low)``, with the default box exactly the
+old mapping onto the ctrlrange), and chapter 5's identification designs (AVM and gains
+locations) draw in the same box. Plan time checks the values against the plant (length = number
 of actuators, ``ctrl_low <= low < high <= ctrl_high``) without simulating: :func:`check_range`.
 """
 from __future__ import annotations
@@ -298,8 +300,7 @@ def sample(*, kind: Kind, n: int, dim: int, rng: np.random.Generator,
            low: float | Sequence[float] | None = None,
            high: float | Sequence[float] | str | None = None,
            auto_target: float | None = None,
-           auto_pilot: int | None = None,
-           bounds: dict | None = None) -> np.ndarray:
+           auto_pilot: int | None = None) -> np.ndarray:
     """Draw an ``(n, dim)`` sample design in the box ``[lower, upper]`` (see module docstring).
 
     Parameters
@@ -316,11 +317,10 @@ def sample(*, kind: Kind, n: int, dim: int, rng: np.random.Generator,
     centered : bool, optional -- ``lhs`` / ``maximin_lhs``: points at cell centres (default False).
     n_starts : int >= 1, optional -- ``maximin_lhs``: random LHS drawn, best kept (default 5).
     n_iter : int >= 0, optional -- ``maximin_lhs``: coordinate swaps tried (default ``20 * n``).
-    low, high : float or (dim,) floats, optional -- the design range (module docstring); when
-        given (numbers) they replace ``lower`` / ``upper``. ``high="auto"`` needs ``bounds``.
-    auto_target, auto_pilot -- read by the ``design_range`` stage (:func:`ranges`), not here.
-    bounds : dict, optional -- the ``design_range`` stage's output (``low``, ``high``): the box,
-        winning over ``low`` / ``high`` / ``lower`` / ``upper``.
+    low, high, auto_target, auto_pilot -- the design range options (module docstring): checked
+        here, applied by the pipelines' ``design_range`` stage (:func:`ranges`) and the simulate
+        stage, not here: the design itself stays in ``[lower, upper]`` (the unit box in the
+        pipelines), so it does not depend on the plant.
 
     Returns
     -------
@@ -340,14 +340,6 @@ def sample(*, kind: Kind, n: int, dim: int, rng: np.random.Generator,
     n = _check_int("n", n, 1)
     dim = _check_int("dim", dim, 1)
     rng = _check_rng(rng)
-    if bounds is not None:
-        lower, upper = bounds["low"], bounds["high"]
-    else:
-        if isinstance(high, str):
-            raise ValueError("high='auto' is resolved by the design_range stage; pass its output "
-                             "as bounds")
-        lower = lower if low is None else low
-        upper = upper if high is None else high
     lo, hi = _check_bounds(lower, upper, dim)
 
     if kind == "grid":

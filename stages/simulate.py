@@ -7,18 +7,20 @@ from plants.base import SETTLE_REASONS, has_ability
 from stages.common import null_progress
 
 
-def _bounds(plant, U: np.ndarray) -> np.ndarray:
-    lo, hi = plant.activation_bounds()
+def _bounds(plant, U: np.ndarray, bounds: dict | None = None) -> np.ndarray:
+    lo, hi = plant.activation_bounds() if bounds is None else (np.asarray(bounds["low"], dtype=float),
+                                                                np.asarray(bounds["high"], dtype=float))
     if U.ndim != 2 or U.shape[1] != len(plant.muscles):
         raise ValueError(f"design has shape {U.shape}, but the plant has {len(plant.muscles)} "
                          f"actuators ({', '.join(plant.muscles)})")
-    return np.clip(U, lo, hi)
+    return lo + np.clip(U, 0.0, 1.0) * (hi - lo)
 
 
-def equilibria(*, design: np.ndarray, plant, chunk: int = 2000, progress=null_progress) -> dict:
-    """Settle every activation of ``design`` (n, m), in actuator control units (the design
-    stage draws in the ``design_range`` box, by default the ctrlrange; values outside the
-    ctrlrange are clipped to it).
+def equilibria(*, design: np.ndarray, plant, bounds: dict | None = None, chunk: int = 2000,
+               progress=null_progress) -> dict:
+    """Settle every activation of ``design`` (n, m) in [0, 1], mapped onto the box ``bounds``
+    (the ``design_range`` stage's ``low`` / ``high``, control units; default the plant's
+    ctrlrange, which is also the stage's default): ``u = low + design (high - low)``.
 
     Returns a dict of per-sample arrays (the engine concatenates them over shards): ``u`` (n, m),
     ``q`` (n, dim q) in metres, ``converged`` (n,) bool, ``steps`` (n,) int, ``reason`` (n,)
@@ -29,7 +31,7 @@ def equilibria(*, design: np.ndarray, plant, chunk: int = 2000, progress=null_pr
     sample whose state is not finite (reason ``unstable``) raises (the stage fails and is not
     cached) — NaNs never enter the data set.
     """
-    U = _bounds(plant, np.asarray(design, dtype=float))
+    U = _bounds(plant, np.asarray(design, dtype=float), bounds)
     n = U.shape[0]
     qs, conv, steps, limits, reasons = [], [], [], [], []
     has_limits = has_ability(plant, "joint_limits")

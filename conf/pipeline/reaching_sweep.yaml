@@ -8,11 +8,10 @@ stages:
     with: {plant: "${plant}", design: "${design}"}
   train_design:
     run: stages.design.sample
-    inputs: {bounds: design_range}
     with: ["${design}", {n: "${scale.n_train}", dim: "${motorlab_actuators:${plant}}"}]
   train_data:
     run: stages.simulate.equilibria
-    inputs: {design: train_design}
+    inputs: {design: train_design, bounds: design_range}
     with: {plant: "${plant}"}
     shard: {input: design, size: "${scale.chunk}"}
   diagnose:              # workspace diagnostics of the training design (the runner warns when degenerate)

@@ -20,25 +20,19 @@ def _opts(path: Path, **kw) -> dict:
 
 
 @pytest.mark.parametrize("path", DESIGN_FILES, ids=lambda p: p.stem)
-def test_every_kind_takes_low_and_high(path):
-    lo, hi = [0.1, 0.0, 0.2, 0.0], [0.5, 1.0, 0.3, 0.05]
-    X = design.sample(**_opts(path, low=lo, high=hi), n=40, dim=4, rng=np.random.default_rng(0))
-    assert np.all(X >= lo) and np.all(X <= hi)
-    # a scalar applies to every actuator
-    Y = design.sample(**_opts(path, low=0.25, high=0.5), n=40, dim=4, rng=np.random.default_rng(0))
-    assert Y.min() >= 0.25 and Y.max() <= 0.5 and np.ptp(Y, axis=0).min() > 0
-    # the stage's resolved box (bounds) wins, as in the pipelines
-    b = {"low": np.full(4, 0.6), "high": np.full(4, 0.7)}
-    Z = design.sample(**_opts(path, high="auto"), bounds=b, n=40, dim=4, rng=np.random.default_rng(0))
-    assert Z.min() >= 0.6 and Z.max() <= 0.7
-
-
-def test_default_is_bit_identical_to_the_unit_box():
-    for kind in design.KINDS:
-        a = design.sample(kind=kind, n=50, dim=6, rng=np.random.default_rng(3))
-        b = design.sample(kind=kind, n=50, dim=6, rng=np.random.default_rng(3), low=None, high=None,
-                          bounds={"low": np.zeros(6), "high": np.ones(6)})
-        np.testing.assert_array_equal(a, b)
+def test_every_kind_takes_the_range_options_and_stays_plant_free(path):
+    """Every design option accepts low / high (numbers, per actuator, auto) and auto_*; the
+    design itself stays in the unit box (the simulate stage maps it onto the range), so it is
+    the same whatever the range and whatever the plant."""
+    base = design.sample(**_opts(path), n=40, dim=4, rng=np.random.default_rng(0))
+    for extra in ({"low": [0.1, 0.0, 0.2, 0.0], "high": [0.5, 1.0, 0.3, 0.05]},
+                  {"low": 0.25, "high": 0.5}, {"high": "auto", "auto_target": 0.1, "auto_pilot": 16}):
+        X = design.sample(**_opts(path, **extra), n=40, dim=4, rng=np.random.default_rng(0))
+        np.testing.assert_array_equal(X, base)
+    with pytest.raises(ValueError, match="high"):
+        design.sample(**_opts(path, high="full"), n=4, dim=4, rng=np.random.default_rng(0))
+    with pytest.raises(ValueError, match="auto_target"):
+        design.sample(**_opts(path, auto_target=1.5), n=4, dim=4, rng=np.random.default_rng(0))
 
 
 def test_ranges_stage_defaults_to_the_ctrlrange_and_plant_defaults():
@@ -57,9 +51,9 @@ def test_ranges_stage_defaults_to_the_ctrlrange_and_plant_defaults():
     assert r2["high"].tolist() == [1, 1, 1, 0.25, 1]
 
 
-def test_simulate_takes_control_units_and_keeps_the_old_mapping():
-    """Old main mapped a unit-box design onto the ctrlrange inside simulate; now the design is in
-    control units (the default box is the ctrlrange), and the simulated activations agree."""
+def test_simulate_maps_onto_the_range_and_keeps_the_old_mapping_by_default():
+    """Old main mapped the unit-box design onto the ctrlrange inside simulate; the default range
+    is the ctrlrange, and the activations are bit-identical (chain3 has ctrlranges -1..1)."""
     from plants.mjcf import MjcfPlant
     from stages.simulate import _bounds
 
@@ -67,9 +61,12 @@ def test_simulate_takes_control_units_and_keeps_the_old_mapping():
     lo, hi = p.activation_bounds()
     U = design.sample(kind="lhs", n=20, dim=5, rng=np.random.default_rng(0))
     old = lo + np.clip(U, 0.0, 1.0) * (hi - lo)
-    new = _bounds(p, design.sample(kind="lhs", n=20, dim=5, rng=np.random.default_rng(0),
-                                   bounds={"low": lo, "high": hi}))
-    np.testing.assert_array_equal(old, new)
+    r = design.ranges(plant=p, design={"kind": "lhs"}, rng=np.random.default_rng(0))
+    np.testing.assert_array_equal(_bounds(p, U), old)
+    np.testing.assert_array_equal(_bounds(p, U, r), old)
+    b = {"low": np.full(5, 0.1), "high": np.full(5, 0.2)}
+    V = _bounds(p, U, b)
+    assert V.min() >= 0.1 and V.max() <= 0.2
 
 
 @pytest.mark.parametrize("low,high,msg", [
@@ -154,19 +151,22 @@ def test_plan_is_free_of_simulation(tmp_path, monkeypatch):
     _plan(tmp_path, monkeypatch, *ARM_OV, "design.high=[0.5,0.5,0.5,0.5,0.5,0.5]", "design.low=0.1")
 
 
-def test_design_stage_draws_in_the_configured_box(tmp_path, monkeypatch):
+def test_training_activations_lie_in_the_configured_box(tmp_path, monkeypatch):
     graph, engine, _ = _plan(tmp_path, monkeypatch, *ARM_OV, "design=lhs", "design.low=0.1",
-                             "design.high=[0.5,0.4,0.3,0.6,0.7,0.2]", "scale.n_train=50")
-    X = engine.run(["train_design"])["train_design"]
+                             "design.high=[0.5,0.4,0.3,0.6,0.7,0.2]", "scale.n_train=50",
+                             "plant.max_time=0.3")
+    U = engine.run(["train_data"])["train_data"]["u"]
     hi = np.array([0.5, 0.4, 0.3, 0.6, 0.7, 0.2])
-    assert X.shape == (50, 6) and X.min() >= 0.1 and np.all(X.max(axis=0) <= hi)
-    assert np.all(X.max(axis=0) > 0.1 + 0.8 * (hi - 0.1))   # the whole box is covered
+    assert U.shape == (50, 6) and U.min() >= 0.1 and np.all(U.max(axis=0) <= hi)
+    assert np.all(U.max(axis=0) > 0.1 + 0.8 * (hi - 0.1))   # the whole box is covered
 
 
-def test_default_keys_do_not_see_range_options(tmp_path, monkeypatch):
-    """Setting the range to its default value changes nothing but the config text: the design
-    itself is bit-identical to the default run's."""
-    g1, e1, _ = _plan(tmp_path, monkeypatch, *ARM_OV, "scale.n_train=30")
-    g2, e2, _ = _plan(tmp_path / "b", monkeypatch, *ARM_OV, "scale.n_train=30", "design.low=0", "design.high=1")
-    np.testing.assert_array_equal(e1.run(["train_design"])["train_design"],
-                                  e2.run(["train_design"])["train_design"])
+def test_design_key_does_not_depend_on_the_plant_or_the_range(tmp_path, monkeypatch):
+    """The design stage is plant-free (shared across plants, as before): the range enters at the
+    simulate stage."""
+    _, e1, _ = _plan(tmp_path, monkeypatch, *ARM_OV)
+    _, e2, _ = _plan(tmp_path / "b", monkeypatch, "experiment=toy")
+    assert e1.key("train_design") == e2.key("train_design")
+    assert e1.key("train_data") != e2.key("train_data")
+    _, e3, _ = _plan(tmp_path / "c", monkeypatch, *ARM_OV, "design.high=0.5")
+    assert e3.key("design_range") != e1.key("design_range") and e3.key("train_data") != e1.key("train_data")
