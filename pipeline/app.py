@@ -121,8 +121,9 @@ def check_diagnostics(engine: Engine, graph: Graph, targets: list[str], plain: d
     """Run (or load, when cached) every ``diagnose`` stage whose inputs the run needs anyway, and
     log ONE warning line per distinct degenerate design (naming the fix to try); with
     ``diagnostics.strict: true`` raise :class:`stages.diagnose.DegenerateDesign` instead (the run
-    fails, exit 1, one line). Runs before the rest of the pipeline, so a strict run stops before
-    the expensive stages. Returns the warning lines."""
+    fails, exit 1, one line). :func:`run_job` calls it before the rest of the pipeline under
+    ``strict`` (so a strict run stops before the expensive stages), else after it (the diagnose
+    stages are then already computed or cached). Returns the warning lines."""
     needed = set(graph.needed(targets))
     diag = [n for n, node in graph.nodes.items()
             if node.base == "diagnose" and node.inputs
@@ -196,8 +197,12 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
         graph, engine, targets = build(plain, overrides, Source.of_job())
         store = engine.store
         t0 = time.perf_counter()
-        check_diagnostics(engine, graph, targets, plain)   # issue 18 hook: warn / strict
+        strict = bool((plain.get("diagnostics") or {}).get("strict", False))
+        if strict:   # issue 18 hook: a strict run stops before the expensive stages
+            check_diagnostics(engine, graph, targets, plain)
         engine.run(targets, load=False)
+        if not strict:   # issue 18 hook: one warning line per degenerate design (cached too)
+            check_diagnostics(engine, graph, targets, plain)
         record["keys"] = {n: engine.key(n) for n in graph.needed(targets)}
         record["executed"] = engine.executed
         metrics: dict[str, Any] = {}

@@ -3,12 +3,12 @@
 name: tracking_disturbance
 report: report
 stages:
-  design_range:          # the box every design here draws in (design.low / design.high, auto: a pilot search)
-    run: stages.design.ranges
-    with: {plant: "${plant}", design: "${design}"}
   train_design:          # the equilibrium pairs (shared with chapter 4 when the plant is the same)
     run: stages.design.sample
     with: ["${design}", {n: "${scale.n_train}", dim: "${motorlab_actuators:${plant}}"}]
+  design_range:          # the box every design here draws in (design.low / design.high, auto: a pilot search)
+    run: stages.design.ranges
+    with: {plant: "${plant}", design: "${design}"}
   train_data:
     run: stages.simulate.equilibria
     inputs: {design: train_design, bounds: design_range}
