@@ -273,6 +273,10 @@ def _check_design_range(cfg: dict[str, Any]) -> None:
     design, plant = cfg.get("design"), cfg.get("plant")
     if not (isinstance(design, dict) and isinstance(plant, dict) and isinstance(plant.get("_target_"), str)):
         return
+    stages = (cfg.get("pipeline") or {}).get("stages") if isinstance(cfg.get("pipeline"), dict) else None
+    if not isinstance(stages, dict) or not any(isinstance(st, dict) and st.get("run") == "stages.design.ranges"
+                                               for st in stages.values()):
+        return   # no design_range stage reads the range here (a composite's parts are checked one by one)
     low, high = design.get("low"), design.get("high")
     keys = ["design.low", "design.high"]
     if low is None and plant.get("design_low") is not None:
