@@ -64,11 +64,10 @@ def main(argv: list[str] | None = None) -> dict:
         t0 = time.perf_counter()
         box = design.ranges(plant=plant, design=cfg, rng=np.random.default_rng(0))
         t_auto = time.perf_counter() - t0
-        U = design.sample(kind="grid", n=a.n, dim=len(plant.muscles), rng=np.random.default_rng(0),
-                          bounds=box)
+        U = design.sample(kind="grid", n=a.n, dim=len(plant.muscles), rng=np.random.default_rng(0))
         rows = np.round(np.linspace(0, a.n - 1, max(1, int(round(a.fraction * a.n))))).astype(int)
         t0 = time.perf_counter()
-        out = equilibria(design=U[rows], plant=plant)
+        out = equilibria(design=U[rows], plant=plant, bounds=box)
         t_sim = (time.perf_counter() - t0) * a.n / len(rows)
     ok = out["converged"]
     res = {"model": a.model, "n": a.n, "rows_timed": int(len(rows)), "auto_s": t_auto,
