@@ -125,8 +125,11 @@ def check_diagnostics(engine: Engine, graph: Graph, targets: list[str], plain: d
     ``strict`` (so a strict run stops before the expensive stages), else after it (the diagnose
     stages are then already computed or cached). Returns the warning lines."""
     needed = set(graph.needed(targets))
+    # the run's own targets (outputs=[...]) get no extra stage; a full run (the report) gets
+    # every diagnose stage whose inputs it computes anyway (tracking_single's report reads none)
+    chosen = bool(plain.get("outputs"))
     diag = [n for n, node in graph.nodes.items()
-            if node.base == "diagnose" and node.inputs
+            if node.base == "diagnose" and node.inputs and (n in needed or not chosen)
             and all(u in needed for ups in node.inputs.values() for u in ups)]
     if not diag:
         return []
