@@ -26,6 +26,13 @@ remote:            # a remote store as a run-cache (issue 17; `motorlab remote a
   pull: false      # true: look a missing stage up on the remote before computing it
   push: false      # true: send every commit to the remote too (first complete writer wins)
 
+# -- issue 18: workspace diagnostics (the diagnose stage; README "Design ranges and diagnostics") --
+diagnostics:
+  strict: false       # true: a degenerate training design fails the run (exit 1, one line)
+  max_at_limit: 0.5   # degenerate when more than this fraction of settled samples rest on a joint limit
+  min_settled: 0.9    # ... or fewer than this fraction of all samples settle
+# -- end of issue 18 diagnostics block --
+
 hydra:
   job:
     chdir: false
