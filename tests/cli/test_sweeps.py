@@ -39,7 +39,7 @@ def test_plan_key_export_cover_every_job_of_a_sweep(ws, tmp_path):
     env2 = dict(env, MOTORLAB_STORE=str(tmp_path / "store2"))
     assert ml("import", str(pack), env=env2, cwd=cwd).returncode == 0
     out = json.loads(ml("plan", "--json", *SWEEP, env=env2, cwd=cwd).stdout)
-    assert len(out["stages"]) == 9 and all(s["status"] == "cached" for s in out["stages"]), out
+    assert len(out["stages"]) == 11 and all(s["status"] == "cached" for s in out["stages"]), out
 
 
 def test_sweep_table_columns_are_numeric():
@@ -115,7 +115,7 @@ def test_progress_lines_quiet_and_last_line(ws):
     assert p.returncode == 0, p.stderr
     out = p.stdout + p.stderr
     assert "\r" not in out
-    assert "stage 1/6 train_design, 0 cached, ETA" in out and "stage 6/6 report" in out
+    assert "stage 1/8 train_design, 0 cached, ETA" in out and "stage 8/8 report" in out
     assert p.stdout.strip().splitlines()[-1].startswith("report: ")
     p = ml("run", "-q", "experiment=toy", "learner=rf", env=env, cwd=cwd)
     assert p.returncode == 0, p.stderr
@@ -123,5 +123,5 @@ def test_progress_lines_quiet_and_last_line(ws):
     assert len(lines) == 1 and lines[0].startswith("report: "), lines
     p = ml("run", "-m", "experiment=toy", "learner.n_neighbors=2,3", env=env, cwd=cwd)
     assert p.returncode == 0
-    assert "job 1/2" in p.stdout and "job 2/2" in p.stdout and "3 cached" in p.stdout
+    assert "job 1/2" in p.stdout and "job 2/2" in p.stdout and "5 cached" in p.stdout
     assert p.stdout.strip().splitlines()[-1].startswith("sweep table: ")

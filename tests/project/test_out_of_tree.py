@@ -115,7 +115,7 @@ def test_upgrading_a_package_a_stage_imports_changes_exactly_the_stages_reaching
     make_dist(site, "fakedist", "1.1")     # the same code, a new version
     up = plan("experiment=mytoy", env=env, cwd=project)
     reached = {s for s, v in up.items() if "library fakedist" in v["reason"]}
-    assert reached == {"train_data", "reaching"}       # the stages whose plant imports it
+    assert reached == {"design_range", "train_data", "reaching"}  # the stages whose plant imports it
     assert up["train_design"]["status"] == "cached"
     assert up["test_targets"]["reason"] == "input data"
     assert up["predictor"]["reason"] == "input data"

@@ -91,7 +91,7 @@ def test_editing_code_changes_exactly_the_right_keys(ws, tmp_path):
         p = ws.run("plan", "--json", "experiment=toy", "outputs=[train_data]", env=env, root=co)
         return {s["stage"]: s["key"] for s in json.loads(p.stdout)["stages"]}
 
-    assert run() == {"train_design", "train_data"}
+    assert run() == {"train_design", "design_range", "train_data"}
     k0 = keys()
     # 1. comments, blank lines and formatting only: same keys, nothing runs
     sim = co / "stages" / "simulate.py"
@@ -109,7 +109,7 @@ def test_editing_code_changes_exactly_the_right_keys(ws, tmp_path):
     k2 = keys()
     assert k2["train_data"] not in (k0["train_data"], k1["train_data"])
     assert k2["train_design"] == k0["train_design"]
-    assert run() == {"train_data"}
+    assert run() == {"design_range", "train_data"}   # design_range reads the plant (ctrlrange; auto settles pilots)
     # 4. the same code at another checkout path gives the same keys as this one
     co2 = copy_checkout(tmp_path / "elsewhere" / "checkout2")
     for rel in ("stages/simulate.py", "plants/toy.py"):

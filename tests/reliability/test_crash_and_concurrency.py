@@ -88,7 +88,7 @@ def test_concurrent_cli_runs_without_locks(ws):
         s.check(k, full=True)
     import hashlib
 
-    assert {n.split("#")[0] for n, _ in ws.executions()} == {"train_design", "train_data"}
+    assert {n.split("#")[0] for n, _ in ws.executions()} == {"train_design", "design_range", "train_data"}
     for k in keys:   # every reader gets identical bytes
         objs = [o["digest"] for o in s.manifest(k)["outputs"]]
         assert all(hashlib.sha256(s._obj(d).read_bytes()).hexdigest() == d for d in objs)

@@ -42,10 +42,11 @@ def test_dot_parses_and_marks_cached_after_a_run(ws):
     (graph,) = pydot.graph_from_dot_data(dot)
     nodes = {n.get_name(): n.get_label().strip('"') for n in graph.get_nodes() if n.get_name()[1:].isdigit()}
     by = {v.split("\\n")[0]: v for v in nodes.values()}
-    assert set(by) == {"train_design", "train_data", "test_targets", "predictor", "reaching", "report"}
+    assert set(by) == {"train_design", "design_range", "train_data", "diagnose", "test_targets", "predictor",
+                       "reaching", "report"}
     assert by["train_data"].endswith("\\ncached")
     assert "to run: config learner._target_" in by["predictor"] and "to run: input" in by["reaching"]
-    assert len(graph.get_edges()) == 6
+    assert len(graph.get_edges()) == 10
     if shutil.which("dot"):
         svg = subprocess.run(["dot", "-Tsvg"], input=dot.encode(), capture_output=True, check=True).stdout
         assert b"<svg" in svg and b"predictor" in svg
