@@ -6,7 +6,9 @@ The models come from an installed PyPI package (not vendored): MyoSuite's ``myo_
     python benchmarks/third_party.py run --scale quick                    # every model, table, variant
     python benchmarks/third_party.py run --scale thesis --models myofinger --tables table_4_1
     python benchmarks/third_party.py collect --scale quick > fragment.md  # docs-ready Markdown
+    python benchmarks/third_party.py collect --scale quick --into docs/third_party.md
     python benchmarks/third_party.py commands --scale quick               # the motorlab commands
+    python benchmarks/third_party.py refresh --scale quick                # re-read finished runs
 
 Each run is exactly ``motorlab run experiment=<table> scale=<scale> plant=mjcf
 plant.model=<path> plant.site=<site>`` (+ the variant's overrides, e.g. ``design.high=auto``);
@@ -118,7 +120,38 @@ def train_data_stats(store: Path, key: str) -> dict[str, Any]:
         out["extent_cm"] = [float(x) for x in hi - lo]
     u = np.asarray(d["u"])
     out["u_max"] = [float(x) for x in u.max(axis=0)]
+    if "reason" in d:   # why a sample did not settle (issue 18 item 4), by name
+        from plants.base import SETTLE_REASONS
+
+        r = np.asarray(d["reason"], dtype=int)
+        out["reasons"] = {name: int((r == i).sum()) for i, name in enumerate(SETTLE_REASONS)}
     return out
+
+
+def range_info(store: Path, key: str) -> dict[str, Any]:
+    """The design_range stage's output: the box the design was drawn in (and, for auto, how)."""
+    import numpy as np
+
+    sys.path.insert(0, str(REPO))
+    from pipeline.store import Store
+
+    r = Store(store).load(key)
+    return {"low": [float(x) for x in np.asarray(r["low"])],
+            "high": [float(x) for x in np.asarray(r["high"])], "info": r.get("info", {})}
+
+
+def derive(res: dict[str, Any], store: Path, report: Path) -> dict[str, Any]:
+    """Fill a result from the run's report and the store (also for ``refresh``)."""
+    prov = json.loads((report / "provenance.json").read_text())
+    res["keys"] = {k: v for k, v in prov["keys"].items() if k in ("train_data", "diagnose",
+                                                                  "design_range")}
+    res["data"] = train_data_stats(store, prov["keys"]["train_data"])
+    if "design_range" in prov["keys"]:
+        res["range"] = range_info(store, prov["keys"]["design_range"])
+    res["table_rows"] = _read_csv(report / f"{res['table']}.csv")
+    if (report / "diagnostics.csv").is_file():
+        res["diagnostics"] = _read_csv(report / "diagnostics.csv")
+    return res
 
 
 def _read_csv(path: Path) -> list[dict[str, str]]:
@@ -152,16 +185,7 @@ def run_one(root: Path, scale: str, model: Model, table: str, variant: str, extr
         print(f"FAILED ({rc}) {res['command']}\n  " + "\n  ".join(res["error"]), file=sys.stderr)
         p["result"].write_text(json.dumps(res, indent=1))
         return res
-    report = p["run"] / "report"
-    prov = json.loads((report / "provenance.json").read_text())
-    res["keys"] = {k: v for k, v in prov["keys"].items() if k in ("train_data", "diagnose",
-                                                                  "design_range", "auto_range")}
-    res["data"] = train_data_stats(p["store"], prov["keys"]["train_data"])
-    res["table_rows"] = _read_csv(report / f"{table}.csv")
-    for extra_csv in sorted(report.glob("*.csv")):
-        if extra_csv.stem not in (table,) and extra_csv.stem in ("diagnostics", "design_range",
-                                                                  "auto_range", "diagnose"):
-            res[extra_csv.stem] = _read_csv(extra_csv)
+    derive(res, p["store"], p["run"] / "report")
     p["result"].write_text(json.dumps(res, indent=1))
     return res
 
@@ -196,21 +220,38 @@ def markdown(root: Path, scale: str) -> str:
     variants = sorted({k[1] for k in by}, key=lambda v: (list(VARIANTS).index(v.split("+")[0]), v))
     lines = [f"### Scale `{scale}`", ""]
     # degeneracy, from whichever table ran (train_data is shared by the three tables)
-    lines += ["| model | design | samples | settled | settled free of joint limits | "
-              "at a limit (of settled) | 5–95 % extent x / y / z (cm) | warning |",
-              "|---|---|---|---|---|---|---|---|"]
+    lines += ["| model | design | box: high per actuator | samples | settled | unsettled: moving / "
+              "oscillating / unstable | settled free of joint limits | 5–95 % extent x / y / z (cm) "
+              "| warned |", "|---|---|---|---|---|---|---|---|---|"]
+    warned: dict[tuple[str, str], list[str]] = {}
     for m in models:
         for v in variants:
             r = next((by[(m, v, t)] for t in TABLES if (m, v, t) in by and "data" in by[(m, v, t)]), None)
             if r is None:
                 continue
             d = r["data"]
-            warn = next((w.split(" - ", 1)[-1] for t in TABLES for w in by.get((m, v, t), {}).get("warnings", [])), "")
-            lim = f"{100 * d['at_limit_frac']:.1f} %" if "at_limit_frac" in d else "n/a"
+            ws = sorted({w.split(" - ", 1)[-1] for t in TABLES
+                         for w in by.get((m, v, t), {}).get("warnings", [])})
+            if ws:
+                warned[(m, v)] = ws
             free = f"{100 * d['free_frac']:.1f} %" if "free_frac" in d else "n/a"
             ext = " / ".join(f"{x:.2f}" for x in d.get("extent_cm", []))
-            lines.append(f"| {m} | {v} | {d['n']} | {100 * d['settled_frac']:.1f} % | {free} | {lim} "
-                         f"| {ext} | {warn[:160]} |")
+            rng = r.get("range", {})
+            box = ("[" + ", ".join(f"{x:.3g}" for x in rng["high"]) + "]") if rng else "ctrlrange"
+            if rng.get("info", {}).get("auto"):
+                inf = rng["info"]
+                box += (f" (auto: pilot {inf.get('pilot')}, {inf.get('evaluations')} settles, "
+                        f"pilot at-limit {100 * inf.get('at_limit', float('nan')):.0f} %"
+                        f"{'' if inf.get('reached') else ', target NOT reached'})")
+            rs = d.get("reasons")
+            unset = " / ".join(str(rs.get(k, 0)) for k in ("moving", "oscillating", "unstable")) if rs else \
+                str(d["n"] - d["settled"])
+            lines.append(f"| {m} | {v} | {box} | {d['n']} | {100 * d['settled_frac']:.1f} % | {unset} "
+                         f"| {free} | {ext} | {'yes' if ws else 'no'} |")
+    if warned:
+        lines += ["", "Warning lines printed by the runs (`diagnose` stage):", ""]
+        for (m, v), ws in warned.items():
+            lines += [f"- {m}, {v}: `{w}`" for w in ws]
     lines.append("")
     # table 4.1: k = 1 / 4 / 34, plus the full row
     lines += ["Table 4.1, LSH kNN reaching error (cm):", "",
@@ -295,7 +336,7 @@ def markdown(root: Path, scale: str) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
-    for name in ("run", "collect", "commands"):
+    for name in ("run", "collect", "commands", "refresh"):
         s = sub.add_parser(name)
         s.add_argument("--scale", default="quick", choices=["quick", "thesis"])
         s.add_argument("--root", type=Path, default=DEFAULT_ROOT)
@@ -307,9 +348,28 @@ def main(argv: list[str] | None = None) -> int:
         s.add_argument("--tag", default="", help="variant suffix for runs with --set")
         s.add_argument("--force", action="store_true", help="rerun even if a result exists")
         s.add_argument("--python", default=sys.executable)
+        s.add_argument("--into", type=Path, default=None,
+                       help="collect: replace the scale's <!-- begin/end third_party SCALE --> block "
+                            "of this Markdown file (e.g. docs/third_party.md)")
     a = ap.parse_args(argv)
     if a.cmd == "collect":
-        sys.stdout.write(markdown(a.root, a.scale))
+        md = markdown(a.root, a.scale)
+        if a.into is None:
+            sys.stdout.write(md)
+            return 0
+        begin, end = f"<!-- begin third_party {a.scale} -->", f"<!-- end third_party {a.scale} -->"
+        text = a.into.read_text()
+        if begin not in text or end not in text:
+            ap.error(f"--into: {a.into} has no {begin} ... {end} block to replace")
+        head, rest = text.split(begin, 1)
+        a.into.write_text(head + begin + "\n" + md + rest[rest.index(end):])
+        return 0
+    if a.cmd == "refresh":   # re-derive every finished result of this scale from its run
+        for f in sorted((a.root / "results").glob(f"{a.scale}_*.json")):
+            res = json.loads(f.read_text())
+            if res["rc"] == 0:
+                p = _paths(a.root, a.scale, res["model"], res["variant"], res["table"])
+                f.write_text(json.dumps(derive(res, p["store"], p["run"] / "report"), indent=1))
         return 0
     failed = 0
     if a.extra and not a.tag:
