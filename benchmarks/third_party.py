@@ -86,6 +86,16 @@ MODELS: dict[str, Model] = {m.name: m for m in (
 )}
 
 
+# Our finger at thesis scale, when not rerun: README "Reproduction status" (last `motorlab run
+# experiment=thesis`): table 4.4 1-NN 0.053 cm; 5.2 baseline 0.245 / 1.220, passive 0.071 / 0.286.
+# extent_cm: the largest 5-95 % extent of our finger's training equilibria at quick scale (10.41
+# cm, measured here; the thesis-scale grid spans the same box).
+OURS_README: dict[str, dict[str, Any]] = {
+    "thesis": {"1-NN": 0.053, "extent_cm": 10.41,
+               "source": "1-NN 0.053 cm from the README's thesis-scale table 4.4; "
+                         "5.2 baseline 0.245 / 1.220, passive 0.071 / 0.286 cm"}}
+
+
 def _paths(root: Path, scale: str, model: str, variant: str, table: str) -> dict[str, Path]:
     tag = f"{scale}_{model}_{variant}_{table}".replace("+", "-")
     return {"store": root / "store" / scale / model, "run": root / "runs" / tag,
@@ -304,6 +314,11 @@ def markdown(root: Path, scale: str) -> str:
         return e, 100 * e / max(d.get("extent_cm", [float("nan")]))
 
     ours = one_nn("ours", "default")
+    if ours is None and scale in OURS_README:   # not rerun here: the README's last thesis run
+        ours = (OURS_README[scale]["1-NN"], 100 * OURS_README[scale]["1-NN"] / OURS_README[scale]["extent_cm"])
+        lines.insert(lines.index("| model | design | ≥ 80 % of settled free of limits | 1-NN ≤ 3× ours | "
+                                 "passive < baseline (avg & max) |") - 1,
+                     f"(`ours` not rerun at this scale: {OURS_README[scale]['source']}.)\n")
     for m in models:
         if m == "ours":
             continue
