@@ -323,6 +323,8 @@ def markdown(root: Path, scale: str) -> str:
         if m == "ours":
             continue
         for v in variants:
+            if not any((m, v, t) in by for t in TABLES):
+                continue
             d = next((by[(m, v, t)]["data"] for t in TABLES if "data" in by.get((m, v, t), {})), None)
             free = "?" if d is None or "free_frac" not in d else \
                 f"{'yes' if d['free_frac'] >= 0.8 else 'no'} ({100 * d['free_frac']:.1f} %)"
