@@ -318,7 +318,7 @@ def markdown(root: Path, scale: str) -> str:
         ours = (OURS_README[scale]["1-NN"], 100 * OURS_README[scale]["1-NN"] / OURS_README[scale]["extent_cm"])
         lines.insert(lines.index("| model | design | ≥ 80 % of settled free of limits | 1-NN ≤ 3× ours | "
                                  "passive < baseline (avg & max) |") - 1,
-                     f"(`ours` not rerun at this scale: {OURS_README[scale]['source']}.)\n")
+                     f"(`ours` not rerun at this scale: {OURS_README[scale]['source']}.)")
     for m in models:
         if m == "ours":
             continue
