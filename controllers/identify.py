@@ -24,6 +24,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from controllers.interp import IDWInterpolator
+from plants.base import check_control_step
 
 __all__ = [
     "DURATIONS_MS", "identify_avm", "estimate_gains", "settle", "maximin_lhs",
@@ -64,6 +65,7 @@ def identify_avm(plant, state: np.ndarray, dt: float = 0.003,
             and probe_steps >= 1):
         raise ValueError(f"identify_avm: probe_steps must be an integer ≥ 1, got "
                          f"{probe_steps!r}")
+    check_control_step(plant, dt, "the AVM probe step (params.dt)")
     lo, hi = _bounds(plant)
     m = lo.size
     n = int(probe_steps)
@@ -134,6 +136,7 @@ def estimate_gains(plant, state: np.ndarray, R: np.ndarray, dt: float = 0.003) -
     -------
     GainsEstimate (kd reported before ×Δt/2: kd = kd_eff·2/Δt).
     """
+    check_control_step(plant, dt, "the gains probe step (params.dt)")
     from scipy.optimize import nnls
 
     lo, hi = _bounds(plant)

@@ -138,7 +138,19 @@ def workspace(*, data: dict, bounds: dict | None = None, max_at_limit: float = 0
         # samples (half the range where none is free)
         sugg = np.where(free.any(), u[free].max(axis=0) if free.any() else hi, lo + 0.5 * (hi - lo))
         sugg = np.where(sugg > lo, sugg, lo + 0.5 * (hi - lo))
-        fixes.append(f"design.high=auto or design.high={_fmt_list(sugg)}")
+        info = (bounds or {}).get("info", {})
+        if info.get("auto") and not info.get("reached", True):
+            # auto already ran and no upper bound reached its target: a smaller box will not help
+            fixes.append(f"no upper bound keeps the pilot under design.auto_target={info.get('target')} "
+                         f"on this model (auto stopped at {_fmt_list(hi)}, pilot at a limit "
+                         f"{100 * float(info.get('at_limit', 1.0)):.0f} %): raise design.low (co-contraction) "
+                         "or use a model whose joints do not rest on their limits (joint stiffness, wider ranges)")
+        elif info.get("auto"):
+            # the pilot passed but the full design does not: a stricter target or a larger pilot
+            fixes.append(f"a lower design.auto_target (now {info.get('target')}) or a larger "
+                         f"design.auto_pilot (now {info.get('pilot')}), or design.high={_fmt_list(sugg)}")
+        else:
+            fixes.append(f"design.high=auto or design.high={_fmt_list(sugg)}")
     if n and settled < min_settled:
         why = ", ".join(f"{counts[r]} {r}" for r in ("moving", "oscillating") if counts[r])
         problems.append(f"only {100 * settled:.0f} % of {n} samples settle (< {100 * min_settled:.0f} %; "

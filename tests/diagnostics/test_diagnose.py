@@ -179,3 +179,23 @@ def test_auto_keeps_the_ctrlrange_when_it_is_fine():
     p = MjcfPlant(model=str(ARM), site="hand", keyframe="mid", speed_tol=2e-3)
     r = design.ranges(plant=p, design={"kind": "grid", "high": "auto"}, rng=np.random.default_rng(0))
     assert r["high"].tolist() == [1.0] * 6 and r["info"]["evaluations"] == 1
+
+
+@pytest.mark.parametrize("info,words,not_words", [
+    # auto ran and reached nothing (MyoFinger): do not suggest auto or a smaller box again
+    ({"auto": True, "reached": False, "target": 0.2, "at_limit": 1.0, "pilot": 64},
+     ["no upper bound keeps the pilot under design.auto_target=0.2", "design.low"], ["design.high=auto"]),
+    # auto passed on its pilot but the full design does not: a stricter target / larger pilot
+    ({"auto": True, "reached": True, "target": 0.2, "at_limit": 0.1, "pilot": 64},
+     ["a lower design.auto_target (now 0.2)", "design.auto_pilot (now 64)"], ["design.high=auto"]),
+    ({"auto": False}, ["design.high=auto or design.high=["], []),
+])
+def test_the_fix_named_depends_on_whether_auto_already_ran(info, words, not_words):
+    n = 200
+    u = np.random.default_rng(0).random((n, 2)) * 0.5
+    out = workspace(data={"u": u, "q": np.c_[u, u[:, :1]], "converged": np.ones(n, dtype=bool),
+                          "at_limit": np.ones(n, dtype=bool)},
+                    bounds={"low": [0.0, 0.0], "high": [0.5, 0.5], "info": {"actuators": ["a", "b"], **info}})
+    assert out["degenerate"]
+    assert all(w in out["warning"] for w in words), out["warning"]
+    assert not any(w in out["warning"] for w in not_words), out["warning"]
