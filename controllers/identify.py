@@ -24,7 +24,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from controllers.interp import IDWInterpolator
-from plants.base import check_control_step
+from controllers.steps import check_control_step
 
 __all__ = [
     "DURATIONS_MS", "identify_avm", "estimate_gains", "settle", "maximin_lhs",

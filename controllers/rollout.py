@@ -87,7 +87,7 @@ def rollout(plant, controller, trajectory, *, rng: np.random.Generator | None = 
         controller.prepare(traj.q)
     T, d, m = len(traj), traj.q.shape[1], lo.size
     dt = traj.dt
-    from plants.base import check_control_step
+    from controllers.steps import check_control_step
 
     check_control_step(plant, dt, "the task's control step (task.dt)")
     rec = {k: np.full((T, d), np.nan) for k in

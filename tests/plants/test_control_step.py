@@ -8,7 +8,7 @@ import pytest
 from controllers.identify import estimate_gains, identify_avm
 from controllers.rollout import rollout
 from pipeline.presets import controller as controller_preset
-from plants.base import check_control_step
+from controllers.steps import check_control_step
 from plants.mjcf import MjcfPlant
 from tasks import CircleTask
 from tests.helpers import ROOT
