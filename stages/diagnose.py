@@ -158,7 +158,9 @@ def workspace(*, data: dict, bounds: dict | None = None, max_at_limit: float = 0
         if counts["moving"] >= counts["oscillating"]:
             fixes.append("a longer settling cap (plant.max_time=...)")
         else:
-            fixes.append("more damping in the model or a looser plant.speed_tol")
+            # a lightly damped limb swings for seconds before it settles (MyoElbow: 4-6 s)
+            fixes.append("a longer settling cap (plant.max_time=...) if the swing decays, else more "
+                         "damping in the model or a looser plant.speed_tol")
     degenerate = bool(problems)
     warning = ("degenerate design: " + "; ".join(problems) + "; try " + " and ".join(fixes)
                if degenerate else "")

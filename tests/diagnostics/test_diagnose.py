@@ -199,3 +199,15 @@ def test_the_fix_named_depends_on_whether_auto_already_ran(info, words, not_word
     assert out["degenerate"]
     assert all(w in out["warning"] for w in words), out["warning"]
     assert not any(w in out["warning"] for w in not_words), out["warning"]
+
+
+def test_oscillating_samples_suggest_a_longer_cap_first():
+    """MyoElbow: most unsettled rows were a slowly decaying swing cut off by the 3 s cap."""
+    n = 100
+    conv = np.arange(n) < 50
+    reason = np.where(conv, 0, 2).astype(np.int8)          # all unsettled ones oscillating
+    u = np.random.default_rng(0).random((n, 2))
+    out = workspace(data={"u": u, "q": np.c_[u, u[:, :1]], "converged": conv, "reason": reason,
+                          "at_limit": np.zeros(n, dtype=bool)})
+    w = out["warning"]
+    assert w.index("plant.max_time") < w.index("more damping"), w
