@@ -91,15 +91,15 @@ def test_identification_designs_use_the_range():
 
     p = MjcfPlant(**ARM, max_time=0.5)
     b = {"low": np.full(6, 0.1), "high": np.array([0.3, 0.3, 0.2, 0.2, 0.4, 0.4])}
-    avm = avm_table(plant=p, n_locations=4, max_time=0.3, rng=np.random.default_rng(0), bounds=b)
+    avm = avm_table(plant=p, n_locations=4, max_time=0.3, dt=0.004, rng=np.random.default_rng(0), bounds=b)
     assert np.all(avm["u"] >= b["low"]) and np.all(avm["u"] <= b["high"])
-    g = gains_table(plant=p, avm=avm, n_lhs=4, n_extra=0, durations_ms=[20, 40],
+    g = gains_table(plant=p, avm=avm, n_lhs=4, n_extra=0, durations_ms=[20, 40], dt=0.004,
                     rng=np.random.default_rng(0), bounds=b)
     assert len(g["u"]) and np.all(g["u"] >= b["low"]) and np.all(g["u"] <= b["high"])
     # the plant's own bounds are back afterwards (the AVM probes still use the ctrlrange)
     assert p.activation_bounds()[1].tolist() == [1.0] * 6
     # without bounds: the ctrlrange, as before
-    avm0 = avm_table(plant=p, n_locations=4, max_time=0.3, rng=np.random.default_rng(0))
+    avm0 = avm_table(plant=p, n_locations=4, max_time=0.3, dt=0.004, rng=np.random.default_rng(0))
     assert avm0["u"].max() > 0.4
 
 

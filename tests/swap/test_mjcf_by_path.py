@@ -124,7 +124,8 @@ def test_chapter_5_runs_on_another_model(tmp_path):
              *_tiny("scale.avm_locations=5", "scale.gains_lhs=5", "scale.gains_extra=1",
                     "params.select.kp=[60]", "params.select.kd=[100]",
                     "params.select.weights=[[1.0,0.0,0.0]]", "params.select.gains_scale=[0.25]",
-                    "params.select.kd_scale=[4.0]", "params.durations_ms=[100,300]"),
+                    "params.select.kd_scale=[4.0]", "params.durations_ms=[100,300]",
+                    "params.dt=0.004", "task.dt=0.004"),   # the model steps at 2 ms
              env=env, cwd=cwd)
     import pandas as pd
 
