@@ -141,10 +141,10 @@ def workspace(*, data: dict, bounds: dict | None = None, max_at_limit: float = 0
         info = (bounds or {}).get("info", {})
         if info.get("auto") and not info.get("reached", True):
             # auto already ran and no upper bound reached its target: a smaller box will not help
-            fixes.append(f"no upper bound keeps the pilot under design.auto_target={info.get('target')} "
-                         f"on this model (auto stopped at {_fmt_list(hi)}, pilot at a limit "
-                         f"{100 * float(info.get('at_limit', 1.0)):.0f} %): raise design.low (co-contraction) "
-                         "or use a model whose joints do not rest on their limits (joint stiffness, wider ranges)")
+            fixes.append("raising design.low (co-contraction) or a model whose joints do not rest on "
+                         "their limits (joint stiffness, wider ranges) — no upper bound keeps the pilot "
+                         f"under design.auto_target={info.get('target')} on this model (auto stopped at "
+                         f"{_fmt_list(hi)}, pilot {100 * float(info.get('at_limit', 1.0)):.0f} % at a limit)")
         elif info.get("auto"):
             # the pilot passed but the full design does not: a stricter target or a larger pilot
             fixes.append(f"a lower design.auto_target (now {info.get('target')}) or a larger "
