@@ -29,13 +29,13 @@ def test_push_pull_then_a_run_executes_nothing_and_a_flipped_byte_is_refused(s3,
     a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
     g, e, t = _engine(a)
     e.run(t, load=False)
-    assert len(e.executed) == 6
+    assert len(e.executed) == 8                                   # toy: 8 stages
     r = Remote("lab", s3)
     res = r.push(e.store, _keys(g, e, t))
-    assert len(res.transferred) == 7 and not res.refused          # 6 stages + a chunk entry
+    assert len(res.transferred) == 9 and not res.refused          # 8 stages + a chunk entry
     g2, e2, t2 = _engine(b)
     res = Remote("lab", s3).pull(e2.store, _keys(g2, e2, t2))
-    assert len(res.transferred) == 7 and res.missing == [e2.render_key()]   # never rendered in a
+    assert len(res.transferred) == 9 and res.missing == [e2.render_key()]   # never rendered in a
     assert all(it.status == "cached" for it in e2.plan(t2))
     e2.run(t2, load=False)
     assert e2.executed == []                                     # nothing computed

@@ -77,9 +77,9 @@ def test_push_pull_into_empty_store_then_everything_cached(ws):
     motorlab("remote", "add", "lab", ws["url"], env=env_a, cwd=cwd)
     motorlab("run", *TOY, env=env_a, cwd=cwd)
     p = motorlab("push", *TOY, env=env_a, cwd=cwd)
-    assert "pushed 8 entries" in p.stdout, p.stdout
+    assert "pushed 10 entries" in p.stdout, p.stdout
     p = motorlab("pull", "-r", "lab", *TOY, env=env_b, cwd=cwd)
-    assert "pulled 8 entries" in p.stdout and "every digest verified" in p.stdout, p.stdout
+    assert "pulled 10 entries" in p.stdout and "every digest verified" in p.stdout, p.stdout
     st = plan(*TOY, env=env_b, cwd=cwd)
     assert {s["status"] for s in st.values()} == {"cached"}, st
     motorlab("run", *TOY, env=env_b, cwd=cwd)
@@ -93,10 +93,10 @@ def test_push_pull_into_empty_store_then_everything_cached(ws):
             assert (ws["b"] / rel).read_bytes() == data
     assert motorlab("verify", env=env_b, cwd=cwd).returncode == 0
     p = motorlab("remote", "verify", env=env_b, cwd=cwd)
-    assert "checked 8 entries" in p.stdout and ": 0 bad" in p.stdout
+    assert "checked 10 entries" in p.stdout and ": 0 bad" in p.stdout
     # a cached pull transfers nothing
     p = motorlab("pull", *TOY, env=env_b, cwd=cwd)
-    assert "pulled 0 entries" in p.stdout and "8 already here" in p.stdout, p.stdout
+    assert "pulled 0 entries" in p.stdout and "10 already here" in p.stdout, p.stdout
 
 
 @pytest.mark.slow   # several CLI runs (tests/remote/test_fast.py covers it in process)
@@ -119,7 +119,7 @@ def test_flipped_byte_on_remote_refused_and_only_that_entry_recomputed(ws):
     p = motorlab("pull", *TOY, f"remote.url={ws['url']}", env=env_b, cwd=cwd, check=False)
     assert p.returncode == 1
     assert f"refused {pred[:12]}" in p.stderr and "does not match its digest" in p.stderr, p.stderr
-    assert "pulled 7 entries" in p.stdout, p.stdout
+    assert "pulled 9 entries" in p.stdout, p.stdout
     assert Store(ws["b"]).manifest(pred) is None        # nothing of it is visible
     st = plan(*TOY, env=env_b, cwd=cwd)
     assert [n for n, s in st.items() if s["status"] != "cached"] == ["predictor"], st
@@ -129,7 +129,7 @@ def test_flipped_byte_on_remote_refused_and_only_that_entry_recomputed(ws):
     assert [n for n, _ in executions(ws["counter"])] == ["predictor"]
     r = Remote("lab", ws["url"])
     n, problems = r.verify()       # the remote entry was replaced by the recomputed one
-    assert n == 8 and problems == []
+    assert n == 10 and problems == []
     assert _remote_files(ws["url"])[f"manifests/{pred[:2]}/{pred}.json"] == \
         Store(ws["b"]).read_manifest_bytes(pred)
 
@@ -210,16 +210,16 @@ def test_two_stores_pushing_the_same_entries_at_once_leave_one_copy(ws):
     outs = [p.communicate(timeout=300) for p in procs]
     assert all(p.returncode == 0 for p in procs), outs
     pushed = [int(o.split("pushed ")[1].split(" ")[0]) for o, _ in outs]
-    assert sum(pushed) == 8, outs          # every manifest written exactly once (first writer wins)
+    assert sum(pushed) == 10, outs          # every manifest written exactly once (first writer wins)
     files = _remote_files(ws["url"])
     mans = {rel: data for rel, data in files.items() if rel.startswith("manifests/")}
-    assert len(mans) == 8
+    assert len(mans) == 10
     for rel, data in mans.items():
         assert data in ((ws["a"] / rel).read_bytes(), (ws["b"] / rel).read_bytes())
     for rel, data in files.items():     # content-addressed: each equals the file of its name
         if rel.startswith("objects/"):
             assert data in [(s / rel).read_bytes() for s in (ws["a"], ws["b"]) if (s / rel).exists()]
-    assert Remote("lab", ws["url"]).verify() == (8, [])
+    assert Remote("lab", ws["url"]).verify() == (10, [])
 
 
 def test_conditional_manifest_write_first_writer_wins(s3):
@@ -248,7 +248,7 @@ def test_run_cache_pull_and_push_and_plan_marks_remote(ws):
     env_b = ws["env"](ws["b"], ws["counter"] / "b")
     rc = [f"remote.url={ws['url']}", "remote.pull=true", "remote.push=true"]
     motorlab("run", *TOY, *rc, env=env_a, cwd=cwd)       # commits go to the remote
-    assert len([n for n, _ in executions(ws["counter"] / "a") if "#" not in n]) == 6
+    assert len([n for n, _ in executions(ws["counter"] / "a") if "#" not in n]) == 8
     st = plan(*TOY, *rc, env=env_b, cwd=cwd)
     assert {s["status"] for s in st.values()} == {"remote"}, st
     assert {s["status"] for s in plan(*TOY, env=env_b, cwd=cwd).values()} == {"run"}   # not asked
@@ -259,7 +259,7 @@ def test_run_cache_pull_and_push_and_plan_marks_remote(ws):
     motorlab("run", *TOY, *rc, "learner=rf", env=env_b, cwd=cwd)
     assert sorted(n for n, _ in executions(ws["counter"] / "b")) == ["predictor", "reaching", "report"]
     r = Remote("lab", ws["url"])
-    assert r.verify() == (12, [])   # 6 stages, a chunk, a rendering; then 3 stages, a rendering
+    assert r.verify() == (14, [])   # 8 stages, a chunk, a rendering; then 3 stages, a rendering
 
 
 # -- bad input ---------------------------------------------------------------------------------
