@@ -115,7 +115,7 @@ def test_ctrl_c_prints_one_line_and_exits_130(ws):
     time.sleep(0.5)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, (proc.returncode, err)
+    assert proc.returncode == 130, (proc.returncode, err, out[-3000:])
     assert "Traceback" not in err and err.strip().splitlines()[-1] == "motorlab: interrupted", err
 
 
