@@ -106,7 +106,10 @@ def test_ctrl_c_prints_one_line_and_exits_130(ws):
     env = dict(env, MOTORLAB_PROGRESS="lines")
     proc = subprocess.Popen([str(BIN), "run", "experiment=toy", "scale.n_train=400000", "scale.chunk=400000",
                              "executor.workers=1"], cwd=cwd, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            # a shell's background job (`.ci/run &`) ignores SIGINT and so would
+                            # the run it starts: give the run a terminal's default disposition
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 120
     assert proc.stdout is not None
     for line in proc.stdout:   # wait until a stage is computing
