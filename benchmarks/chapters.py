@@ -56,7 +56,7 @@ def _python_loop_settle(plant, U: np.ndarray) -> np.ndarray:
 @bench()
 def simulate_batched() -> dict[str, Any]:
     """Finger equilibria: batched settle_batch (2 threads) vs a plain single-thread Python loop."""
-    from plants.finger import Finger
+    from motorlab.plants.finger import Finger
 
     U = np.random.default_rng(0).random((600, 6))
     plant = Finger(n_threads=2)
@@ -80,8 +80,8 @@ def simulate_batched() -> dict[str, Any]:
 @bench(slow=True)
 def simulate_thesis_scale() -> dict[str, Any]:
     """The 39,000-sample grid simulate stage at thesis scale (batched), with a 1,000-sample loop reference."""
-    from plants.finger import Finger
-    from stages.design import sample
+    from motorlab.plants.finger import Finger
+    from motorlab.stages.design import sample
 
     U = sample(kind="grid", n=39000, dim=6, rng=np.random.default_rng(0), levels=None, subset="even")
     plant = Finger(n_threads=2)
@@ -101,7 +101,7 @@ def knn_query() -> dict[str, Any]:
     """1-NN query latency (500 targets over 39,000 × 3-D, 6 outputs) vs the thesis's 5.8 ms."""
     from sklearn.neighbors import KNeighborsRegressor
 
-    from learners.lsh import LSHKNeighborsRegressor
+    from motorlab.learners.lsh import LSHKNeighborsRegressor
 
     rng = np.random.default_rng(0)
     X, y, T = rng.random((39000, 3)) * 0.08, rng.random((39000, 6)), rng.random((500, 3)) * 0.08
@@ -148,8 +148,8 @@ def _finger_tracking_setup(seed: int = 0, scale: str = "bench", muscle_model: st
     locations, 500 + 100 → ≈2,700 entries); equilibria of 2,000 uniform activations (dict u,
     q, converged) — the passive term's 1-NN is cached per target (``prepare``), so the
     equilibrium table's size does not enter the per-step cost."""
-    from plants.finger import Finger
-    from stages.identify import avm_table, gains_table
+    from motorlab.plants.finger import Finger
+    from motorlab.stages.identify import avm_table, gains_table
 
     sizes = _TRACKING_SCALES[scale]
     plant = Finger(muscle_model=muscle_model)
@@ -170,9 +170,9 @@ def tracking_rtf() -> dict[str, Any]:
     interleaved in this process."""
     import mujoco
 
-    from pipeline.presets import controller as controller_preset  # issue 12: presets are the YAML files
-    from tasks import CircleTask
-    from stages.tracking import track
+    from motorlab.pipeline.presets import controller as controller_preset  # issue 12: presets are the YAML files
+    from motorlab.tasks import CircleTask
+    from motorlab.stages.tracking import track
 
     setups, setup_s = {}, {}
     for scale in _TRACKING_SCALES:
@@ -236,9 +236,9 @@ def tracking_rtf_muscles() -> dict[str, Any]:
     MuJoCo steps (3 × mj_step) and the thesis/mujoco ratio of the per-step cost."""
     import mujoco
 
-    from pipeline.presets import controller as controller_preset  # issue 12: presets are the YAML files
-    from tasks import CircleTask
-    from stages.tracking import track
+    from motorlab.pipeline.presets import controller as controller_preset  # issue 12: presets are the YAML files
+    from motorlab.tasks import CircleTask
+    from motorlab.stages.tracking import track
 
     models = ("mujoco", "thesis")
     setups = {mm: _finger_tracking_setup(scale="bench", muscle_model=mm) for mm in models}
@@ -295,7 +295,7 @@ def qp_vs_cvxpy() -> dict[str, Any]:
     """Eq. 5.4 per solve: the loop QP (BoxQP, and the solve_qp wrapper) vs the reference cvxpy
     formulation (Clarabel, compiled once), on a closed-loop-like sequence, for the unsmoothed
     (1, 0, 0) and the thesis's smoothed (.984, .014, .002) weights; with agreement."""
-    from controllers.qp import BoxQP, CvxpyQP, qp_objective, solve_qp
+    from motorlab.controllers.qp import BoxQP, CvxpyQP, qp_objective, solve_qp
 
     probs = _qp_loop_problems()
     res: dict[str, Any] = {}
@@ -338,11 +338,11 @@ def shard_scaling() -> dict[str, Any]:
     and the Ray executor's overhead per chunk when Ray is installed."""
     import importlib.util
 
-    from pipeline.executors import LocalExecutor, RayExecutor, run_chunk
+    from motorlab.pipeline.executors import LocalExecutor, RayExecutor, run_chunk
 
     U = np.random.default_rng(0).random((6000, 6))
-    params = {"plant": {"_target_": "plants.finger.Finger", "n_threads": 1}}
-    jobs = [(i, ("stages.simulate.equilibria", params, {}, "design", U[i * 500:(i + 1) * 500])) for i in range(12)]
+    params = {"plant": {"_target_": "motorlab.plants.finger.Finger", "n_threads": 1}}
+    jobs = [(i, ("motorlab.stages.simulate.equilibria", params, {}, "design", U[i * 500:(i + 1) * 500])) for i in range(12)]
 
     def timed(ex):
         t0 = time.perf_counter()
@@ -382,7 +382,7 @@ def thesis_cold() -> dict[str, Any]:
         d = Path(d)
         env = dict(os.environ, MOTORLAB_STORE=str(d / "store"), MOTORLAB_PROGRESS="0",
                    PYTHONPATH=str(root) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-        cmd = [sys.executable, "-m", "pipeline", "run", "experiment=thesis"]
+        cmd = [sys.executable, "-m", "motorlab.pipeline", "run", "experiment=thesis"]
         t0 = time.perf_counter()
         subprocess.run(cmd, env=env, cwd=d, check=True, capture_output=True)
         cold = time.perf_counter() - t0
@@ -421,7 +421,7 @@ def thesis_muscles_cold() -> dict[str, Any]:
         d = Path(d)
         env = dict(os.environ, MOTORLAB_STORE=str(d / "store"), MOTORLAB_PROGRESS="0",
                    PYTHONPATH=str(root) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-        cmd = [sys.executable, "-m", "pipeline", "run", "experiment=thesis", "muscles=thesis",
+        cmd = [sys.executable, "-m", "motorlab.pipeline", "run", "experiment=thesis", "muscles=thesis",
                f"params.parts={CH45}"]
         load0 = os.getloadavg()[0]
         t0 = time.perf_counter()

@@ -32,8 +32,8 @@ sys.path.insert(0, str(ROOT))
 
 
 def plant_for(name: str, tmp: Path):
-    from plants.finger import Finger
-    from plants.mjcf import MjcfPlant
+    from motorlab.plants.finger import Finger
+    from motorlab.plants.mjcf import MjcfPlant
 
     if name == "finger":
         return Finger()
@@ -55,8 +55,8 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--json", type=Path, default=None)
     a = ap.parse_args(argv)
 
-    from stages import design
-    from stages.simulate import equilibria
+    from motorlab.stages import design
+    from motorlab.stages.simulate import equilibria
 
     with tempfile.TemporaryDirectory() as tmp:
         plant = plant_for(a.model, Path(tmp))

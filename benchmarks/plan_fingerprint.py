@@ -31,6 +31,8 @@ RESULT_LIBS = ("numpy", "scipy", "scikit-learn", "mujoco", "cvxpy", "smt")
 
 
 def _old_module_file(name):
+    if name.startswith("motorlab."):      # the reference predates the one namespace
+        name = name[len("motorlab."):]
     if name.split(".")[0] not in FIRST_PARTY:
         return None
     base = ROOT.joinpath(*name.split("."))
@@ -43,7 +45,7 @@ def _old_module_file(name):
 
 @lru_cache(maxsize=None)
 def _old_module_info(path, mtime_ns, size):
-    from pipeline.fingerprint import _strip_docstrings
+    from motorlab.pipeline.fingerprint import _strip_docstrings
 
     tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
     imports = []
@@ -110,12 +112,12 @@ def old_library_versions(modules=None):
 
 def _child(impl: str, overrides: list[str]) -> None:
     if impl == "old":
-        import pipeline.engine as engine
-        import pipeline.fingerprint as fp
+        import motorlab.pipeline.engine as engine
+        import motorlab.pipeline.fingerprint as fp
 
         fp.code_fingerprint = engine.code_fingerprint = old_code_fingerprint
         fp.library_versions = engine.library_versions = old_library_versions
-    from pipeline.cli import main
+    from motorlab.pipeline.cli import main
 
     sys.exit(main(["plan", *overrides]))
 

@@ -45,9 +45,9 @@ def _env(store: Path) -> dict[str, str]:
 
 
 def thesis_keys(store: Path, cwd: Path) -> list[str]:
-    from pipeline import canonical
+    from motorlab.pipeline import canonical
 
-    out = subprocess.run([sys.executable, "-m", "pipeline", "plan", "--json", *THESIS], env=_env(store),
+    out = subprocess.run([sys.executable, "-m", "motorlab.pipeline", "plan", "--json", *THESIS], env=_env(store),
                          cwd=cwd, check=True, capture_output=True, text=True).stdout
     stages = json.loads(out)["stages"]
     keys = [s["key"] for s in stages]
@@ -57,8 +57,8 @@ def thesis_keys(store: Path, cwd: Path) -> list[str]:
 
 
 def build_store(store: Path, keys: list[str], total_mb: float, seed: int = 0) -> int:
-    from pipeline.serialize import encode
-    from pipeline.store import Store
+    from motorlab.pipeline.serialize import encode
+    from motorlab.pipeline.store import Store
 
     s = Store(store)
     rng = np.random.default_rng(seed)
@@ -86,8 +86,8 @@ def main() -> None:
         import boto3
         import s3fs
 
-        from pipeline.remote import Remote
-        from pipeline.store import Store
+        from motorlab.pipeline.remote import Remote
+        from motorlab.pipeline.store import Store
 
         c = boto3.client("s3", endpoint_url=endpoint)
         for _ in range(100):
@@ -129,7 +129,7 @@ def main() -> None:
                 pull_t.append(time.perf_counter() - t0)
                 assert not res.transferred and res.skipped == len(keys)
             env = _env(store)
-            cli = [sys.executable, "-m", "pipeline"]
+            cli = [sys.executable, "-m", "motorlab.pipeline"]
 
             def best(cmd: list[str]) -> float:
                 ts = []

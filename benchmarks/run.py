@@ -51,9 +51,9 @@ def cached_rerun() -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as d:
         d = Path(d)
         env = _env(d / "store")
-        run = [sys.executable, "-m", "pipeline", "run", "experiment=bench10"]
+        run = [sys.executable, "-m", "motorlab.pipeline", "run", "experiment=bench10"]
         subprocess.run(run, env=env, cwd=d, check=True, capture_output=True)
-        plan = subprocess.run([sys.executable, "-m", "pipeline", "plan", "--json", "experiment=bench10"],
+        plan = subprocess.run([sys.executable, "-m", "motorlab.pipeline", "plan", "--json", "experiment=bench10"],
                               env=env, cwd=d, check=True, capture_output=True, text=True)
         stages = json.loads(plan.stdout)["stages"]
         assert all(s["status"] == "cached" for s in stages), stages
@@ -72,7 +72,7 @@ def compose_thesis() -> dict[str, Any]:
         d = Path(d)
         env = _env(d / "store")
         base = _timeit([sys.executable, "-c", "import pipeline"], env, d, repeat=5)
-        cmd = [sys.executable, "-m", "pipeline", "run", "--cfg", "job", "experiment=thesis"]
+        cmd = [sys.executable, "-m", "motorlab.pipeline", "run", "--cfg", "job", "experiment=thesis"]
         out = subprocess.run(cmd, env=env, cwd=d, check=True, capture_output=True, text=True).stdout
         assert "name: thesis" in out, out[:500]
         assert not (d / "outputs").exists() and not (d / "store").exists()
@@ -85,8 +85,8 @@ def compose_thesis() -> dict[str, Any]:
 @bench
 def store_io() -> dict[str, Any]:
     """Store write+read (fsync, digest, verification included) of a 100 MB array vs np.save/np.load."""
-    from pipeline.serialize import encode, decode
-    from pipeline.store import Store
+    from motorlab.pipeline.serialize import encode, decode
+    from motorlab.pipeline.store import Store
 
     a = np.random.default_rng(0).random(100 * 2**20 // 8)
     with tempfile.TemporaryDirectory(dir=ROOT) as d:

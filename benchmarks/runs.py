@@ -60,7 +60,7 @@ def main() -> int:
         make_store(store, a.n)
         env = dict(os.environ, MOTORLAB_STORE=str(store), MOTORLAB_PROGRESS="0",
                    PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-        py = [sys.executable, "-m", "pipeline"]
+        py = [sys.executable, "-m", "motorlab.pipeline"]
         startup = best(py + ["help"], env, ROOT)
         runs = best(py + ["runs"], env, ROOT)
         comp = best(py + ["compare", "--experiment", "toy", "--last", "100"], env, ROOT)

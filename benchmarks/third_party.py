@@ -113,7 +113,7 @@ def train_data_stats(store: Path, key: str) -> dict[str, Any]:
     import numpy as np
 
     sys.path.insert(0, str(REPO))
-    from pipeline.store import Store
+    from motorlab.pipeline.store import Store
 
     d = Store(store).load(key)
     conv = np.asarray(d["converged"], dtype=bool)
@@ -131,7 +131,7 @@ def train_data_stats(store: Path, key: str) -> dict[str, Any]:
     u = np.asarray(d["u"])
     out["u_max"] = [float(x) for x in u.max(axis=0)]
     if "reason" in d:   # why a sample did not settle (issue 18 item 4), by name
-        from plants.base import SETTLE_REASONS
+        from motorlab.plants.base import SETTLE_REASONS
 
         r = np.asarray(d["reason"], dtype=int)
         out["reasons"] = {name: int((r == i).sum()) for i, name in enumerate(SETTLE_REASONS)}
@@ -143,7 +143,7 @@ def range_info(store: Path, key: str) -> dict[str, Any]:
     import numpy as np
 
     sys.path.insert(0, str(REPO))
-    from pipeline.store import Store
+    from motorlab.pipeline.store import Store
 
     r = Store(store).load(key)
     return {"low": [float(x) for x in np.asarray(r["low"])],
@@ -178,7 +178,7 @@ def run_one(root: Path, scale: str, model: Model, table: str, variant: str, extr
         (p[k] if k == "store" else p[k].parent).mkdir(parents=True, exist_ok=True)
     cmd = command(model, table, scale, variant, extra)
     env = dict(os.environ, MOTORLAB_STORE=str(p["store"]), MPLBACKEND="Agg", MOTORLAB_PROGRESS="0")
-    argv = [python, "-m", "pipeline", *cmd[1:], f"hydra.run.dir={p['run']}"]
+    argv = [python, "-m", "motorlab.pipeline", *cmd[1:], f"hydra.run.dir={p['run']}"]
     t0 = time.perf_counter()
     with open(p["log"], "w") as log:
         rc = subprocess.run(argv, cwd=REPO, env=env, stdout=log, stderr=subprocess.STDOUT).returncode

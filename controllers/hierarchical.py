@@ -26,7 +26,7 @@ passive         variable  scheduled    True    .984, .014, .002      (table)
 ============== ========= ============ ======= ===================== ===========
 
 (defined once, in ``conf/controller/*.yaml``: each extends the one above it by ``defaults:``;
-``pipeline.presets.controller(name)`` builds one outside the pipeline). Tables are attached with :meth:`HierarchicalController.attach`. In the
+``motorlab.pipeline.presets.controller(name)`` builds one outside the pipeline). Tables are attached with :meth:`HierarchicalController.attach`. In the
 pipeline the selection stages replace the presets' numbers: ``select_gains`` (kp, kd of the fixed-
 gain presets), ``select_smoothing`` (α, β, γ of ``smoothed``) and ``select_schedule``
 (``gains_scale``, ``kd_scale`` and α, β, γ of each scheduled preset; see ``gains_scale``).
@@ -42,8 +42,8 @@ import numpy as np
 from sklearn.base import BaseEstimator
 from sklearn.utils._param_validation import Interval, StrOptions
 
-from controllers.interp import IDWInterpolator
-from controllers.qp import BoxQP
+from motorlab.controllers.interp import IDWInterpolator
+from motorlab.controllers.qp import BoxQP
 
 __all__ = ["HierarchicalController", "ControlStep"]
 

@@ -1,7 +1,7 @@
 """System identification for the hierarchical controller (thesis §5.1.1, §5.2, §5.4).
 
 Everything here talks to a plant only through ``get_state / set_state / step / config /
-config_velocity / reset / activation_bounds`` of :class:`plants.base.Plant`, and restores the
+config_velocity / reset / activation_bounds`` of :class:`motorlab.plants.base.Plant`, and restores the
 plant's state after probing it.
 
 Conventions
@@ -23,8 +23,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from controllers.interp import IDWInterpolator
-from controllers.steps import check_control_step
+from motorlab.controllers.interp import IDWInterpolator
+from motorlab.controllers.steps import check_control_step
 
 __all__ = [
     "DURATIONS_MS", "identify_avm", "estimate_gains", "settle", "maximin_lhs",

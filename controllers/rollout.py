@@ -20,7 +20,7 @@ from collections import deque
 
 import numpy as np
 
-from plants.base import PlantError
+from motorlab.plants.base import PlantError
 
 __all__ = ["rollout", "metrics", "rollout_to_mcap", "initial_state"]
 
@@ -34,7 +34,7 @@ def initial_state(plant, trajectory, *, start: str = "equilibrium",
     configuration is nearest (1-NN) the first target (needs ``equilibria``); ``"reset"``: the
     plant's reset state with zero activation.
     """
-    from controllers.identify import settle
+    from motorlab.controllers.identify import settle
 
     lo, hi = (np.asarray(b, float) for b in plant.activation_bounds())
     if start == "reset" or equilibria is None:
@@ -62,8 +62,8 @@ def rollout(plant, controller, trajectory, *, rng: np.random.Generator | None = 
     Parameters
     ----------
     plant : Plant. controller : object with ``compute(q, qd, q_ref, qd_ref, u_prev)``
-        returning a :class:`controllers.hierarchical.ControlStep`.
-    trajectory : :class:`tasks.Trajectory`.
+        returning a :class:`motorlab.controllers.hierarchical.ControlStep`.
+    trajectory : :class:`motorlab.tasks.Trajectory`.
     rng : Generator for the disturbances (required only if any is active).
     start, equilibria, settle_time : see :func:`initial_state`.
 
@@ -87,7 +87,7 @@ def rollout(plant, controller, trajectory, *, rng: np.random.Generator | None = 
         controller.prepare(traj.q)
     T, d, m = len(traj), traj.q.shape[1], lo.size
     dt = traj.dt
-    from controllers.steps import check_control_step
+    from motorlab.controllers.steps import check_control_step
 
     check_control_step(plant, dt, "the task's control step (task.dt)")
     rec = {k: np.full((T, d), np.nan) for k in

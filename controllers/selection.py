@@ -18,7 +18,7 @@ from typing import Callable, Sequence
 import numpy as np
 import pandas as pd
 
-from controllers.rollout import rollout
+from motorlab.controllers.rollout import rollout
 
 __all__ = ["select_parameters", "gain_candidates", "smoothing_candidates",
            "schedule_candidates", "FAILED_CM"]
@@ -60,10 +60,10 @@ def select_parameters(*, plant, controller, trajectory, candidates: list[dict],
     ----------
     plant, controller : the plant and an (unattached or attached) HierarchicalController whose
         other hyperparameters are kept.
-    trajectory : trial :class:`tasks.Trajectory`.
+    trajectory : trial :class:`motorlab.tasks.Trajectory`.
     candidates : list of dicts of constructor overrides.
     tables : kwargs for ``controller.attach`` (avm_table, gains_table, equilibria, bounds).
-    equilibria : start-state equilibrium data (see :func:`controllers.rollout.initial_state`).
+    equilibria : start-state equilibrium data (see :func:`motorlab.controllers.rollout.initial_state`).
     rng : Generator; every candidate gets a child with the same seed (common random numbers).
     tolerance : float ≥ 0 — relative slack on the average error within which the smoothest
         candidate wins (0 = the most accurate wins).

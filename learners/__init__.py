@@ -3,6 +3,6 @@
 kNN with inverse-distance weights is scikit-learn's own ``KNeighborsRegressor`` (see
 ``conf/learner/knn.yaml``); the LSH variant of the thesis is :class:`LSHKNeighborsRegressor`.
 """
-from learners.lsh import LSHKNeighborsRegressor
+from motorlab.learners.lsh import LSHKNeighborsRegressor
 
 __all__ = ["LSHKNeighborsRegressor"]

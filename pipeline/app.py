@@ -1,7 +1,7 @@
 """The Hydra edge: build a composed config's graph and engine, Hydra's task function, the sweep
-callback. Composition itself is :mod:`pipeline.compose`; these, ``pipeline.cli`` and
-``pipeline.instantiate`` are the only modules that touch Hydra or OmegaConf. Report files live in
-:mod:`pipeline.report_files`, job records and sweep tables in :mod:`pipeline.records`; their
+callback. Composition itself is :mod:`motorlab.pipeline.compose`; these, ``motorlab.pipeline.cli`` and
+``motorlab.pipeline.instantiate`` are the only modules that touch Hydra or OmegaConf. Report files live in
+:mod:`motorlab.pipeline.report_files`, job records and sweep tables in :mod:`motorlab.pipeline.records`; their
 names (and the composition functions) are re-exported here for existing callers.
 """
 from __future__ import annotations
@@ -20,23 +20,23 @@ from typing import Any
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
-from pipeline.engine import Engine
-from pipeline.fingerprint import library_versions
-from pipeline.graph import Graph
-from pipeline.instantiate import instantiate
-from pipeline.compose import (Source, _key, compose, group_options, to_plain,  # noqa: F401 (re-exported)
+from motorlab.pipeline.engine import Engine
+from motorlab.pipeline.fingerprint import library_versions
+from motorlab.pipeline.graph import Graph
+from motorlab.pipeline.instantiate import instantiate
+from motorlab.pipeline.compose import (Source, _key, compose, group_options, to_plain,  # noqa: F401 (re-exported)
                               user_searchpath, with_searchpath)
-from pipeline.paths import default_store
-from pipeline.records import finish_sweep, sweep_records, sweep_table  # noqa: F401 (re-exported)
-from pipeline.report_files import (fill_provenance, render_report, rendered_report,  # noqa: F401
+from motorlab.pipeline.paths import default_store
+from motorlab.pipeline.records import finish_sweep, sweep_records, sweep_table  # noqa: F401 (re-exported)
+from motorlab.pipeline.report_files import (fill_provenance, render_report, rendered_report,  # noqa: F401
                                    table_files, write_files, write_table)
-from pipeline.schema import check_overrides, validate
-from pipeline.store import Store
+from motorlab.pipeline.schema import check_overrides, validate
+from motorlab.pipeline.store import Store
 
 log = logging.getLogger("motorlab")
 
 # -- issue-17 hook: the `remote:` block of the root config (pipeline/remote.py) ---------------
-from pipeline.schema import ROOT_KEYS as _ROOT_KEYS  # noqa: E402
+from motorlab.pipeline.schema import ROOT_KEYS as _ROOT_KEYS  # noqa: E402
 
 _ROOT_KEYS.setdefault("remote", "remote store: name/url, pull/push as a run-cache (mapping)")
 # -- end of issue-17 hook -------------------------------------------------------------------
@@ -45,7 +45,7 @@ _ROOT_KEYS.setdefault("remote", "remote store: name/url, pull/push as a run-cach
 def make_store(plain: dict[str, Any]) -> Store:
     path = plain.get("store")
     store = Store(Path(path) if path else default_store())
-    from pipeline.remote import attach, check_block  # issue-17 hook: remote.pull / remote.push
+    from motorlab.pipeline.remote import attach, check_block  # issue-17 hook: remote.pull / remote.push
     check_block(plain.get("remote"))                 # issue-17 hook
     return attach(store, plain)                      # issue-17 hook
 
@@ -68,7 +68,7 @@ def part_spec(entry: Any) -> tuple[str, str, list[str]]:
     under its own overrides (``{name: table_4_1_thesis_muscles, experiment: table_4_1,
     overrides: [muscles=thesis]}``). The extra overrides come last, so they win over the
     composite's own; the part's keys are those of ``motorlab run experiment=<experiment> <overrides>``."""
-    from pipeline.graph import GraphError
+    from motorlab.pipeline.graph import GraphError
 
     if isinstance(entry, str) and entry:
         return entry, entry, []
@@ -90,7 +90,7 @@ def _finger_parts_only(plain: dict[str, Any]) -> dict[str, Any]:
     (which is recomposed without ``muscles=``). Run alone, such a config is refused."""
     import inspect
 
-    from pipeline.schema import _import_target
+    from motorlab.pipeline.schema import _import_target
 
     plant = plain.get("plant")
     if isinstance(plant, dict) and "muscle_model" in plant and "_target_" in plant:
@@ -118,7 +118,7 @@ def build(plain: dict[str, Any], overrides: list[str] | None = None,
     check_overrides(plain, overrides)  # issue 12 hook: an override no stage reads is an error
     pipe = plain.get("pipeline")
     if not isinstance(pipe, dict):
-        from pipeline.graph import GraphError
+        from motorlab.pipeline.graph import GraphError
 
         raise GraphError("no pipeline selected (pipeline=...)")
     parts = None
@@ -153,7 +153,7 @@ def build(plain: dict[str, Any], overrides: list[str] | None = None,
 def check_diagnostics(engine: Engine, graph: Graph, targets: list[str], plain: dict[str, Any]) -> list[str]:
     """Run (or load, when cached) every ``diagnose`` stage whose inputs the run needs anyway, and
     log ONE warning line per distinct degenerate design (naming the fix to try); with
-    ``diagnostics.strict: true`` raise :class:`stages.diagnose.DegenerateDesign` instead (the run
+    ``diagnostics.strict: true`` raise :class:`motorlab.stages.diagnose.DegenerateDesign` instead (the run
     fails, exit 1, one line). :func:`run_job` calls it before the rest of the pipeline under
     ``strict`` (so a strict run stops before the expensive stages), else after it (the diagnose
     stages are then already computed or cached). Returns the warning lines."""
@@ -177,7 +177,7 @@ def check_diagnostics(engine: Engine, graph: Graph, targets: list[str], plain: d
              for text, names in by_text.items()]
     strict = bool((plain.get("diagnostics") or {}).get("strict", False))
     if lines and strict:
-        from stages.diagnose import DegenerateDesign
+        from motorlab.stages.diagnose import DegenerateDesign
 
         raise DegenerateDesign(lines[0] + " [diagnostics.strict=true]")
     for line in lines:
@@ -246,7 +246,7 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
             files, metrics = rendered_report(engine, graph, name)
             record["wall_s"] = time.perf_counter() - t0
             files = fill_provenance(files, engine, graph, targets, plain, record["wall_s"])
-            from pipeline.drawgraph import embed_graphs  # issue 16 hook: the report's stage graphs
+            from motorlab.pipeline.drawgraph import embed_graphs  # issue 16 hook: the report's stage graphs
             files = embed_graphs(files, graph, engine.executed)
             write_files(run_dir / "report", files)
         record["wall_s"] = time.perf_counter() - t0
@@ -267,7 +267,7 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
     finally:
         run_dir.mkdir(parents=True, exist_ok=True)
         (run_dir / "job.json").write_text(json.dumps(record, indent=1, default=str))
-        from pipeline.runs import link_latest  # issue 16 hook: outputs/latest, multirun/latest
+        from motorlab.pipeline.runs import link_latest  # issue 16 hook: outputs/latest, multirun/latest
         link_latest(run_dir, Path(hc.sweep.dir) if is_multi else None)
         if store is None:
             try:

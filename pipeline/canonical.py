@@ -8,7 +8,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from pipeline.paths import project_root
+from motorlab.pipeline.paths import project_root
 
 
 class KeyError_(ValueError):

@@ -61,12 +61,12 @@ def _user_error_types() -> tuple[type, ...]:
     from hydra.errors import HydraException
     from omegaconf.errors import OmegaConfBaseException
 
-    from pipeline.graph import GraphError
-    from pipeline.pack import PackError
-    from pipeline.project import ProjectError
-    from pipeline.safepath import UnsafePath
-    from pipeline.schema import ConfigError
-    from pipeline.store import StoreError
+    from motorlab.pipeline.graph import GraphError
+    from motorlab.pipeline.pack import PackError
+    from motorlab.pipeline.project import ProjectError
+    from motorlab.pipeline.safepath import UnsafePath
+    from motorlab.pipeline.schema import ConfigError
+    from motorlab.pipeline.store import StoreError
 
     return (UsageError, ConfigError, GraphError, HydraException, OmegaConfBaseException,
             UnsafePath, StoreError, PackError, ProjectError)
@@ -75,8 +75,8 @@ def _user_error_types() -> tuple[type, ...]:
 def _message(e: BaseException) -> str:
     """The whole message (Hydra's hints included: every available option, "add --multirun")."""
     text = str(e).strip() or type(e).__name__
-    from pipeline.graph import GraphError
-    from pipeline.schema import ConfigError
+    from motorlab.pipeline.graph import GraphError
+    from motorlab.pipeline.schema import ConfigError
 
     cause = e.__cause__ or e.__context__
     if cause is not None and str(cause).strip() and str(cause).strip() not in text \
@@ -196,7 +196,7 @@ def _overrides_args(p: argparse.ArgumentParser, multirun: bool = True) -> None:
 
 # -- composition over a command line's jobs ------------------------------------------------------
 def _source(a: argparse.Namespace):
-    from pipeline.compose import Source
+    from motorlab.pipeline.compose import Source
 
     extra: tuple[str, ...] = ()
     if getattr(a, "config_dir", None):
@@ -216,7 +216,7 @@ def _require_overrides(a: argparse.Namespace, verb: str) -> None:
     """A bare verb (no overrides, default config) is a usage error naming the experiments."""
     if a.overrides or getattr(a, "config_name", None) or getattr(a, "config_path", None):
         return
-    from pipeline.compose import group_options
+    from motorlab.pipeline.compose import group_options
 
     try:
         opts = group_options("experiment", _source(a))
@@ -236,7 +236,7 @@ def _sweeper_target(overrides: list[str], source) -> tuple[str, dict]:
     """The selected sweeper's ``_target_`` and its ``params`` (from the composed hydra node)."""
     from omegaconf import OmegaConf
 
-    from pipeline.compose import compose
+    from motorlab.pipeline.compose import compose
 
     cfg = compose(overrides, source, with_hydra=True)
     params = OmegaConf.select(cfg, "hydra.sweeper.params", default=None)
@@ -300,7 +300,7 @@ def expand_jobs(overrides: list[str], multirun: bool, source) -> tuple[list[list
 
 def build_jobs(a: argparse.Namespace) -> list[tuple[list[str], tuple]]:
     """Compose, validate and build every job of the command line: [(overrides, (graph, engine, targets))]."""
-    from pipeline.app import build, compose, to_plain
+    from motorlab.pipeline.app import build, compose, to_plain
 
     source = _source(a)
     jobs, _ = expand_jobs(list(a.overrides), bool(getattr(a, "multirun", False)), source)
@@ -316,7 +316,7 @@ def build_jobs(a: argparse.Namespace) -> list[tuple[list[str], tuple]]:
 def prevalidate(overrides: list[str], multirun: bool, source=None) -> int:
     """Compose and validate every job's config; returns the number of jobs (0: the sweeper
     decides). Raises on error."""
-    from pipeline.app import Source, build, compose, to_plain
+    from motorlab.pipeline.app import Source, build, compose, to_plain
 
     source = source or Source()
     try:
@@ -336,8 +336,8 @@ def _check_output_dir(job: list[str], multirun: bool, source) -> None:
     before anything runs (else Hydra fails with a raw traceback once the job starts)."""
     from omegaconf import OmegaConf
 
-    from pipeline.compose import compose
-    from pipeline.safepath import check_creatable_dir
+    from motorlab.pipeline.compose import compose
+    from motorlab.pipeline.safepath import check_creatable_dir
 
     key = "sweep.dir" if multirun else "run.dir"
     try:
@@ -350,10 +350,10 @@ def _check_output_dir(job: list[str], multirun: bool, source) -> None:
 
 def _not_text(e: UnicodeDecodeError, overrides: list[str], source) -> Exception:
     """A config file that is not UTF-8 text, named (Hydra's own error names no file)."""
-    from pipeline import paths
-    from pipeline.compose import user_searchpath
-    from pipeline.safepath import first_non_utf8
-    from pipeline.schema import ConfigError
+    from motorlab.pipeline import paths
+    from motorlab.pipeline.compose import user_searchpath
+    from motorlab.pipeline.safepath import first_non_utf8
+    from motorlab.pipeline.schema import ConfigError
 
     dirs = [source.primary or str(paths.conf_dir())]
     for entry in list(source.extra) + list(paths.project_search_path()) + user_searchpath(overrides):
@@ -436,7 +436,7 @@ def _argv(argv: list[str]) -> Iterator[None]:
 def _hydra(argv: list[str], task: Callable[[Any], Any]) -> int:
     import hydra
 
-    from pipeline.paths import conf_dir
+    from motorlab.pipeline.paths import conf_dir
 
     main = hydra.main(version_base=None, config_path=str(conf_dir()), config_name="config")(task)
     with _argv(["motorlab"] + argv):
@@ -451,7 +451,7 @@ def _job_task(failed_single: dict[str, Any]):
     def task(cfg):
         from hydra.core.hydra_config import HydraConfig
 
-        from pipeline.app import run_job
+        from motorlab.pipeline.app import run_job
 
         try:
             rec = run_job(cfg)
@@ -472,7 +472,7 @@ def _job_task(failed_single: dict[str, Any]):
 
 
 def cmd_run(a: argparse.Namespace) -> int:
-    from pipeline.compose import with_searchpath
+    from motorlab.pipeline.compose import with_searchpath
 
     overrides = with_searchpath(list(a.overrides))
     runs_job = not any(getattr(a, f) for f in NO_JOB_FLAGS)
@@ -491,7 +491,7 @@ def cmd_run(a: argparse.Namespace) -> int:
         code = _hydra(_hydra_argv(a, overrides), _job_task(failed_single))
         sys.stdout.flush()
         return USAGE if code else OK   # a flag that runs nothing fails only on a bad command line
-    from pipeline.app import MotorlabCallback
+    from motorlab.pipeline.app import MotorlabCallback
 
     MotorlabCallback.last_sweep, MotorlabCallback.last_report = {}, None
     code = _hydra(_hydra_argv(a, overrides), _job_task(failed_single))
@@ -508,9 +508,9 @@ def cmd_run(a: argparse.Namespace) -> int:
 def _gather_remote_records(a: argparse.Namespace) -> None:
     """With ``remote.push`` the sweep's job records went to the remote (each job may have had a
     private store): copy them into the store the sweep table is built from."""
-    from pipeline import remote as rm
-    from pipeline.app import MotorlabCallback, make_store
-    from pipeline.compose import compose, to_plain
+    from motorlab.pipeline import remote as rm
+    from motorlab.pipeline.app import MotorlabCallback, make_store
+    from motorlab.pipeline.compose import compose, to_plain
 
     try:
         jobs, _ = expand_jobs(list(a.overrides), True, _source(a))
@@ -532,7 +532,7 @@ def _gather_remote_records(a: argparse.Namespace) -> None:
 
 
 def _finish_sweep(code: int, n_jobs: int) -> int:
-    from pipeline.app import MotorlabCallback, finish_sweep, make_store
+    from motorlab.pipeline.app import MotorlabCallback, finish_sweep, make_store
 
     sweep_dir = Path(MotorlabCallback.last_sweep["dir"])
     store = make_store({"store": MotorlabCallback.last_sweep["store"]})
@@ -581,7 +581,7 @@ def cmd_plan(a: argparse.Namespace) -> int:
             if len(jobs) > 1:
                 raise UsageError(f"--dot/--mermaid draw one job's graph; this sweep has {len(jobs)} jobs "
                                  "(drop -m or sweep a single value)")
-            from pipeline.drawgraph import to_dot, to_mermaid
+            from motorlab.pipeline.drawgraph import to_dot, to_mermaid
 
             graph, engine, targets = jobs[0][1]
             print((to_dot if a.dot else to_mermaid)(graph, engine.plan(targets)))
@@ -625,7 +625,7 @@ def _mark_remote(a: argparse.Namespace, jobs, items: list[dict[str, Any]]) -> No
     for with -r or configured with remote.pull)."""
     remote = None
     if getattr(a, "remote", None):
-        from pipeline.remote import resolve
+        from motorlab.pipeline.remote import resolve
 
         remote = resolve(a.remote)
     else:
@@ -686,8 +686,8 @@ def _pin_args(p: argparse.ArgumentParser) -> None:
 
 def cmd_pin(a: argparse.Namespace) -> int:
     _setup_logging(_level(a))
-    from pipeline.safepath import UnsafePath, check_name
-    from pipeline.store import StoreError
+    from motorlab.pipeline.safepath import UnsafePath, check_name
+    from motorlab.pipeline.store import StoreError
 
     try:
         check_name(a.name, "pin name")
@@ -716,10 +716,10 @@ def _export_args(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_export(a: argparse.Namespace) -> int:
-    from pipeline import canonical
-    from pipeline.app import to_plain  # noqa: F401
-    from pipeline.pack import export, pack_key
-    from pipeline.safepath import output_file
+    from motorlab.pipeline import canonical
+    from motorlab.pipeline.app import to_plain  # noqa: F401
+    from motorlab.pipeline.pack import export, pack_key
+    from motorlab.pipeline.safepath import output_file
 
     _setup_logging(_level(a))
     try:
@@ -770,7 +770,7 @@ def _remote_args(p: argparse.ArgumentParser) -> None:
 
 def cmd_remote(a: argparse.Namespace) -> int:
     _setup_logging(_level(a))
-    from pipeline import remote as rm
+    from motorlab.pipeline import remote as rm
 
     want = {"add": (2, 2), "list": (0, 0), "remove": (1, 1), "verify": (0, 1)}[a.action]
     if not want[0] <= len(a.args) <= want[1]:
@@ -821,9 +821,9 @@ def _job_remote(a: argparse.Namespace, verb: str):
     """The remote of a push/pull, resolved — and checked before anything is built or written,
     unless this is a pull into an existing store (then only if something must be fetched: a
     cached pull asks the remote nothing)."""
-    from pipeline import remote as rm
-    from pipeline.compose import compose, to_plain
-    from pipeline.paths import default_store
+    from motorlab.pipeline import remote as rm
+    from motorlab.pipeline.compose import compose, to_plain
+    from motorlab.pipeline.paths import default_store
 
     jobs, _ = expand_jobs(list(a.overrides), bool(getattr(a, "multirun", False)), _source(a))
     plain = to_plain(compose(jobs[0], _source(a)))
@@ -834,7 +834,7 @@ def _job_remote(a: argparse.Namespace, verb: str):
         block = plain.get("remote") or {}
         rm.check_block(block)
         r = rm.resolve(block.get("name"), block.get("url"))
-    from pipeline.store import Store
+    from motorlab.pipeline.store import Store
 
     local = Store(Path(plain["store"]) if plain.get("store") else default_store())
     if verb == "push" or local.kind() not in ("store", "legacy"):
@@ -844,7 +844,7 @@ def _job_remote(a: argparse.Namespace, verb: str):
 
 def _entry_keys(a: argparse.Namespace) -> tuple[list[str], list[str], Any]:
     """Every store key a run (or sweep) needs, with its report rendering — what export packs."""
-    from pipeline import canonical
+    from motorlab.pipeline import canonical
 
     keys: list[str] = []
     names: dict[str, str] = {}
@@ -865,13 +865,13 @@ def _entry_keys(a: argparse.Namespace) -> tuple[list[str], list[str], Any]:
 
 def cmd_push(a: argparse.Namespace) -> int:
     _setup_logging(_level(a))
-    from pipeline.remote import RemoteError
+    from motorlab.pipeline.remote import RemoteError
 
     try:
         _require_overrides(a, "push")
         r = _job_remote(a, "push")
         keys, names, store = _entry_keys(a)
-        from pipeline.store import CorruptEntry
+        from motorlab.pipeline.store import CorruptEntry
 
         def held(k: str) -> bool:
             try:
@@ -894,7 +894,7 @@ def cmd_push(a: argparse.Namespace) -> int:
 
 def cmd_pull(a: argparse.Namespace) -> int:
     _setup_logging(_level(a))
-    from pipeline.remote import RemoteError
+    from motorlab.pipeline.remote import RemoteError
 
     try:
         _require_overrides(a, "pull")
@@ -923,8 +923,8 @@ register(Verb("pull", "fetch the store entries a run or (-m) a sweep needs from 
 # -- verify / gc / show / import (store handling) -----------------------------------------------------
 def _store(path: str | None):
     """The store named by --store or MOTORLAB_STORE; StoreError if that path is not a directory."""
-    from pipeline.paths import default_store
-    from pipeline.store import Store, StoreError
+    from motorlab.pipeline.paths import default_store
+    from motorlab.pipeline.store import Store, StoreError
 
     p = Path(path) if path else default_store()
     if os.path.lexists(p) and not p.is_dir():
@@ -944,7 +944,7 @@ def _verify_args(p: argparse.ArgumentParser) -> None:
 
 def cmd_verify(a: argparse.Namespace) -> int:
     _setup_logging(_level(a))
-    from pipeline.store import CorruptEntry, StoreError
+    from motorlab.pipeline.store import CorruptEntry, StoreError
 
     try:
         store = _store(a.store)
@@ -997,8 +997,8 @@ def _gc_args(p: argparse.ArgumentParser) -> None:
 
 def cmd_gc(a: argparse.Namespace) -> int:
     _setup_logging(_level(a))
-    from pipeline.gc import collect
-    from pipeline.store import StoreError
+    from motorlab.pipeline.gc import collect
+    from motorlab.pipeline.store import StoreError
 
     try:
         r = collect(_store(a.store), a.keep_days, a.yes)
@@ -1026,8 +1026,8 @@ def _show_args(p: argparse.ArgumentParser) -> None:
 def cmd_show(a: argparse.Namespace) -> int:
     import pandas as pd
 
-    from pipeline.safepath import UnsafePath, check_name
-    from pipeline.store import CorruptEntry, StoreError
+    from motorlab.pipeline.safepath import UnsafePath, check_name
+    from motorlab.pipeline.store import CorruptEntry, StoreError
 
     pd.set_option("display.width", 200)
     pd.set_option("display.max_columns", 50)
@@ -1036,7 +1036,7 @@ def cmd_show(a: argparse.Namespace) -> int:
     except StoreError as e:
         return _err(str(e))
     if a.sweep:
-        from pipeline.records import sweep_records, sweep_table
+        from motorlab.pipeline.records import sweep_records, sweep_table
 
         try:
             check_name(a.sweep, "--sweep")
@@ -1051,7 +1051,7 @@ def cmd_show(a: argparse.Namespace) -> int:
         return _err("show needs a key, a table file, or --sweep ID")
     p = Path(a.what)
     if p.is_dir():  # issue 16 hook: run and sweep directories
-        from pipeline.runs import RunsError, show_dir
+        from motorlab.pipeline.runs import RunsError, show_dir
 
         try:
             print(show_dir(p, store.root))
@@ -1111,8 +1111,8 @@ def _import_args(p: argparse.ArgumentParser) -> None:
 
 def cmd_import(a: argparse.Namespace) -> int:
     _setup_logging(_level(a))
-    from pipeline.pack import PackError, import_pack
-    from pipeline.store import StoreError
+    from motorlab.pipeline.pack import PackError, import_pack
+    from motorlab.pipeline.store import StoreError
 
     try:
         info = import_pack(_store(a.store), Path(a.pack), require_signature=a.require_signature,
@@ -1140,7 +1140,7 @@ def _runs_args(p: argparse.ArgumentParser) -> None:
 
 def cmd_runs(a: argparse.Namespace) -> int:
     _setup_logging(_level(a))
-    from pipeline.runs import RunsError, format_runs, list_runs
+    from motorlab.pipeline.runs import RunsError, format_runs, list_runs
 
     try:
         entries = list_runs(_store(a.store).root, experiment=a.experiment, status=a.status)
@@ -1168,8 +1168,8 @@ def _compare_args(p: argparse.ArgumentParser) -> None:
 
 def cmd_compare(a: argparse.Namespace) -> int:
     _setup_logging(_level(a))
-    from pipeline.runs import RunsError, compare
-    from pipeline.safepath import UnsafePath, check_name
+    from motorlab.pipeline.runs import RunsError, compare
+    from motorlab.pipeline.safepath import UnsafePath, check_name
 
     try:
         check_name(a.name, "--name")
@@ -1177,7 +1177,7 @@ def cmd_compare(a: argparse.Namespace) -> int:
     except (RunsError, UnsafePath) as e:
         return _err(str(e))
     if a.out:
-        from pipeline.report_files import write_table
+        from motorlab.pipeline.report_files import write_table
 
         files = write_table(df, Path(a.out), a.name)
         print(f"comparison table: {', '.join(map(str, files))} ({len(df)} rows)", file=sys.stderr)
@@ -1201,7 +1201,7 @@ def _new_args(p: argparse.ArgumentParser) -> None:
 
 def cmd_new(a: argparse.Namespace) -> int:
     """Scaffold a project (pipeline/scaffold.py)."""
-    from pipeline.scaffold import ScaffoldError, new_project
+    from motorlab.pipeline.scaffold import ScaffoldError, new_project
 
     try:
         files = new_project(Path(a.directory), a.package)

@@ -10,8 +10,9 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from pipeline import paths
-from pipeline.paths import conf_dir
+from motorlab.pipeline import paths
+from motorlab.pipeline.legacy import upgrade_names
+from motorlab.pipeline.paths import conf_dir
 
 _UID = f"{os.getpid()}-{uuid.uuid4().hex[:6]}"
 
@@ -24,7 +25,7 @@ def _register_resolvers() -> None:
         # the design's dimension = the plant's actuator count (pipeline.schema; imported on use so
         # that composing stays light for --cfg / --info / completion)
         def actuators(node: Any) -> int:
-            from pipeline.schema import _resolve_actuators
+            from motorlab.pipeline.schema import _resolve_actuators
 
             return _resolve_actuators(node)
 
@@ -38,7 +39,7 @@ def to_plain(cfg: DictConfig) -> dict[str, Any]:
     c = OmegaConf.to_container(cfg, resolve=True, throw_on_missing=True)
     assert isinstance(c, dict)
     c.pop("hydra", None)
-    return c
+    return upgrade_names(c)
 
 
 # -- where configs come from ------------------------------------------------------------------------
@@ -64,7 +65,7 @@ def user_searchpath(overrides: list[str]) -> list[str]:
 
 def with_searchpath(overrides: list[str], extra: list[str] | None = None) -> list[str]:
     """The overrides with one ``hydra.searchpath`` holding ``extra`` (e.g. ``--config-dir``), the
-    project's entries (:func:`pipeline.paths.project_search_path`) and the user's own
+    project's entries (:func:`motorlab.pipeline.paths.project_search_path`) and the user's own
     ``hydra.searchpath`` — the one place both pre-validation and the Hydra run get their search
     path from. Unchanged when there is nothing to add."""
     entries = list(extra or []) + list(paths.project_search_path()) + user_searchpath(overrides)

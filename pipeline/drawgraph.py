@@ -1,4 +1,4 @@
-"""Draw the stage graph: Graphviz DOT and Mermaid text from a :class:`pipeline.graph.Graph` and
+"""Draw the stage graph: Graphviz DOT and Mermaid text from a :class:`motorlab.pipeline.graph.Graph` and
 its plan (``motorlab plan --dot`` / ``--mermaid``).
 
 Each node is one expanded stage, marked cached (green) or to run (orange) with the plan's reason.

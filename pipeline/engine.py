@@ -13,11 +13,11 @@ from typing import Any, Iterator
 
 import numpy as np
 
-from pipeline import canonical
-from pipeline.fingerprint import code_fingerprint, file_hashes, library_versions
-from pipeline.graph import Graph, Node
-from pipeline.serialize import NonFiniteOutput, decode, encode
-from pipeline.store import CorruptEntry, Store, StoreError
+from motorlab.pipeline import canonical
+from motorlab.pipeline.fingerprint import code_fingerprint, file_hashes, library_versions
+from motorlab.pipeline.graph import Graph, Node
+from motorlab.pipeline.serialize import NonFiniteOutput, decode, encode
+from motorlab.pipeline.store import CorruptEntry, Store, StoreError
 
 log = logging.getLogger("motorlab")
 
@@ -391,7 +391,7 @@ class Engine:
         return out
 
     def _run_sharded(self, node: Node, kwargs: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
-        from pipeline.executors import make_executor, run_chunk
+        from motorlab.pipeline.executors import make_executor, run_chunk
 
         kw = node.shard["input"]  # type: ignore[index]
         arr = np.asarray(kwargs[kw])

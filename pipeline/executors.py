@@ -28,8 +28,8 @@ import numpy as np
 def run_chunk(run: str, params: dict[str, Any], fixed: dict[str, Any], shard_kw: str,
               chunk: np.ndarray) -> dict[str, Any]:
     """Executed in a worker: instantiate the stage's config, call the function on one chunk."""
-    from pipeline.instantiate import instantiate
-    from pipeline.graph import resolve_function
+    from motorlab.pipeline.instantiate import instantiate
+    from motorlab.pipeline.graph import resolve_function
 
     fn = resolve_function(run, run)
     kwargs = {k: instantiate(v) for k, v in params.items()}

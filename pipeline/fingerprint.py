@@ -35,8 +35,8 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any, Iterable
 
-from pipeline.canonical import file_digest
-from pipeline.paths import project_root
+from motorlab.pipeline.canonical import file_digest
+from motorlab.pipeline.paths import project_root
 
 #: Libraries named in provenance (reports, manifests); keys use the distributions each stage reaches.
 PROVENANCE_LIBS = ("numpy", "scipy", "scikit-learn", "mujoco", "pandas", "cvxpy", "smt")
@@ -138,10 +138,16 @@ class _Index:
     # modules ------------------------------------------------------------------------------------
     def top(self, top: str) -> Any:
         if top not in self.tops:
-            try:
-                self.tops[top] = importlib.util.find_spec(top)
-            except (ImportError, ValueError, AttributeError):
-                self.tops[top] = None
+            # An imported package's spec carries the ``__path__`` its ``__init__`` set up
+            # (``motorlab`` adds the checkout to its own); ``find_spec`` alone would not see it.
+            mod = sys.modules.get(top)
+            spec = getattr(mod, "__spec__", None) if mod is not None else None
+            if spec is None:
+                try:
+                    spec = importlib.util.find_spec(top)
+                except (ImportError, ValueError, AttributeError):
+                    spec = None
+            self.tops[top] = spec
         return self.tops[top]
 
     def locate(self, name: str) -> Located:
@@ -169,7 +175,7 @@ class _Index:
             return Located("dist", dists=tuple(mine or owners))
         if file is None:
             return _NONE
-        return Located("source", file=file, module=module, rel=file.relative_to(root).as_posix())
+        return Located("source", file=file, module=module, rel=_module_path(module, file))
 
     def top_owners(self, top: str) -> tuple[str, ...]:
         """Non-editable installed distributions that hold top-level module ``top`` where it is
@@ -196,6 +202,16 @@ class _Index:
                 cands.add(name)
         self._top_owners[top] = tuple(sorted(cands))
         return self._top_owners[top]
+
+
+def _module_path(module: str, file: Path) -> str:
+    """Where a module's file sits relative to its import root, from its dotted name
+    (``motorlab.stages.simulate`` → ``motorlab/stages/simulate.py``): the same wherever the
+    folders are on disk (a checkout mapped into the namespace, a wheel, a moved copy)."""
+    parts = module.split(".")
+    if file.name.startswith("__init__."):
+        return "/".join(parts + [file.name])
+    return "/".join(parts[:-1] + [file.name])
 
 
 def _find_file(spec: Any, parts: list[str]) -> tuple[Path | None, str, Path] | None:

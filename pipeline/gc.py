@@ -14,7 +14,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from pipeline.store import HEX64, Store
+from motorlab.pipeline.store import HEX64, Store
 
 RECENT_S = 3600.0   # manifests and objects used within this window are kept
 

@@ -6,19 +6,19 @@ A pipeline config looks like::
     report: report            # the stage whose output feeds report/<experiment>.*
     stages:
       train_design:
-        run: stages.design.sample          # module.function
+        run: motorlab.stages.design.sample          # module.function
         with: [${design}, {n: ${scale.n_train}, dim: 6}]   # kwargs: a mapping or a list merged in order
       train_data:
-        run: stages.simulate.equilibria
+        run: motorlab.stages.simulate.equilibria
         inputs: {design: train_design}     # kwarg name -> upstream stage
         with: {plant: ${plant}}            # subtrees with _target_ are instantiated
       predictor:
-        run: stages.fit.inverse
+        run: motorlab.stages.fit.inverse
         inputs: {data: train_data}
         with: {learner: ${learner}}
         foreach: {param: learner.n_neighbors, values: [1, 4], label: k}   # optional fan-out
       table:
-        run: stages.report.sweep_table
+        run: motorlab.stages.report.sweep_table
         inputs: {results: reaching}
         gather: true                       # receives lists over the fan-out, plus `labels`
 
@@ -73,7 +73,7 @@ def _ast_signature(path: str, stage: str) -> list[Param] | None:
     """Parameter list of a first-party function read from its source (no import: fast plans)."""
     import ast
 
-    from pipeline.fingerprint import module_file
+    from motorlab.pipeline.fingerprint import module_file
 
     mod_name, _, fn_name = path.rpartition(".")
     f = module_file(mod_name) if mod_name else None
@@ -181,7 +181,9 @@ class Graph:
         """Build from a pipeline config. ``parts`` (for composite pipelines such as the thesis)
         are whole sub-graphs merged in under ``<part>/``; a stage reads their report stages as
         the gathered input ``parts``."""
-        stages = _check_spec(spec)
+        from motorlab.pipeline.legacy import upgrade_names
+
+        stages = _check_spec(upgrade_names(spec))
         nodes, order, variants = _merge_parts(parts)
         _check_stages(stages, variants)
         base_order = _toposort({n: [u for u in _inputs_of(s, n).values() if u in stages]

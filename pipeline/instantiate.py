@@ -1,6 +1,6 @@
 """Instantiation of ``_target_`` subtrees (Hydra's ``instantiate``), shared by the engine's
 in-process stages and the executors' workers. Importing it pulls in neither the Hydra edge
-(:mod:`pipeline.app`) nor the engine, so ``engine → executors → instantiate`` has no cycle."""
+(:mod:`motorlab.pipeline.app`) nor the engine, so ``engine → executors → instantiate`` has no cycle."""
 from __future__ import annotations
 
 from typing import Any

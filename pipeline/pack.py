@@ -40,8 +40,8 @@ import zlib
 from pathlib import Path
 from typing import Any, Iterable
 
-from pipeline import store as _store_mod
-from pipeline.store import HEX64, MAX_MANIFEST, CorruptEntry, Store, StoreError
+from motorlab.pipeline import store as _store_mod
+from motorlab.pipeline.store import HEX64, MAX_MANIFEST, CorruptEntry, Store, StoreError
 
 PACK_SCHEMA = "motorlab.pack/1"
 SIG_SCHEMA = "motorlab.packsig/1"

@@ -6,12 +6,15 @@ from pathlib import Path
 
 #: Motorlab's own top-level packages (what a wheel of this repository installs). Cache keys do
 #: not use this list: pipeline/fingerprint.py follows every import, wherever it leads.
-FIRST_PARTY = ("pipeline", "stages", "plants", "learners", "controllers", "tasks")
+#: Every first-party module lives under the one top-level name ``motorlab`` (``motorlab/__init__.py``).
+FIRST_PARTY = ("motorlab",)
 
 
 def project_root() -> Path:
     """The checkout (or installed tree) that holds the first-party packages."""
-    return Path(__file__).resolve().parent.parent
+    from motorlab import package_root
+
+    return package_root()
 
 
 def conf_dir() -> Path:
@@ -40,7 +43,7 @@ def default_store() -> Path:
     env = os.environ.get("MOTORLAB_STORE")
     if env:
         return Path(env)
-    from pipeline.project import find_project
+    from motorlab.pipeline.project import find_project
 
     project = find_project()
     if project is not None and project.store is not None:
@@ -57,6 +60,6 @@ def project_search_path() -> list[str]:
     ``pyproject.toml`` (working directory or a parent) with a ``[tool.motorlab]`` table, whose
     ``packages`` this also makes importable (pipeline/project.py). Empty when there is no project.
     Installed plugin packages add theirs through Hydra's ``SearchPathPlugin`` instead."""
-    from pipeline.project import search_path_entries
+    from motorlab.pipeline.project import search_path_entries
 
     return search_path_entries()

@@ -12,7 +12,7 @@ __all__ = ["options", "component_config", "component", "controller"]
 
 def options(group: str) -> list[str]:
     """The options of a config group: the names of ``conf/<group>/*.yaml``."""
-    from pipeline.paths import conf_dir
+    from motorlab.pipeline.paths import conf_dir
 
     return sorted(p.stem for p in (conf_dir() / group).glob("*.yaml"))
 
@@ -21,7 +21,7 @@ def component_config(group: str, name: str, *overrides: str) -> dict[str, Any]:
     """The resolved config of ``group=name`` (plus Hydra ``overrides`` such as ``plant.site=x``)."""
     from omegaconf import OmegaConf
 
-    from pipeline.app import compose
+    from motorlab.pipeline.app import compose
 
     cfg = compose([f"{group}={name}", *overrides])
     node = OmegaConf.to_container(cfg[group], resolve=True)
@@ -31,7 +31,7 @@ def component_config(group: str, name: str, *overrides: str) -> dict[str, Any]:
 
 def component(group: str, name: str, *overrides: str, **params: Any) -> Any:
     """``group=name`` instantiated, with constructor parameters replaced by ``params``."""
-    from pipeline.app import instantiate
+    from motorlab.pipeline.app import instantiate
 
     return instantiate({**component_config(group, name, *overrides), **params})
 

@@ -130,7 +130,7 @@ def _quote(s: str) -> str:
 def with_search_path(overrides: list[str], entries: list[str] | None = None) -> list[str]:
     """``overrides`` with the project's search-path entries merged into ``hydra.searchpath``
     (after any the user gave). Unchanged when there is no project."""
-    from pipeline.paths import project_search_path
+    from motorlab.pipeline.paths import project_search_path
 
     entries = project_search_path() if entries is None else entries
     if not entries:

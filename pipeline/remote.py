@@ -52,8 +52,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
 
-from pipeline import safepath
-from pipeline.store import HEX64, MARKER, MAX_MANIFEST, MAX_RECORD, STORE_FORMAT, CorruptEntry, Store, StoreError
+from motorlab.pipeline import safepath
+from motorlab.pipeline.store import HEX64, MARKER, MAX_MANIFEST, MAX_RECORD, STORE_FORMAT, CorruptEntry, Store, StoreError
 
 log = logging.getLogger("motorlab.remote")
 
@@ -72,7 +72,7 @@ class RemoteError(StoreError):
 # -- configuration ---------------------------------------------------------------------------
 def config_path(start: Path | None = None) -> Path:
     """``.motorlab/config`` beside the project's pyproject.toml, else in the working directory."""
-    from pipeline.project import find_project
+    from motorlab.pipeline.project import find_project
 
     project = find_project(start)
     base = project.root if project is not None else (start or Path.cwd()).absolute()
@@ -252,7 +252,7 @@ class _LocalFS:
 
     @staticmethod
     def cat_file(path: str, start: int = 0, end: int | None = None) -> bytes:
-        from pipeline.store import _read_nofollow
+        from motorlab.pipeline.store import _read_nofollow
 
         return bytes(_read_nofollow(Path(path), (end or MAX_MANIFEST) - start)[0])
 
@@ -639,7 +639,7 @@ class Remote:
         """Send the entries ``keys`` (and their chunk entries) that the remote lacks: local
         entries are checked first (a bad one is not sent), objects go up in parallel, then the
         manifests (chunk entries before the entries listing them), each only after its objects."""
-        from pipeline.pack import closure
+        from motorlab.pipeline.pack import closure
 
         self.check(create=True)
         res = Result()
@@ -930,7 +930,7 @@ REMOTE_KEYS = ("name", "url", "pull", "push")
 
 def check_block(block: Any) -> None:
     """The config's ``remote:`` block (schema check; ConfigError-like ValueError in one line)."""
-    from pipeline.schema import ConfigError
+    from motorlab.pipeline.schema import ConfigError
 
     if block is None:
         return

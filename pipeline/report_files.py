@@ -7,11 +7,11 @@ import socket
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from pipeline.fingerprint import library_versions
+from motorlab.pipeline.fingerprint import library_versions
 
 if TYPE_CHECKING:
-    from pipeline.engine import Engine
-    from pipeline.graph import Graph
+    from motorlab.pipeline.engine import Engine
+    from motorlab.pipeline.graph import Graph
 
 log = logging.getLogger("motorlab")
 
@@ -87,8 +87,8 @@ def rendered_report(engine: Engine, graph: Graph, name: str) -> tuple[dict[str, 
     rerun then needs neither pandas nor the stage code)."""
     import base64
 
-    from pipeline import canonical
-    from pipeline.serialize import encode
+    from motorlab.pipeline import canonical
+    from motorlab.pipeline.serialize import encode
 
     store = engine.store
     rkey = canonical.digest({"render_of": engine.key(graph.report), "name": name, "v": 1})

@@ -2,7 +2,7 @@
 ``outputs/latest`` / ``multirun/latest`` links.
 
 Every job leaves a record (``runs/<date>-<id>.json``, and for a sweep job also
-``sweeps/<sweep id>/<job>.json``; written by :func:`pipeline.app.run_job`) with ``experiment``,
+``sweeps/<sweep id>/<job>.json``; written by :func:`motorlab.pipeline.app.run_job`) with ``experiment``,
 ``overrides``, ``status``, ``wall_s``, ``run_dir``, ``metrics``, ``keys`` and ``started``. This
 module only reads them. Reading is plain JSON (1,000 records in well under the benchmark's
 0.5 s budget, see ``benchmarks/runs.py``); no index is kept.
@@ -129,7 +129,7 @@ class Defaults:
             from hydra.core.global_hydra import GlobalHydra
             from omegaconf import OmegaConf
 
-            from pipeline.paths import conf_dir
+            from motorlab.pipeline.paths import conf_dir
 
             if GlobalHydra.instance().is_initialized():
                 GlobalHydra.instance().clear()
@@ -147,7 +147,7 @@ class Defaults:
 def _conf_stamp() -> str:
     import hashlib
 
-    from pipeline.paths import conf_dir
+    from motorlab.pipeline.paths import conf_dir
 
     h = hashlib.sha256()
     root = conf_dir()

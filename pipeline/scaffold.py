@@ -42,6 +42,23 @@ def _files(root) -> list[tuple[str, bytes]]:
     return sorted(out)
 
 
+def package_problem(pkg: str) -> str | None:
+    """Why ``pkg`` cannot be a project's import name (None: it can): an ASCII identifier that is
+    no keyword, no standard-library module (``json``, ``tasks`` is fine) and not ``motorlab``."""
+    import keyword
+    import sys
+
+    if not (pkg.isascii() and pkg.isidentifier()):
+        return "is not an ASCII Python identifier (letters, digits, underscores; not starting with a digit)"
+    if keyword.iskeyword(pkg) or keyword.issoftkeyword(pkg):
+        return "is a Python keyword"
+    if pkg in sys.stdlib_module_names or pkg in sys.builtin_module_names:
+        return "is a standard-library module name and would shadow it"
+    if pkg == "motorlab":
+        return "is Motorlab's own import name"
+    return None
+
+
 def new_project(directory: Path, package: str | None = None) -> list[Path]:
     """Write the project into ``directory`` (absent or empty); returns the files written."""
     directory = Path(directory)
@@ -49,13 +66,13 @@ def new_project(directory: Path, package: str | None = None) -> list[Path]:
         raise ScaffoldError(f"{directory} exists and is not an empty directory; choose a new one")
     name = directory.resolve().name
     pkg = package or package_name(name)
-    if not pkg.isidentifier() or pkg in ("pipeline", "stages", "plants", "learners", "controllers"):
-        raise ScaffoldError(f"package name {pkg!r} must be a Python identifier other than Motorlab's "
-                            "own packages (pipeline, stages, plants, learners, controllers)")
+    problem = package_problem(pkg)
+    if problem:
+        raise ScaffoldError(f"package name {pkg!r} {problem}; choose another with --package")
     dist = re.sub(r"[^A-Za-z0-9._-]+", "-", name).strip("-._") or pkg
     subst = {"{{package}}": pkg, "{{name}}": dist}
     written = []
-    for rel, data in _files(resources.files("pipeline") / "templates" / TEMPLATE):
+    for rel, data in _files(resources.files("motorlab.pipeline") / "templates" / TEMPLATE):
         parts = [("." + p[4:]) if p.startswith("dot-") else p for p in rel.split("/")]
         target = "/".join(parts)
         for k, v in subst.items():

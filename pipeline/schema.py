@@ -43,7 +43,7 @@ ROOT_KEYS = {
 
 
 #: Config groups whose options have no ``_target_``: the class holding their contract.
-GROUP_CONTRACTS = {"design": "stages.design.Design"}
+GROUP_CONTRACTS = {"design": "motorlab.stages.design.Design"}
 
 
 class ConfigError(ValueError):
@@ -62,7 +62,7 @@ def _check_root(cfg: dict[str, Any]) -> None:
         raise ConfigError(f"cache_salt: expected a string, got {cfg.get('cache_salt')!r}")
     # -- issue 15 hook: `name` becomes file names (report/<name>.csv, the sweep table) --------
     if cfg.get("name") is not None:
-        from pipeline.safepath import UnsafePath, check_name
+        from motorlab.pipeline.safepath import UnsafePath, check_name
 
         try:
             check_name(str(cfg["name"]), "name")
@@ -139,7 +139,7 @@ def check_target(where: str, node: dict[str, Any]) -> None:
         for k in params:
             if k not in sig.parameters:
                 raise ConfigError(f"{where}.{k}: unknown parameter of {target} (allowed: {', '.join(allowed)})")
-    from pipeline.fingerprint import MODEL_SUFFIXES, model_file_candidates, resolve_model_file
+    from motorlab.pipeline.fingerprint import MODEL_SUFFIXES, model_file_candidates, resolve_model_file
 
     for k, v in params.items():   # a model file that does not exist is a config error, not a crash mid-run
         if isinstance(v, str) and Path(v).suffix.lower() in MODEL_SUFFIXES and "://" not in v:
@@ -187,8 +187,8 @@ def _walk_targets(v: Any, where: str, found: list[tuple[str, dict]]) -> None:
 
 def _stamp(where: str, node: dict[str, Any]) -> str:
     """Digest of a target config + the code it names: a passed check need not be repeated."""
-    from pipeline import canonical
-    from pipeline.fingerprint import code_fingerprint, library_versions
+    from motorlab.pipeline import canonical
+    from motorlab.pipeline.fingerprint import code_fingerprint, library_versions
 
     mod = node["_target_"].rpartition(".")[0]
     return canonical.digest({"where": where, "node": node, "code": code_fingerprint([mod]),
@@ -256,7 +256,7 @@ def _plant_bounds(target: str, params_json: str) -> tuple[tuple[str, ...], tuple
 
     from hydra.utils import instantiate
 
-    from plants.base import has_ability
+    from motorlab.plants.base import has_ability
 
     plant = instantiate({"_target_": target, **json.loads(params_json)}, _convert_="all")
     lo, hi = plant.activation_bounds()
@@ -274,7 +274,7 @@ def _check_design_range(cfg: dict[str, Any]) -> None:
     if not (isinstance(design, dict) and isinstance(plant, dict) and isinstance(plant.get("_target_"), str)):
         return
     stages = (cfg.get("pipeline") or {}).get("stages") if isinstance(cfg.get("pipeline"), dict) else None
-    if not isinstance(stages, dict) or not any(isinstance(st, dict) and st.get("run") == "stages.design.ranges"
+    if not isinstance(stages, dict) or not any(isinstance(st, dict) and st.get("run") == "motorlab.stages.design.ranges"
                                                for st in stages.values()):
         return   # no design_range stage reads the range here (a composite's parts are checked one by one)
     low, high = design.get("low"), design.get("high")
@@ -285,7 +285,7 @@ def _check_design_range(cfg: dict[str, Any]) -> None:
         high, keys[1] = plant["design_high"], "plant.design_high"
     if low is None and high is None:
         return   # the ctrlrange: nothing to check (and no plant to build)
-    from stages.design import check_range
+    from motorlab.stages.design import check_range
 
     params = {k: v for k, v in strip_meta(plant).items() if k != "_target_"}
     try:
@@ -305,7 +305,7 @@ def _check_design_range(cfg: dict[str, Any]) -> None:
 # -- plan-time checks that need the component itself (no simulation) ---------------------------
 def strip_meta(v: Any) -> Any:
     """A config without Motorlab's own ``_name_`` metadata keys (``_files_``), as instantiated."""
-    from pipeline.instantiate import strip_meta as strip
+    from motorlab.pipeline.instantiate import strip_meta as strip
 
     return strip(v)
 
@@ -341,7 +341,7 @@ def _check_key(e: BaseException, params: dict) -> str:
 @lru_cache(maxsize=16)
 def _plant_info(target: str, params_json: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """(actuator names, model files) of a plant config, by the plant's ``check_config``
-    classmethod if it has one (see :class:`plants.base.Plant`), else by building it (for MJCF
+    classmethod if it has one (see :class:`motorlab.plants.base.Plant`), else by building it (for MJCF
     plants that compiles the model: no simulation)."""
     import json
 
@@ -488,7 +488,7 @@ def _is_read(key: str, reads: set[str]) -> bool:
 def _raw(overrides: list[str]) -> dict[str, Any]:
     from omegaconf import OmegaConf
 
-    from pipeline.compose import compose
+    from motorlab.pipeline.compose import compose
 
     raw = OmegaConf.to_container(compose(overrides, resolve=False), resolve=False)
     assert isinstance(raw, dict)
@@ -508,7 +508,7 @@ def _experiment_reads(path: str, mtime: float) -> frozenset[str] | None:
 
 def experiments_reading(key: str) -> list[str]:
     """The experiments (``conf/experiment/*.yaml``) whose pipeline reads ``key``."""
-    from pipeline.paths import conf_dir
+    from motorlab.pipeline.paths import conf_dir
 
     out = []
     for f in sorted((conf_dir() / "experiment").glob("*.yaml")):

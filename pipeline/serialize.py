@@ -24,7 +24,7 @@ MAGIC = {
     "skops": b"PK\x03\x04",
 }
 #: Type prefixes skops may rebuild. Nothing else is ever constructed from the store.
-TRUSTED_PREFIXES = ("sklearn.", "numpy.", "scipy.", "learners.", "collections.")
+TRUSTED_PREFIXES = ("sklearn.", "numpy.", "scipy.", "motorlab.learners.", "collections.")
 #: The only ``builtins`` skops may rebuild (``builtins.eval`` & co. would run code).
 TRUSTED_BUILTINS = {f"builtins.{t}" for t in ("dict", "list", "tuple", "set", "frozenset", "int",
                                               "float", "complex", "str", "bytes", "bytearray",

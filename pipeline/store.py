@@ -55,8 +55,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable
 
-from pipeline import safepath
-from pipeline.serialize import FormatError, Part, check_magic, decode
+from motorlab.pipeline import safepath
+from motorlab.pipeline.serialize import FormatError, Part, check_magic, decode
 
 log = logging.getLogger("motorlab.store")
 

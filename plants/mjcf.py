@@ -27,7 +27,7 @@ composition and any ``n_threads``. Settling never changes the plant's current st
 Defaults: ``speed_tol`` 0.5 mm/s, ``act_tol`` 1e-3, ``hold_time`` 20 ms, ``min_time`` 50 ms,
 ``max_time`` 3 s (the cap, a plant parameter: ``plant.max_time``), ``chunk_time`` 50 ms.
 
-Why a row did not settle (``Equilibria.reason``, :data:`plants.base.SETTLE_REASONS`): over the
+Why a row did not settle (``Equilibria.reason``, :data:`motorlab.plants.base.SETTLE_REASONS`): over the
 last ``OSCILLATION_WINDOW`` (0.5 s, or the whole run if shorter) before the cap, the site's path
 length ``L`` and net displacement ``D`` are measured; ``D < OSCILLATION_RATIO · L`` (0.3) is
 ``oscillating`` (back and forth), otherwise ``moving`` (still drifting, or activations still
@@ -54,7 +54,7 @@ from mujoco import rollout as mj_rollout
 from sklearn.base import BaseEstimator
 from sklearn.utils._param_validation import Interval
 
-from plants.base import SETTLE_REASONS, Equilibria, UnstableSimulation
+from motorlab.plants.base import SETTLE_REASONS, Equilibria, UnstableSimulation
 
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
 # get_state/set_state also carry the constraint warm start, so that set_state → step is
@@ -73,10 +73,10 @@ OSCILLATION_RATIO = 0.3    # net displacement / path length below this: oscillat
 
 
 def repo_root() -> Path:
-    """The repository root (parent of the ``plants`` package)."""
-    import plants
+    """The directory holding Motorlab's subpackages (``motorlab.package_root``)."""
+    from motorlab import package_root
 
-    return Path(plants.__file__).resolve().parent.parent
+    return package_root()
 
 
 def resolve_model_path(model: str | Path) -> Path:
@@ -341,7 +341,7 @@ class MjcfPlant(BaseEstimator):
                                  "are needed (set ctrlrange in the MJCF)")
         self._lo, self._hi = lo, hi
         if self.design_low is not None or self.design_high is not None:
-            from stages.design import check_range   # the design options' own check
+            from motorlab.stages.design import check_range   # the design options' own check
 
             check_range(self.design_low, self.design_high, actuators=self.muscles, ctrl_low=lo,
                         ctrl_high=hi, keys=("design_low", "design_high"))
@@ -749,7 +749,7 @@ def workspace_figure(q: np.ndarray, at_limit: np.ndarray | None = None, *,
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    from stages.common import fig_to_png
+    from motorlab.stages.common import fig_to_png
 
     q = np.asarray(q, dtype=float) * 100.0
     fig = plt.figure(figsize=(6.0, 5.0))

@@ -22,7 +22,7 @@ from sklearn.utils._param_validation import Interval
 from scipy.linalg import expm
 from scipy.optimize import lsq_linear
 
-from plants.base import Equilibria, UnstableSimulation
+from motorlab.plants.base import Equilibria, UnstableSimulation
 
 
 def _default_B(dim: int, n_muscles: int) -> np.ndarray:

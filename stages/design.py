@@ -1,6 +1,6 @@
 """Sample designs in activation space, and the thesis's reaching test targets.
 
-Stage functions (see :mod:`stages.common` for the contract): pure, keyword-only, seeded by an
+Stage functions (see :mod:`motorlab.stages.common` for the contract): pure, keyword-only, seeded by an
 explicit ``numpy.random.Generator``; no I/O, no global RNG.
 
 :func:`sample` draws an ``(n, dim)`` design in the box ``[lower, upper]`` (activation space,
@@ -246,7 +246,7 @@ def _maximin_lhs(n: int, dim: int, rng: np.random.Generator, centered: bool, n_s
 class Design(BaseEstimator):
     """The ``design`` group's contract (``conf/design/*.yaml``: ``kind`` and its options), as
     the other component kinds have it: the constructor stores the parameters, constraints are
-    ``_parameter_constraints`` (scikit-learn's), checked here and by ``pipeline.schema`` at
+    ``_parameter_constraints`` (scikit-learn's), checked here and by ``motorlab.pipeline.schema`` at
     compose time; :meth:`sample` draws with :func:`sample`. Options a kind does not read are an
     error (``_OPTIONS_OF``)."""
 
@@ -521,7 +521,7 @@ def auto_high(*, plant, low, target: float = AUTO_TARGET, n_pilot: int = AUTO_PI
     Returns dict: ``high`` (m,), ``target``, ``pilot``, ``evaluations``, ``at_limit`` (the
     chosen box's pilot fraction), ``reached`` (bool).
     """
-    from plants.base import has_ability
+    from motorlab.plants.base import has_ability
 
     if not has_ability(plant, "joint_limits"):
         raise ValueError(f"design.high: auto needs a plant that reports joint limits (MJCF plants); "

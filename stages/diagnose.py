@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from plants.base import SETTLE_REASONS
+from motorlab.plants.base import SETTLE_REASONS
 
 EXCURSION_BINS = 5
 NO_EFFECT_ABS = 1e-4    # m

@@ -5,7 +5,7 @@ import time
 
 import numpy as np
 
-from stages.common import null_progress
+from motorlab.stages.common import null_progress
 
 
 def reaching(*, predictor: dict, targets: dict, plant, repeats: int = 3, progress=null_progress) -> dict:

@@ -14,8 +14,8 @@ import numpy as np
 import pandas as pd
 from sklearn.base import clone
 
-from plants.face.metrics import activation_error, moving_mask, point_range, pose_errors
-from stages.common import fig_to_png, null_progress
+from motorlab.plants.face.metrics import activation_error, moving_mask, point_range, pose_errors
+from motorlab.stages.common import fig_to_png, null_progress
 
 
 # -- data ---------------------------------------------------------------------------------------
@@ -187,7 +187,7 @@ def local_search(*, plant, targets: dict, pose_range: dict, rng: np.random.Gener
     iterations, evaluations, wall_s, n_exact, n_cases) and ``histories`` (dict of per-case lists:
     value, activation_error per iteration — thesis Fig. 3.6).
     """
-    from stages.face_search import KohlStoneLocalSearch
+    from motorlab.stages.face_search import KohlStoneLocalSearch
 
     ctrl = controller if controller is not None else KohlStoneLocalSearch()
     U_true = np.asarray(targets["U"], dtype=float)

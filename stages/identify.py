@@ -1,6 +1,6 @@
 """Stages of thesis ch. 5 identification: the AVM table (§5.2) and the gains table (§5.4).
 
-Pure functions per the contract in :mod:`stages.common`: keyword-only, the plant arrives
+Pure functions per the contract in :mod:`motorlab.stages.common`: keyword-only, the plant arrives
 instantiated, randomness from ``rng``, progress via the ``progress`` factory, no I/O.
 """
 from __future__ import annotations
@@ -10,10 +10,10 @@ from typing import Iterator, Sequence
 
 import numpy as np
 
-from controllers.identify import (DURATIONS_MS, avm_interpolator, avm_locations,
+from motorlab.controllers.identify import (DURATIONS_MS, avm_interpolator, avm_locations,
                                   estimate_gains, extra_gain_activations, gains_locations,
                                   identify_avm, maximin_lhs, state_config)
-from stages.common import fig_to_png, null_progress
+from motorlab.stages.common import fig_to_png, null_progress
 
 __all__ = ["avm_table", "gains_table", "location_figures"]
 
@@ -42,10 +42,10 @@ def avm_table(*, plant, n_locations: int = 154, dt: float = 0.003, probe_steps: 
     """AVMs by Algorithm 2 at ``n_locations`` stationary configurations (+ the initial state).
 
     ``probe_steps`` > 1 holds each probe for that many controller steps (per-step average; see
-    :func:`controllers.identify.identify_avm`); 1 is the thesis's method.
+    :func:`motorlab.controllers.identify.identify_avm`); 1 is the thesis's method.
 
     Locations: a maximin Latin hypercube of activations, each settled from the reset state
-    (:func:`controllers.identify.avm_locations`). The baseline's fixed AVM is identified at
+    (:func:`motorlab.controllers.identify.avm_locations`). The baseline's fixed AVM is identified at
     the plant's reset (initial) state. ``bounds``: the ``design_range`` stage's box (the
     locations' activations are drawn in it; default the ctrlrange).
 
@@ -82,7 +82,7 @@ def gains_table(*, plant, avm: dict | None = None, n_lhs: int = 500, n_extra: in
 
     Locations: ``n_lhs`` maximin-LHS activations + ``n_extra`` activations built from
     ``plant.extra_gain_activations`` (random levels, see
-    :func:`controllers.identify.extra_gain_activations`; none if the plant lacks it), each
+    :func:`motorlab.controllers.identify.extra_gain_activations`; none if the plant lacks it), each
     applied from rest for the cumulative ``durations_ms`` and abandoned once stable.
     R(q) in Algorithm 3 is the controller's variable AVM: the IDW mean of the ``avm_k`` nearest
     entries of ``avm`` (the thesis's "assume a variable AVM"); without ``avm`` the AVM is

@@ -76,8 +76,8 @@ def reaching_figures(*, data: dict, results: list, labels: list[dict] | None = N
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from plants.mjcf import workspace_figure
-    from stages.common import fig_to_png
+    from motorlab.plants.mjcf import workspace_figure
+    from motorlab.stages.common import fig_to_png
 
     ok = np.asarray(data["converged"], dtype=bool)
     at_limit = np.asarray(data["at_limit"], dtype=bool)[ok] if "at_limit" in data else None
@@ -214,10 +214,10 @@ COLLAPSE_ROWS = 15  # tables longer than this (and every selection table) start 
 
 
 def render_html(data: dict) -> str:
-    """The report page from :mod:`stages.templates` ``thesis_report.html.j2`` (autoescaped)."""
+    """The report page from :mod:`motorlab.stages.templates` ``thesis_report.html.j2`` (autoescaped)."""
     from jinja2 import Environment, PackageLoader, select_autoescape
 
-    env = Environment(loader=PackageLoader("stages", "templates"), autoescape=select_autoescape(["html", "j2"]),
+    env = Environment(loader=PackageLoader("motorlab.stages", "templates"), autoescape=select_autoescape(["html", "j2"]),
                       keep_trailing_newline=True)
     return env.get_template("thesis_report.html.j2").render(**data)
 
@@ -376,7 +376,7 @@ def face_forward_figures(*, plant, test: dict, evaluations: list, pose_range: di
                          labels: list[dict] | None = None) -> dict:
     """Figs. 3.1 (mesh and muscle regions), 3.3 (moving points by range), 3.4 (test pose vs
     forward prediction, one per method)."""
-    from stages.face import figures, forward_example_figure
+    from motorlab.stages.face import figures, forward_example_figure
 
     out = {k: v for k, v in figures(plant=plant, pose_range=pose_range).items()}
     labels = labels or [{"method": str(i)} for i in range(len(evaluations))]
@@ -413,7 +413,7 @@ def face_search_report(*, plant, targets: dict, regression: dict, random_search:
                        thesis_extra: dict | None = None) -> dict:
     """Table 3.2 (28 boundary poses: regression only, local search from random starts,
     regression + local search) and the §3.2.3 / §3.3.2 figures and numbers."""
-    from stages.face import local_search_history_figure, pose_overlay_figure
+    from motorlab.stages.face import local_search_history_figure, pose_overlay_figure
 
     thesis = thesis or {}
     reg = regression["table"].iloc[0].to_dict()

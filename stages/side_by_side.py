@@ -1,7 +1,7 @@
 """The thesis report with variants side by side (e.g. both finger muscle models beside the thesis).
 
 A composite whose parts run the same experiment under different overrides (``table_5_2`` and
-``table_5_2_thesis_muscles``, see :func:`pipeline.app.part_spec`) gets, besides the usual thesis
+``table_5_2_thesis_muscles``, see :func:`motorlab.pipeline.app.part_spec`) gets, besides the usual thesis
 report (every part, every claim), one table per metric cell: the base part's value, each
 variant's, and the thesis's — ``report/side_by_side.csv`` and the first section of the page.
 """
@@ -11,7 +11,7 @@ from typing import Any
 
 import pandas as pd
 
-from stages.report import _label_col, thesis_report
+from motorlab.stages.report import _label_col, thesis_report
 
 
 def side_by_side(parts: dict[str, pd.DataFrame], variants: list[dict]) -> pd.DataFrame:
@@ -58,7 +58,7 @@ def side_by_side(parts: dict[str, pd.DataFrame], variants: list[dict]) -> pd.Dat
 
 def variants_report(*, tables: list, labels: list[dict] | None = None, claims: list | None = None,
                     thesis_times: dict | None = None, variants: list | None = None) -> dict:
-    """:func:`stages.report.thesis_report` plus the side-by-side table (first on the page)."""
+    """:func:`motorlab.stages.report.thesis_report` plus the side-by-side table (first on the page)."""
     labels = labels or [{"part": f"part{i}"} for i in range(len(tables))]
     dfs = {lab["part"]: t["table"] for lab, t in zip(labels, tables)
            if isinstance(t.get("table"), pd.DataFrame)}

@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from plants.base import SETTLE_REASONS, has_ability
-from stages.common import null_progress
+from motorlab.plants.base import SETTLE_REASONS, has_ability
+from motorlab.stages.common import null_progress
 
 
 def _bounds(plant, U: np.ndarray, bounds: dict | None = None) -> np.ndarray:
@@ -24,7 +24,7 @@ def equilibria(*, design: np.ndarray, plant, bounds: dict | None = None, chunk: 
 
     Returns a dict of per-sample arrays (the engine concatenates them over shards): ``u`` (n, m),
     ``q`` (n, dim q) in metres, ``converged`` (n,) bool, ``steps`` (n,) int, ``reason`` (n,)
-    int8 (why the row ended, an index into :data:`plants.base.SETTLE_REASONS`: 0 settled,
+    int8 (why the row ended, an index into :data:`motorlab.plants.base.SETTLE_REASONS`: 0 settled,
     1 moving at the cap, 2 oscillating at the cap; plants that do not tell get 0 / 1 from
     ``converged``), and ``at_limit`` (n,) bool where the plant can tell (MJCF plants).
     Unconverged samples are kept but flagged; stages downstream use ``converged`` to select. A
@@ -44,7 +44,7 @@ def equilibria(*, design: np.ndarray, plant, bounds: dict | None = None, chunk: 
                 eq = plant.settle_batch(U[i:i + chunk])
             if not np.all(np.isfinite(eq.q)):
                 bad = int(np.count_nonzero(~np.all(np.isfinite(eq.q), axis=1)))
-                from plants.base import UnstableSimulation
+                from motorlab.plants.base import UnstableSimulation
 
                 raise UnstableSimulation(f"{bad} sample(s) in rows {i}..{i + len(eq.q) - 1} gave a "
                                          "non-finite state (reason: unstable)")
@@ -66,7 +66,7 @@ def equilibria(*, design: np.ndarray, plant, bounds: dict | None = None, chunk: 
 def targets(*, data: dict, n: int, rng: np.random.Generator) -> dict:
     """Test targets as the thesis builds them: the mean of a random training configuration and the
     three that follow it in sampling order (converged samples only)."""
-    from stages.design import test_targets
+    from motorlab.stages.design import test_targets
 
     ok = np.asarray(data["converged"], dtype=bool)
     q = np.asarray(data["q"])[ok]

@@ -1,9 +1,9 @@
 """Stages of thesis ch. 5 tracking: automatic gain / smoothing selection and closed-loop runs.
 
-Pure functions per :mod:`stages.common`. ``controller`` arrives as an instantiated
-:class:`controllers.hierarchical.HierarchicalController` (unattached; the stage attaches the
-tables), ``task`` as a :class:`tasks.CircleTask` / ``WaypointTask``, ``avm`` /
-``gains`` as the dicts of :mod:`stages.identify`, and ``equilibria`` as the simulate stage's
+Pure functions per :mod:`motorlab.stages.common`. ``controller`` arrives as an instantiated
+:class:`motorlab.controllers.hierarchical.HierarchicalController` (unattached; the stage attaches the
+tables), ``task`` as a :class:`motorlab.tasks.CircleTask` / ``WaypointTask``, ``avm`` /
+``gains`` as the dicts of :mod:`motorlab.stages.identify`, and ``equilibria`` as the simulate stage's
 dict (``u`` (n, m), ``q`` (n, d), ``converged`` (n,)).
 """
 from __future__ import annotations
@@ -12,11 +12,11 @@ from typing import Sequence
 
 import numpy as np
 
-from controllers.rollout import rollout, rollout_to_mcap
-from controllers.selection import (gain_candidates, schedule_candidates, select_parameters,
+from motorlab.controllers.rollout import rollout, rollout_to_mcap
+from motorlab.controllers.selection import (gain_candidates, schedule_candidates, select_parameters,
                                    smoothing_candidates)
-from tasks import PLANES
-from stages.common import fig_to_png, null_progress
+from motorlab.tasks import PLANES
+from motorlab.stages.common import fig_to_png, null_progress
 
 __all__ = ["select_gains", "select_smoothing", "select_schedule", "track", "track_table",
            "trajectory_figure", "activation_figure", "gains_polar_figure"]
@@ -90,7 +90,7 @@ def select_smoothing(*, plant, controller, task, avm: dict, gains: dict | None =
     """§5.3.1: choose (α, β, γ) from ``weights`` on a trial task: the most accurate by average
     error, or with ``tolerance`` τ > 0 the smoothest (mean |Δu|) of those within (1 + τ) × the
     lowest average error (smoothing exists to smooth; see
-    :func:`controllers.selection.select_parameters`).
+    :func:`motorlab.controllers.selection.select_parameters`).
 
     ``selected_gains`` (the output of :func:`select_gains`, or its ``best``) is applied first.
 
@@ -250,7 +250,7 @@ def track_table(*, result: dict, controller, presets: dict | None = None,
     ``controller`` label (the preset it equals, or ``custom``), :data:`TABLE_COLUMNS`, and the
     thesis's values for that preset (``thesis_*``); the run's metrics as flat values (what a
     sweep's comparison table shows, one row per controller), figures and the MCAP rollout."""
-    from stages.report import table
+    from motorlab.stages.report import table
 
     label = controller_label(controller, presets)
     out = table(results=result, labels=[{"controller": label}], columns=list(TABLE_COLUMNS),

@@ -19,7 +19,7 @@ the two plane axes; centre by ``placement``:
 
 period 2 s, one lap, controller step 3 ms, and a ``hold`` of 0.3 s at the start point which is not
 scored (the plant starts at rest at the start point's 1-NN equilibrium, see
-:func:`controllers.rollout.rollout`).
+:func:`motorlab.controllers.rollout.rollout`).
 """
 from __future__ import annotations
 
@@ -282,9 +282,9 @@ class WaypointTask(BaseEstimator):
         if "\n" in text:
             return text, "csv (inline text)"
         p = Path(text)
-        import controllers
+        from motorlab import package_root
 
-        root = Path(controllers.__file__).resolve().parent.parent
+        root = package_root()
         for c in ([p] if p.is_absolute() else [root / p, Path.cwd() / p]):
             if c.is_dir():
                 raise ValueError(f"csv: {text} is a directory, not a CSV file")

@@ -27,7 +27,7 @@ def motorlab(*args: str, env: dict[str, str], cwd: Path, root: Path = ROOT, time
              check: bool = True) -> subprocess.CompletedProcess:
     env = dict(env)
     env["PYTHONPATH"] = str(root) + os.pathsep + env.get("PYTHONPATH", "")
-    p = subprocess.run([sys.executable, "-m", "pipeline", *args], cwd=cwd, env=env,
+    p = subprocess.run([sys.executable, "-m", "motorlab.pipeline", *args], cwd=cwd, env=env,
                        capture_output=True, text=True, timeout=timeout)
     if check and p.returncode != 0:
         raise AssertionError(f"motorlab {' '.join(args)} exited {p.returncode}\nSTDOUT:\n{p.stdout}\nSTDERR:\n{p.stderr}")
@@ -48,6 +48,6 @@ def executions(counter: Path) -> list[tuple[str, str]]:
 
 def copy_checkout(dst: Path) -> Path:
     """A second checkout of the project at another path (code + conf only)."""
-    for name in ("pipeline", "stages", "plants", "learners", "controllers", "conf"):
+    for name in ("motorlab", "pipeline", "stages", "plants", "learners", "controllers", "tasks", "conf"):
         shutil.copytree(ROOT / name, dst / name, ignore=shutil.ignore_patterns("__pycache__"))
     return dst

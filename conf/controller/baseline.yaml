@@ -1,6 +1,6 @@
 # Thesis §5.1 baseline: one AVM at the initial configuration, fixed PD gains, no smoothing.
 # The root of the five presets: variable_avm, smoothed, gain_scheduled and passive extend it (defaults:).
-_target_: controllers.hierarchical.HierarchicalController
+_target_: motorlab.controllers.hierarchical.HierarchicalController
 avm: fixed
 avm_k: 3
 gains: fixed

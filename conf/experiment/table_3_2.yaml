@@ -10,7 +10,7 @@ defaults:
 name: table_3_2
 params:
   local_search:               # Algorithm 1 (Kohl-Stone policy gradient, greedy acceptance)
-    _target_: stages.face_search.KohlStoneLocalSearch
+    _target_: motorlab.stages.face_search.KohlStoneLocalSearch
     n_perturbations: 30
     epsilon: 0.01
     eta0: 0.1

@@ -1,6 +1,6 @@
 # Universal kriging (learners/kriging.py): linear trend [1, u], power-exponential correlation,
 # theta per input, MLE of (theta, rho) by L-BFGS-B (thesis eq. 3.6-3.7). optimizer: manual uses theta, rho as given.
-_target_: learners.kriging.KrigingRegressor
+_target_: motorlab.learners.kriging.KrigingRegressor
 _convert_: all
 trend: linear
 theta: 2.0

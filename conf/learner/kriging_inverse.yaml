@@ -1,6 +1,6 @@
 # The thesis's inverse model (§3.2.3): pose (moving points, standardised to [0,1]) -> activation,
 # one theta shared over all inputs, one predictor per muscle, outputs clamped to [0, 1].
-_target_: learners.kriging.KrigingRegressor
+_target_: motorlab.learners.kriging.KrigingRegressor
 _convert_: all
 trend: linear
 theta: 1.0

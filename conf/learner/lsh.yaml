@@ -6,7 +6,7 @@
 # candidates a query, the exact answer for >99% of queries at k = 1-4, ~57% at k = 34 (then the
 # k-th neighbour is a few mm away). For the k sweep use segment_width 0.02 (exact for >96% at
 # k = 34, ~570 candidates). Scale it with the workspace and the data density.
-_target_: learners.lsh.LSHKNeighborsRegressor
+_target_: motorlab.learners.lsh.LSHKNeighborsRegressor
 n_neighbors: 1
 n_projections: 20
 n_tables: 30

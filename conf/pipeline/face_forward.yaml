@@ -3,37 +3,37 @@ name: face_forward
 report: report
 stages:
   train_design:
-    run: stages.design.sample
+    run: motorlab.stages.design.sample
     with: ["${design}", {n: "${scale.face_n_train}", dim: "${motorlab_actuators:${plant}}"}]
   train:
-    run: stages.face.forward_data
+    run: motorlab.stages.face.forward_data
     inputs: {design: train_design}
     with: {plant: "${plant}"}
   test_design:
-    run: stages.face.uniform_activations
+    run: motorlab.stages.face.uniform_activations
     with: {n_samples: "${scale.face_n_test}", n_muscles: "${motorlab_actuators:${plant}}"}
   test:
-    run: stages.face.forward_data
+    run: motorlab.stages.face.forward_data
     inputs: {design: test_design}
     with: {plant: "${plant}"}
   pose_range:
-    run: stages.face.pose_range
+    run: motorlab.stages.face.pose_range
     with: {plant: "${plant}", n_samples: "${scale.face_n_range}", threshold: 0.05}
   forward:
-    run: stages.face.fit_forward
+    run: motorlab.stages.face.fit_forward
     inputs: {train: train}
     with: {learner: "${learner}"}
     foreach: {param: learner.optimizer, values: [manual, mle], labels: [manual, MLE], label: method}
   evaluation:
-    run: stages.face.evaluate_forward
+    run: motorlab.stages.face.evaluate_forward
     inputs: {model: forward, test: test, pose_range: pose_range}
   figures:
-    run: stages.report.face_forward_figures
+    run: motorlab.stages.report.face_forward_figures
     inputs: {test: test, evaluations: evaluation, pose_range: pose_range}
     gather: true
     with: {plant: "${plant}"}
   report:
-    run: stages.report.face_forward_table
+    run: motorlab.stages.report.face_forward_table
     inputs: {results: evaluation, figures: figures}
     gather: true
     allow_nonfinite: true

@@ -4,49 +4,49 @@ name: face_inverse
 report: report
 stages:
   train_design:
-    run: stages.design.sample
+    run: motorlab.stages.design.sample
     with: ["${design}", {n: "${scale.face_n_train}", dim: "${motorlab_actuators:${plant}}"}]
   train:
-    run: stages.face.forward_data
+    run: motorlab.stages.face.forward_data
     inputs: {design: train_design}
     with: {plant: "${plant}"}
   test_design:
-    run: stages.face.uniform_activations
+    run: motorlab.stages.face.uniform_activations
     with: {n_samples: "${scale.face_n_test}", n_muscles: "${motorlab_actuators:${plant}}"}
   test:
-    run: stages.face.forward_data
+    run: motorlab.stages.face.forward_data
     inputs: {design: test_design}
     with: {plant: "${plant}"}
   pose_range:
-    run: stages.face.pose_range
+    run: motorlab.stages.face.pose_range
     with: {plant: "${plant}", n_samples: "${scale.face_n_range}", threshold: 0.05}
   inverse:
-    run: stages.face.fit_inverse
+    run: motorlab.stages.face.fit_inverse
     inputs: {train: train, pose_range: pose_range}
     with: {learner: "${learner}"}
   boundary:
-    run: stages.face.boundary_poses
+    run: motorlab.stages.face.boundary_poses
     with: {plant: "${plant}"}
   regression:
-    run: stages.face.evaluate_inverse
+    run: motorlab.stages.face.evaluate_inverse
     inputs: {inverse_model: inverse, targets: boundary, pose_range: pose_range}
     with: {plant: "${plant}", method: regression only}
   random_inverse:
-    run: stages.face.evaluate_inverse
+    run: motorlab.stages.face.evaluate_inverse
     inputs: {inverse_model: inverse, targets: test, pose_range: pose_range}
     with: {plant: "${plant}", method: random test poses}
   search_random:
-    run: stages.face.local_search
+    run: motorlab.stages.face.local_search
     inputs: {targets: boundary, pose_range: pose_range}
     with: {plant: "${plant}", starts: random, controller: "${params.local_search}",
            exact_tol: 0.01, max_cases: "${scale.face_cases}"}
   search_kriging:
-    run: stages.face.local_search
+    run: motorlab.stages.face.local_search
     inputs: {targets: boundary, pose_range: pose_range, inverse_model: inverse}
     with: {plant: "${plant}", starts: kriging, controller: "${params.local_search}",
            exact_tol: 0.01, max_cases: "${scale.face_cases}"}
   report:
-    run: stages.report.face_search_report
+    run: motorlab.stages.report.face_search_report
     inputs: {targets: boundary, regression: regression, random_search: search_random,
              kriging_search: search_kriging, random_inverse: random_inverse, inverse_model: inverse}
     allow_nonfinite: true

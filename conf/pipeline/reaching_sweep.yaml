@@ -4,40 +4,40 @@ name: reaching_sweep
 report: report
 stages:
   train_design:
-    run: stages.design.sample
+    run: motorlab.stages.design.sample
     with: ["${design}", {n: "${scale.n_train}", dim: "${motorlab_actuators:${plant}}"}]
   design_range:          # the box every design here draws in (design.low / design.high, auto: a pilot search)
-    run: stages.design.ranges
+    run: motorlab.stages.design.ranges
     with: {plant: "${plant}", design: "${design}"}
   train_data:
-    run: stages.simulate.equilibria
+    run: motorlab.stages.simulate.equilibria
     inputs: {design: train_design, bounds: design_range}
     with: {plant: "${plant}"}
     shard: {input: design, size: "${scale.chunk}"}
   diagnose:              # workspace diagnostics of the training design (the runner warns when degenerate)
-    run: stages.diagnose.workspace
+    run: motorlab.stages.diagnose.workspace
     inputs: {data: train_data, bounds: design_range}
     with: {max_at_limit: "${diagnostics.max_at_limit}", min_settled: "${diagnostics.min_settled}"}
   test_targets:
-    run: stages.simulate.targets
+    run: motorlab.stages.simulate.targets
     inputs: {data: train_data}
     with: {n: "${scale.n_test}"}
   predictor:
-    run: stages.fit.inverse
+    run: motorlab.stages.fit.inverse
     inputs: {data: train_data}
     with: {learner: "${learner}"}
     foreach: {param: "${params.sweep_param}", values: "${params.sweep_values}", label: "${params.sweep_label}",
               labels: "${oc.select:params.sweep_labels,null}"}
   reaching:
-    run: stages.evaluate.reaching
+    run: motorlab.stages.evaluate.reaching
     inputs: {predictor: predictor, targets: test_targets}
     with: {plant: "${plant}"}
   figures:
-    run: stages.report.reaching_figures
+    run: motorlab.stages.report.reaching_figures
     inputs: {data: train_data, results: reaching}
     gather: true
   report:
-    run: stages.report.table
+    run: motorlab.stages.report.table
     inputs: {results: reaching, figures: figures, diagnostics: diagnose}
     gather: true
     allow_nonfinite: true   # rows without a thesis value have NaN there

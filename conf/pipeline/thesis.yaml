@@ -5,7 +5,7 @@ report: report
 parts: ${params.parts}
 stages:
   report:
-    run: stages.report.thesis_report
+    run: motorlab.stages.report.thesis_report
     inputs: {tables: parts}
     gather: true
     allow_nonfinite: true

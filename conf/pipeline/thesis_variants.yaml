@@ -6,7 +6,7 @@ report: report
 parts: ${params.parts}
 stages:
   report:
-    run: stages.side_by_side.variants_report
+    run: motorlab.stages.side_by_side.variants_report
     inputs: {tables: parts}
     gather: true
     allow_nonfinite: true

@@ -4,46 +4,46 @@ name: tracking_disturbance
 report: report
 stages:
   train_design:          # the equilibrium pairs (shared with chapter 4 when the plant is the same)
-    run: stages.design.sample
+    run: motorlab.stages.design.sample
     with: ["${design}", {n: "${scale.n_train}", dim: "${motorlab_actuators:${plant}}"}]
   design_range:          # the box every design here draws in (design.low / design.high, auto: a pilot search)
-    run: stages.design.ranges
+    run: motorlab.stages.design.ranges
     with: {plant: "${plant}", design: "${design}"}
   train_data:
-    run: stages.simulate.equilibria
+    run: motorlab.stages.simulate.equilibria
     inputs: {design: train_design, bounds: design_range}
     with: {plant: "${plant}"}
     shard: {input: design, size: "${scale.chunk}"}
   diagnose:              # workspace diagnostics of the training design (the runner warns when degenerate)
-    run: stages.diagnose.workspace
+    run: motorlab.stages.diagnose.workspace
     inputs: {data: train_data, bounds: design_range}
     with: {max_at_limit: "${diagnostics.max_at_limit}", min_settled: "${diagnostics.min_settled}"}
   avm:
-    run: stages.identify.avm_table
+    run: motorlab.stages.identify.avm_table
     inputs: {bounds: design_range}
     with: {plant: "${plant}", n_locations: "${scale.avm_locations}", dt: "${params.dt}",
            probe_steps: "${params.avm_probe_steps}"}
   gains:
-    run: stages.identify.gains_table
+    run: motorlab.stages.identify.gains_table
     inputs: {avm: avm, bounds: design_range}
     with: {plant: "${plant}", n_lhs: "${scale.gains_lhs}", n_extra: "${scale.gains_extra}",
            durations_ms: "${params.durations_ms}", dt: "${params.dt}"}
   locations:
-    run: stages.identify.location_figures
+    run: motorlab.stages.identify.location_figures
     inputs: {avm: avm, gains: gains}
   select_gains:
-    run: stages.tracking.select_gains
+    run: motorlab.stages.tracking.select_gains
     inputs: {avm: avm, gains: gains, equilibria: train_data}
     with: {plant: "${plant}", controller: "${params.controllers.baseline}", task: "${task}",
            kp: "${params.select.kp}", kd: "${params.select.kd}", trial_laps: "${params.select.trial_laps}"}
   select_smoothing:
-    run: stages.tracking.select_smoothing
+    run: motorlab.stages.tracking.select_smoothing
     inputs: {avm: avm, gains: gains, equilibria: train_data, selected_gains: select_gains}
     with: {plant: "${plant}", controller: "${params.controllers.smoothed}", task: "${task}",
            weights: "${params.select.weights}", trial_laps: "${params.select.trial_laps}",
            tolerance: "${params.select.smoothing_tolerance}"}
   select_schedule:      # level and damping of Algorithm 3's gains + smoothing, per scheduled controller
-    run: stages.tracking.select_schedule
+    run: motorlab.stages.tracking.select_schedule
     inputs: {avm: avm, gains: gains, equilibria: train_data}
     with: {plant: "${plant}", task: "${task}",
            controllers: {gain_scheduled: "${params.controllers.gain_scheduled}",
@@ -51,14 +51,14 @@ stages:
            gains_scale: "${params.select.gains_scale}", kd_scale: "${params.select.kd_scale}",
            weights: "${params.select.weights}", trial_laps: "${params.select.trial_laps}"}
   track:
-    run: stages.tracking.track
+    run: motorlab.stages.tracking.track
     inputs: {avm: avm, gains: gains, equilibria: train_data, selected_gains: select_gains,
              selected_smoothing: select_smoothing, selected_schedule: select_schedule}
     with: {plant: "${plant}", task: "${task}", controller: "${params.controllers.passive}"}
     foreach: {param: task, merge: true, values: "${params.disturbances}", labels: "${params.disturbance_labels}",
               label: disturbance}
   report:
-    run: stages.report.tracking_table
+    run: motorlab.stages.report.tracking_table
     inputs: {results: track, locations: locations, selected_gains: select_gains,
              selected_smoothing: select_smoothing, selected_schedule: select_schedule}
     gather: true

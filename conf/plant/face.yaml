@@ -1,5 +1,5 @@
 # Quasistatic mid-face skin membrane (plants/face/): 163 nodes, 7 muscles; q = the pose (326 numbers).
-_target_: plants.face.FacePlant
+_target_: motorlab.plants.face.FacePlant
 shear_modulus: 1.0
 lame_lambda: 2.0
 fibre_stiffness: 20.0

@@ -1,5 +1,5 @@
 # The MuJoCo index finger (plants/finger/): 4 DoF, six muscles DI, EDC, FDP, FDS, LU, PI; q = fingertip (m).
-_target_: plants.finger.Finger
+_target_: motorlab.plants.finger.Finger
 # muscle_model: from the `muscles` group (conf/muscles/; default mujoco = Finger's default)
 variant: free
 speed_tol: 5.0e-4

@@ -4,7 +4,7 @@
 # The design's dimension is the actuator count (read from the model), and the model files the
 # cache keys hash are the MJCF and everything it includes or loads (MjcfPlant.model_files()).
 # `motorlab plan` already parses and compiles the model and checks the site and actuators.
-_target_: plants.mjcf.MjcfPlant
+_target_: motorlab.plants.mjcf.MjcfPlant
 model: ???
 site: ???
 actuators: null

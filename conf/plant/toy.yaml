@@ -1,5 +1,5 @@
 # Linear mass-spring-damper plant with closed-form equilibria (plants/toy.py): the tests' oracle.
-_target_: plants.toy.ToyPlant
+_target_: motorlab.plants.toy.ToyPlant
 dim: 3
 n_muscles: 6
 stiffness: 400.0

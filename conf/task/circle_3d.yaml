@@ -3,7 +3,7 @@
 # extent of the plane's axes, 2 s per lap; centre (placement: reachable) = the equilibrium near the
 # workspace median whose circle stays closest to the sampled workspace (placement: median = the
 # median itself). See tasks/__init__.py.
-_target_: tasks.CircleTask
+_target_: motorlab.tasks.CircleTask
 plane: q1q3
 centre: null
 radius: null

@@ -5,7 +5,7 @@
 # finite numbers, strictly increasing times: `motorlab plan` rejects anything else with the
 # file, line and reason. 2-D experiments (track_2d, table_5_1: params.project_waypoints) project
 # the waypoints on the tablet plane; `plane` (params.plane of the experiment) is the figures' plane.
-_target_: tasks.WaypointTask
+_target_: motorlab.tasks.WaypointTask
 csv: ???
 plane: ${oc.select:params.plane,q1q2}
 project: ${oc.select:params.project_waypoints,false}

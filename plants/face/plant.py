@@ -25,9 +25,9 @@ from scipy.sparse.csgraph import reverse_cuthill_mckee
 from sklearn.base import BaseEstimator
 from sklearn.utils._param_validation import Interval
 
-from plants.base import ConvergenceError, Equilibria
-from plants.face.membrane import element_operators, element_terms, fibre_law
-from plants.face.mesh import MUSCLES, FaceMesh, build_face_mesh
+from motorlab.plants.base import ConvergenceError, Equilibria
+from motorlab.plants.face.membrane import element_operators, element_terms, fibre_law
+from motorlab.plants.face.mesh import MUSCLES, FaceMesh, build_face_mesh
 
 
 #: parameters → anchor lattice solutions, shared by equal FacePlants (a few parameter sets kept)
@@ -405,7 +405,7 @@ class FacePlant(BaseEstimator):
 
     @classmethod
     def check_config(cls, **params) -> tuple[tuple[str, ...], list[Path]]:
-        """Plan-time check without building the mesh or solving (:class:`plants.base.Plant`):
+        """Plan-time check without building the mesh or solving (:class:`motorlab.plants.base.Plant`):
         (actuator names, model files)."""
         import inspect
 

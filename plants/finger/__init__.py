@@ -12,7 +12,7 @@ from typing import Literal
 
 from sklearn.utils._param_validation import StrOptions
 
-from plants.mjcf import MjcfPlant, workspace_figure
+from motorlab.plants.mjcf import MjcfPlant, workspace_figure
 
 __all__ = ["Finger", "VARIANTS", "MUSCLE_MODELS", "MODEL_FILES", "MUSCLES", "THESIS_MUSCLES",
            "workspace_figure"]
@@ -62,7 +62,7 @@ class Finger(MjcfPlant):
     extra_gain_activations : list of dict — named activations for gain scheduling (thesis
         §5.4: EDC alone, EDC + lumbrical).
     design_low, design_high : the finger's default design range (None: the ctrlrange, 0–1).
-    The other parameters are those of :class:`plants.mjcf.MjcfPlant` (settling criterion,
+    The other parameters are those of :class:`motorlab.plants.mjcf.MjcfPlant` (settling criterion,
     threads); model, site (``fingertip``), actuators (all six) and keyframe (``home``) are fixed.
     """
 

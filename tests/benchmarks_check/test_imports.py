@@ -1,6 +1,6 @@
 """Every benchmark's imports resolve (a function-local ``from X import Y`` only fails when that
-benchmark runs, e.g. ``tracking_rtf_muscles`` importing ``controllers.hierarchical.PRESETS``
-after the presets moved to ``pipeline.presets``)."""
+benchmark runs, e.g. ``tracking_rtf_muscles`` importing ``motorlab.controllers.hierarchical.PRESETS``
+after the presets moved to ``motorlab.pipeline.presets``)."""
 from __future__ import annotations
 
 import ast

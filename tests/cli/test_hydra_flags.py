@@ -106,8 +106,8 @@ def test_config_dir_and_searchpath_reach_prevalidation_and_the_run(ws, user_conf
 
 
 def test_project_search_path_is_used_by_prevalidation_and_run(ws, user_conf, monkeypatch):
-    """pipeline.paths.project_search_path() entries are put on the search path (one place)."""
-    from pipeline import app, paths
+    """motorlab.pipeline.paths.project_search_path() entries are put on the search path (one place)."""
+    from motorlab.pipeline import app, paths
 
     d, _ = user_conf
     monkeypatch.setattr(paths, "project_search_path", lambda: [f"file://{d}"])

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from plants.toy import ToyPlant
-from stages.identify import avm_table, gains_table
+from motorlab.plants.toy import ToyPlant
+from motorlab.stages.identify import avm_table, gains_table
 
 DT = 0.003
 

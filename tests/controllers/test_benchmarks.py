@@ -1,14 +1,14 @@
 """Timing checks (slow: run with ``pytest -m slow tests/controllers``); numbers are printed."""
-from pipeline.presets import controller as controller_preset
+from motorlab.pipeline.presets import controller as controller_preset
 import time
 
 import numpy as np
 import pytest
 
-from controllers.hierarchical import HierarchicalController
-from controllers.qp import CvxpyQP, solve_qp
-from controllers.rollout import rollout
-from tasks import CircleTask
+from motorlab.controllers.hierarchical import HierarchicalController
+from motorlab.controllers.qp import CvxpyQP, solve_qp
+from motorlab.controllers.rollout import rollout
+from motorlab.tasks import CircleTask
 
 
 def _loop_problems(n=600, seed=0):

@@ -2,12 +2,12 @@
 import numpy as np
 import pytest
 
-finger = pytest.importorskip("plants.finger")
+finger = pytest.importorskip("motorlab.plants.finger")
 
-from controllers.hierarchical import HierarchicalController  # noqa: E402
-from tasks import CircleTask  # noqa: E402
-from stages.identify import avm_table  # noqa: E402
-from stages.tracking import track  # noqa: E402
+from motorlab.controllers.hierarchical import HierarchicalController  # noqa: E402
+from motorlab.tasks import CircleTask  # noqa: E402
+from motorlab.stages.identify import avm_table  # noqa: E402
+from motorlab.stages.tracking import track  # noqa: E402
 
 
 @pytest.mark.slow

@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from controllers.identify import (DURATIONS_MS, estimate_gains, extra_gain_activations,
+from motorlab.controllers.identify import (DURATIONS_MS, estimate_gains, extra_gain_activations,
                                   gains_locations, identify_avm, maximin_lhs, settle)
-from plants.toy import ToyPlant
+from motorlab.plants.toy import ToyPlant
 
 DT = 0.003
 

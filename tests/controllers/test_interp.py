@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from controllers.interp import IDWInterpolator, gains_features
+from motorlab.controllers.interp import IDWInterpolator, gains_features
 
 
 def test_exact_hit_and_weights():
@@ -38,7 +38,7 @@ def test_validation_and_features():
 
 
 def test_gains_lookup_metric_scales_position_and_velocity_comparably():
-    from controllers.hierarchical import HierarchicalController
+    from motorlab.controllers.hierarchical import HierarchicalController
 
     rng = np.random.default_rng(0)
     n = 400

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from controllers.qp import CvxpyQP, kkt_residual, qp_objective, solve_qp, solve_qp_cvxpy
+from motorlab.controllers.qp import CvxpyQP, kkt_residual, qp_objective, solve_qp, solve_qp_cvxpy
 
 
 def _problems(n, seed=0):

@@ -1,4 +1,4 @@
-from pipeline.presets import controller as controller_preset
+from motorlab.pipeline.presets import controller as controller_preset
 import io
 import json
 
@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from controllers.hierarchical import HierarchicalController
-from controllers.rollout import rollout, rollout_to_mcap
-from tasks import CircleTask
+from motorlab.controllers.hierarchical import HierarchicalController
+from motorlab.controllers.rollout import rollout, rollout_to_mcap
+from motorlab.tasks import CircleTask
 
 ARRAYS = ("t", "target", "fingertip", "velocity", "activation", "velocity_command", "kp", "kd",
           "error", "observed")
@@ -72,8 +72,8 @@ def test_mcap_roundtrip(toy, toy_tables):
 
 
 def test_divergence_is_flagged_and_outputs_stay_finite(toy_tables):
-    from plants.toy import ToyPlant
-    from stages.tracking import select_gains
+    from motorlab.plants.toy import ToyPlant
+    from motorlab.stages.tracking import select_gains
 
     plant = ToyPlant(nan_above=0.5)  # failure injection: NaN state when u[0] > 0.5
     c = HierarchicalController(avm="fixed", kp=1e4, kd=1.0).attach(avm_table=toy_tables["avm"])

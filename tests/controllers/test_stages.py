@@ -1,10 +1,10 @@
-from pipeline.presets import controller as controller_preset
+from motorlab.pipeline.presets import controller as controller_preset
 import numpy as np
 
-from controllers.hierarchical import HierarchicalController
-from tasks import CircleTask
-from stages.identify import location_figures
-from stages.tracking import select_gains, select_smoothing, track
+from motorlab.controllers.hierarchical import HierarchicalController
+from motorlab.tasks import CircleTask
+from motorlab.stages.identify import location_figures
+from motorlab.stages.tracking import select_gains, select_smoothing, track
 
 PNG = b"\x89PNG"
 
@@ -43,7 +43,7 @@ def test_selection_and_track_stages(toy, toy_tables):
               "activation", "velocity_command", "kp", "kd", "error", "scored", "mcap"):
         assert k in out, k
     assert out["mcap"][:5] == b"\x89MCAP"
-    from controllers.rollout import rollout_to_mcap
+    from motorlab.controllers.rollout import rollout_to_mcap
     assert rollout_to_mcap(out) == out["mcap"]  # the stage output re-exports identically
     for k in ("fig_trajectory", "fig_activations", "fig_gains_polar"):
         assert out[k][:4] == PNG
@@ -57,7 +57,7 @@ def test_selection_and_track_stages(toy, toy_tables):
 def test_stage_outputs_encode_with_the_pipeline_serializer(toy, toy_tables):
     import pytest
 
-    serialize = pytest.importorskip("pipeline.serialize")
+    serialize = pytest.importorskip("motorlab.pipeline.serialize")
     task = CircleTask(plane="q1q2", radius_fraction=0.1, period=1.0, laps=0.5, hold=0.1)
     kw = dict(plant=toy, avm=toy_tables["avm"], gains=toy_tables["gains"],
               equilibria=toy_tables["equilibria"])
@@ -74,7 +74,7 @@ def test_stage_outputs_encode_with_the_pipeline_serializer(toy, toy_tables):
 def test_schedule_selection_per_controller_and_its_use_in_track(toy, toy_tables):
     import pytest
 
-    from stages.tracking import select_schedule
+    from motorlab.stages.tracking import select_schedule
 
     kw = dict(plant=toy, avm=toy_tables["avm"], gains=toy_tables["gains"],
               equilibria=toy_tables["equilibria"])
@@ -113,7 +113,7 @@ def test_schedule_selection_per_controller_and_its_use_in_track(toy, toy_tables)
 def test_selection_tolerance_prefers_the_smoothest_near_the_best(toy, toy_tables):
     import pytest
 
-    from controllers.selection import select_parameters, smoothing_candidates
+    from motorlab.controllers.selection import select_parameters, smoothing_candidates
 
     tables = dict(avm_table=toy_tables["avm"], gains_table=toy_tables["gains"],
                   equilibria=toy_tables["equilibria"])
@@ -136,7 +136,7 @@ def test_selection_tolerance_prefers_the_smoothest_near_the_best(toy, toy_tables
 
 
 def test_tracking_table_gives_a_flat_metrics_record_for_sweeps():
-    from stages.report import tracking_table
+    from motorlab.stages.report import tracking_table
 
     res = [{"metrics": {"avg_error_cm": 0.1, "max_error_cm": 0.3, "smoothness": 0.05,
                         "mean_activation": 0.4, "real_time_factor": 30.0, "diverged": False}},

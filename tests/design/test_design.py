@@ -10,7 +10,7 @@ import pytest
 from omegaconf import OmegaConf
 from scipy.spatial.distance import pdist
 
-from stages import design
+from motorlab.stages import design
 
 DESIGN_FILES = sorted((Path(__file__).resolve().parents[2] / "conf" / "design").glob("*.yaml"))
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
-from stages import design
+from motorlab.stages import design
 
 ARM = dict(model="tests/models/arm2_muscles.xml", site="hand", keyframe="mid", speed_tol=2e-3)
 CHAIN = dict(model="tests/models/chain3_general.xml", site="tip")
@@ -36,7 +36,7 @@ def test_every_kind_takes_the_range_options_and_stays_plant_free(path):
 
 
 def test_ranges_stage_defaults_to_the_ctrlrange_and_plant_defaults():
-    from plants.mjcf import MjcfPlant
+    from motorlab.plants.mjcf import MjcfPlant
 
     p = MjcfPlant(**CHAIN)
     r = design.ranges(plant=p, design={"kind": "grid"}, rng=np.random.default_rng(0))
@@ -54,8 +54,8 @@ def test_ranges_stage_defaults_to_the_ctrlrange_and_plant_defaults():
 def test_simulate_maps_onto_the_range_and_keeps_the_old_mapping_by_default():
     """Old main mapped the unit-box design onto the ctrlrange inside simulate; the default range
     is the ctrlrange, and the activations are bit-identical (chain3 has ctrlranges -1..1)."""
-    from plants.mjcf import MjcfPlant
-    from stages.simulate import _bounds
+    from motorlab.plants.mjcf import MjcfPlant
+    from motorlab.stages.simulate import _bounds
 
     p = MjcfPlant(**CHAIN)
     lo, hi = p.activation_bounds()
@@ -86,8 +86,8 @@ def test_check_range_messages(low, high, msg):
 
 
 def test_identification_designs_use_the_range():
-    from plants.mjcf import MjcfPlant
-    from stages.identify import avm_table, gains_table
+    from motorlab.plants.mjcf import MjcfPlant
+    from motorlab.stages.identify import avm_table, gains_table
 
     p = MjcfPlant(**ARM, max_time=0.5)
     b = {"low": np.full(6, 0.1), "high": np.array([0.3, 0.3, 0.2, 0.2, 0.4, 0.4])}
@@ -106,7 +106,7 @@ def test_identification_designs_use_the_range():
 # -- through the config: plan-time checks, the design stage's box --------------------------------
 def _plan(tmp_path, monkeypatch, *overrides):
     monkeypatch.setenv("MOTORLAB_STORE", str(tmp_path / "store"))
-    from pipeline.app import build, compose, to_plain
+    from motorlab.pipeline.app import build, compose, to_plain
 
     ov = list(overrides)
     plain = to_plain(compose(ov))
@@ -126,7 +126,7 @@ ARM_OV = ["experiment=toy", "plant=mjcf", "plant.model=tests/models/arm2_muscles
     (["diagnostics.strict=maybe"], "diagnostics.strict: 'maybe' is not allowed; allowed: true or false"),
 ])
 def test_bad_ranges_refused_at_plan_time(tmp_path, monkeypatch, extra, msg):
-    from pipeline.schema import ConfigError
+    from motorlab.pipeline.schema import ConfigError
 
     with pytest.raises(ConfigError) as e:
         _plan(tmp_path, monkeypatch, *ARM_OV, *extra)
@@ -134,7 +134,7 @@ def test_bad_ranges_refused_at_plan_time(tmp_path, monkeypatch, extra, msg):
 
 
 def test_auto_refused_at_plan_time_for_a_plant_without_joint_limits(tmp_path, monkeypatch):
-    from pipeline.schema import ConfigError
+    from motorlab.pipeline.schema import ConfigError
 
     with pytest.raises(ConfigError, match="design.high: auto needs a plant that reports joint limits"):
         _plan(tmp_path, monkeypatch, "experiment=toy", "design.high=auto")
@@ -142,7 +142,7 @@ def test_auto_refused_at_plan_time_for_a_plant_without_joint_limits(tmp_path, mo
 
 def test_plan_is_free_of_simulation(tmp_path, monkeypatch):
     """Plan-time range checks build the plant (compile) but never settle it."""
-    import plants.mjcf as mj
+    import motorlab.plants.mjcf as mj
 
     def boom(*a, **k):
         raise AssertionError("plan simulated")

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from stages import design
-from stages.diagnose import DegenerateDesign, excursions, workspace
+from motorlab.stages import design
+from motorlab.stages.diagnose import DegenerateDesign, excursions, workspace
 
 ROOT = Path(__file__).resolve().parents[2]
 ARM = ROOT / "tests" / "models" / "arm2_muscles.xml"
@@ -31,7 +31,7 @@ def strong_arm(tmp_path_factory) -> Path:
 
 def _build(tmp_path, monkeypatch, *overrides):
     monkeypatch.setenv("MOTORLAB_STORE", str(tmp_path / "store"))
-    from pipeline.app import build, compose, to_plain
+    from motorlab.pipeline.app import build, compose, to_plain
 
     ov = list(overrides)
     plain = to_plain(compose(ov))
@@ -90,7 +90,7 @@ def test_thresholds(settled, at_limit, degenerate, words):
 # -- through the runner: one warning line, cached too; strict fails ------------------------------
 def test_degenerate_design_warns_also_when_cached_and_fails_under_strict(tmp_path, monkeypatch, caplog,
                                                                          strong_arm):
-    from pipeline.app import check_diagnostics
+    from motorlab.pipeline.app import check_diagnostics
 
     plain, graph, engine, targets = _build(tmp_path, monkeypatch, *_ov(strong_arm))
     with caplog.at_level(logging.WARNING, logger="motorlab"):
@@ -114,7 +114,7 @@ def test_degenerate_design_warns_also_when_cached_and_fails_under_strict(tmp_pat
 
 
 def test_sound_design_does_not_warn(tmp_path, monkeypatch):
-    from pipeline.app import check_diagnostics
+    from motorlab.pipeline.app import check_diagnostics
 
     plain, graph, engine, targets = _build(
         tmp_path, monkeypatch, *_ov(ARM, "plant.keyframe=mid", "plant.speed_tol=2e-3", "diagnostics.strict=true"))
@@ -133,7 +133,7 @@ def test_diagnostics_go_into_the_report_not_into_the_table(tmp_path, monkeypatch
 @pytest.mark.slow
 def test_cli_strict_exit_code_and_one_line(tmp_path, strong_arm):
     env = {**os.environ, "MOTORLAB_STORE": str(tmp_path / "store"), "MPLBACKEND": "Agg"}
-    cmd = [sys.executable, "-m", "pipeline", "run", "-q", *_ov(strong_arm),
+    cmd = [sys.executable, "-m", "motorlab.pipeline", "run", "-q", *_ov(strong_arm),
            f"hydra.run.dir={tmp_path / 'out'}"]
     r = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
@@ -161,7 +161,7 @@ def test_auto_brings_the_at_limit_fraction_under_the_target(tmp_path, monkeypatc
 
 
 def test_auto_target_is_respected(tmp_path, monkeypatch, strong_arm):
-    from plants.mjcf import MjcfPlant
+    from motorlab.plants.mjcf import MjcfPlant
 
     p = MjcfPlant(model=str(strong_arm), site="hand")
     lo = design.ranges(plant=p, design={"kind": "lhs", "high": "auto", "auto_target": 0.05, "auto_pilot": 32},
@@ -174,7 +174,7 @@ def test_auto_target_is_respected(tmp_path, monkeypatch, strong_arm):
 
 
 def test_auto_keeps_the_ctrlrange_when_it_is_fine():
-    from plants.mjcf import MjcfPlant
+    from motorlab.plants.mjcf import MjcfPlant
 
     p = MjcfPlant(model=str(ARM), site="hand", keyframe="mid", speed_tol=2e-3)
     r = design.ranges(plant=p, design={"kind": "grid", "high": "auto"}, rng=np.random.default_rng(0))

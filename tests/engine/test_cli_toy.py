@@ -99,7 +99,7 @@ def test_failed_job_in_sweep_is_named(ws):
     df = pd.read_csv(tables[0])
     assert sorted(df["status"]) == ["failed", "ok"]
     # the failing simulate stage was not cached: one train_data entry (the good job's) in the store
-    from pipeline.store import Store
+    from motorlab.pipeline.store import Store
 
     s = Store(store)
     stages = [s.manifest(k)["stage"] for k in s.keys()]

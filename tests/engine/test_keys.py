@@ -3,8 +3,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pipeline import canonical
-from pipeline.fingerprint import code_fingerprint
+from motorlab.pipeline import canonical
+from motorlab.pipeline.fingerprint import code_fingerprint
 from tests.helpers import copy_checkout, env_for, plan
 
 
@@ -23,8 +23,8 @@ def test_nan_cannot_be_part_of_a_key():
 
 
 def test_code_fingerprint_is_transitive_and_ignores_comments(tmp_path):
-    fp = code_fingerprint(["stages.simulate"])
-    assert "stages/simulate.py" in fp and "stages/common.py" in fp and "plants/base.py" in fp
+    fp = code_fingerprint(["motorlab.stages.simulate"])
+    assert {"motorlab/stages/simulate.py", "motorlab/stages/common.py", "motorlab/plants/base.py"} <= set(fp)
 
 
 def _edit(path: Path, old: str, new: str) -> None:
@@ -62,7 +62,7 @@ def test_reach_follows_any_non_distribution_module_and_versions_distributions(tm
     """Loose modules on sys.path are hashed (paths relative to their import root); an installed
     distribution contributes name + version (and what it requires), never its files; a literal
     import_module is followed; an import marked ``# motorlab: unkeyed`` is not."""
-    from pipeline import fingerprint as fp
+    from motorlab.pipeline import fingerprint as fp
     from tests.project.builder import make_dist
 
     src = tmp_path / "src"

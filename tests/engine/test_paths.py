@@ -1,7 +1,7 @@
 """Where the config and the default store are found, for a checkout and a non-editable install."""
 from pathlib import Path
 
-import pipeline.paths as paths
+import motorlab.pipeline.paths as paths
 
 
 def test_checkout_finds_conf_and_store_beside_the_packages(monkeypatch):
@@ -30,7 +30,7 @@ def test_installed_layout_uses_share_conf_and_a_cwd_store(monkeypatch, tmp_path)
 
 def test_a_model_file_found_under_the_cwd_enters_the_cache_key(monkeypatch, tmp_path):
     """Validation and cache keys resolve a relative model path the same way (root, then cwd)."""
-    from pipeline.fingerprint import file_hashes, resolve_model_file
+    from motorlab.pipeline.fingerprint import file_hashes, resolve_model_file
 
     monkeypatch.chdir(tmp_path)
     (tmp_path / "only_here.xml").write_text("<mujoco/>")
@@ -63,7 +63,7 @@ def _pyproject(d: Path, table: str) -> Path:
 
 
 def test_project_is_found_from_a_subdirectory_and_fills_search_path_and_store(monkeypatch, tmp_path):
-    from pipeline.project import find_project
+    from motorlab.pipeline.project import find_project
 
     root = _pyproject(tmp_path / "lab", '[tool.motorlab]\nconfig_dirs = ["conf", "more"]\nstore = "cache"\n')
     (root / "conf").mkdir()
@@ -100,7 +100,7 @@ def test_project_packages_become_importable(monkeypatch, tmp_path):
 def test_a_bad_project_table_is_one_clear_error(tmp_path):
     import pytest
 
-    from pipeline.project import ProjectError, read_project
+    from motorlab.pipeline.project import ProjectError, read_project
 
     f = _pyproject(tmp_path / "x", '[tool.motorlab]\nconf = ["conf"]\n') / "pyproject.toml"
     with pytest.raises(ProjectError, match=r"unknown key 'conf' \(allowed: config_dirs, packages, store\)"):
@@ -115,7 +115,7 @@ def test_a_bad_project_table_is_one_clear_error(tmp_path):
 
 
 def test_search_path_override_merges_with_the_users():
-    from pipeline.project import with_search_path
+    from motorlab.pipeline.project import with_search_path
 
     assert with_search_path(["seed=1"], []) == ["seed=1"]
     out = with_search_path(["seed=1", "hydra.searchpath=[file:///a,pkg://b]"], ["file:///p/conf", "pkg://b"])

@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline.store import Store
+from motorlab.pipeline.store import Store
 from tests.helpers import ROOT, copy_checkout, env_for, executions, motorlab, plan
 
 BIG = ["experiment=toy", "scale.n_train=16000", "scale.chunk=400", "executor.workers=1"]
@@ -29,7 +29,7 @@ def test_sigkill_mid_shard_then_rerun_computes_only_missing(tmp_path):
     cwd.mkdir()
     env = env_for(store, counter)
     env["PYTHONPATH"] = str(ROOT)
-    proc = subprocess.Popen([sys.executable, "-m", "pipeline", "run", *BIG], cwd=cwd, env=env,
+    proc = subprocess.Popen([sys.executable, "-m", "motorlab.pipeline", "run", *BIG], cwd=cwd, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     deadline = time.time() + 120
     while time.time() < deadline:

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stages.face_search import KohlStoneLocalSearch
+from motorlab.stages.face_search import KohlStoneLocalSearch
 
 U_STAR = np.array([0.2, 0.75, 0.5, 0.0, 1.0, 0.33, 0.9])
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from plants.base import ConvergenceError, Plant
-from plants.face import MUSCLES, FacePlant, build_face_mesh
-from plants.face.metrics import (activation_error, moving_mask, point_range, pose_errors,
+from motorlab.plants.base import ConvergenceError, Plant
+from motorlab.plants.face import MUSCLES, FacePlant, build_face_mesh
+from motorlab.plants.face.metrics import (activation_error, moving_mask, point_range, pose_errors,
                                  pose_value)
 
 

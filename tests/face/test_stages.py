@@ -5,10 +5,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from stages.face_search import KohlStoneLocalSearch
-from learners.kriging import KrigingRegressor
-from plants.face import FacePlant
-from stages import face as S
+from motorlab.stages.face_search import KohlStoneLocalSearch
+from motorlab.learners.kriging import KrigingRegressor
+from motorlab.plants.face import FacePlant
+from motorlab.stages import face as S
 
 PNG = b"\x89PNG"
 

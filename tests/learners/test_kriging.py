@@ -8,7 +8,7 @@ import pytest
 from sklearn.base import clone
 from sklearn.exceptions import NotFittedError
 
-from learners.kriging import KrigingRegressor, _nll, _PairData, _trend_matrix
+from motorlab.learners.kriging import KrigingRegressor, _nll, _PairData, _trend_matrix
 
 
 def _data(n=50, d=3, seed=0):
@@ -144,7 +144,7 @@ def test_fitted_model_is_plain_arrays_and_skops_roundtrip():
     blob = sio.dumps(est)
     untrusted = sio.get_untrusted_types(data=blob)
     back = sio.loads(blob, trusted=untrusted)
-    assert all(t.startswith("learners.kriging") for t in untrusted)
+    assert all(t.startswith("motorlab.learners.kriging") for t in untrusted)
     np.testing.assert_array_equal(back.predict(Xq), est.predict(Xq))
     assert np.all(est.predict(Xq) >= 0) and np.all(est.predict(Xq) <= 1)
 

@@ -12,7 +12,7 @@ from scipy.spatial import cKDTree
 from sklearn.utils._param_validation import InvalidParameterError
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
-from learners.lsh import LSHKNeighborsRegressor
+from motorlab.learners.lsh import LSHKNeighborsRegressor
 
 LEARNER_DIR = Path(__file__).resolve().parents[2] / "conf" / "learner"
 
@@ -116,8 +116,8 @@ def test_lsh_skops_round_trip_trusts_only_the_class() -> None:
     X, Y = _cloud(500)
     est = _lsh(2).fit(X, Y)
     blob = sio.dumps(est)
-    assert sio.get_untrusted_types(data=blob) == ["learners.lsh.LSHKNeighborsRegressor"]
-    back = sio.loads(blob, trusted=["learners.lsh.LSHKNeighborsRegressor"])
+    assert sio.get_untrusted_types(data=blob) == ["motorlab.learners.lsh.LSHKNeighborsRegressor"]
+    back = sio.loads(blob, trusted=["motorlab.learners.lsh.LSHKNeighborsRegressor"])
     np.testing.assert_array_equal(back.predict(X[:20] + 1e-5), est.predict(X[:20] + 1e-5))
 
 

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.identify import estimate_gains, identify_avm
-from controllers.rollout import rollout
-from pipeline.presets import controller as controller_preset
-from controllers.steps import check_control_step
-from plants.mjcf import MjcfPlant
-from tasks import CircleTask
+from motorlab.controllers.identify import estimate_gains, identify_avm
+from motorlab.controllers.rollout import rollout
+from motorlab.pipeline.presets import controller as controller_preset
+from motorlab.controllers.steps import check_control_step
+from motorlab.plants.mjcf import MjcfPlant
+from motorlab.tasks import CircleTask
 from tests.helpers import ROOT
 
 MODEL = dict(model=str(ROOT / "tests/models/chain3_general.xml"), site="tip")   # timestep 2 ms

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from plants.base import Equilibria, Plant, UnstableSimulation
-from plants.mjcf import MjcfPlant, model_files, resolve_model_path
+from motorlab.plants.base import Equilibria, Plant, UnstableSimulation
+from motorlab.plants.mjcf import MjcfPlant, model_files, resolve_model_path
 
 MODELS = {
     "finger": dict(model="plants/finger/scene.xml", site="fingertip", keyframe="home"),

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from plants.base import SETTLE_REASONS, UnstableSimulation
-from plants.mjcf import MjcfPlant
+from motorlab.plants.base import SETTLE_REASONS, UnstableSimulation
+from motorlab.plants.mjcf import MjcfPlant
 
 # one slide joint, one general actuator: k = stiffness (N/m), c = damping (N s/m), 1 kg
 _MODEL = """<mujoco><option timestep="0.002"/>
@@ -67,15 +67,15 @@ def test_the_cap_is_the_plant_parameter_max_time(tmp_path):
 
 
 def test_unstable_is_an_error_naming_the_reason(tmp_path):
-    from stages.simulate import equilibria
-    from plants.toy import ToyPlant
+    from motorlab.stages.simulate import equilibria
+    from motorlab.plants.toy import ToyPlant
 
     with pytest.raises(UnstableSimulation, match="unstable"):
         equilibria(design=np.full((3, 6), 0.9), plant=ToyPlant(nan_above=0.5))
 
 
 def test_simulate_stage_carries_the_reason(tmp_path):
-    from stages.simulate import equilibria
+    from motorlab.stages.simulate import equilibria
 
     p = _plant(tmp_path, "osc", k=1000.0, c=0.0, max_time=0.6)
     out = equilibria(design=np.array([[0.0], [1.0]]), plant=p)

@@ -44,7 +44,7 @@ def make_project(dst: Path) -> Path:
     src = (ROOT / "plants" / "toy.py").read_text()
     src = src.replace("from plants.base import", "from mylab.helper import scale\nfrom plants.base import", 1)
     (dst / "mylab" / "myplant.py").write_text(src)
-    plant = (ROOT / "conf" / "plant" / "toy.yaml").read_text().replace("plants.toy.ToyPlant", "mylab.myplant.ToyPlant")
+    plant = (ROOT / "conf" / "plant" / "toy.yaml").read_text().replace("motorlab.plants.toy.ToyPlant", "mylab.myplant.ToyPlant")
     assert "mylab.myplant.ToyPlant" in plant
     (dst / "conf" / "plant" / "mytoy.yaml").write_text(plant)
     (dst / "conf" / "experiment" / "mytoy.yaml").write_text(textwrap.dedent("""\

@@ -35,7 +35,7 @@ def _under(path) -> bool:
 
 
 if mode.startswith("delete-between:"):
-    from pipeline import store as st
+    from motorlab.pipeline import store as st
 
     stage = mode.split(":", 1)[1]
     orig_load = st.Store.load
@@ -55,7 +55,7 @@ if mode.startswith("delete-between:"):
 elif mode.startswith("hold-first-load:"):
     import time
 
-    from pipeline import store as st
+    from motorlab.pipeline import store as st
 
     gate = Path(mode.split(":", 1)[1])
     orig_load = st.Store.load
@@ -114,7 +114,7 @@ elif mode == "erofs":
         setattr(os, name, wrap2)
 
 elif mode == "enospc" or mode.startswith("enospc:"):
-    from pipeline import store as st
+    from motorlab.pipeline import store as st
 
     stage = mode.partition(":")[2] or None
     real_write = st._write_file
@@ -169,6 +169,6 @@ elif mode.startswith("enospc-after:"):
 else:
     sys.exit(f"unknown mode {mode!r}")
 
-from pipeline.cli import main  # noqa: E402
+from motorlab.pipeline.cli import main  # noqa: E402
 
 sys.exit(main(argv))

@@ -43,7 +43,7 @@ class WS:
         root = root or self.root
         e = dict(self.env if env is None else env)
         e["PYTHONPATH"] = str(root) + os.pathsep + e.get("PYTHONPATH", "")
-        cmd = [sys.executable, "-m", "pipeline", *args] if inject is None else \
+        cmd = [sys.executable, "-m", "motorlab.pipeline", *args] if inject is None else \
             [sys.executable, str(Path(__file__).with_name("_inject.py")), inject, *args]
         p = subprocess.run(cmd, cwd=cwd or self.cwd, env=e, capture_output=True, text=True, timeout=timeout)
         if check and p.returncode != 0:

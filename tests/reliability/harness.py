@@ -68,8 +68,8 @@ def tree_snapshot(path: Path) -> dict[str, tuple]:
 COMMIT_CHILD = r"""
 import hashlib, json, os, sys, time
 import numpy as np
-from pipeline.serialize import encode
-from pipeline.store import Store
+from motorlab.pipeline.serialize import encode
+from motorlab.pipeline.store import Store
 
 root, pool, mb = sys.argv[1], int(sys.argv[2]), float(sys.argv[3])
 store = Store(root)
@@ -117,7 +117,7 @@ def check_store_readable(store_root: Path, mb: float) -> tuple[int, int]:
     """Load every committed key fully verified; returns (entries ok, partial/bad reads)."""
     import numpy as np
 
-    from pipeline.store import CorruptEntry, Store
+    from motorlab.pipeline.store import CorruptEntry, Store
 
     s = Store(store_root)
     ok = bad = 0
@@ -141,7 +141,7 @@ def kill_loop(store_root: Path, kills: int, *, pool: int = 6, mb: float = 2.0, m
     """Start a committing child, SIGKILL it after a random delay, check the store; repeat.
 
     Returns counts: kills, partial_reads (must be 0), leftovers_cleaned, phases, entries."""
-    from pipeline.store import Store
+    from motorlab.pipeline.store import Store
 
     rnd = random.Random(seed)
     store_root = Path(store_root)
@@ -192,9 +192,9 @@ WRITER_CHILD = r"""
 import hashlib, json, os, sys, time
 from pathlib import Path
 import numpy as np
-from pipeline.engine import Engine
-from pipeline.graph import Graph
-from pipeline.store import Store
+from motorlab.pipeline.engine import Engine
+from motorlab.pipeline.graph import Graph
+from motorlab.pipeline.store import Store
 
 root, rounds, gate = sys.argv[1], int(sys.argv[2]), Path(sys.argv[3])
 print("ready", flush=True)
@@ -202,7 +202,7 @@ for r in range(rounds):
     go = gate / f"go-{r}"
     while not go.exists():
         time.sleep(0.001)
-    g = Graph.from_spec({"stages": {"d": {"run": "stages.design.sample",
+    g = Graph.from_spec({"stages": {"d": {"run": "motorlab.stages.design.sample",
                                           "with": {"kind": "uniform", "n": 20000, "dim": 6}}}})
     e = Engine(g, Store(root), seed=r)
     v = e.run(["d"])["d"]
@@ -218,7 +218,7 @@ for r in range(rounds):
 
 def writers(store_root: Path, n: int, rounds: int, *, locks: bool, gate: Path) -> dict:
     """``n`` processes compute the same key at once (per round); returns counts and checks."""
-    from pipeline.store import Store
+    from motorlab.pipeline.store import Store
 
     gate.mkdir(parents=True, exist_ok=True)
     env = child_env({} if locks else {"MOTORLAB_NO_LOCKS": "1"})
@@ -293,11 +293,11 @@ def alive(pid: int) -> bool:
 
 def run_and_kill(args: list[str], env: dict[str, str], cwd: Path, *, sig: int = signal.SIGKILL,
                  min_workers: int = 2, delay: float = 0.0, grace: float = 10.0) -> dict:
-    """Start ``python -m pipeline *args``, wait until it has ``min_workers`` descendants, wait
+    """Start ``python -m motorlab.pipeline *args``, wait until it has ``min_workers`` descendants, wait
     ``delay`` more seconds, send ``sig`` to it (the parent only), and count how many of the
     processes it had started are still alive ``grace`` seconds later (they are then killed so a
     failing check leaves nothing behind). Returns {"workers", "leftover", "seconds_to_clean"}."""
-    p = subprocess.Popen([sys.executable, "-m", "pipeline", *args], cwd=cwd, env=env,
+    p = subprocess.Popen([sys.executable, "-m", "motorlab.pipeline", *args], cwd=cwd, env=env,
                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     seen: set[int] = set()
     t0 = time.time()

@@ -13,8 +13,8 @@ from tests.helpers import copy_checkout
 from tests.reliability.harness import complete_conf
 
 EXTRA_CONF = {
-    "plant/missing_model.yaml": "_target_: plants.mjcf.MjcfPlant\n_muscles_: 2\nmodel: no/such/model.xml\nsite: tip\n",
-    "pipeline/ghost.yaml": ("name: ghost\nreport: report\nstages:\n  report:\n    run: stages.report.table\n"
+    "plant/missing_model.yaml": "_target_: motorlab.plants.mjcf.MjcfPlant\n_muscles_: 2\nmodel: no/such/model.xml\nsite: tip\n",
+    "pipeline/ghost.yaml": ("name: ghost\nreport: report\nstages:\n  report:\n    run: motorlab.stages.report.table\n"
                             "    inputs: {results: ghost_stage}\n"),
 }
 
@@ -123,10 +123,10 @@ def test_editing_code_changes_exactly_the_right_keys(ws, tmp_path):
 def test_mjcf_include_changes_the_key(tmp_path):
     """Unit level (the MuJoCo plant is a colleague's work in progress): the engine hashes files
     named in a stage's config and their <include>s (pipeline.fingerprint.file_hashes)."""
-    from pipeline.engine import Engine
-    from pipeline.fingerprint import file_hashes
-    from pipeline.graph import Graph
-    from pipeline.store import Store
+    from motorlab.pipeline.engine import Engine
+    from motorlab.pipeline.fingerprint import file_hashes
+    from motorlab.pipeline.graph import Graph
+    from motorlab.pipeline.store import Store
 
     d = tmp_path / "model"
     d.mkdir()
@@ -135,8 +135,8 @@ def test_mjcf_include_changes_the_key(tmp_path):
     (d / "unrelated.xml").write_text("<mujoco/>\n")
 
     def key():
-        spec = {"stages": {"sim": {"run": "stages.simulate.equilibria",
-                                   "with": {"plant": {"_target_": "plants.mjcf.MjcfPlant",
+        spec = {"stages": {"sim": {"run": "motorlab.stages.simulate.equilibria",
+                                   "with": {"plant": {"_target_": "motorlab.plants.mjcf.MjcfPlant",
                                                       "model": str(d / "main.xml"), "site": "tip"}}}}}
         e = Engine(Graph.from_spec(spec), Store(tmp_path / "store"))
         return e.key("sim"), e.components("sim")["files"]

@@ -29,13 +29,13 @@ def test_sigkill_a_real_run_then_rerun(ws):
     recomputes only what is missing and leaves no temp files."""
     import random
 
-    from pipeline.store import Store
+    from motorlab.pipeline.store import Store
 
     rnd = random.Random(3)
     env = dict(ws.env)
     env["PYTHONPATH"] = str(ws.root) + os.pathsep + env.get("PYTHONPATH", "")
     for _ in range(3):
-        p = subprocess.Popen([sys.executable, "-m", "pipeline", "run", "experiment=toy"], cwd=ws.cwd, env=env,
+        p = subprocess.Popen([sys.executable, "-m", "motorlab.pipeline", "run", "experiment=toy"], cwd=ws.cwd, env=env,
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         time.sleep(rnd.uniform(1.5, 3.0))
         if p.poll() is None:
@@ -74,12 +74,12 @@ def test_concurrent_cli_runs_without_locks(ws):
         c = ws.tmp / f"cwd{i}"
         c.mkdir()
         cwds.append(c)
-        procs.append(subprocess.Popen([sys.executable, "-m", "pipeline", "run", "experiment=toy", "outputs=[train_data]"],
+        procs.append(subprocess.Popen([sys.executable, "-m", "motorlab.pipeline", "run", "experiment=toy", "outputs=[train_data]"],
                                       cwd=c, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
     for p in procs:
         out, err = p.communicate(timeout=300)
         assert p.returncode == 0, err
-    from pipeline.store import Store
+    from motorlab.pipeline.store import Store
 
     s = Store(ws.store)
     keys = list(s.keys())

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from pipeline.store import Store
+from motorlab.pipeline.store import Store
 from tests.reliability.harness import tree_snapshot
 
 

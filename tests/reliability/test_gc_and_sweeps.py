@@ -7,7 +7,7 @@ import subprocess
 import sys
 import time
 
-from pipeline.store import Store
+from motorlab.pipeline.store import Store
 from tests.helpers import ROOT
 
 
@@ -21,7 +21,7 @@ def _age(path, seconds: float) -> None:
 def _popen(ws, *args, inject=None):
     env = dict(ws.env)
     env["PYTHONPATH"] = str(ws.root) + os.pathsep + env.get("PYTHONPATH", "")
-    cmd = ["-m", "pipeline"] if inject is None else [str(ROOT / "tests" / "reliability" / "_inject.py"), inject]
+    cmd = ["-m", "motorlab.pipeline"] if inject is None else [str(ROOT / "tests" / "reliability" / "_inject.py"), inject]
     return subprocess.Popen([sys.executable, *cmd, *args], cwd=ws.cwd, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipeline.serialize import Part, encode
-from pipeline.store import SCHEMA, CorruptEntry, Store, StoreError
+from motorlab.pipeline.serialize import Part, encode
+from motorlab.pipeline.store import SCHEMA, CorruptEntry, Store, StoreError
 from tests.reliability.harness import tree_snapshot
 
 KEY = hashlib.sha256(b"planted").hexdigest()
@@ -310,7 +310,7 @@ def test_gc_and_verify_do_not_act_through_a_symlinked_manifest_dir(env, tmp_path
     before = tree_snapshot(outside)
     env_ = dict(os.environ, PYTHONPATH=str(ROOT))
     for cmd in (["gc", "--yes", "--keep-days", "0"], ["verify", "--repair"]):
-        p = subprocess.run([sys.executable, "-m", "pipeline", *cmd, "--store", str(store.root)],
+        p = subprocess.run([sys.executable, "-m", "motorlab.pipeline", *cmd, "--store", str(store.root)],
                            capture_output=True, text=True, env=env_, cwd=tmp_path)
         assert p.returncode == 0, p.stderr
         assert "symlink" in p.stderr, p.stderr      # reported loudly

@@ -82,7 +82,7 @@ def test_report_embeds_each_chapter_graph(report):
 def test_report_html_comes_from_the_template_with_captions_and_collapsed_selections():
     import pandas as pd
 
-    from stages.report import COLLAPSE_ROWS, thesis_report
+    from motorlab.stages.report import COLLAPSE_ROWS, thesis_report
 
     wide = pd.DataFrame({f"column_{i}": [0.123456789, 2.0] for i in range(30)})
     wide.insert(0, "controller", ["baseline", "pass<ive>"])

@@ -4,9 +4,9 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
-from pipeline.app import build, compose, part_spec, to_plain
-from pipeline.graph import GraphError
-from stages.side_by_side import side_by_side, variants_report
+from motorlab.pipeline.app import build, compose, part_spec, to_plain
+from motorlab.pipeline.graph import GraphError
+from motorlab.stages.side_by_side import side_by_side, variants_report
 
 
 def _graph(overrides, tmp_path, monkeypatch):

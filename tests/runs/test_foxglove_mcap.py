@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from controllers.hierarchical import HierarchicalController
-from controllers.rollout import rollout, rollout_to_mcap
-from tasks import CircleTask
+from motorlab.controllers.hierarchical import HierarchicalController
+from motorlab.controllers.rollout import rollout, rollout_to_mcap
+from motorlab.tasks import CircleTask
 
 
 def _read(data: bytes):
@@ -68,8 +68,8 @@ def _check(rec: dict, bodies: list[str]):
 
 @pytest.fixture(scope="module")
 def toy_setup():
-    from plants.toy import ToyPlant
-    from stages.identify import avm_table
+    from motorlab.plants.toy import ToyPlant
+    from motorlab.stages.identify import avm_table
 
     plant = ToyPlant()
     avm = avm_table(plant=plant, n_locations=20, dt=0.003, rng=np.random.default_rng(0))
@@ -92,7 +92,7 @@ class _Constant:
         self.u = np.asarray(u, float)
 
     def compute(self, q, qd, q_ref, qd_ref, u_prev):
-        from controllers.hierarchical import ControlStep
+        from motorlab.controllers.hierarchical import ControlStep
 
         z = np.zeros_like(q)
         return ControlStep(u=self.u, v=z, v_b=z, v_p=z, kp=0.0, kd=0.0, R=np.zeros((len(q), len(self.u))))
@@ -101,7 +101,7 @@ class _Constant:
 def test_mujoco_finger_rollout_has_a_frame_per_body():
     import mujoco
 
-    from plants.mjcf import MjcfPlant
+    from motorlab.plants.mjcf import MjcfPlant
 
     plant = MjcfPlant(model="plants/finger/scene.xml", site="fingertip", keyframe="home")
     lo, hi = plant.activation_bounds()

@@ -27,7 +27,7 @@ def test_design_dimension_is_the_actuator_count(keyed):
 
 
 def test_model_files_come_from_the_plant(keyed):
-    from plants.mjcf import MjcfPlant
+    from motorlab.plants.mjcf import MjcfPlant
 
     _, engine, _ = keyed("experiment=table_4_1", *CHAIN)
     files = engine.components("train_data")["files"]
@@ -36,13 +36,13 @@ def test_model_files_come_from_the_plant(keyed):
     assert {"tests/models/chain3_general.xml", "tests/models/chain3_body.xml",
             "tests/models/meshes/tetra.obj"} <= set(files)
     _, engine, _ = keyed("experiment=table_5_1")   # the tablet finger: its MJCF files and their includes
-    from plants.finger import Finger
+    from motorlab.plants.finger import Finger
 
     tablet = Finger(variant="tablet").model_files()
     assert sorted(engine.components("train_data")["files"]) == sorted(p.relative_to(ROOT).as_posix() for p in tablet)
     assert {"plants/finger/finger_body.xml", "plants/finger/muscles_mujoco.xml",
             "plants/finger/tablet.xml"} <= set(engine.components("train_data")["files"])
-    from pipeline.paths import conf_dir
+    from motorlab.pipeline.paths import conf_dir
 
     for f in (conf_dir() / "plant").glob("*.yaml"):
         assert "_muscles_" not in f.read_text() and "_files_" not in f.read_text()

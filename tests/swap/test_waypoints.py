@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tasks import WaypointTask
+from motorlab.tasks import WaypointTask
 
 GOOD = "t,x,y,z\n0,0.01,0.0,0.0\n0.5,0.012,0.002,0.001\n1.0,0.01,0.004,0.0\n"
 

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from tasks import CircleTask, WaypointTask, workspace_summary
+from motorlab.tasks import CircleTask, WaypointTask, workspace_summary
 
 
 def test_circle_geometry_and_velocity():

@@ -24,7 +24,7 @@ def _in_project(monkeypatch, tmp_path):
 
 @pytest.mark.parametrize("group,option", _options())
 def test_every_config_composes_and_validates(group, option):
-    from pipeline.app import build, compose, to_plain
+    from motorlab.pipeline.app import build, compose, to_plain
 
     base = [] if group == "experiment" else ["experiment={{package}}"]
     overrides = base + [f"{group}={option}"]
@@ -32,7 +32,7 @@ def test_every_config_composes_and_validates(group, option):
 
 
 def _motorlab(*args: str, env: dict) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "pipeline", *args], cwd=ROOT, env=env,
+    return subprocess.run([sys.executable, "-m", "motorlab.pipeline", *args], cwd=ROOT, env=env,
                           capture_output=True, text=True, timeout=900)
 
 

@@ -3,23 +3,23 @@ name: {{package}}
 report: report
 stages:
   train_design:
-    run: stages.design.sample
+    run: motorlab.stages.design.sample
     with: ["${design}", {n: "${scale.n_train}", dim: "${plant._muscles_}"}]
   train_data:
-    run: stages.simulate.equilibria
+    run: motorlab.stages.simulate.equilibria
     inputs: {design: train_design}
     with: {plant: "${plant}"}
     shard: {input: design, size: "${scale.chunk}"}
   test_targets:
-    run: stages.simulate.targets
+    run: motorlab.stages.simulate.targets
     inputs: {data: train_data}
     with: {n: "${scale.n_test}"}
   predictor:
-    run: stages.fit.inverse
+    run: motorlab.stages.fit.inverse
     inputs: {data: train_data}
     with: {learner: "${learner}"}
   reaching:
-    run: stages.evaluate.reaching
+    run: motorlab.stages.evaluate.reaching
     inputs: {predictor: predictor, targets: test_targets}
     with: {plant: "${plant}"}
   report:
