@@ -170,9 +170,9 @@ def tracking_rtf() -> dict[str, Any]:
     interleaved in this process."""
     import mujoco
 
-    from motorlab.pipeline.presets import controller as controller_preset  # issue 12: presets are the YAML files
-    from motorlab.tasks import CircleTask
+    from motorlab.pipeline.config.presets import controller as controller_preset  # issue 12: presets are the YAML files
     from motorlab.stages.tracking import track
+    from motorlab.tasks import CircleTask
 
     setups, setup_s = {}, {}
     for scale in _TRACKING_SCALES:
@@ -236,9 +236,9 @@ def tracking_rtf_muscles() -> dict[str, Any]:
     MuJoCo steps (3 × mj_step) and the thesis/mujoco ratio of the per-step cost."""
     import mujoco
 
-    from motorlab.pipeline.presets import controller as controller_preset  # issue 12: presets are the YAML files
-    from motorlab.tasks import CircleTask
+    from motorlab.pipeline.config.presets import controller as controller_preset  # issue 12: presets are the YAML files
     from motorlab.stages.tracking import track
+    from motorlab.tasks import CircleTask
 
     models = ("mujoco", "thesis")
     setups = {mm: _finger_tracking_setup(scale="bench", muscle_model=mm) for mm in models}
@@ -338,7 +338,7 @@ def shard_scaling() -> dict[str, Any]:
     and the Ray executor's overhead per chunk when Ray is installed."""
     import importlib.util
 
-    from motorlab.pipeline.executors import LocalExecutor, RayExecutor, run_chunk
+    from motorlab.pipeline.engine.executors import LocalExecutor, RayExecutor, run_chunk
 
     U = np.random.default_rng(0).random((6000, 6))
     params = {"plant": {"_target_": "motorlab.plants.finger.Finger", "n_threads": 1}}

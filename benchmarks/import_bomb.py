@@ -33,7 +33,7 @@ from tests.reliability.test_packs import read_pack, write_pack  # noqa: E402
 
 CHILD = r"""
 import sys
-from motorlab.pipeline.cli import main
+from motorlab.pipeline.cli.main import main
 code = main(["import", sys.argv[1], "--store", sys.argv[2]] + sys.argv[3:])
 hwm = next(l for l in open("/proc/self/status") if l.startswith("VmHWM:")).split()[1]
 print("hwm_kb", hwm, file=sys.stderr)

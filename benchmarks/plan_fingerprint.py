@@ -25,7 +25,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-# -- the reference: pipeline/fingerprint.py before issue 14 --------------------------------------
+# -- the reference: pipeline/engine/fingerprint.py before issue 14 --------------------------------------
 FIRST_PARTY = ("pipeline", "stages", "plants", "learners", "controllers")
 RESULT_LIBS = ("numpy", "scipy", "scikit-learn", "mujoco", "cvxpy", "smt")
 
@@ -45,7 +45,7 @@ def _old_module_file(name):
 
 @lru_cache(maxsize=None)
 def _old_module_info(path, mtime_ns, size):
-    from motorlab.pipeline.fingerprint import _strip_docstrings
+    from motorlab.pipeline.engine.fingerprint import _strip_docstrings
 
     tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
     imports = []
@@ -112,12 +112,12 @@ def old_library_versions(modules=None):
 
 def _child(impl: str, overrides: list[str]) -> None:
     if impl == "old":
-        import motorlab.pipeline.engine as engine
-        import motorlab.pipeline.fingerprint as fp
+        import motorlab.pipeline.engine.engine as engine
+        import motorlab.pipeline.engine.fingerprint as fp
 
         fp.code_fingerprint = engine.code_fingerprint = old_code_fingerprint
         fp.library_versions = engine.library_versions = old_library_versions
-    from motorlab.pipeline.cli import main
+    from motorlab.pipeline.cli.main import main
 
     sys.exit(main(["plan", *overrides]))
 

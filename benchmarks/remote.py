@@ -14,7 +14,6 @@ need a thesis-scale run). The S3 server is moto's standalone server in its own p
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import os
 import socket
@@ -45,7 +44,7 @@ def _env(store: Path) -> dict[str, str]:
 
 
 def thesis_keys(store: Path, cwd: Path) -> list[str]:
-    from motorlab.pipeline import canonical
+    from motorlab.pipeline.core import canonical
 
     out = subprocess.run([sys.executable, "-m", "motorlab.pipeline", "plan", "--json", *THESIS], env=_env(store),
                          cwd=cwd, check=True, capture_output=True, text=True).stdout
@@ -57,8 +56,8 @@ def thesis_keys(store: Path, cwd: Path) -> list[str]:
 
 
 def build_store(store: Path, keys: list[str], total_mb: float, seed: int = 0) -> int:
-    from motorlab.pipeline.serialize import encode
-    from motorlab.pipeline.store import Store
+    from motorlab.pipeline.store.serialize import encode
+    from motorlab.pipeline.store.store import Store
 
     s = Store(store)
     rng = np.random.default_rng(seed)
@@ -86,8 +85,8 @@ def main() -> None:
         import boto3
         import s3fs
 
-        from motorlab.pipeline.remote import Remote
-        from motorlab.pipeline.store import Store
+        from motorlab.pipeline.store.remote import Remote
+        from motorlab.pipeline.store.store import Store
 
         c = boto3.client("s3", endpoint_url=endpoint)
         for _ in range(100):

@@ -85,8 +85,8 @@ def compose_thesis() -> dict[str, Any]:
 @bench
 def store_io() -> dict[str, Any]:
     """Store write+read (fsync, digest, verification included) of a 100 MB array vs np.save/np.load."""
-    from motorlab.pipeline.serialize import encode, decode
-    from motorlab.pipeline.store import Store
+    from motorlab.pipeline.store.serialize import encode
+    from motorlab.pipeline.store.store import Store
 
     a = np.random.default_rng(0).random(100 * 2**20 // 8)
     with tempfile.TemporaryDirectory(dir=ROOT) as d:

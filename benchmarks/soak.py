@@ -45,8 +45,8 @@ def soak_writers(tmp: Path, n: int, rounds: int) -> dict:
 
 def soak_corruption(tmp: Path, repeats: int) -> dict:
     """Commit real entries, damage them every way we know, count what the store detects."""
-    from motorlab.pipeline.serialize import encode
-    from motorlab.pipeline.store import CorruptEntry, Store
+    from motorlab.pipeline.store.serialize import encode
+    from motorlab.pipeline.store.store import CorruptEntry, Store
     from tests.reliability.test_integrity import ALL_KINDS, corrupt
 
     planted = detected_check = detected_use = recovered = 0
@@ -82,7 +82,7 @@ def soak_corruption(tmp: Path, repeats: int) -> dict:
 
 
 def soak_payloads(tmp: Path) -> dict:
-    from motorlab.pipeline.store import CorruptEntry, Store
+    from motorlab.pipeline.store.store import CorruptEntry, Store
     from tests.reliability.test_safe_reads import KEY, PAYLOADS, plant
 
     planted = refused = executed = 0

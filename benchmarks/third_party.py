@@ -113,7 +113,7 @@ def train_data_stats(store: Path, key: str) -> dict[str, Any]:
     import numpy as np
 
     sys.path.insert(0, str(REPO))
-    from motorlab.pipeline.store import Store
+    from motorlab.pipeline.store.store import Store
 
     d = Store(store).load(key)
     conv = np.asarray(d["converged"], dtype=bool)
@@ -143,7 +143,7 @@ def range_info(store: Path, key: str) -> dict[str, Any]:
     import numpy as np
 
     sys.path.insert(0, str(REPO))
-    from motorlab.pipeline.store import Store
+    from motorlab.pipeline.store.store import Store
 
     r = Store(store).load(key)
     return {"low": [float(x) for x in np.asarray(r["low"])],

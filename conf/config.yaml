@@ -43,4 +43,4 @@ hydra:
     subdir: ${hydra.job.num}
   callbacks:
     motorlab:
-      _target_: motorlab.pipeline.app.MotorlabCallback
+      _target_: motorlab.pipeline.cli.app.MotorlabCallback

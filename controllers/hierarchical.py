@@ -26,7 +26,7 @@ passive         variable  scheduled    True    .984, .014, .002      (table)
 ============== ========= ============ ======= ===================== ===========
 
 (defined once, in ``conf/controller/*.yaml``: each extends the one above it by ``defaults:``;
-``motorlab.pipeline.presets.controller(name)`` builds one outside the pipeline). Tables are attached with :meth:`HierarchicalController.attach`. In the
+``motorlab.pipeline.config.presets.controller(name)`` builds one outside the pipeline). Tables are attached with :meth:`HierarchicalController.attach`. In the
 pipeline the selection stages replace the presets' numbers: ``select_gains`` (kp, kd of the fixed-
 gain presets), ``select_smoothing`` (α, β, γ of ``smoothed``) and ``select_schedule``
 (``gains_scale``, ``kd_scale`` and α, β, γ of each scheduled preset; see ``gains_scale``).

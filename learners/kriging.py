@@ -33,15 +33,14 @@ and floats (skops-serialisable; no callables, no SMT objects).
 """
 from __future__ import annotations
 
+from numbers import Integral, Real
 from typing import Literal
 
 import numpy as np
-from numbers import Integral, Real
-
-from sklearn.utils._param_validation import Interval, StrOptions
 from scipy.linalg import cho_solve, cholesky, solve_triangular
 from scipy.optimize import minimize
 from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 

@@ -1,6 +1,6 @@
 """``python -m motorlab …`` is the ``motorlab`` command."""
 import sys
 
-from motorlab.pipeline.cli import main
+from motorlab.pipeline.cli.main import main
 
 sys.exit(main())

@@ -1,5 +1,5 @@
 import sys
 
-from motorlab.pipeline.cli import main
+from motorlab.pipeline.cli.main import main
 
 sys.exit(main())

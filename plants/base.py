@@ -84,7 +84,8 @@ class Plant(Protocol):
 #: Optional plant abilities, by the methods that provide them.
 ABILITIES = {"joint_limits": ("settle_states", "limit_mask"),
              "extra_activations": ("extra_activation_matrix",),
-             "plan_check": ("check_config",)}
+             "plan_check": ("check_config",),
+             "design_range_check": ("check_design_range",)}   # plan checks design.low/high
 
 
 def has_ability(plant, ability: str) -> bool:

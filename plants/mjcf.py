@@ -41,12 +41,10 @@ or ``"auto"`` for ``design_high``; None = the ctrlrange) are this model's defaul
 from __future__ import annotations
 
 import math
-import xml.etree.ElementTree as ET
-from contextlib import contextmanager
 from functools import cached_property
 from numbers import Integral, Real
 from pathlib import Path
-from typing import Any, Callable, Iterator, Sequence
+from typing import Callable
 
 import mujoco
 import numpy as np
@@ -55,6 +53,18 @@ from sklearn.base import BaseEstimator
 from sklearn.utils._param_validation import Interval
 
 from motorlab.plants.base import SETTLE_REASONS, Equilibria, UnstableSimulation
+from motorlab.plants.mjcf_files import (  # noqa: F401 (part of this module's API)
+    _null_progress,
+    _NullBar,
+    _rebuild,
+    _state_offsets,
+    _warning_counts,
+    _warning_names,
+    load_spec,
+    model_files,
+    repo_root,
+    resolve_model_path,
+)
 
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
 # get_state/set_state also carry the constraint warm start, so that set_state → step is
@@ -72,129 +82,6 @@ OSCILLATION_WINDOW = 0.5   # s: the window before the cap that classifies an uns
 OSCILLATION_RATIO = 0.3    # net displacement / path length below this: oscillating
 
 
-def repo_root() -> Path:
-    """The directory holding Motorlab's subpackages (``motorlab.package_root``)."""
-    from motorlab import package_root
-
-    return package_root()
-
-
-def resolve_model_path(model: str | Path) -> Path:
-    """Absolute path of an MJCF: absolute as given; relative against the repo root, then cwd."""
-    p = Path(model)
-    if p.is_absolute():
-        candidates = [p]
-    else:
-        candidates = [repo_root() / p, Path.cwd() / p]
-    for c in candidates:
-        if c.is_file():
-            return c.resolve()
-    if any(c.is_dir() for c in candidates):
-        raise FileNotFoundError(f"model: {str(model)!r} is a directory, not an MJCF file")
-    raise FileNotFoundError(
-        f"model: MJCF model {str(model)!r} not found (tried {', '.join(str(c) for c in candidates)})")
-
-
-def load_spec(path: Path) -> mujoco.MjSpec:
-    """Parse an MJCF by its content (a ``<mujoco>`` XML document, whatever the file is called);
-    raises ValueError naming the file and what is wrong with it."""
-    try:
-        root = ET.parse(path).getroot()
-    except (ET.ParseError, UnicodeDecodeError, OSError) as e:
-        raise ValueError(f"model: {str(path)!r} is not an MJCF file (not XML: {e})") from None
-    if root.tag != "mujoco":
-        raise ValueError(f"model: {str(path)!r} is not an MJCF file (root element <{root.tag}>, "
-                         "expected <mujoco>)")
-    try:
-        if path.suffix.lower() == ".xml":
-            return mujoco.MjSpec.from_file(str(path))
-        spec = mujoco.MjSpec.from_string(path.read_text())
-        spec.modelfiledir = str(path.parent)
-        return spec
-    except ValueError as e:
-        msg = " ".join(str(e).split())
-        raise ValueError(f"model: {str(path)!r} does not parse as MJCF ({msg})") from None
-
-
-def _state_offsets(m: mujoco.MjModel, spec: int) -> dict[int, tuple[int, int]]:
-    """(start, size) of each state element inside a state vector of the given spec."""
-    out, pos = {}, 0
-    for member in mujoco.mjtState.__members__.values():
-        bit = int(member)
-        if bit == 0 or bit & (bit - 1) or bit >= (1 << int(mujoco.mjtState.mjNSTATE)):
-            continue  # composite specs and the count
-        if spec & bit:
-            size = mujoco.mj_stateSize(m, bit)
-            out[bit] = (pos, size)
-            pos += size
-    return out
-
-
-def _warning_counts(d: mujoco.MjData) -> np.ndarray:
-    return np.array(d.warning.number, copy=True)
-
-
-def _warning_names(delta: np.ndarray) -> list[str]:
-    return [mujoco.mjtWarning(i).name for i in np.flatnonzero(delta)]
-
-
-def model_files(path: str | Path) -> list[Path]:
-    """The MJCF at ``path`` and every file it uses: recursive ``<include file>``, meshes,
-    textures, height fields and skins (resolved with the ``<compiler>`` asset directories).
-    Files that do not exist are left out. Sorted, absolute."""
-    main = Path(path).resolve()
-    found: set[Path] = set()
-    dirs = {"meshdir": None, "texturedir": None, "assetdir": None}
-    assets: list[tuple[str, str]] = []  # (kind, file attribute)
-
-    def visit(f: Path) -> None:
-        if f in found or not f.is_file():
-            return
-        found.add(f)
-        root = ET.parse(f).getroot()
-        for el in root.iter():
-            if el.tag == "compiler":
-                for k in dirs:
-                    if el.get(k) is not None:
-                        dirs[k] = el.get(k)
-            elif el.tag == "include" and el.get("file"):
-                inc = Path(el.get("file"))
-                for cand in (f.parent / inc, main.parent / inc):
-                    if cand.is_file():
-                        visit(cand.resolve())
-                        break
-            elif el.tag in ("mesh", "skin", "hfield", "texture") and el.get("file"):
-                assets.append((el.tag, el.get("file")))
-            if el.tag == "texture":
-                for attr in ("fileright", "fileleft", "fileup", "filedown", "filefront",
-                             "fileback"):
-                    if el.get(attr):
-                        assets.append((el.tag, el.get(attr)))
-
-    visit(main)
-    for kind, name in assets:
-        sub = dirs["texturedir"] if kind == "texture" else dirs["meshdir"]
-        sub = sub if sub is not None else dirs["assetdir"]
-        cands = [main.parent / (sub or "") / name, main.parent / name]
-        for c in cands:
-            if c.is_file():
-                found.add(c.resolve())
-                break
-    return sorted(found)
-
-
-class _NullBar:
-    def update(self, n: int = 1) -> None:
-        pass
-
-
-@contextmanager
-def _null_progress(total: int | None = None, desc: str = "") -> Iterator[_NullBar]:
-    yield _NullBar()
-
-
-def _rebuild(cls, params):
-    return cls(**params)
 
 
 class MjcfPlant(BaseEstimator):
@@ -341,7 +228,7 @@ class MjcfPlant(BaseEstimator):
                                  "are needed (set ctrlrange in the MJCF)")
         self._lo, self._hi = lo, hi
         if self.design_low is not None or self.design_high is not None:
-            from motorlab.stages.design import check_range   # the design options' own check
+            from motorlab.plants.ranges import check_range  # the design options' own check
 
             check_range(self.design_low, self.design_high, actuators=self.muscles, ctrl_low=lo,
                         ctrl_high=hi, keys=("design_low", "design_high"))
@@ -739,34 +626,9 @@ class MjcfPlant(BaseEstimator):
         """The MJCF and every file it includes (recursively) or loads (meshes, textures)."""
         return model_files(self.model_path_)
 
+    def check_design_range(self, low, high, *, keys: tuple[str, str] = ("design.low", "design.high"),
+                           name: str | None = None) -> None:
+        """``low`` / ``high`` against this plant's actuators and ctrlrange (``plan`` calls it)."""
+        from motorlab.plants.ranges import check_plant_range
 
-def workspace_figure(q: np.ndarray, at_limit: np.ndarray | None = None, *,
-                     title: str = "Equilibrium fingertip positions") -> bytes:
-    """PNG bytes of a 3-D scatter of configurations ``q`` (n, 3) in metres, drawn in cm (like
-    thesis Fig. 4.3). ``at_limit`` (n,) bool marks samples that end at a joint limit."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    from motorlab.stages.common import fig_to_png
-
-    q = np.asarray(q, dtype=float) * 100.0
-    fig = plt.figure(figsize=(6.0, 5.0))
-    ax = fig.add_subplot(111, projection="3d")
-    if at_limit is None:
-        ax.scatter(q[:, 0], q[:, 1], q[:, 2], s=2, alpha=0.5, c="tab:blue", linewidths=0)
-    else:
-        at_limit = np.asarray(at_limit, dtype=bool)
-        ax.scatter(q[~at_limit, 0], q[~at_limit, 1], q[~at_limit, 2], s=2, alpha=0.5,
-                   c="tab:blue", linewidths=0, label=f"free ({int((~at_limit).sum())})")
-        ax.scatter(q[at_limit, 0], q[at_limit, 1], q[at_limit, 2], s=2, alpha=0.6,
-                   c="tab:red", linewidths=0, label=f"at a joint limit ({int(at_limit.sum())})")
-        ax.legend(loc="upper left", fontsize=8, markerscale=4)
-    span = np.ptp(q, axis=0) if len(q) else np.ones(3)
-    ax.set_box_aspect(np.maximum(span, 0.25 * max(span.max(), 1e-9)))  # true proportions
-    ax.set_xlabel("x (cm)")
-    ax.set_ylabel("y (cm)")
-    ax.set_zlabel("z (cm)")
-    ax.set_title(title, fontsize=10)
-    return fig_to_png(fig)
+        check_plant_range(self, low, high, keys=keys, name=name)

@@ -12,15 +12,14 @@ step of length ``h`` changes the velocity by ``(Ad_h @ x + Bd_h @ u)`` — also 
 """
 from __future__ import annotations
 
+from numbers import Integral, Real
 from pathlib import Path
 
-from numbers import Integral, Real
-
 import numpy as np
-from sklearn.base import BaseEstimator
-from sklearn.utils._param_validation import Interval
 from scipy.linalg import expm
 from scipy.optimize import lsq_linear
+from sklearn.base import BaseEstimator
+from sklearn.utils._param_validation import Interval
 
 from motorlab.plants.base import Equilibria, UnstableSimulation
 
@@ -186,3 +185,10 @@ class ToyPlant(BaseEstimator):
 
     def model_files(self) -> list[Path]:
         return []
+
+    def check_design_range(self, low, high, *, keys: tuple[str, str] = ("design.low", "design.high"),
+                           name: str | None = None) -> None:
+        """``low`` / ``high`` against this plant's activation bounds (``plan`` calls it)."""
+        from motorlab.plants.ranges import check_plant_range
+
+        check_plant_range(self, low, high, keys=keys, name=name)

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from motorlab.pipeline.core.errors import DegenerateDesign  # noqa: F401 (the runner raises it)
 from motorlab.plants.base import SETTLE_REASONS
 
 EXCURSION_BINS = 5
@@ -37,10 +38,6 @@ NO_EFFECT_ABS = 1e-4    # m
 NO_EFFECT_REL = 0.02    # of the workspace extent
 
 __all__ = ["workspace", "DegenerateDesign", "EXCURSION_BINS"]
-
-
-class DegenerateDesign(RuntimeError):
-    """``diagnostics.strict: true`` and the training design is degenerate (one line)."""
 
 
 def _widths(q: np.ndarray) -> np.ndarray:

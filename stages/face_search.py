@@ -21,8 +21,8 @@ One iteration (Algorithm 1, lines 6–29):
 from __future__ import annotations
 
 import time
-from numbers import Integral, Real
 from dataclasses import dataclass, field
+from numbers import Integral, Real
 from typing import Callable
 
 import numpy as np

@@ -76,8 +76,7 @@ def reaching_figures(*, data: dict, results: list, labels: list[dict] | None = N
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from motorlab.plants.mjcf import workspace_figure
-    from motorlab.stages.common import fig_to_png
+    from motorlab.stages.common import fig_to_png, workspace_figure
 
     ok = np.asarray(data["converged"], dtype=bool)
     at_limit = np.asarray(data["at_limit"], dtype=bool)[ok] if "at_limit" in data else None

@@ -1,7 +1,7 @@
 """The thesis report with variants side by side (e.g. both finger muscle models beside the thesis).
 
 A composite whose parts run the same experiment under different overrides (``table_5_2`` and
-``table_5_2_thesis_muscles``, see :func:`motorlab.pipeline.app.part_spec`) gets, besides the usual thesis
+``table_5_2_thesis_muscles``, see :func:`motorlab.pipeline.cli.app.part_spec`) gets, besides the usual thesis
 report (every part, every claim), one table per metric cell: the base part's value, each
 variant's, and the thesis's — ``report/side_by_side.csv`` and the first section of the page.
 """

@@ -28,7 +28,6 @@ from numbers import Integral, Real
 from pathlib import Path
 
 import numpy as np
-
 from sklearn.base import BaseEstimator
 from sklearn.utils._param_validation import Interval, StrOptions
 

@@ -11,7 +11,7 @@ logger:
 hydra:
   callbacks:
     mlflow:
-      _target_: motorlab.pipeline.mlflow_logger.MlflowCallback
+      _target_: motorlab.pipeline.results.mlflow_logger.MlflowCallback
       tracking_uri: ${logger.tracking_uri}
       experiment_name: ${logger.experiment_name}
       artifacts: ${logger.artifacts}

@@ -29,7 +29,6 @@ from motorlab.plants.base import ConvergenceError, Equilibria
 from motorlab.plants.face.membrane import element_operators, element_terms, fibre_law
 from motorlab.plants.face.mesh import MUSCLES, FaceMesh, build_face_mesh
 
-
 #: parameters → anchor lattice solutions, shared by equal FacePlants (a few parameter sets kept)
 _ANCHOR_CACHE: dict[tuple, dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]]] = {}
 _ANCHOR_CACHE_MAX = 4

@@ -12,10 +12,9 @@ from typing import Literal
 
 from sklearn.utils._param_validation import StrOptions
 
-from motorlab.plants.mjcf import MjcfPlant, workspace_figure
+from motorlab.plants.mjcf import MjcfPlant
 
-__all__ = ["Finger", "VARIANTS", "MUSCLE_MODELS", "MODEL_FILES", "MUSCLES", "THESIS_MUSCLES",
-           "workspace_figure"]
+__all__ = ["Finger", "VARIANTS", "MUSCLE_MODELS", "MODEL_FILES", "MUSCLES", "THESIS_MUSCLES"]
 
 HERE = Path(__file__).resolve().parent
 #: variant → MJCF file (relative to the repository root)

@@ -1,6 +1,6 @@
 """Every benchmark's imports resolve (a function-local ``from X import Y`` only fails when that
 benchmark runs, e.g. ``tracking_rtf_muscles`` importing ``motorlab.controllers.hierarchical.PRESETS``
-after the presets moved to ``motorlab.pipeline.presets``)."""
+after the presets moved to ``motorlab.pipeline.config.presets``)."""
 from __future__ import annotations
 
 import ast

@@ -7,7 +7,7 @@ import textwrap
 
 import pytest
 
-from tests.cli.conftest import BIN, ml
+from tests.cli.conftest import ml
 from tests.helpers import executions
 
 
@@ -106,8 +106,8 @@ def test_config_dir_and_searchpath_reach_prevalidation_and_the_run(ws, user_conf
 
 
 def test_project_search_path_is_used_by_prevalidation_and_run(ws, user_conf, monkeypatch):
-    """motorlab.pipeline.paths.project_search_path() entries are put on the search path (one place)."""
-    from motorlab.pipeline import app, paths
+    """motorlab.pipeline.core.paths.project_search_path() entries are put on the search path (one place)."""
+    from motorlab.pipeline.cli import app, paths
 
     d, _ = user_conf
     monkeypatch.setattr(paths, "project_search_path", lambda: [f"file://{d}"])

@@ -35,20 +35,20 @@ def _closure(mod: str) -> set[str]:
 def test_engine_and_executors_never_import_the_hydra_edge():
     for mod in ("engine", "executors", "graph", "report_files", "records", "gc", "instantiate"):
         reach = _closure(mod)
-        assert "motorlab.pipeline.app" not in reach and "motorlab.pipeline.cli" not in reach, (mod, sorted(reach))
+        assert "motorlab.pipeline.cli.app" not in reach and "motorlab.pipeline.cli.main" not in reach, (mod, sorted(reach))
 
 
 def test_showing_a_config_does_not_import_the_engine():
     code = ("import sys; from pipeline.cli import main; "
             "rc = main(['run', '--cfg', 'job', 'experiment=toy']); "
-            "assert rc == 0; bad = [m for m in ('motorlab.pipeline.engine', 'numpy', 'motorlab.pipeline.app') if m in sys.modules]; "
+            "assert rc == 0; bad = [m for m in ('motorlab.pipeline.engine.engine', 'numpy', 'motorlab.pipeline.cli.app') if m in sys.modules]; "
             "assert not bad, bad")
     p = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
 
 
 def test_gc_walk_is_in_gc_module_and_cli_has_no_private_store_access():
-    from motorlab.pipeline import gc
+    from motorlab.pipeline.store import gc
 
     assert callable(gc.reachable) and callable(gc.collect)
     src = (ROOT / "pipeline" / "cli.py").read_text()
@@ -62,7 +62,7 @@ def test_gc_walk_is_in_gc_module_and_cli_has_no_private_store_access():
 
 
 def test_from_spec_is_one_function_per_concern():
-    from motorlab.pipeline import graph
+    from motorlab.pipeline.engine import graph
 
     src = Path(graph.__file__).read_text()
     tree = ast.parse(src)

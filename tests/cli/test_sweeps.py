@@ -43,7 +43,7 @@ def test_plan_key_export_cover_every_job_of_a_sweep(ws, tmp_path):
 
 
 def test_sweep_table_columns_are_numeric():
-    from motorlab.pipeline.records import sweep_table
+    from motorlab.pipeline.results.records import sweep_table
 
     recs = [{"job": i, "overrides": [f"learner.n_neighbors={k}", f"learner.segment_width={w}", "learner=lsh",
                                      f"plant.nan_above={n}"], "status": "ok", "metrics": {"error_cm": 0.1 * i}}

@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from motorlab.pipeline.cli import VERBS
+from motorlab.pipeline.cli.main import VERBS
 from tests.cli.conftest import BIN, ml
 from tests.cli.test_hydra_flags import _nothing_ran
 
@@ -30,7 +30,7 @@ def test_help_bad_option_and_no_arguments(ws, verb):
     assert "Traceback" not in p.stdout + p.stderr
     if verb != "run":   # run --help is Hydra's application help (tested with the Hydra flags)
         assert p.stdout.startswith(f"usage: motorlab {verb}"), p.stdout
-        actions = [a for a in __import__("motorlab.pipeline.cli", fromlist=["_parser"])._parser(VERBS[verb])._actions]
+        actions = [a for a in __import__("motorlab.pipeline.cli.main", fromlist=["_parser"])._parser(VERBS[verb])._actions]
         for a in actions:   # every option is explained
             assert a.help, (verb, a.option_strings or a.dest)
             for s in a.option_strings:

@@ -1,13 +1,12 @@
 """Timing checks (slow: run with ``pytest -m slow tests/controllers``); numbers are printed."""
-from motorlab.pipeline.presets import controller as controller_preset
 import time
 
 import numpy as np
 import pytest
 
-from motorlab.controllers.hierarchical import HierarchicalController
 from motorlab.controllers.qp import CvxpyQP, solve_qp
 from motorlab.controllers.rollout import rollout
+from motorlab.pipeline.config.presets import controller as controller_preset
 from motorlab.tasks import CircleTask
 
 

@@ -2,8 +2,9 @@ import numpy as np
 import pytest
 
 from motorlab.controllers.hierarchical import HierarchicalController
-from motorlab.pipeline.presets import controller as controller_preset, options
 from motorlab.controllers.rollout import rollout
+from motorlab.pipeline.config.presets import controller as controller_preset
+from motorlab.pipeline.config.presets import options
 from motorlab.tasks import CircleTask
 
 TOY_GAINS = {"kp": 60.0, "kd": 100.0}  # the thesis's 1.9 / 7.6 are far too soft for the toy

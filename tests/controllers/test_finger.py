@@ -5,9 +5,9 @@ import pytest
 finger = pytest.importorskip("motorlab.plants.finger")
 
 from motorlab.controllers.hierarchical import HierarchicalController  # noqa: E402
-from motorlab.tasks import CircleTask  # noqa: E402
 from motorlab.stages.identify import avm_table  # noqa: E402
 from motorlab.stages.tracking import track  # noqa: E402
+from motorlab.tasks import CircleTask  # noqa: E402
 
 
 @pytest.mark.slow

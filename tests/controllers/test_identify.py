@@ -1,8 +1,15 @@
 import numpy as np
 import pytest
 
-from motorlab.controllers.identify import (DURATIONS_MS, estimate_gains, extra_gain_activations,
-                                  gains_locations, identify_avm, maximin_lhs, settle)
+from motorlab.controllers.identify import (
+    DURATIONS_MS,
+    estimate_gains,
+    extra_gain_activations,
+    gains_locations,
+    identify_avm,
+    maximin_lhs,
+    settle,
+)
 from motorlab.plants.toy import ToyPlant
 
 DT = 0.003

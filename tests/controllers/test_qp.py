@@ -1,5 +1,4 @@
 import numpy as np
-import pytest
 
 from motorlab.controllers.qp import CvxpyQP, kkt_residual, qp_objective, solve_qp, solve_qp_cvxpy
 

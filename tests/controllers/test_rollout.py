@@ -1,4 +1,3 @@
-from motorlab.pipeline.presets import controller as controller_preset
 import io
 import json
 
@@ -8,6 +7,7 @@ from mcap.reader import make_reader
 
 from motorlab.controllers.hierarchical import HierarchicalController
 from motorlab.controllers.rollout import rollout, rollout_to_mcap
+from motorlab.pipeline.config.presets import controller as controller_preset
 from motorlab.tasks import CircleTask
 
 ARRAYS = ("t", "target", "fingertip", "velocity", "activation", "velocity_command", "kp", "kd",

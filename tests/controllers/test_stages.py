@@ -1,10 +1,10 @@
-from motorlab.pipeline.presets import controller as controller_preset
 import numpy as np
 
 from motorlab.controllers.hierarchical import HierarchicalController
-from motorlab.tasks import CircleTask
+from motorlab.pipeline.config.presets import controller as controller_preset
 from motorlab.stages.identify import location_figures
 from motorlab.stages.tracking import select_gains, select_smoothing, track
+from motorlab.tasks import CircleTask
 
 PNG = b"\x89PNG"
 
@@ -57,7 +57,7 @@ def test_selection_and_track_stages(toy, toy_tables):
 def test_stage_outputs_encode_with_the_pipeline_serializer(toy, toy_tables):
     import pytest
 
-    serialize = pytest.importorskip("motorlab.pipeline.serialize")
+    serialize = pytest.importorskip("motorlab.pipeline.store.serialize")
     task = CircleTask(plane="q1q2", radius_fraction=0.1, period=1.0, laps=0.5, hold=0.1)
     kw = dict(plant=toy, avm=toy_tables["avm"], gains=toy_tables["gains"],
               equilibria=toy_tables["equilibria"])

@@ -106,7 +106,7 @@ def test_identification_designs_use_the_range():
 # -- through the config: plan-time checks, the design stage's box --------------------------------
 def _plan(tmp_path, monkeypatch, *overrides):
     monkeypatch.setenv("MOTORLAB_STORE", str(tmp_path / "store"))
-    from motorlab.pipeline.app import build, compose, to_plain
+    from motorlab.pipeline.cli.app import build, compose, to_plain
 
     ov = list(overrides)
     plain = to_plain(compose(ov))
@@ -126,7 +126,7 @@ ARM_OV = ["experiment=toy", "plant=mjcf", "plant.model=tests/models/arm2_muscles
     (["diagnostics.strict=maybe"], "diagnostics.strict: 'maybe' is not allowed; allowed: true or false"),
 ])
 def test_bad_ranges_refused_at_plan_time(tmp_path, monkeypatch, extra, msg):
-    from motorlab.pipeline.schema import ConfigError
+    from motorlab.pipeline.config.schema import ConfigError
 
     with pytest.raises(ConfigError) as e:
         _plan(tmp_path, monkeypatch, *ARM_OV, *extra)
@@ -134,7 +134,7 @@ def test_bad_ranges_refused_at_plan_time(tmp_path, monkeypatch, extra, msg):
 
 
 def test_auto_refused_at_plan_time_for_a_plant_without_joint_limits(tmp_path, monkeypatch):
-    from motorlab.pipeline.schema import ConfigError
+    from motorlab.pipeline.config.schema import ConfigError
 
     with pytest.raises(ConfigError, match="design.high: auto needs a plant that reports joint limits"):
         _plan(tmp_path, monkeypatch, "experiment=toy", "design.high=auto")

@@ -31,7 +31,7 @@ def strong_arm(tmp_path_factory) -> Path:
 
 def _build(tmp_path, monkeypatch, *overrides):
     monkeypatch.setenv("MOTORLAB_STORE", str(tmp_path / "store"))
-    from motorlab.pipeline.app import build, compose, to_plain
+    from motorlab.pipeline.cli.app import build, compose, to_plain
 
     ov = list(overrides)
     plain = to_plain(compose(ov))
@@ -90,7 +90,7 @@ def test_thresholds(settled, at_limit, degenerate, words):
 # -- through the runner: one warning line, cached too; strict fails ------------------------------
 def test_degenerate_design_warns_also_when_cached_and_fails_under_strict(tmp_path, monkeypatch, caplog,
                                                                          strong_arm):
-    from motorlab.pipeline.app import check_diagnostics
+    from motorlab.pipeline.cli.app import check_diagnostics
 
     plain, graph, engine, targets = _build(tmp_path, monkeypatch, *_ov(strong_arm))
     with caplog.at_level(logging.WARNING, logger="motorlab"):
@@ -114,7 +114,7 @@ def test_degenerate_design_warns_also_when_cached_and_fails_under_strict(tmp_pat
 
 
 def test_sound_design_does_not_warn(tmp_path, monkeypatch):
-    from motorlab.pipeline.app import check_diagnostics
+    from motorlab.pipeline.cli.app import check_diagnostics
 
     plain, graph, engine, targets = _build(
         tmp_path, monkeypatch, *_ov(ARM, "plant.keyframe=mid", "plant.speed_tol=2e-3", "diagnostics.strict=true"))

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -99,7 +98,7 @@ def test_failed_job_in_sweep_is_named(ws):
     df = pd.read_csv(tables[0])
     assert sorted(df["status"]) == ["failed", "ok"]
     # the failing simulate stage was not cached: one train_data entry (the good job's) in the store
-    from motorlab.pipeline.store import Store
+    from motorlab.pipeline.store.store import Store
 
     s = Store(store)
     stages = [s.manifest(k)["stage"] for k in s.keys()]

@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import pytest
 
-from motorlab.pipeline.app import build, compose, to_plain
-from motorlab.pipeline.paths import conf_dir
+from motorlab.pipeline.cli.app import build, compose, to_plain
+from motorlab.pipeline.core.paths import conf_dir
 
 EXPERIMENTS = sorted(p.stem for p in (conf_dir() / "experiment").glob("*.yaml"))
 

@@ -3,8 +3,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from motorlab.pipeline import canonical
-from motorlab.pipeline.fingerprint import code_fingerprint
+from motorlab.pipeline.core import canonical
+from motorlab.pipeline.engine.fingerprint import code_fingerprint
 from tests.helpers import copy_checkout, env_for, plan
 
 
@@ -62,7 +62,7 @@ def test_reach_follows_any_non_distribution_module_and_versions_distributions(tm
     """Loose modules on sys.path are hashed (paths relative to their import root); an installed
     distribution contributes name + version (and what it requires), never its files; a literal
     import_module is followed; an import marked ``# motorlab: unkeyed`` is not."""
-    from motorlab.pipeline import fingerprint as fp
+    from motorlab.pipeline.engine import fingerprint as fp
     from tests.project.builder import make_dist
 
     src = tmp_path / "src"

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from motorlab.pipeline.legacy import modern_name, upgrade_names
+from motorlab.pipeline.core.legacy import modern_name, upgrade_names
 from tests.helpers import ROOT, env_for, plan
 
 FOLDERS = ("pipeline", "stages", "plants", "learners", "controllers", "tasks")

@@ -4,7 +4,7 @@ import io
 import numpy as np
 import pytest
 
-from motorlab.pipeline.serialize import FormatError, decode_part
+from motorlab.pipeline.store.serialize import FormatError, decode_part
 
 
 def _npy(a) -> bytes:

@@ -1,13 +1,13 @@
 """Where the config and the default store are found, for a checkout and a non-editable install."""
 from pathlib import Path
 
-import motorlab.pipeline.paths as paths
+import motorlab.pipeline.core.paths as paths
 
 
 def test_checkout_finds_conf_and_store_beside_the_packages(monkeypatch):
     monkeypatch.delenv("MOTORLAB_CONF", raising=False)
     monkeypatch.delenv("MOTORLAB_STORE", raising=False)
-    root = Path(paths.__file__).resolve().parent.parent
+    root = Path(paths.__file__).resolve().parents[2]
     assert paths.conf_dir() == root / "conf"
     assert paths.default_store() == root / "artifacts"
     monkeypatch.setenv("MOTORLAB_STORE", "/somewhere/store")
@@ -30,7 +30,7 @@ def test_installed_layout_uses_share_conf_and_a_cwd_store(monkeypatch, tmp_path)
 
 def test_a_model_file_found_under_the_cwd_enters_the_cache_key(monkeypatch, tmp_path):
     """Validation and cache keys resolve a relative model path the same way (root, then cwd)."""
-    from motorlab.pipeline.fingerprint import file_hashes, resolve_model_file
+    from motorlab.pipeline.engine.fingerprint import file_hashes, resolve_model_file
 
     monkeypatch.chdir(tmp_path)
     (tmp_path / "only_here.xml").write_text("<mujoco/>")
@@ -46,7 +46,7 @@ def test_every_config_folder_ships_in_the_wheel():
     """pyproject's data-files list each conf/ folder by hand: none may be missing."""
     import tomllib
 
-    root = Path(paths.__file__).resolve().parent.parent
+    root = Path(paths.__file__).resolve().parents[2]
     data = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["data-files"]
     shipped = {src for srcs in data.values() for src in srcs}
     folders = {p.parent for p in (root / "conf").rglob("*.yaml")}
@@ -63,7 +63,7 @@ def _pyproject(d: Path, table: str) -> Path:
 
 
 def test_project_is_found_from_a_subdirectory_and_fills_search_path_and_store(monkeypatch, tmp_path):
-    from motorlab.pipeline.project import find_project
+    from motorlab.pipeline.core.project import find_project
 
     root = _pyproject(tmp_path / "lab", '[tool.motorlab]\nconfig_dirs = ["conf", "more"]\nstore = "cache"\n')
     (root / "conf").mkdir()
@@ -100,7 +100,7 @@ def test_project_packages_become_importable(monkeypatch, tmp_path):
 def test_a_bad_project_table_is_one_clear_error(tmp_path):
     import pytest
 
-    from motorlab.pipeline.project import ProjectError, read_project
+    from motorlab.pipeline.core.project import ProjectError, read_project
 
     f = _pyproject(tmp_path / "x", '[tool.motorlab]\nconf = ["conf"]\n') / "pyproject.toml"
     with pytest.raises(ProjectError, match=r"unknown key 'conf' \(allowed: config_dirs, packages, store\)"):
@@ -114,9 +114,13 @@ def test_a_bad_project_table_is_one_clear_error(tmp_path):
         read_project(f)
 
 
-def test_search_path_override_merges_with_the_users():
-    from motorlab.pipeline.project import with_search_path
+def test_search_path_override_merges_with_the_users(monkeypatch):
+    """One merge of the search path (pipeline/config/compose.py): --config-dir entries, then the
+    project's, then the user's own hydra.searchpath; each entry once."""
+    from motorlab.pipeline.config import compose
 
-    assert with_search_path(["seed=1"], []) == ["seed=1"]
-    out = with_search_path(["seed=1", "hydra.searchpath=[file:///a,pkg://b]"], ["file:///p/conf", "pkg://b"])
-    assert out == ["seed=1", "hydra.searchpath=['file:///a','pkg://b','file:///p/conf']"]
+    monkeypatch.setattr(paths, "project_search_path", lambda: [])
+    assert compose.with_searchpath(["seed=1"]) == ["seed=1"]
+    monkeypatch.setattr(paths, "project_search_path", lambda: ["file:///p/conf", "pkg://b"])
+    out = compose.with_searchpath(["seed=1", "hydra.searchpath=[file:///a,pkg://b]"])
+    assert out == ["seed=1", "hydra.searchpath=['file:///p/conf','pkg://b','file:///a']"]

@@ -1,7 +1,6 @@
 """Scale-out: sharded simulate survives SIGKILL, packs move stores, launchers share upstream work."""
 from __future__ import annotations
 
-import hashlib
 import importlib.util
 import os
 import signal
@@ -14,7 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from motorlab.pipeline.store import Store
+from motorlab.pipeline.store.store import Store
 from tests.helpers import ROOT, copy_checkout, env_for, executions, motorlab, plan
 
 BIG = ["experiment=toy", "scale.n_train=16000", "scale.chunk=400", "executor.workers=1"]

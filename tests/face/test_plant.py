@@ -6,8 +6,7 @@ import pytest
 
 from motorlab.plants.base import ConvergenceError, Plant
 from motorlab.plants.face import MUSCLES, FacePlant, build_face_mesh
-from motorlab.plants.face.metrics import (activation_error, moving_mask, point_range, pose_errors,
-                                 pose_value)
+from motorlab.plants.face.metrics import activation_error, moving_mask, point_range, pose_errors, pose_value
 
 
 @pytest.fixture(scope="module")

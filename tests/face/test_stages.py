@@ -5,10 +5,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from motorlab.stages.face_search import KohlStoneLocalSearch
 from motorlab.learners.kriging import KrigingRegressor
 from motorlab.plants.face import FacePlant
 from motorlab.stages import face as S
+from motorlab.stages.face_search import KohlStoneLocalSearch
 
 PNG = b"\x89PNG"
 

@@ -1,8 +1,6 @@
 """KrigingRegressor: interpolation, likelihood gradient, agreement with SMT, sklearn conformance."""
 from __future__ import annotations
 
-import io
-
 import numpy as np
 import pytest
 from sklearn.base import clone

@@ -7,8 +7,8 @@ import pytest
 
 from motorlab.controllers.identify import estimate_gains, identify_avm
 from motorlab.controllers.rollout import rollout
-from motorlab.pipeline.presets import controller as controller_preset
 from motorlab.controllers.steps import check_control_step
+from motorlab.pipeline.config.presets import controller as controller_preset
 from motorlab.plants.mjcf import MjcfPlant
 from motorlab.tasks import CircleTask
 from tests.helpers import ROOT

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from motorlab.plants.base import Plant
-from motorlab.plants.finger import MUSCLE_MODELS, MUSCLES, VARIANTS, Finger, workspace_figure
+from motorlab.plants.finger import MUSCLE_MODELS, MUSCLES, VARIANTS, Finger
 from motorlab.plants.mjcf import resolve_model_path
+from motorlab.stages.common import workspace_figure
 
 # joint-space effect of adding one muscle: +1 = increases the angle, -1 = decreases, 0 = free
 # (mcp_abd + = radial, i.e. toward the thumb; flexion + everywhere)

@@ -192,7 +192,7 @@ test_settle_does_not_touch_current_state = conformance.test_settle_does_not_touc
 
 # -- the `muscles` config group -------------------------------------------------------------------
 def _compose(overrides):
-    from motorlab.pipeline.app import compose, to_plain
+    from motorlab.pipeline.cli.app import compose, to_plain
 
     return to_plain(compose(overrides))
 
@@ -200,7 +200,7 @@ def _compose(overrides):
 @pytest.mark.parametrize("experiment,variant", [("table_5_2", "free"), ("table_5_1", "tablet"),
                                                 ("table_4_1", "free")])
 def test_muscles_group_switches_the_finger(experiment, variant, tmp_path, monkeypatch):
-    from motorlab.pipeline.app import build, instantiate
+    from motorlab.pipeline.cli.app import build, instantiate
 
     monkeypatch.setenv("MOTORLAB_STORE", str(tmp_path))
     base = _compose([f"experiment={experiment}"])
@@ -219,7 +219,7 @@ def test_muscles_group_switches_the_finger(experiment, variant, tmp_path, monkey
 
 def test_muscles_override_on_an_experiment_without_a_finger_is_refused(tmp_path, monkeypatch,
                                                                         capsys):
-    from motorlab.pipeline.cli import main
+    from motorlab.pipeline.cli.main import main
 
     monkeypatch.setenv("MOTORLAB_STORE", str(tmp_path / "store"))
     monkeypatch.chdir(tmp_path)
@@ -230,14 +230,14 @@ def test_muscles_override_on_an_experiment_without_a_finger_is_refused(tmp_path,
         assert "plant.muscle_model: unknown parameter of plants." in err[0], err[0]
     assert not (tmp_path / "store").exists() or not any((tmp_path / "store").rglob("*.npy"))
     with pytest.raises(ValueError, match=r"muscle_model.*must be a str among.*'mujoco'.*Got 'hill'"):
-        from motorlab.pipeline.app import build
+        from motorlab.pipeline.cli.app import build
 
         build(_compose(["experiment=table_5_2", "+plant.muscle_model=hill"]), [])
 
 
 def test_thesis_composite_switches_finger_parts_only(tmp_path, monkeypatch):
     """`experiment=thesis muscles=thesis`: every finger part switches, the face parts' keys stay."""
-    from motorlab.pipeline.app import build
+    from motorlab.pipeline.cli.app import build
 
     monkeypatch.setenv("MOTORLAB_STORE", str(tmp_path))
     ov0 = ["experiment=thesis", "scale=quick"]

@@ -67,8 +67,8 @@ def test_the_cap_is_the_plant_parameter_max_time(tmp_path):
 
 
 def test_unstable_is_an_error_naming_the_reason(tmp_path):
-    from motorlab.stages.simulate import equilibria
     from motorlab.plants.toy import ToyPlant
+    from motorlab.stages.simulate import equilibria
 
     with pytest.raises(UnstableSimulation, match="unstable"):
         equilibria(design=np.full((3, 6), 0.9), plant=ToyPlant(nan_above=0.5))

@@ -123,7 +123,7 @@ def test_upgrading_a_package_a_stage_imports_changes_exactly_the_stages_reaching
 
 def test_a_stage_key_has_only_the_distributions_it_reaches():
     """Library versions of packages a stage never imports (smt, cvxpy, ray) are not in its key."""
-    from motorlab.pipeline.app import build, compose, to_plain
+    from motorlab.pipeline.cli.app import build, compose, to_plain
 
     plain = to_plain(compose(["experiment=toy"]))
     _, engine, targets = build(plain, ["experiment=toy"])

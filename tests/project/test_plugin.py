@@ -5,9 +5,8 @@ from __future__ import annotations
 import subprocess
 import sys
 import textwrap
-from pathlib import Path
 
-from tests.helpers import ROOT, env_for, plan
+from tests.helpers import env_for, plan
 from tests.project.builder import with_path
 
 FILES = {

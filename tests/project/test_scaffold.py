@@ -5,7 +5,6 @@ import os
 import subprocess
 import sys
 import tomllib
-from pathlib import Path
 
 import pytest
 
@@ -51,7 +50,7 @@ def test_new_refuses_a_non_empty_directory_and_bad_names(tmp_path):
 
 @pytest.mark.parametrize("name,pkg", [("my-lab", "my_lab"), ("My Lab 2", "my_lab_2"), ("3arms", "lab_3arms")])
 def test_package_name_from_directory(name, pkg):
-    from motorlab.pipeline.scaffold import package_name
+    from motorlab.pipeline.cli.scaffold import package_name
 
     assert package_name(name) == pkg
 

@@ -35,7 +35,7 @@ def _under(path) -> bool:
 
 
 if mode.startswith("delete-between:"):
-    from motorlab.pipeline import store as st
+    from motorlab.pipeline.store import store as st
 
     stage = mode.split(":", 1)[1]
     orig_load = st.Store.load
@@ -55,7 +55,7 @@ if mode.startswith("delete-between:"):
 elif mode.startswith("hold-first-load:"):
     import time
 
-    from motorlab.pipeline import store as st
+    from motorlab.pipeline.store import store as st
 
     gate = Path(mode.split(":", 1)[1])
     orig_load = st.Store.load
@@ -75,7 +75,6 @@ elif mode.startswith("hold-first-load:"):
 elif mode == "erofs":
     import builtins
     import io
-    import shutil
 
     def deny(*paths):
         for p in paths:
@@ -114,7 +113,7 @@ elif mode == "erofs":
         setattr(os, name, wrap2)
 
 elif mode == "enospc" or mode.startswith("enospc:"):
-    from motorlab.pipeline import store as st
+    from motorlab.pipeline.store import store as st
 
     stage = mode.partition(":")[2] or None
     real_write = st._write_file
@@ -169,6 +168,6 @@ elif mode.startswith("enospc-after:"):
 else:
     sys.exit(f"unknown mode {mode!r}")
 
-from motorlab.pipeline.cli import main  # noqa: E402
+from motorlab.pipeline.cli.main import main  # noqa: E402
 
 sys.exit(main(argv))

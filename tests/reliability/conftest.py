@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.helpers import ROOT, copy_checkout, env_for
+from tests.helpers import copy_checkout, env_for
 from tests.reliability.harness import complete_conf
 
 

@@ -68,8 +68,8 @@ def tree_snapshot(path: Path) -> dict[str, tuple]:
 COMMIT_CHILD = r"""
 import hashlib, json, os, sys, time
 import numpy as np
-from motorlab.pipeline.serialize import encode
-from motorlab.pipeline.store import Store
+from motorlab.pipeline.store.serialize import encode
+from motorlab.pipeline.store.store import Store
 
 root, pool, mb = sys.argv[1], int(sys.argv[2]), float(sys.argv[3])
 store = Store(root)
@@ -117,7 +117,7 @@ def check_store_readable(store_root: Path, mb: float) -> tuple[int, int]:
     """Load every committed key fully verified; returns (entries ok, partial/bad reads)."""
     import numpy as np
 
-    from motorlab.pipeline.store import CorruptEntry, Store
+    from motorlab.pipeline.store.store import CorruptEntry, Store
 
     s = Store(store_root)
     ok = bad = 0
@@ -141,7 +141,7 @@ def kill_loop(store_root: Path, kills: int, *, pool: int = 6, mb: float = 2.0, m
     """Start a committing child, SIGKILL it after a random delay, check the store; repeat.
 
     Returns counts: kills, partial_reads (must be 0), leftovers_cleaned, phases, entries."""
-    from motorlab.pipeline.store import Store
+    from motorlab.pipeline.store.store import Store
 
     rnd = random.Random(seed)
     store_root = Path(store_root)
@@ -192,9 +192,9 @@ WRITER_CHILD = r"""
 import hashlib, json, os, sys, time
 from pathlib import Path
 import numpy as np
-from motorlab.pipeline.engine import Engine
-from motorlab.pipeline.graph import Graph
-from motorlab.pipeline.store import Store
+from motorlab.pipeline.engine.engine import Engine
+from motorlab.pipeline.engine.graph import Graph
+from motorlab.pipeline.store.store import Store
 
 root, rounds, gate = sys.argv[1], int(sys.argv[2]), Path(sys.argv[3])
 print("ready", flush=True)
@@ -218,7 +218,7 @@ for r in range(rounds):
 
 def writers(store_root: Path, n: int, rounds: int, *, locks: bool, gate: Path) -> dict:
     """``n`` processes compute the same key at once (per round); returns counts and checks."""
-    from motorlab.pipeline.store import Store
+    from motorlab.pipeline.store.store import Store
 
     gate.mkdir(parents=True, exist_ok=True)
     env = child_env({} if locks else {"MOTORLAB_NO_LOCKS": "1"})

@@ -123,10 +123,10 @@ def test_editing_code_changes_exactly_the_right_keys(ws, tmp_path):
 def test_mjcf_include_changes_the_key(tmp_path):
     """Unit level (the MuJoCo plant is a colleague's work in progress): the engine hashes files
     named in a stage's config and their <include>s (pipeline.fingerprint.file_hashes)."""
-    from motorlab.pipeline.engine import Engine
-    from motorlab.pipeline.fingerprint import file_hashes
-    from motorlab.pipeline.graph import Graph
-    from motorlab.pipeline.store import Store
+    from motorlab.pipeline.engine.engine import Engine
+    from motorlab.pipeline.engine.fingerprint import file_hashes
+    from motorlab.pipeline.engine.graph import Graph
+    from motorlab.pipeline.store.store import Store
 
     d = tmp_path / "model"
     d.mkdir()

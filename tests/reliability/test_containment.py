@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from motorlab.pipeline.store import MARKER, Store
+from motorlab.pipeline.store.store import MARKER, Store
 from tests.reliability.harness import tree_snapshot
 
 OLD = time.time() - 2 * 86400
@@ -318,7 +318,7 @@ def test_directory_at_an_object_path_does_not_make_a_stage_uncacheable(primed):
 def test_the_checkouts_default_store_is_a_store():
     """artifacts/ ships with its README; without the shipped marker it would count as a foreign
     directory and a run from the checkout would cache nothing."""
-    from motorlab.pipeline.paths import project_root
-    from motorlab.pipeline.store import Store
+    from motorlab.pipeline.core.paths import project_root
+    from motorlab.pipeline.store.store import Store
 
     assert Store(project_root() / "artifacts").kind() == "store"

@@ -29,7 +29,7 @@ def test_sigkill_a_real_run_then_rerun(ws):
     recomputes only what is missing and leaves no temp files."""
     import random
 
-    from motorlab.pipeline.store import Store
+    from motorlab.pipeline.store.store import Store
 
     rnd = random.Random(3)
     env = dict(ws.env)
@@ -79,7 +79,7 @@ def test_concurrent_cli_runs_without_locks(ws):
     for p in procs:
         out, err = p.communicate(timeout=300)
         assert p.returncode == 0, err
-    from motorlab.pipeline.store import Store
+    from motorlab.pipeline.store.store import Store
 
     s = Store(ws.store)
     keys = list(s.keys())

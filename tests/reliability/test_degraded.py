@@ -8,13 +8,12 @@ kernel's error instead (EROFS / ENOSPC, see _inject.py) and say so in the test o
 from __future__ import annotations
 
 import os
-import shutil
 import subprocess
 from pathlib import Path
 
 import pytest
 
-from motorlab.pipeline.store import Store
+from motorlab.pipeline.store.store import Store
 from tests.reliability.harness import tree_snapshot
 
 

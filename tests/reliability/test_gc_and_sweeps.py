@@ -7,7 +7,7 @@ import subprocess
 import sys
 import time
 
-from motorlab.pipeline.store import Store
+from motorlab.pipeline.store.store import Store
 from tests.helpers import ROOT
 
 

@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from motorlab.pipeline.store import Store
+from motorlab.pipeline.store.store import Store
 
 
 def _main_object(store: Store, key: str) -> tuple[dict, object]:
@@ -150,7 +150,7 @@ def test_first_use_stamp_semantics(primed):
     s.load(key)                                   # stamps
     assert (ws.store / "verified" / o["digest"]).exists()
     corrupt(s, key, "bit_flipped")               # new mtime: the stamp no longer matches
-    from motorlab.pipeline.store import CorruptEntry
+    from motorlab.pipeline.store.store import CorruptEntry
 
     with pytest.raises(CorruptEntry, match="digest"):
         Store(ws.store).load(key)

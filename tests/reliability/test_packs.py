@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from motorlab.pipeline.store import Store
+from motorlab.pipeline.store.store import Store
 from tests.reliability.harness import tree_snapshot
 from tests.reliability.test_containment import one_error_line
 
@@ -77,7 +77,7 @@ def write_pack(path: Path, members: list[tuple[str, bytes]], *, fix_index: bool 
 IMPORT_CHILD = r"""
 import sys
 from pathlib import Path
-from motorlab.pipeline.cli import main
+from motorlab.pipeline.cli.main import main
 code = main(["import", sys.argv[1], "--store", sys.argv[2]] + sys.argv[3:])
 hwm = next(l for l in open("/proc/self/status") if l.startswith("VmHWM:")).split()[1]
 print("maxrss_kb", hwm, file=sys.stderr)   # VmHWM: this process's own peak (ru_maxrss survives exec)
@@ -263,8 +263,8 @@ def test_import_is_all_or_nothing_on_a_full_disk(pack, tmp_path):
 
 def test_interrupted_import_commit_takes_back_its_manifests(pack, tmp_path, monkeypatch):
     """A failure while linking manifests (after staging) removes those this import linked."""
-    from motorlab.pipeline import pack as packmod
-    from motorlab.pipeline.store import Store as S
+    from motorlab.pipeline.store import pack as packmod
+    from motorlab.pipeline.store.store import Store as S
 
     ws, p = pack
     target = tmp_path / "t"

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from motorlab.pipeline.serialize import Part, encode
-from motorlab.pipeline.store import SCHEMA, CorruptEntry, Store, StoreError
+from motorlab.pipeline.store.serialize import encode
+from motorlab.pipeline.store.store import SCHEMA, CorruptEntry, Store, StoreError
 from tests.reliability.harness import tree_snapshot
 
 KEY = hashlib.sha256(b"planted").hexdigest()

@@ -1,11 +1,11 @@
-"""motorlab.pipeline.safepath: the one place that decides what may be written or deleted (issue 15)."""
+"""motorlab.pipeline.core.safepath: the one place that decides what may be written or deleted (issue 15)."""
 from __future__ import annotations
 
 import os
 
 import pytest
 
-from motorlab.pipeline import safepath as sp
+from motorlab.pipeline.core import safepath as sp
 
 
 @pytest.mark.parametrize("name", ["toy", "table_5_1_probe", "thesis-v1.0", "_x", "a" * 100])

@@ -7,9 +7,9 @@ import time
 
 import pytest
 
-from motorlab.pipeline.app import build, compose, to_plain
-from motorlab.pipeline.remote import Remote, RemoteError
-from motorlab.pipeline.store import Store
+from motorlab.pipeline.cli.app import build, compose, to_plain
+from motorlab.pipeline.store.remote import Remote, RemoteError
+from motorlab.pipeline.store.store import Store
 from tests.remote.conftest import free_port
 from tests.remote.test_remote import _boto, _split
 
@@ -79,7 +79,7 @@ def test_bad_remotes_fail_in_one_line_quickly_and_write_nothing(s3, tmp_path, mo
 
 
 def test_remote_block_is_checked(tmp_path):
-    from motorlab.pipeline.schema import ConfigError
+    from motorlab.pipeline.config.schema import ConfigError
 
     for bad, words in [("+remote.nope=1", "remote.nope: unknown key"), ("remote.pull=yes", "remote.pull: expected true or false")]:
         with pytest.raises(ConfigError, match=words):

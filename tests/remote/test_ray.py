@@ -10,8 +10,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from motorlab.pipeline.remote import Remote
-from motorlab.pipeline.store import Store
+from motorlab.pipeline.store.remote import Remote
+from motorlab.pipeline.store.store import Store
 from tests.engine.test_scale import needs_ray
 from tests.helpers import executions, motorlab, plan
 

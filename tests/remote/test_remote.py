@@ -21,9 +21,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from motorlab.pipeline.remote import Remote, RemoteError
-from motorlab.pipeline.serialize import encode
-from motorlab.pipeline.store import Store
+from motorlab.pipeline.store.remote import Remote, RemoteError
+from motorlab.pipeline.store.serialize import encode
+from motorlab.pipeline.store.store import Store
 from tests.helpers import ROOT, executions, motorlab, plan
 from tests.remote.conftest import free_port
 
@@ -137,8 +137,8 @@ def test_flipped_byte_on_remote_refused_and_only_that_entry_recomputed(ws):
 # -- SIGKILL midway ----------------------------------------------------------------------------
 PUSH = """
 import sys
-from motorlab.pipeline.remote import Remote
-from motorlab.pipeline.store import Store
+from motorlab.pipeline.store.remote import Remote
+from motorlab.pipeline.store.store import Store
 store = Store(sys.argv[1]); r = Remote("lab", sys.argv[2], workers=4)
 getattr(r, sys.argv[3])(store, list(store.keys()) if sys.argv[3] == "push" else sys.argv[4].split(","))
 print("done")
@@ -302,7 +302,7 @@ def test_bad_input_one_line_bounded_time_nothing_written(ws, tmp_path, s3_endpoi
 
 
 def test_remote_config_add_list_remove_default(tmp_path):
-    from motorlab.pipeline import remote as rm
+    from motorlab.pipeline.store import remote as rm
 
     proj = tmp_path / "proj"
     (proj / "conf").mkdir(parents=True)
@@ -380,7 +380,7 @@ def test_file_remote_push_pull_first_writer_wins(tmp_path):
 # -- the verbs ---------------------------------------------------------------------------------
 @pytest.mark.parametrize("verb", ["remote", "push", "pull"])
 def test_new_verbs_explain_their_options_and_refuse_bare_use(verb, tmp_path):
-    from motorlab.pipeline.cli import VERBS, _parser
+    from motorlab.pipeline.cli.main import VERBS, _parser
 
     env = {k: v for k, v in os.environ.items() if not k.startswith("AWS_")}
     env["MOTORLAB_STORE"] = str(tmp_path / "store")

@@ -4,8 +4,8 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
-from motorlab.pipeline.app import build, compose, part_spec, to_plain
-from motorlab.pipeline.graph import GraphError
+from motorlab.pipeline.cli.app import build, compose, part_spec, to_plain
+from motorlab.pipeline.engine.graph import GraphError
 from motorlab.stages.side_by_side import side_by_side, variants_report
 
 

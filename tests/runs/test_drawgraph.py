@@ -17,7 +17,7 @@ def ws(tmp_path):
 
 
 def test_mermaid_of_table_5_1_parses_with_fanout_grouped(ws):
-    from motorlab.pipeline.drawgraph import parse_mermaid
+    from motorlab.pipeline.results.drawgraph import parse_mermaid
 
     cwd, env = ws
     p = motorlab("plan", "--mermaid", "experiment=table_5_1", env=env, cwd=cwd)
@@ -53,7 +53,7 @@ def test_dot_parses_and_marks_cached_after_a_run(ws):
 
 
 def test_thesis_graph_groups_parts_and_renders(ws):
-    from motorlab.pipeline.drawgraph import parse_mermaid
+    from motorlab.pipeline.results.drawgraph import parse_mermaid
 
     cwd, env = ws
     p = motorlab("plan", "--mermaid", "experiment=thesis", "params.parts=[table_4_1,table_4_4]", env=env, cwd=cwd)
@@ -73,14 +73,14 @@ def test_thesis_graph_groups_parts_and_renders(ws):
     ("flowchart LR\n  n0[a b]", "not a flowchart statement"),
 ])
 def test_mermaid_checker_rejects_malformed_text(bad, why):
-    from motorlab.pipeline.drawgraph import parse_mermaid
+    from motorlab.pipeline.results.drawgraph import parse_mermaid
 
     with pytest.raises(ValueError, match=why):
         parse_mermaid(bad)
 
 
 def test_labels_with_quotes_stay_valid():
-    from motorlab.pipeline.drawgraph import _mq, parse_mermaid, to_dot
+    from motorlab.pipeline.results.drawgraph import _mq, parse_mermaid
 
     text = "flowchart LR\n  n0[" + _mq('a "quoted" reason\nsecond line') + "]\n"
     assert parse_mermaid(text)["nodes"]["n0"] == "a #quot;quoted#quot; reason<br/>second line"

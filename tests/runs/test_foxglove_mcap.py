@@ -99,7 +99,6 @@ class _Constant:
 
 
 def test_mujoco_finger_rollout_has_a_frame_per_body():
-    import mujoco
 
     from motorlab.plants.mjcf import MjcfPlant
 

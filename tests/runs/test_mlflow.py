@@ -67,7 +67,7 @@ def test_sweep_is_a_parent_with_nested_children(tracked):
 
 
 def test_multi_row_tables_become_labelled_metrics(tmp_path):
-    from motorlab.pipeline.mlflow_logger import table_metrics
+    from motorlab.pipeline.results.mlflow_logger import table_metrics
 
     df = pd.DataFrame({"k": [1, 4], "error_cm": [0.5, 0.25], "thesis_error_cm": [0.19, float("nan")],
                        "note": ["a", "b"]})

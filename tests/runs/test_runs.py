@@ -114,7 +114,7 @@ def test_show_accepts_run_and_sweep_directories(ws):
 
 
 def test_link_latest_replaces_and_respects_real_dirs(tmp_path):
-    from motorlab.pipeline.runs import link_latest
+    from motorlab.pipeline.results.runs import link_latest
 
     a, b = tmp_path / "outputs" / "d" / "a", tmp_path / "outputs" / "d" / "b"
     a.mkdir(parents=True)
@@ -130,7 +130,7 @@ def test_link_latest_replaces_and_respects_real_dirs(tmp_path):
 
 
 def test_differing_overrides_against_composed_defaults():
-    from motorlab.pipeline.runs import Defaults, differing_overrides
+    from motorlab.pipeline.results.runs import Defaults, differing_overrides
 
     d = Defaults()
     ov = ["experiment=toy", "learner=knn", "learner=rf", "seed=0", "seed=3", "scale.n_test=100",

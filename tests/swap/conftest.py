@@ -12,7 +12,7 @@ def keyed(tmp_path, monkeypatch):
     monkeypatch.setenv("MOTORLAB_STORE", str(tmp_path / "store"))
 
     def run(*overrides: str):
-        from motorlab.pipeline.app import build, compose, to_plain
+        from motorlab.pipeline.cli.app import build, compose, to_plain
 
         ov = list(overrides)
         plain = to_plain(compose(ov))
@@ -25,7 +25,7 @@ def keyed(tmp_path, monkeypatch):
 @pytest.fixture()
 def rejected(keyed):
     """rejected(*overrides) -> the ConfigError message (one line) a config is refused with."""
-    from motorlab.pipeline.schema import ConfigError
+    from motorlab.pipeline.config.schema import ConfigError
 
     def run(*overrides: str) -> str:
         with pytest.raises(ConfigError) as e:

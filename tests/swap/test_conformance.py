@@ -2,7 +2,7 @@
 conf/task, conf/design and conf/learner (adding a YAML adds its tests): composes and builds;
 plants compile, step warning-free and are deterministic; ``clone`` round-trips ``get_params``;
 a bad value of each declared parameter is rejected naming it, by the component and by
-``motorlab.pipeline.schema`` at compose time (one checker: scikit-learn's constraint system)."""
+``motorlab.pipeline.config.schema`` at compose time (one checker: scikit-learn's constraint system)."""
 from __future__ import annotations
 
 import numpy as np
@@ -10,8 +10,8 @@ import pytest
 from sklearn.base import BaseEstimator, clone
 from sklearn.utils._param_validation import generate_invalid_param_val, make_constraint
 
-from motorlab.pipeline.presets import component_config, options
-from motorlab.pipeline.schema import GROUP_CONTRACTS, ConfigError, _import_target, check_target, strip_meta
+from motorlab.pipeline.config.presets import component_config, options
+from motorlab.pipeline.config.schema import GROUP_CONTRACTS, ConfigError, _import_target, check_target, strip_meta
 
 #: what a group option needs to compose (mandatory values a user gives on the command line)
 EXTRA = {("plant", "mjcf"): ("plant.model=tests/models/chain3_general.xml", "plant.site=tip"),
@@ -33,7 +33,7 @@ def _build(node: dict):
 
 def _instantiated(node: dict) -> dict:
     """Nested components (a wrapper's estimator, a pipeline's steps) built as Hydra would."""
-    from motorlab.pipeline.app import instantiate
+    from motorlab.pipeline.cli.app import instantiate
 
     return {k: instantiate(v) if k != "_target_" else v for k, v in node.items()}
 

@@ -6,7 +6,7 @@ import re
 import pytest
 
 import motorlab.controllers.hierarchical as hierarchical
-from motorlab.pipeline.presets import component_config, options
+from motorlab.pipeline.config.presets import component_config, options
 
 IDENTIFICATION = ("train_design", "train_data", "avm", "gains", "select_gains",
                   "select_smoothing", "select_schedule")
@@ -59,7 +59,7 @@ def test_group_not_read_by_the_pipeline_is_rejected(rejected, keyed):
 def test_presets_are_yaml_inheritance_only():
     assert not hasattr(hierarchical, "PRESETS") and not hasattr(hierarchical.HierarchicalController, "preset")
     assert options("controller") == ["baseline", "gain_scheduled", "passive", "smoothed", "variable_avm"]
-    from motorlab.pipeline.paths import conf_dir
+    from motorlab.pipeline.core.paths import conf_dir
 
     base = component_config("controller", "baseline")
     chain = {"variable_avm": ("baseline", {"avm": "variable"}),

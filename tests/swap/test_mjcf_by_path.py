@@ -4,7 +4,6 @@ non-simulating check at plan time. Models: tests/models/ (chain3: 5 general actu
 from __future__ import annotations
 
 import shutil
-from pathlib import Path
 
 import pytest
 
@@ -42,7 +41,7 @@ def test_model_files_come_from_the_plant(keyed):
     assert sorted(engine.components("train_data")["files"]) == sorted(p.relative_to(ROOT).as_posix() for p in tablet)
     assert {"plants/finger/finger_body.xml", "plants/finger/muscles_mujoco.xml",
             "plants/finger/tablet.xml"} <= set(engine.components("train_data")["files"])
-    from motorlab.pipeline.paths import conf_dir
+    from motorlab.pipeline.core.paths import conf_dir
 
     for f in (conf_dir() / "plant").glob("*.yaml"):
         assert "_muscles_" not in f.read_text() and "_files_" not in f.read_text()

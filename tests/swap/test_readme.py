@@ -6,7 +6,7 @@ import re
 
 import pytest
 
-from motorlab.pipeline.presets import options
+from motorlab.pipeline.config.presets import options
 from tests.helpers import ROOT
 
 

@@ -24,7 +24,7 @@ def _in_project(monkeypatch, tmp_path):
 
 @pytest.mark.parametrize("group,option", _options())
 def test_every_config_composes_and_validates(group, option):
-    from motorlab.pipeline.app import build, compose, to_plain
+    from motorlab.pipeline.cli.app import build, compose, to_plain
 
     base = [] if group == "experiment" else ["experiment={{package}}"]
     overrides = base + [f"{group}={option}"]

@@ -1,0 +1,488 @@
+"""Keys, plans and execution of a stage graph against a store."""
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import socket
+import sys
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Any, Iterator
+
+import numpy as np
+
+from motorlab.pipeline.core import canonical
+from motorlab.pipeline.engine.fingerprint import code_fingerprint, file_hashes, library_versions
+from motorlab.pipeline.engine.graph import Graph, Node
+from motorlab.pipeline.store.serialize import decode, encode
+from motorlab.pipeline.store.store import CorruptEntry, Store, StoreError
+
+log = logging.getLogger("motorlab")
+
+
+class StageFailed(RuntimeError):
+    def __init__(self, stage: str, err: BaseException):
+        super().__init__(f"stage {stage} failed: {type(err).__name__}: {err}")
+        self.stage, self.err = stage, err
+
+
+@dataclass
+class PlanItem:
+    stage: str
+    key: str
+    status: str      # "cached" | "run"
+    reason: str
+    components: dict[str, Any]
+
+    def as_json(self) -> dict[str, Any]:
+        return {"stage": self.stage, "key": self.key, "status": self.status, "reason": self.reason}
+
+
+def _targets_in(v: Any) -> list[str]:
+    out: list[str] = []
+    if isinstance(v, dict):
+        t = v.get("_target_")
+        if isinstance(t, str):
+            out.append(t.rpartition(".")[0] or t)
+            out.append(t)
+        for x in v.values():
+            out.extend(_targets_in(x))
+    elif isinstance(v, list):
+        for x in v:
+            out.extend(_targets_in(x))
+    return out
+
+
+def _diff(a: Any, b: Any, path: str) -> list[str]:
+    if isinstance(a, dict) and isinstance(b, dict):
+        out = []
+        for k in sorted(set(a) | set(b)):
+            out += _diff(a.get(k), b.get(k), f"{path}.{k}" if path else k)
+        return out
+    return [] if a == b else [path]
+
+
+def explain(new: dict[str, Any], old: dict[str, Any] | None) -> str:
+    """Why a key differs from the last one committed for the stage (e.g. 'config learner.k')."""
+    if old is None:
+        return "new"
+    reasons: list[str] = []
+    if new.get("version") != old.get("version") or new.get("run") != old.get("run"):
+        reasons.append("version")
+    reasons += [f"config {p}" for p in _diff(new.get("config"), old.get("config"), "")]
+    reasons += [f"input {p}" for p in _diff(new.get("inputs"), old.get("inputs"), "")]
+    reasons += [f"code {p}" for p in _diff(new.get("code"), old.get("code"), "")]
+    reasons += [f"file {p}" for p in _diff(new.get("files"), old.get("files"), "")]
+    reasons += [f"library {p}" for p in _diff(new.get("libs"), old.get("libs"), "")]
+    if new.get("seed") != old.get("seed"):
+        reasons.append("seed")
+    if new.get("salt") != old.get("salt"):
+        reasons.append("cache_salt")
+    if not reasons:
+        return "entry missing or invalid"
+    if len(reasons) > 4:
+        reasons = reasons[:4] + [f"+{len(reasons) - 4} more"]
+    return "; ".join(reasons)
+
+
+def stage_seed(root_seed: int, base: str) -> np.random.SeedSequence:
+    h = int(hashlib.sha256(base.encode()).hexdigest()[:16], 16)
+    return np.random.SeedSequence([int(root_seed), h])
+
+
+def progress_mode() -> str:
+    """``bar`` (tqdm, on a terminal), ``lines`` (plain periodic log lines) or ``off``.
+
+    ``MOTORLAB_PROGRESS``: ``0`` off, ``bar``/``lines`` to force one, unset/``1``: bars on a
+    terminal, lines otherwise (logs and pipes never get ``\\r`` fragments)."""
+    env = os.environ.get("MOTORLAB_PROGRESS", "").strip().lower()
+    if env in ("0", "off", "false", "no"):
+        return "off"
+    if env in ("bar", "lines"):
+        return env
+    try:
+        return "bar" if sys.stderr.isatty() else "lines"
+    except (AttributeError, ValueError):
+        return "lines"
+
+
+class LineProgress:
+    """A tqdm-like counter that logs ``stage: desc n/total (p%)`` at most every ``every`` seconds."""
+
+    def __init__(self, total: int | None, desc: str, every: float = 10.0):
+        self.total, self.desc, self.every, self.n = total, desc, every, 0
+        self._t0 = self._last = time.monotonic()
+
+    def update(self, n: int = 1) -> None:
+        self.n += n
+        now = time.monotonic()
+        if now - self._last >= self.every:
+            self._last = now
+            log.info("%s", self._line(now))
+
+    def _line(self, now: float) -> str:
+        if self.total:
+            return f"{self.desc} {self.n}/{self.total} ({100 * self.n / self.total:.0f}%, {now - self._t0:.0f} s)"
+        return f"{self.desc} {self.n} ({now - self._t0:.0f} s)"
+
+    def set_postfix(self, *a: Any, **k: Any) -> None:
+        pass
+
+    def set_description(self, desc: str, *a: Any, **k: Any) -> None:
+        self.desc = desc
+
+    def close(self) -> None:
+        pass
+
+
+class _Off(LineProgress):
+    def update(self, n: int = 1) -> None:
+        self.n += n
+
+
+def tqdm_progress(stage: str):
+    mode = progress_mode()
+
+    @contextmanager
+    def progress(total: int | None = None, desc: str = "") -> Iterator[Any]:
+        label = f"{stage}{': ' + desc if desc else ''}"
+        if mode == "bar":
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=total, desc=label, file=sys.stderr, mininterval=0.5, leave=False,
+                       dynamic_ncols=True)
+        else:
+            bar = LineProgress(total, label) if mode == "lines" else _Off(total, label)
+        try:
+            yield bar
+        finally:
+            bar.close()
+
+    return progress
+
+
+class RunProgress:
+    """The overall line of a run: ``stage 7/12 select_schedule, 3 cached, ETA 40 s``. The ETA sums
+    the compute times the store recorded for the remaining stages (unknown ones count as the
+    mean of the others)."""
+
+    def __init__(self, engine: "Engine", needed: list[str], cached: dict[str, bool]):
+        self.engine, self.needed, self.cached = engine, needed, cached
+        self.n_cached = sum(cached.values())
+        self.todo = [n for n in needed if not cached[n]]
+        self.prior = {n: engine.previous_compute_s(n) for n in self.todo}
+        self.done = 0
+
+    def eta(self, remaining: list[str]) -> str:
+        known = [self.prior[n] for n in remaining if self.prior.get(n) is not None]
+        if not remaining:
+            return "0 s"
+        if not known:
+            return "?"
+        mean = sum(known) / len(known)
+        t = sum(self.prior[n] if self.prior.get(n) is not None else mean for n in remaining)
+        return f"{t:.0f} s" if t < 120 else f"{t / 60:.1f} min"
+
+    def start(self, name: str) -> None:
+        i = self.needed.index(name) + 1
+        rest = self.todo[self.todo.index(name):] if name in self.todo else []
+        log.info("stage %d/%d %s, %d cached, ETA %s", i, len(self.needed), name, self.n_cached,
+                 self.eta(rest))
+
+
+def _count(node: Node, key: str) -> None:
+    """Execution counter for tests: one line per executed stage in $MOTORLAB_COUNTER_DIR."""
+    d = os.environ.get("MOTORLAB_COUNTER_DIR")
+    if not d:
+        return
+    line = f"{node.name}\t{key}\t{os.getpid()}\n".encode()
+    fd = os.open(os.path.join(d, "executions.log"), os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+    try:
+        os.write(fd, line)
+    finally:
+        os.close(fd)
+
+
+class Engine:
+    """Computes keys for a graph, decides what is cached, runs the rest, commits results."""
+
+    def __init__(self, graph: Graph, store: Store, *, seed: int = 0, cache_salt: str = "",
+                 instantiate=None, executor: dict[str, Any] | None = None, scope: str = ""):
+        self.executor_cfg = executor
+        self.scope = scope   # the experiment: plan reasons compare with its own last run
+        self.graph, self.store, self.seed, self.salt = graph, store, int(seed), str(cache_salt)
+        self._instantiate = instantiate
+        self._keys: dict[str, str] = {}
+        self._components: dict[str, dict[str, Any]] = {}
+        self.values: dict[str, Any] = {}
+        self.timings: dict[str, dict[str, Any]] = {}
+        self.executed: list[str] = []
+
+    # -- keys --------------------------------------------------------------------------------------
+    def components(self, name: str) -> dict[str, Any]:
+        if name in self._components:
+            return self._components[name]
+        node = self.graph.nodes[name]
+        modules = [node.run.rpartition(".")[0]] + _targets_in(node.params)
+        comp = {
+            "stage": node.base,
+            "label": node.label,
+            "version": node.version,
+            "run": node.run,
+            "config": canonical.canonical(node.params, f"stage {node.base}"),
+            "inputs": {kw: [self.key(u) for u in ups] if kw in node.gathered else self.key(ups[0])
+                       for kw, ups in sorted(node.inputs.items())},
+            "code": code_fingerprint(modules),
+            "files": file_hashes(node.params),
+            "libs": library_versions(modules),   # the distributions this stage reaches (issue 14)
+            "seed": self.seed if node.uses_rng else None,
+            "salt": self.salt,
+        }
+        if node.labels is not None:
+            comp["labels"] = node.labels
+        self._components[name] = comp
+        return comp
+
+    def render_key(self) -> str:
+        """The store key of the report stage's rendering (pipeline.report_files)."""
+        return canonical.digest({"render_of": self.key(self.graph.report), "name": self.scope or "run", "v": 1})
+
+    def key(self, name: str) -> str:
+        if name not in self._keys:
+            self._keys[name] = canonical.digest(self.components(name))
+        return self._keys[name]
+
+    def _bad_entry(self, key: str, name: str, e: CorruptEntry) -> None:
+        """A cached entry failed a check: quarantine it, loudly (strict mode: fail)."""
+        if self.store.strict:
+            raise e
+        if self.store.writable:
+            self.store.quarantine(key, e.reason)
+        log.warning("%s: cached entry %s is bad (%s); recomputing", name, key[:12], e.reason)
+
+    def _cached(self, key: str, name: str) -> bool:
+        try:
+            return self.store.has(key)
+        except CorruptEntry as e:
+            self._bad_entry(key, name, e)
+            return False
+
+    def plan(self, targets: list[str]) -> list[PlanItem]:
+        items = []
+        for name in self.graph.needed(targets):
+            key = self.key(name)
+            comp = self.components(name)
+            if self._cached(key, name):
+                items.append(PlanItem(name, key, "cached", "cached", comp))
+            else:
+                prev = (self.store.latest(f"{self.scope}/{name}") if self.scope else None) or self.store.latest(name)
+                reason = explain(comp, prev.get("components") if prev and prev.get("key") != key else None) \
+                    if prev else "new"
+                items.append(PlanItem(name, key, "run", reason, comp))
+        return items
+
+    def previous_compute_s(self, name: str) -> float | None:
+        """The compute time recorded when this stage was last committed (for the ETA)."""
+        try:
+            prev = (self.store.latest(f"{self.scope}/{name}") if self.scope else None) or self.store.latest(name)
+            m = self.store.manifest(prev["key"]) if prev and prev.get("key") else None
+            t = ((m or {}).get("timings") or {}).get("compute_s")
+            return float(t) if isinstance(t, (int, float)) else None
+        except Exception:
+            return None
+
+    # -- execution -----------------------------------------------------------------------------------
+    def load(self, name: str) -> Any:
+        """A stage's value: from memory, the store, or computed (a bad or vanished entry)."""
+        return self._load(name)
+
+    def _load(self, name: str) -> Any:
+        if name in self.values:
+            return self.values[name]
+        key = self.key(name)
+        try:
+            v = self.store.load(key)
+        except CorruptEntry as e:
+            self._bad_entry(key, name, e)
+            v = self._execute(name)
+        except KeyError:
+            log.warning("%s: entry %s vanished (garbage-collected?); recomputing", name, key[:12])
+            v = self._execute(name)
+        self.values[name] = v
+        return v
+
+    def _kwargs(self, node: Node) -> dict[str, Any]:
+        kwargs: dict[str, Any] = {}
+        for kw, v in node.params.items():
+            kwargs[kw] = self._instantiate(v) if self._instantiate is not None else v
+        for kw, ups in node.inputs.items():
+            vals = [self._load(u) for u in ups]
+            kwargs[kw] = vals if kw in node.gathered else vals[0]
+        if node.labels is not None and "labels" in node.param_names:
+            kwargs["labels"] = node.labels
+        if node.uses_rng:
+            kwargs["rng"] = np.random.default_rng(stage_seed(self.seed, node.base))
+        if node.uses_progress:
+            kwargs["progress"] = tqdm_progress(node.name)
+        return kwargs
+
+    def _execute(self, name: str) -> Any:
+        node = self.graph.nodes[name]
+        key = self.key(name)
+        t0 = time.perf_counter()
+        try:
+            kwargs = self._kwargs(node)
+        except StageFailed:
+            raise
+        except Exception as e:
+            raise StageFailed(name, e) from e
+        t1 = time.perf_counter()
+        log.info("%s: running (key %s)", name, key[:12])
+        chunk_keys: list[str] = []
+        try:
+            if node.shard is not None:
+                value, chunk_keys = self._run_sharded(node, kwargs)
+            else:
+                value = node.func(**kwargs)
+            kind, parts = encode(value, allow_nonfinite=node.allow_nonfinite)
+        except Exception as e:
+            raise StageFailed(name, e) from e
+        t2 = time.perf_counter()
+        _count(node, key)
+        self.executed.append(name)
+        value = decode(kind, [(p.name, p.format, p.data) for p in parts])
+        meta = {"stage": name, "index_as": f"{self.scope}/{name}" if self.scope else name,
+                "components": self.components(name), "host": socket.gethostname(),
+                "created": time.time(), "timings": {"inputs_s": t1 - t0, "compute_s": t2 - t1},
+                "libs": library_versions()}
+        if chunk_keys:
+            meta["chunks"] = chunk_keys
+        if self.store.writable:
+            try:
+                self.store.commit(key, kind, parts, meta)
+            except StoreError as e:
+                if self.store._readonly_mode == "fail":
+                    raise StageFailed(name, e) from e
+                log.error("%s: %s", name, e)
+        else:
+            if self.store._readonly_mode == "fail":
+                raise StageFailed(name, StoreError(f"store {self.store.root} is read-only and "
+                                                   f"{name} is not cached"))
+            log.warning("%s: store %s is read-only; result not cached", name, self.store.root)
+        self.timings[name] = {"compute_s": t2 - t1, "cached": False}
+        log.info("%s: done in %.2f s (key %s)", name, t2 - t1, key[:12])
+        return value
+
+    # -- sharding --------------------------------------------------------------------------------
+    def chunk_keys(self, name: str, arr: np.ndarray) -> list[tuple[slice, str]]:
+        node = self.graph.nodes[name]
+        assert node.shard is not None
+        comp = dict(self.components(name))
+        comp["inputs"] = {k: v for k, v in comp["inputs"].items() if k != node.shard["input"]}
+        size = int(node.shard["size"])
+        out = []
+        for i in range(0, len(arr), size):
+            rows = np.ascontiguousarray(arr[i:i + size])
+            rd = hashlib.sha256(rows.tobytes()).hexdigest()
+            out.append((slice(i, i + size), canonical.digest({"chunk_of": comp, "rows": rd,
+                                                             "shape": list(rows.shape), "dtype": str(rows.dtype)})))
+        return out
+
+    def _run_sharded(self, node: Node, kwargs: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
+        from motorlab.pipeline.engine.executors import make_executor, run_chunk
+
+        kw = node.shard["input"]  # type: ignore[index]
+        arr = np.asarray(kwargs[kw])
+        chunks = self.chunk_keys(node.name, arr)
+        results: dict[int, dict[str, Any]] = {}
+        todo = []
+        cache = getattr(self.store, "remote", None)
+        if cache is not None and cache.pull_on:   # chunks another job pushed (issue 17)
+            missing = []
+            for _, ck in chunks:
+                try:
+                    if not self.store.has(ck):
+                        missing.append(ck)
+                except CorruptEntry:
+                    missing.append(ck)
+            cache.fetch(self.store, missing)
+        for i, (sl, ck) in enumerate(chunks):
+            try:
+                if self.store.has(ck):
+                    results[i] = self.store.load(ck)
+                    continue
+            except CorruptEntry as e:
+                self._bad_entry(ck, f"{node.name} chunk {i}", e)
+            todo.append(i)
+        log.info("%s: %d chunk(s), %d cached, %d to compute", node.name, len(chunks), len(chunks) - len(todo), len(todo))
+        fixed = {k: v for k, v in kwargs.items() if k in node.inputs and k != kw}
+        jobs = [(i, (node.run, node.params, fixed, kw, arr[chunks[i][0]])) for i in todo]
+        executor = make_executor(self.executor_cfg)
+        with tqdm_progress(node.name)(total=len(arr), desc="chunks") as bar:
+            bar.update(sum(len(arr[chunks[i][0]]) for i in results))
+            for i, value in executor.map(run_chunk, jobs):
+                kind, parts = encode(value, allow_nonfinite=node.allow_nonfinite)
+                ck = chunks[i][1]
+                meta = {"stage": f"{node.name}#chunk", "components": {"chunk_of": node.name, "index": i},
+                        "host": socket.gethostname(), "created": time.time(), "libs": library_versions()}
+                if self.store.writable:
+                    try:
+                        self.store.commit(ck, kind, parts, meta)
+                    except StoreError as e:
+                        log.error("%s: chunk %d not cached: %s", node.name, i, e)
+                _count(Node(name=f"{node.name}#chunk{i}", base=node.base, run=node.run,
+                            func_path=node.func_path, params={}, inputs={}), ck)
+                results[i] = decode(kind, [(p.name, p.format, p.data) for p in parts])
+                bar.update(len(arr[chunks[i][0]]))
+        names = list(results[0]) if results else []
+        merged = {k: np.concatenate([results[i][k] for i in range(len(chunks))]) for k in names}
+        return merged, [ck for _, ck in chunks]
+
+    def _wait_or_compute(self, name: str) -> Any:
+        key = self.key(name)
+        while True:
+            lease = self.store.acquire(key)
+            if lease is not None:
+                with lease:
+                    if self._cached(key, name):   # committed while we waited
+                        log.info("%s: hit %s (committed by another job)", name, key[:12])
+                        return self._load(name)
+                    return self._execute(name)
+            log.info("%s: another job is computing %s; waiting", name, key[:12])
+            while self.store.lease_holder_alive(key) and not self._cached(key, name):
+                time.sleep(0.2)
+            if self._cached(key, name):
+                return self._load(name)
+
+    def run(self, targets: list[str], load: bool = True) -> dict[str, Any]:
+        self.store.clean_tmp()
+        needed = self.graph.needed(targets)
+        # Decide hits first: only stages that must run (and their missing inputs) are computed.
+        status = {n: self._cached(self.key(n), n) for n in needed}
+        cache = getattr(self.store, "remote", None)
+        if cache is not None and cache.pull_on and not all(status.values()):
+            # issue 17: a missing stage is looked up on the remote before it is computed
+            want = [self.key(n) for n in needed if not status[n]]
+            if self.graph.report in needed and not status[self.graph.report]:
+                want.append(self.render_key())
+            if cache.fetch(self.store, want):
+                status = {n: status[n] or self._cached(self.key(n), n) for n in needed}
+        for name in needed:
+            if status[name]:
+                log.info("%s: hit %s", name, self.key(name)[:12])
+                self.timings[name] = {"compute_s": 0.0, "cached": True}
+        progress = RunProgress(self, needed, status)
+        for name in needed:
+            if not status[name]:
+                progress.start(name)
+                self.values[name] = self._wait_or_compute(name)
+        out: dict[str, Any] = {}
+        if not load:
+            return out
+        for t in needed:
+            if t in targets or self.graph.nodes[t].base in targets:
+                out[t] = self._load(t)
+        return out
+

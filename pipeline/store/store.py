@@ -1,0 +1,271 @@
+"""The content-addressed artifact store.
+
+Layout under the store root::
+
+    objects/ab/<sha256>          immutable blobs (content-addressed)
+    manifests/ab/<key>.json      one manifest per stage key (written last: its presence = commit)
+    index/<stage>.json           the latest key committed for a stage name (for `plan` reasons)
+    verified/<sha256>            "digest checked" stamps (size, mtime, inode) — verification on first use
+    tmp/                         in-flight commits; leftovers of dead writers are cleaned up
+    locks/<key>.lease            leases that avoid duplicate work (correctness never needs them)
+    quarantine/                  entries found bad, moved aside with the reason
+    runs/<run>.json              run records (GC roots); sweeps/<sweep>/<job>.json job records
+    validated/<digest>           stamps of config subtrees already checked (pipeline.cli.app)
+    pins/<name>                  pinned keys (GC roots); <name> is a plain name (pipeline.safepath)
+    motorlab-store.json          the marker: {"format": "motorlab.store", "version": 1}
+
+The marker is written when the store is created (its first write into a missing or empty
+directory). ``gc``, ``verify --repair`` and ``import`` refuse a directory without it, so they can
+never act on a directory that is not a store (a git repository, a home directory). A store made
+by an older Motorlab has no marker; it is recognised by its layout (nothing at its top level but
+directories named as above) and gets its marker on its first write.
+A non-empty directory that is neither is never written to.
+
+Commit protocol: write parts into ``tmp/<unique>/``, fsync each, move each into ``objects/`` by
+rename, write the manifest into the temp dir, fsync, then hard-link it to its final name (which
+fails if another writer got there first: the first complete writer wins; the loser verifies the
+winner and uses it), fsync the directory. A key without a valid manifest does not exist.
+
+Safety rules (RELIABILITY.md promises 5 and 9):
+
+* Nothing is read or written through a symlink inside the store: every path below the root is
+  checked component by component (``_safe``) and files are opened with ``O_NOFOLLOW``.
+* Every temporary file (commits, stamps, index and run records, the writability probe) lives in
+  ``tmp/`` and is named ``<label>.<host>.<pid>.<random>``, so ``clean_tmp`` can remove what a
+  killed writer left behind.
+* An object that already exists is reused only after its digest is checked (or its stamp is
+  valid); a bad one is replaced. Reusing an object or reading an entry refreshes its mtime, so
+  ``motorlab gc`` (which keeps recent manifests and objects) keeps what running jobs use.
+
+The class is split along its jobs: :mod:`~motorlab.pipeline.store.layout` (constants, errors,
+file primitives), ``reads``, ``commits``, ``leases``, ``listing`` and ``exchange`` (pins, records,
+the API packs and remotes use); :class:`Store` composes them."""
+from __future__ import annotations
+
+import json
+import logging
+import os
+import re
+import socket
+import stat
+import uuid
+from pathlib import Path
+
+from motorlab.pipeline.store.commits import _Commits
+from motorlab.pipeline.store.exchange import _Exchange
+from motorlab.pipeline.store.layout import (  # noqa: F401 (the store's public names)
+    FORMATS,
+    HEX64,
+    KINDS,
+    LAYOUT,
+    MARKER,
+    MAX_MANIFEST,
+    MAX_RECORD,
+    NAME,
+    SCHEMA,
+    STORE_FORMAT,
+    CorruptEntry,
+    Entry,
+    StoreError,
+    _file_digest,
+    _fsync_dir,
+    _NotRegular,
+    _pid_alive,
+    _read_nofollow,
+    _write_file,
+)
+from motorlab.pipeline.store.leases import Lease, _Leases  # noqa: F401
+from motorlab.pipeline.store.listing import _Listing
+from motorlab.pipeline.store.reads import _Reads
+
+log = logging.getLogger("motorlab.store")
+
+
+class Store(_Reads, _Commits, _Leases, _Listing, _Exchange):
+    """A local (or shared-filesystem) content-addressed store rooted at ``root``."""
+
+    def __init__(self, root: str | os.PathLike, *, strict: bool | None = None,
+                 readonly: str | None = None, lease_ttl: float = 60.0):
+        self.root = Path(root).absolute()
+        self.strict = strict if strict is not None else os.environ.get("MOTORLAB_STRICT") == "1"
+        self.lease_ttl = lease_ttl
+        self.locking = os.environ.get("MOTORLAB_NO_LOCKS") != "1"
+        self._readonly_mode = readonly or os.environ.get("MOTORLAB_READONLY", "compute")
+        self._verified_here: set[str] = set()
+        self.host = socket.gethostname()
+        self._writable: bool | None = None
+        self._why: str | None = None
+        #: the run-cache of a remote store (pipeline.remote.RunCache; None: local only)
+        self.remote = None
+
+    def _obj(self, digest: str) -> Path:
+        if not HEX64.match(digest):
+            raise CorruptEntry("?" * 64, f"object name {digest!r} is not a sha256 digest")
+        return self.root / "objects" / digest[:2] / digest
+
+    def _man(self, key: str) -> Path:
+        if not HEX64.match(key):
+            raise StoreError(f"{key!r} is not a store key (64 hex digits)")
+        return self.root / "manifests" / key[:2] / f"{key}.json"
+
+    def manifest_path(self, key: str) -> Path:
+        """Where ``key``'s manifest lives (raises StoreError unless ``key`` is 64 hex digits)."""
+        return self._man(key)
+
+    def object_path(self, digest: str) -> Path:
+        """Where the object ``digest`` lives (raises CorruptEntry unless it is a sha256 digest)."""
+        return self._obj(digest)
+
+    def _safe(self, path: Path, key: str = "?" * 64, stage: str = "?") -> Path:
+        """Refuse paths that leave the store or pass through symlinks (checked per component)."""
+        try:
+            rel = path.relative_to(self.root)
+        except ValueError:
+            raise CorruptEntry(key, f"path {path} is outside the store", stage) from None
+        if any(p in ("..", "") for p in rel.parts):
+            raise CorruptEntry(key, f"path {rel} leaves the store", stage)
+        cur = self.root
+        for part in rel.parts:
+            cur = cur / part
+            try:
+                st = os.lstat(cur)
+            except (FileNotFoundError, NotADirectoryError):
+                return path
+            if stat.S_ISLNK(st.st_mode):
+                raise CorruptEntry(key, f"{cur.relative_to(self.root)} is a symlink", stage)
+        return path
+
+    def _first_link(self, path: Path) -> Path | None:
+        """The first component of ``path`` below the root that is a symlink, if any."""
+        cur = self.root
+        for part in path.relative_to(self.root).parts:
+            cur = cur / part
+            try:
+                if stat.S_ISLNK(os.lstat(cur).st_mode):
+                    return cur
+            except OSError:
+                return None
+        return None
+
+    def _mkdirs(self, d: Path) -> Path:
+        """mkdir -p below the root, refusing symlinked components; fsyncs parents of new dirs."""
+        self._safe(d)
+        missing = []
+        cur = d
+        while not cur.exists() and cur != self.root and self.root in cur.parents:
+            missing.append(cur)
+            cur = cur.parent
+        d.mkdir(parents=True, exist_ok=True)
+        self._safe(d)
+        for m in reversed(missing):
+            _fsync_dir(m.parent)
+        return d
+
+    def _tmp_name(self, label: str) -> Path:
+        """A fresh path in tmp/ named so that clean_tmp can tell whether its writer is alive."""
+        label = re.sub(r"[^A-Za-z0-9_-]", "_", label)[:24] or "t"
+        return self._mkdirs(self.root / "tmp") / f"{label}.{self.host}.{os.getpid()}.{uuid.uuid4().hex[:12]}"
+
+    def _atomic_write(self, path: Path, data: bytes) -> None:
+        """Write a small file atomically (temp in tmp/, fsync, rename); refuses symlinks."""
+        self._mkdirs(path.parent)
+        tmp = self._tmp_name(path.stem)
+        try:
+            _write_file(tmp, data)
+            self._safe(path)
+            os.replace(tmp, path)
+        finally:
+            try:
+                os.unlink(tmp)
+            except FileNotFoundError:
+                pass
+
+    @property
+    def writable(self) -> bool:
+        if self._writable is None:
+            kind = self.kind()
+            if kind in ("foreign", "not a directory", "newer"):
+                self._why = self.kind_message(kind)
+                log.error("%s; nothing will be written to it", self._why)
+                self._writable = False
+                return False
+            try:
+                self.root.mkdir(parents=True, exist_ok=True)
+                probe = self._tmp_name("probe")
+                _write_file(probe, b"")
+                probe.unlink()
+                if kind != "store":
+                    self._write_marker()
+                self._writable = True
+            except (OSError, CorruptEntry):
+                self._writable = False
+        return self._writable
+
+    def kind(self) -> str:
+        """``store`` (marker present), ``legacy`` (an older store, recognised by its layout),
+        ``new`` (missing or empty), ``foreign`` (a non-empty directory that is not a store),
+        ``not a directory`` or ``newer`` (a marker of a format this version does not know)."""
+        try:
+            st = os.stat(self.root)
+        except FileNotFoundError:
+            return "new"
+        except OSError:
+            return "not a directory"
+        if not stat.S_ISDIR(st.st_mode):
+            return "not a directory"
+        try:
+            names = set(os.listdir(self.root))
+        except OSError:
+            return "foreign"
+        if MARKER in names:
+            try:
+                info = json.loads(_read_nofollow(self.root / MARKER, 4096)[0])
+            except (OSError, ValueError):
+                return "foreign"
+            if not isinstance(info, dict) or info.get("format") != STORE_FORMAT["format"]:
+                return "foreign"
+            return "store" if info.get("version") == STORE_FORMAT["version"] else "newer"
+        if not names:
+            return "new"
+        if names <= LAYOUT and all(stat.S_ISDIR(os.lstat(self.root / n).st_mode) for n in names):
+            return "legacy"   # only a store's own directories (also: a store whose marker write failed)
+        return "foreign"
+
+    def kind_message(self, kind: str) -> str:
+        if kind == "not a directory":
+            return f"store {self.root} is not a directory"
+        if kind == "newer":
+            return f"store {self.root} has a format this Motorlab does not know ({MARKER})"
+        if kind == "new":
+            return f"store {self.root} does not exist (or is empty)"
+        return (f"{self.root} is not a Motorlab store (it has no {MARKER} marker and holds other "
+                "files); point --store / MOTORLAB_STORE at a store or at a new directory")
+
+    def require(self, verb: str, *, create: bool = False) -> None:
+        """Raise StoreError unless the root is a store ``verb`` may act on. A legacy store gets
+        its marker now (if writable); ``create``: a missing or empty directory becomes a store."""
+        kind = self.kind()
+        if kind == "store":
+            return
+        if kind == "legacy" or (kind == "new" and create):
+            if self.writable:
+                return
+            if kind == "legacy":
+                return            # a read-only old store: verify (without --repair) still reads it
+            raise StoreError(f"{verb}: store {self.root} is not writable")
+        raise StoreError(f"{verb}: {self.kind_message(kind)}")
+
+    def _write_marker(self) -> None:
+        path = self.root / MARKER
+        if not os.path.lexists(path):
+            self._atomic_write(path, json.dumps(STORE_FORMAT).encode())
+            _fsync_dir(self.root)
+
+    @property
+    def readonly_mode(self) -> str:
+        """``compute`` (misses computed uncached) or ``fail`` (MOTORLAB_READONLY)."""
+        return self._readonly_mode
+
+    @property
+    def why_not_writable(self) -> str:
+        return self._why or f"store {self.root} is read-only"
