@@ -40,7 +40,7 @@ import numpy as np
 from scipy.linalg import cho_solve, cholesky, solve_triangular
 from scipy.optimize import minimize
 from sklearn.base import BaseEstimator, RegressorMixin
-from sklearn.utils._param_validation import Interval, StrOptions
+from motorlab._sklearn import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 

@@ -19,7 +19,7 @@ import numpy as np
 from scipy.linalg import expm
 from scipy.optimize import lsq_linear
 from sklearn.base import BaseEstimator
-from sklearn.utils._param_validation import Interval
+from motorlab._sklearn import Interval
 
 from motorlab.plants.base import Equilibria, UnstableSimulation
 

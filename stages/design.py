@@ -72,7 +72,7 @@ from typing import Literal
 import numpy as np
 from scipy.spatial.distance import pdist
 from sklearn.base import BaseEstimator
-from sklearn.utils._param_validation import Interval, StrOptions
+from motorlab._sklearn import Interval, StrOptions
 
 from motorlab.plants.ranges import _range_values, _show, check_range  # noqa: F401 (re-exported)
 

@@ -27,7 +27,7 @@ from typing import Callable
 
 import numpy as np
 from sklearn.base import BaseEstimator
-from sklearn.utils._param_validation import Interval
+from motorlab._sklearn import Interval
 
 
 @dataclass

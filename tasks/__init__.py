@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 from sklearn.base import BaseEstimator
-from sklearn.utils._param_validation import Interval, StrOptions
+from motorlab._sklearn import Interval, StrOptions
 
 __all__ = ["Trajectory", "Disturbances", "CircleTask", "WaypointTask", "workspace_summary",
            "reachable_centre", "PLANES"]

@@ -155,7 +155,7 @@ def check_target(where: str, node: dict[str, Any]) -> None:
         return
     # one checker for every component kind: scikit-learn's constraint system, the code the
     # components' own BaseEstimator._validate_params runs
-    from sklearn.utils._param_validation import InvalidParameterError, validate_parameter_constraints
+    from motorlab._sklearn import InvalidParameterError, validate_parameter_constraints
 
     for k in constraints:
         if k in params and not (isinstance(params[k], dict) and "_target_" in params[k]):

@@ -23,7 +23,7 @@ from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 from sklearn.base import BaseEstimator
-from sklearn.utils._param_validation import Interval
+from motorlab._sklearn import Interval
 
 from motorlab.plants.base import ConvergenceError, Equilibria
 from motorlab.plants.face.membrane import element_operators, element_terms, fibre_law
@@ -408,7 +408,7 @@ class FacePlant(BaseEstimator):
         (actuator names, model files)."""
         import inspect
 
-        from sklearn.utils._param_validation import validate_parameter_constraints
+        from motorlab._sklearn import validate_parameter_constraints
 
         inspect.signature(cls).bind(**params)  # TypeError naming an unknown parameter
         validate_parameter_constraints(cls._parameter_constraints, params, caller_name=cls.__name__)

@@ -10,7 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from sklearn.utils._param_validation import StrOptions
+from motorlab._sklearn import StrOptions
 
 from motorlab.plants.mjcf import MjcfPlant
 

@@ -68,3 +68,27 @@ def test_old_target_in_a_users_config_gives_the_same_keys(tmp_path):
     new = plan("experiment=toy", env=env, cwd=cwd)
     old = plan("experiment=toy", "plant._target_=plants.toy.ToyPlant", env=env, cwd=cwd)
     assert {s: v["key"] for s, v in old.items()} == {s: v["key"] for s, v in new.items()}
+
+
+def test_private_scikit_learn_api_sits_behind_one_module():
+    """Only motorlab/_sklearn.py imports sklearn.utils._param_validation, the installed
+    scikit-learn is inside its tested range, and that range is pyproject's."""
+    import re
+    from numbers import Integral
+
+    import sklearn
+
+    from motorlab import _sklearn
+
+    lo, hi = _sklearn.SUPPORTED
+    dep = next(d for d in tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
+               if d.startswith("scikit-learn"))
+    assert dep == f"scikit-learn>={lo},<{hi}"
+    assert _sklearn._version(lo) <= _sklearn._version(sklearn.__version__) < _sklearn._version(hi)
+    offenders = [str(p.relative_to(ROOT)) for top in FOLDERS for p in (ROOT / top).rglob("*.py")
+                 if "_param_validation" in p.read_text()]
+    assert offenders == []
+    with pytest.raises(_sklearn.InvalidParameterError, match="n"):
+        _sklearn.validate_parameter_constraints({"n": [_sklearn.Interval(Integral, 1, None, closed="left")]},
+                                                {"n": 0}, caller_name="f")
+    assert re.match(r"\d+\.\d+", sklearn.__version__)
