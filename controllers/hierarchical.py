@@ -40,8 +40,8 @@ from typing import Any
 
 import numpy as np
 from sklearn.base import BaseEstimator
-from motorlab._sklearn import Interval, StrOptions
 
+from motorlab._sklearn import Interval, StrOptions
 from motorlab.controllers.interp import IDWInterpolator
 from motorlab.controllers.qp import BoxQP
 

@@ -40,8 +40,9 @@ import numpy as np
 from scipy.linalg import cho_solve, cholesky, solve_triangular
 from scipy.optimize import minimize
 from sklearn.base import BaseEstimator, RegressorMixin
-from motorlab._sklearn import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted, validate_data
+
+from motorlab._sklearn import Interval, StrOptions
 
 
 def _trend_matrix(X: np.ndarray, trend: str) -> np.ndarray:

@@ -32,8 +32,9 @@ from numbers import Integral, Real
 import numpy as np
 from sklearn.base import BaseEstimator, RegressorMixin, _fit_context
 from sklearn.utils import check_random_state
-from motorlab._sklearn import Interval
 from sklearn.utils.validation import check_is_fitted, validate_data
+
+from motorlab._sklearn import Interval
 
 #: Candidate pairs handled at once in a query (bounds the temporary memory to ~100 MB).
 _PAIR_BUDGET = 2_000_000

@@ -50,8 +50,8 @@ import mujoco
 import numpy as np
 from mujoco import rollout as mj_rollout
 from sklearn.base import BaseEstimator
-from motorlab._sklearn import Interval
 
+from motorlab._sklearn import Interval
 from motorlab.plants.base import SETTLE_REASONS, Equilibria, UnstableSimulation
 from motorlab.plants.mjcf_files import (  # noqa: F401 (part of this module's API)
     _null_progress,

@@ -19,8 +19,8 @@ import numpy as np
 from scipy.linalg import expm
 from scipy.optimize import lsq_linear
 from sklearn.base import BaseEstimator
-from motorlab._sklearn import Interval
 
+from motorlab._sklearn import Interval
 from motorlab.plants.base import Equilibria, UnstableSimulation
 
 

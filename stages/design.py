@@ -72,8 +72,8 @@ from typing import Literal
 import numpy as np
 from scipy.spatial.distance import pdist
 from sklearn.base import BaseEstimator
-from motorlab._sklearn import Interval, StrOptions
 
+from motorlab._sklearn import Interval, StrOptions
 from motorlab.plants.ranges import _range_values, _show, check_range  # noqa: F401 (re-exported)
 
 Kind = Literal["grid", "uniform", "stratified", "lhs", "maximin_lhs"]

@@ -27,6 +27,7 @@ from typing import Callable
 
 import numpy as np
 from sklearn.base import BaseEstimator
+
 from motorlab._sklearn import Interval
 
 

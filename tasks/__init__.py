@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 from sklearn.base import BaseEstimator
+
 from motorlab._sklearn import Interval, StrOptions
 
 __all__ = ["Trajectory", "Disturbances", "CircleTask", "WaypointTask", "workspace_summary",

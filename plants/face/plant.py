@@ -23,8 +23,8 @@ from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 from sklearn.base import BaseEstimator
-from motorlab._sklearn import Interval
 
+from motorlab._sklearn import Interval
 from motorlab.plants.base import ConvergenceError, Equilibria
 from motorlab.plants.face.membrane import element_operators, element_terms, fibre_law
 from motorlab.plants.face.mesh import MUSCLES, FaceMesh, build_face_mesh

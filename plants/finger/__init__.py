@@ -11,7 +11,6 @@ from pathlib import Path
 from typing import Literal
 
 from motorlab._sklearn import StrOptions
-
 from motorlab.plants.mjcf import MjcfPlant
 
 __all__ = ["Finger", "VARIANTS", "MUSCLE_MODELS", "MODEL_FILES", "MUSCLES", "THESIS_MUSCLES"]
