@@ -38,10 +38,24 @@ from typing import Literal
 
 import numpy as np
 from scipy.linalg import cho_solve, cholesky, solve_triangular
+from scipy.linalg.lapack import dpotri
 from scipy.optimize import minimize
 from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted, validate_data
+
+
+_TPC = None
+
+
+def _one_thread():
+    """Limit BLAS/OpenMP pools to one thread (the controller is built once)."""
+    global _TPC
+    if _TPC is None:
+        from threadpoolctl import ThreadpoolController
+
+        _TPC = ThreadpoolController()
+    return _TPC.limit(limits=1)
 
 
 def _trend_matrix(X: np.ndarray, trend: str) -> np.ndarray:
@@ -70,6 +84,38 @@ class _PairData:
         """|D|^ρ (n_pairs, d) with 0^ρ = 0."""
         return np.where(self.zero, 0.0, np.exp(rho * self.logD))
 
+    _BLOCK = 2048
+
+    def power_sums(self, rho: float, with_log: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        """Σ_j |D_j|^ρ and (with_log) Σ_j |D_j|^ρ log|D_j| per pair (n_pairs,), computed in
+        cache-sized row blocks without the (n_pairs, d) temporaries of :meth:`powers` — the
+        shared-θ likelihood needs only these sums (0^ρ = 0, 0·log 0 = 0)."""
+        cache = self.__dict__.setdefault("_sums", {})
+        hit = cache.get(float(rho))
+        if hit is not None and (hit[1] is not None or not with_log):
+            return hit       # the optimiser revisits ρ (a bound, a θ-only step, every group's start)
+        if not hasattr(self, "_logD_z"):
+            # zeros → a log so negative that exp(ρ·log) underflows to exactly 0 for ρ ≥ 1e-3
+            self._logD_z = np.where(self.zero, -1e6, self.logD)
+        L = self._logD_z
+        n = len(L)
+        sp = np.empty(n)
+        sl = np.empty(n) if with_log else None
+        buf = np.empty((min(self._BLOCK, n), L.shape[1]))
+        for i in range(0, n, self._BLOCK):
+            blk = L[i:i + self._BLOCK]
+            b = buf[:len(blk)]
+            np.multiply(blk, rho, out=b)
+            np.exp(b, out=b)
+            sp[i:i + len(blk)] = b.sum(axis=1)
+            if with_log:
+                np.multiply(b, self.logD[i:i + len(blk)], out=b)
+                sl[i:i + len(blk)] = b.sum(axis=1)
+        if len(cache) >= 16:
+            cache.pop(next(iter(cache)))
+        cache[float(rho)] = (sp, sl)
+        return sp, sl
+
     def full(self, v: np.ndarray, diag: float) -> np.ndarray:
         M = np.empty((self.n, self.n))
         M[self.iu] = v
@@ -82,9 +128,13 @@ def _nll(Phi: np.ndarray, Y: np.ndarray, pairs: _PairData, theta: np.ndarray, rh
          nugget: float, theta_shared: bool, grad: bool):
     """Concentrated −log-likelihood f (eq. 3.6 summed over the columns of Y) and ∂f/∂(log θ, ρ)."""
     n, m = Y.shape
-    Dp = pairs.powers(rho)                                    # (n_pairs, d)
-    th = np.full(Dp.shape[1], theta[0]) if theta_shared else theta
-    s = Dp @ th
+    if theta_shared:      # only per-pair sums are needed: Σ_j |D_j|^ρ (and its ρ-derivative)
+        sp, sl = pairs.power_sums(rho, grad)
+        s = theta[0] * sp
+    else:
+        Dp = pairs.powers(rho)                                # (n_pairs, d)
+        th = theta
+        s = Dp @ th
     rv = np.exp(-s)
     R = pairs.full(rv, 1.0 + nugget)
     try:
@@ -102,15 +152,19 @@ def _nll(Phi: np.ndarray, Y: np.ndarray, pairs: _PairData, theta: np.ndarray, rh
     out = {"f": f, "L": L, "beta": beta, "sigma2": sigma2, "res": res}
     if grad:
         A = solve_triangular(L.T, res, lower=False, check_finite=False)   # α = R⁻¹(Y − Φβ)
-        Rinv = cho_solve((L, True), np.eye(n), check_finite=False)
+        Rinv, info = dpotri(L, lower=1)                       # R⁻¹ from the one Cholesky factor
+        if info != 0:
+            return None
+        Rinv = np.tril(Rinv) + np.tril(Rinv, -1).T            # dpotri fills the lower triangle
         W = m * Rinv - (A / sigma2) @ A.T
         Wp = 2.0 * W[pairs.iu]                                # symmetric off-diagonal pairs
         WR = Wp * rv                                          # ∂R_p = −R_p ∂s_p
         if theta_shared:
-            g_logtheta = np.array([-(WR @ (Dp.sum(axis=1))) * theta[0]])
+            g_logtheta = np.array([-(WR @ sp) * theta[0]])
+            ds_drho = theta[0] * sl
         else:
             g_logtheta = -(WR @ Dp) * theta
-        ds_drho = (Dp * pairs.logD) @ th                      # 0·log 0 := 0 (logD set to 0)
+            ds_drho = (Dp * pairs.logD) @ th                  # 0·log 0 := 0 (logD set to 0)
         g_rho = -(WR @ ds_drho)
         out["grad"] = np.concatenate([g_logtheta, [g_rho]])
     return out
@@ -255,7 +309,14 @@ class KrigingRegressor(RegressorMixin, BaseEstimator):
 
     # -- estimator API -------------------------------------------------------------------------
     def fit(self, X, y):
-        """Fit on X (n, d) and y (n,) or (n, m). Returns self."""
+        """Fit on X (n, d) and y (n,) or (n, m). Returns self.
+
+        BLAS runs on one thread here: the matrices are small (n ≈ 350) and on a shared 2-core
+        machine OpenBLAS's threads spin against other jobs (a 350 × 8 QR took seconds)."""
+        with _one_thread():
+            return self._fit(X, y)
+
+    def _fit(self, X, y):
         self._validate_params_()
         X, y = validate_data(self, X, y, multi_output=True, y_numeric=True, dtype=np.float64,
                              ensure_min_samples=2)

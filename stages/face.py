@@ -7,6 +7,7 @@ Errors are the thesis's relative per-point errors (eqs. 3.8–3.10, plants/face/
 from __future__ import annotations
 
 import itertools
+import logging
 import time
 from typing import Literal
 
@@ -16,6 +17,8 @@ from sklearn.base import clone
 
 from motorlab.plants.face.metrics import activation_error, moving_mask, point_range, pose_errors
 from motorlab.stages.common import fig_to_png, null_progress
+
+_log = logging.getLogger("motorlab")
 
 
 # -- data ---------------------------------------------------------------------------------------
@@ -30,11 +33,16 @@ def _poses(plant, U: np.ndarray, progress, desc: str, chunk: int = 100) -> tuple
         raise ValueError(f"activations must have shape (n, {len(plant.muscles)}), got {U.shape}")
     out = np.empty((len(U), len(plant.config_names)))
     iters = np.zeros(len(U), dtype=np.int64)
+    t0 = time.perf_counter()
     with progress(total=len(U), desc=desc) as bar:
         for i in range(0, len(U), chunk):
             eq = plant.settle_batch(U[i:i + chunk])
             out[i:i + len(eq.q)] = eq.q
             iters[i:i + len(eq.q)] = eq.steps
+            done = i + len(eq.q)
+            eta = (time.perf_counter() - t0) / done * (len(U) - done)
+            if hasattr(bar, "set_description"):
+                bar.set_description(f"{desc} (ETA {eta:.0f} s)")
             bar.update(len(eq.q))
     return out, iters
 
@@ -251,6 +259,158 @@ def local_search(*, plant, targets: dict, pose_range: dict, rng: np.random.Gener
             "histories": {"value": hv, "activation_error": ha, "case": labels[:n]}}
 
 
+# -- local search, one case per chunk (issue 24) -------------------------------------------------
+#: stopped_by codes of local_search_cases (arrays only cross the shard boundary)
+STOP_CODES = ("max_fails", "max_iter")
+
+
+def search_cases(*, targets: dict, rng: np.random.Generator,
+                 starts: Literal["random", "kriging"] = "random", inverse_model: dict | None = None,
+                 max_cases: int | None = None) -> np.ndarray:
+    """The local-search cases of table 3.2 as one array (n, 2 + n_muscles): per row the target
+    index, the case's own seed (drawn from ``rng``) and its start u0 (uniform from ``rng`` for
+    ``starts="random"``, the clamped inverse-kriging prediction for ``"kriging"``).
+
+    Each row is a self-contained task, so ``local_search_cases`` can run the rows in any
+    grouping (one chunk per case, sharded over the executor) with identical results."""
+    P = np.asarray(targets["poses"], dtype=float)
+    U = np.asarray(targets["U"], dtype=float)
+    n = len(U) if max_cases is None else min(int(max_cases), len(U))
+    if starts == "kriging":
+        if inverse_model is None:
+            raise ValueError("starts='kriging' needs inverse_model (a fit_inverse output)")
+        U0 = predict_inverse(inverse_model, P[:n])
+    elif starts == "random":
+        U0 = rng.uniform(0.0, 1.0, size=(n, U.shape[1]))
+    else:
+        raise ValueError(f"starts must be 'random' or 'kriging', got {starts!r}")
+    seeds = rng.integers(0, 2 ** 31 - 1, size=n).astype(float)
+    return np.column_stack([np.arange(n, dtype=float), seeds, U0])
+
+
+def local_search_cases(*, plant, cases: np.ndarray, targets: dict, pose_range: dict,
+                       controller=None, exact_tol: float = 1e-2, progress=null_progress) -> dict:
+    """Algorithm 1 on each row of ``cases`` (a ``search_cases`` array); a shardable stage.
+
+    Each case resets the plant and seeds its own generator from its row, so a case's result does
+    not depend on which other cases ran before it in the same process. Plants with
+    ``pose_batch_near`` (the coupled face) evaluate the perturbations and the candidate
+    warm-started from the current policy (``KohlStoneLocalSearch.run(pose_near_fn=…)``).
+
+    Returns arrays, one row per case: ``index``, ``u0`` (n, d), ``u`` (n, d), ``value``,
+    ``avg_pose_error``, ``max_pose_error``, ``activation_error``, ``iterations``,
+    ``evaluations``, ``wall_s``, ``exact``, ``stopped_by`` (index into STOP_CODES) and the
+    per-iteration histories ``value_history`` (n, max_iter + 1) and ``u_history``
+    (n, max_iter + 1, d), NaN-padded after a case's last iteration.
+    """
+    from motorlab.stages.face_search import KohlStoneLocalSearch
+
+    ctrl = controller if controller is not None else KohlStoneLocalSearch()
+    cases = np.atleast_2d(np.asarray(cases, dtype=float))
+    U_true = np.asarray(targets["U"], dtype=float)
+    P_true = np.asarray(targets["poses"], dtype=float)
+    d = U_true.shape[1]
+    if cases.shape[1] != 2 + d:
+        raise ValueError(f"cases must have shape (n, {2 + d}) (index, seed, u0), got {cases.shape}")
+    r, moving = pose_range["range"], pose_range["moving"]
+    labels = list(targets.get("labels", [str(k) for k in range(len(U_true))]))
+    n, H = len(cases), int(ctrl.max_iter) + 1
+    out = {"index": cases[:, 0].astype(np.int64), "u0": cases[:, 2:].copy(), "u": np.empty((n, d)),
+           "value": np.empty(n), "avg_pose_error": np.empty(n), "max_pose_error": np.empty(n),
+           "activation_error": np.empty(n), "iterations": np.empty(n, np.int64),
+           "evaluations": np.empty(n, np.int64), "wall_s": np.empty(n), "exact": np.empty(n, bool),
+           "stopped_by": np.empty(n, np.int64), "value_history": np.full((n, H), np.nan),
+           "u_history": np.full((n, H, d), np.nan)}
+    near = getattr(plant, "pose_batch_near", None)
+    t_start = time.perf_counter()
+    with progress(total=n, desc="local search cases") as bar:
+        for c, row in enumerate(cases):
+            i = int(row[0])
+            target = P_true[i]
+
+            def error_fn(pose, target=target):
+                a, m = pose_errors(pose, target, r, moving)
+                return float(a), float(m)
+
+            plant.reset()
+            rng = np.random.default_rng(int(row[1]))
+            t_case, last = time.perf_counter(), [time.perf_counter()]
+
+            def tick(k, v, i=i, t_case=t_case, last=last):
+                now = time.perf_counter()
+                if now - last[0] >= 10.0:        # a line every 10 s: iteration, value, ETA
+                    last[0] = now
+                    left = (now - t_case) / k * (ctrl.max_iter - k)
+                    _log.info("local search case %d (%s): iteration %d/%d, V = %.3g, ETA ≤ %.0f s",
+                              i, labels[i], k, ctrl.max_iter, v, left)
+
+            res = ctrl.run(row[2:], pose_fn=plant.pose, error_fn=error_fn, rng=rng,
+                           pose_batch_fn=plant.pose_batch,
+                           pose_near_fn=(lambda W, U: near(W, U)) if near is not None else None,
+                           progress=tick)
+            # the reported errors: of the pose the search itself got for its final policy (with a
+            # warm-started plant that pose carries the solver's tolerance, as the thesis's
+            # simulator did; re-solving u from the lattice would hit a lattice-point target bit
+            # for bit and report exactly 0)
+            a, m = res.extra["errors"] if near is not None else error_fn(plant.pose(res.u))
+            out["u"][c] = res.u
+            out["value"][c] = res.value
+            out["avg_pose_error"][c], out["max_pose_error"][c] = a, m
+            out["activation_error"][c] = float(activation_error(res.u, U_true[i]))
+            out["iterations"][c], out["evaluations"][c] = res.iterations, res.evaluations
+            out["wall_s"][c] = res.wall_s
+            out["exact"][c] = bool(np.max(np.abs(res.u - U_true[i])) < exact_tol)
+            out["stopped_by"][c] = STOP_CODES.index(res.stopped_by)
+            k = len(res.value_history)
+            out["value_history"][c, :k] = res.value_history
+            out["u_history"][c, :k] = res.u_history
+            done = c + 1
+            _log.info("local search case %d (%s): %d iterations, avg pose error %.3g, %.1f s; "
+                      "%d/%d cases, ETA %.0f s", i, labels[i], res.iterations, a, res.wall_s, done, n,
+                      (time.perf_counter() - t_start) / done * (n - done))
+            bar.update(1)
+    return out
+
+
+def local_search_summary(*, runs: dict, targets: dict, plant, starts: str = "random") -> dict:
+    """The ``local_search`` output (``table``, ``summary``, ``histories``) from the merged
+    ``local_search_cases`` arrays (rows in case order)."""
+    labels = list(targets.get("labels", [str(i) for i in range(len(targets["U"]))]))
+    U_true = np.asarray(targets["U"], dtype=float)
+    order = np.argsort(np.asarray(runs["index"]), kind="stable")
+    rows, hv, ha, names = [], [], [], []
+    for c in order:
+        i = int(runs["index"][c])
+        row = {"case": labels[i], "start": starts,
+               "activation_error": float(runs["activation_error"][c]),
+               "avg_pose_error": float(runs["avg_pose_error"][c]),
+               "max_pose_error": float(runs["max_pose_error"][c]), "value": float(runs["value"][c]),
+               "iterations": int(runs["iterations"][c]), "evaluations": int(runs["evaluations"][c]),
+               "wall_s": float(runs["wall_s"][c]), "exact": bool(runs["exact"][c]),
+               "stopped_by": STOP_CODES[int(runs["stopped_by"][c])]}
+        for j, name in enumerate(plant.muscles):
+            row[f"u0_{name}"] = float(runs["u0"][c, j])
+        for j, name in enumerate(plant.muscles):
+            row[f"u_hat_{name}"] = float(runs["u"][c, j])
+        rows.append(row)
+        k = int(runs["iterations"][c]) + 1
+        hv.append(np.asarray(runs["value_history"][c, :k]).tolist())
+        ha.append(activation_error(np.asarray(runs["u_history"][c, :k]), U_true[i][None]).tolist())
+        names.append(labels[i])
+    table = pd.DataFrame(rows)
+    summary = pd.DataFrame([{
+        "method": f"local search ({starts} starts)",
+        "activation_error": float(table["activation_error"].mean()),
+        "avg_pose_error": float(table["avg_pose_error"].mean()),
+        "max_pose_error": float(table["max_pose_error"].mean()),
+        "iterations": float(table["iterations"].mean()),
+        "evaluations": float(table["evaluations"].mean()),
+        "wall_s": float(table["wall_s"].mean()),
+        "n_exact": int(table["exact"].sum()), "n_cases": int(len(table))}])
+    return {"table": table, "summary": summary,
+            "histories": {"value": hv, "activation_error": ha, "case": names}}
+
+
 # -- figures ------------------------------------------------------------------------------------
 _COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2")
 
@@ -261,7 +421,16 @@ def _draw_mesh(ax, plant, pos: np.ndarray, *, colour="k", lw=0.5, regions=False,
 
     mesh = plant.mesh
     tri = pos.reshape(-1, 2)[mesh.tris]
-    if regions:
+    if regions and hasattr(plant, "fibre_layers"):      # overlapping sheets: one layer each
+        ax.add_collection(PolyCollection(tri, facecolors="white", edgecolors="0.3", linewidths=lw))
+        for layer in plant.fibre_layers:
+            sel = np.flatnonzero(layer >= 0)
+            ax.add_collection(PolyCollection(tri[sel], facecolors=[_COLOURS[k] for k in layer[sel]],
+                                             edgecolors="none", alpha=alpha * 0.75))
+        ax.legend(handles=[Patch(color=_COLOURS[k], label=name, alpha=alpha)
+                           for k, name in enumerate(plant.muscles)],
+                  loc="upper center", bbox_to_anchor=(0.5, -0.05), ncol=4, fontsize=7, frameon=False)
+    elif regions:
         fc = [(_COLOURS[k] if k >= 0 else "white") for k in mesh.tri_muscle]
         ax.add_collection(PolyCollection(tri, facecolors=fc, edgecolors="0.3", linewidths=lw,
                                          alpha=alpha))

@@ -38,7 +38,8 @@ class LocalSearchResult:
     evaluations : pose_fn calls (1 initial + t per iteration + 1 candidate per iteration);
     wall_s : seconds; stopped_by : "max_fails" | "max_iter"; value_history : (iterations+1,)
     V of the current policy after each iteration (entry 0 = start); u_history :
-    (iterations+1, d); eta_history : (iterations,) step size used; accepted : (iterations,) bool.
+    (iterations+1, d); eta_history : (iterations,) step size used; accepted : (iterations,) bool;
+    extra["errors"] : (avg, max) error_fn of the pose the search last accepted for u.
     """
 
     u: np.ndarray
@@ -121,10 +122,16 @@ class KohlStoneLocalSearch(BaseEstimator):
     # -- run -------------------------------------------------------------------------------------
     def run(self, u0: np.ndarray, *, pose_fn: Callable[[np.ndarray], np.ndarray],
             error_fn: Callable[[np.ndarray], tuple[float, float]], rng: np.random.Generator,
-            pose_batch_fn: Callable[[np.ndarray], np.ndarray] | None = None) -> LocalSearchResult:
+            pose_batch_fn: Callable[[np.ndarray], np.ndarray] | None = None,
+            pose_near_fn: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+            progress: Callable[[int, float], None] | None = None) -> LocalSearchResult:
         """Maximise V(U) = −½ Σ error_fn(pose_fn(U)) from u0 (clipped to [0, 1]).
 
         ``pose_batch_fn(W)`` (t, d) → poses, if given, evaluates the t perturbations at once.
+        ``pose_near_fn(W, U)`` (t, d), (d,) → poses, if given, evaluates the perturbations *and*
+        the candidate warm-started from the current policy U (a simulator continuing from its
+        current state; poses then carry the solver's tolerance as noise). ``progress(iteration,
+        value)`` is called after every iteration.
         """
         t0 = time.perf_counter()
 
@@ -133,7 +140,8 @@ class KohlStoneLocalSearch(BaseEstimator):
             return float(-0.5 * (e_avg + e_max))
 
         U = np.clip(np.asarray(u0, dtype=float), 0.0, 1.0)
-        V = value(pose_fn(U))
+        errors = tuple(error_fn(pose_fn(U)))      # (avg, max) of the current policy's pose
+        V = float(-0.5 * (errors[0] + errors[1]))
         evals = 1
         eta = self.eta0
         n_iter, n_fails = 0, 0
@@ -141,7 +149,10 @@ class KohlStoneLocalSearch(BaseEstimator):
         while n_iter < self.max_iter and n_fails < self.max_fails:
             delta = self.perturbations(U, rng)
             W = U[None] + delta
-            if pose_batch_fn is not None:
+            if pose_near_fn is not None:
+                poses = pose_near_fn(W, U)
+                vals = np.array([value(p) for p in poses])
+            elif pose_batch_fn is not None:
                 poses = pose_batch_fn(W)
                 vals = np.array([value(p) for p in poses])
             else:
@@ -153,14 +164,16 @@ class KohlStoneLocalSearch(BaseEstimator):
             accepted = False
             if norm > 0.0:
                 cand = np.clip(U + eta * D / norm, 0.0, 1.0)
-                Vc = value(pose_fn(cand))
+                ec = tuple(error_fn(pose_near_fn(cand[None], U)[0] if pose_near_fn is not None
+                                    else pose_fn(cand)))
+                Vc = float(-0.5 * (ec[0] + ec[1]))
                 evals += 1
                 # a step that clipping reduced to nothing is not an update (else a policy at a
                 # corner would "accept" the null step forever, since ties are accepted)
                 better = (Vc >= V) if self.accept_ties else (Vc > V)
                 accepted = bool(better) and not np.array_equal(cand, U)
             if accepted:
-                U, V = cand, Vc
+                U, V, errors = cand, Vc, ec
                 n_fails = 0
                 eta = self.eta0
             else:
@@ -170,9 +183,11 @@ class KohlStoneLocalSearch(BaseEstimator):
             n_iter += 1
             vh.append(V)
             uh.append(U.copy())
+            if progress is not None:
+                progress(n_iter, V)
         return LocalSearchResult(
             u=U, value=V, iterations=n_iter, evaluations=evals,
             wall_s=time.perf_counter() - t0,
             stopped_by="max_fails" if n_fails >= self.max_fails else "max_iter",
             value_history=np.array(vh), u_history=np.array(uh), eta_history=np.array(eh),
-            accepted=np.array(acc, dtype=bool))
+            accepted=np.array(acc, dtype=bool), extra={"errors": errors})

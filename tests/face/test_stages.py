@@ -83,3 +83,32 @@ def test_figures(setup):
     assert figs["fig_face_mesh"].startswith(PNG) and figs["fig_moving_points"].startswith(PNG)
     ov = S.pose_overlay_figure(plant=plant, target=test["poses"][0], predicted=test["poses"][1])
     assert ov["fig_pose_overlay"].startswith(PNG)
+
+
+def test_sharded_local_search_equals_unsharded():
+    """local_search_cases on all cases at once == one case per chunk, concatenated (what the
+    engine does with ``shard: {input: cases, size: 1}``), also on the coupled face whose
+    perturbations are warm-started from the current policy."""
+    from motorlab.plants.face.coupled import CoupledFacePlant
+
+    plant = CoupledFacePlant(anchor_levels=1)     # cold starts: no lattice to fill (fast test)
+    pr = S.pose_range(plant=plant, n_samples=40, rng=np.random.default_rng(0))
+    bnd = S.boundary_poses(plant=plant)
+    ctrl = KohlStoneLocalSearch(max_iter=6)
+    cases = S.search_cases(targets=bnd, rng=np.random.default_rng(4), starts="random", max_cases=3)
+    assert cases.shape == (3, 9) and np.all((cases[:, 2:] >= 0) & (cases[:, 2:] <= 1))
+    whole = S.local_search_cases(plant=plant, cases=cases, targets=bnd, pose_range=pr, controller=ctrl)
+    parts = [S.local_search_cases(plant=plant, cases=cases[i:i + 1], targets=bnd, pose_range=pr,
+                                  controller=ctrl) for i in (2, 0, 1)]      # any order
+    merged = {k: np.concatenate([p[k] for p in parts]) for k in whole}
+    a = S.local_search_summary(runs=whole, targets=bnd, plant=plant, starts="random")
+    b = S.local_search_summary(runs=merged, targets=bnd, plant=plant, starts="random")
+    pd.testing.assert_frame_equal(a["table"].drop(columns="wall_s"), b["table"].drop(columns="wall_s"))
+    assert a["histories"]["value"] == b["histories"]["value"]
+    assert list(a["table"]["case"]) == bnd["labels"][:3]
+    assert (a["table"]["iterations"] <= 6).all()
+    assert len(a["histories"]["value"][0]) == a["table"]["iterations"].iloc[0] + 1
+    with pytest.raises(ValueError, match="cases must have shape"):
+        S.local_search_cases(plant=plant, cases=cases[:, :5], targets=bnd, pose_range=pr)
+    with pytest.raises(ValueError, match="inverse_model"):
+        S.search_cases(targets=bnd, rng=np.random.default_rng(0), starts="kriging")
