@@ -43,6 +43,47 @@ def _tables(out: Path) -> str:
     return "\n".join(txt)
 
 
+def micro(n_solves: int = 100, iterations: int = 15) -> dict:
+    """Same process, same load: the two dominant costs of chapter 3 on today's membrane
+    (``FacePlant``: one Newton per pose, lattice filled on demand; the search's perturbations
+    solved from the lattice) and on ``face_coupled`` (batched Newton, full lattice, perturbations
+    warm-started from the current policy). Fresh plants, so lattice fills are included."""
+    import numpy as np
+
+    from motorlab.plants.face import FacePlant
+    from motorlab.plants.face.coupled import CoupledFacePlant
+    from motorlab.plants.face.metrics import pose_errors
+    from motorlab.stages.face_search import KohlStoneLocalSearch
+
+    U = np.random.default_rng(0).uniform(size=(n_solves, 7))
+    out = {}
+    for name, plant in (("face", FacePlant()), ("face_coupled", CoupledFacePlant())):
+        t0 = time.perf_counter()
+        plant.settle_batch(U)
+        t1 = time.perf_counter()
+        target = plant.pose(np.array([1.0, 0, 0, 0, 0, 1.0, 0]))
+        r = np.full(163, 0.1)
+
+        def err(p, target=target):
+            a, m = pose_errors(p, target, r, None)
+            return float(a), float(m)
+
+        near = getattr(plant, "pose_batch_near", None)
+        ctrl = KohlStoneLocalSearch(max_iter=iterations, max_fails=100000)
+        plant.reset()
+        t2 = time.perf_counter()
+        ctrl.run(np.full(7, 0.5), pose_fn=plant.pose, error_fn=err, rng=np.random.default_rng(1),
+                 pose_batch_fn=plant.pose_batch, pose_near_fn=near)
+        t3 = time.perf_counter()
+        out[name] = {"solves_s": t1 - t0, "search_s": t3 - t2}
+        print(f"{name:13s}: {n_solves} random poses {t1 - t0:6.1f} s; {iterations} local-search "
+              f"iterations {t3 - t2:6.1f} s", flush=True)
+    print(f"ratios face / face_coupled: poses {out['face']['solves_s'] / out['face_coupled']['solves_s']:.1f}×, "
+          f"local search {out['face']['search_s'] / out['face_coupled']['search_s']:.1f}× "
+          f"(load average {os.getloadavg()[0]:.1f})")
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scale", default="quick", choices=["quick", "thesis"])
@@ -51,7 +92,12 @@ def main(argv: list[str] | None = None) -> int:
                          "default: this checkout with plant=face pipeline=face_inverse_serial")
     ap.add_argument("--only", choices=["new", "reference"], default=None)
     ap.add_argument("--workdir", default=None)
+    ap.add_argument("--micro", action="store_true",
+                    help="only the same-process solve / local-search comparison (a minute or two)")
     a = ap.parse_args(argv)
+    if a.micro:
+        micro()
+        return 0
     me = [str(Path(sys.executable).with_name("motorlab"))]
     work = Path(a.workdir or tempfile.mkdtemp(prefix="ch3bench-"))
     res = {}

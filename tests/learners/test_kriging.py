@@ -155,3 +155,28 @@ def test_sklearn_check_estimator():
     failed = [(r["check_name"], str(r["exception"])[:200]) for r in results
               if r["status"] == "failed"]
     assert not failed, failed
+
+
+def test_shared_theta_likelihood_equals_dense_formula_at_fixed_parameters():
+    """The shared-θ likelihood (block power sums, ρ cache, dpotri inverse — issue 24) equals the
+    textbook dense computation at fixed (θ, ρ), value and gradient, also on a repeated ρ."""
+    rng = np.random.default_rng(3)
+    X = rng.uniform(size=(40, 9))
+    X[5, 2] = X[7, 2]                                   # a zero coordinate difference
+    Y = np.c_[np.sin(2 * X[:, 0]) + X[:, 3], X[:, 1] ** 2]
+    Phi = _trend_matrix(X, "linear")
+    pairs = _PairData(X)
+    for theta, rho in ((0.7, 1.9), (0.7, 1.9), (2.5, 1.2)):
+        D = np.abs(X[:, None, :] - X[None, :, :])
+        R = np.exp(-theta * (D ** rho).sum(axis=2)) + 1e-10 * np.eye(len(X))
+        Ri = np.linalg.inv(R)
+        beta = np.linalg.solve(Phi.T @ Ri @ Phi, Phi.T @ Ri @ Y)
+        res = Y - Phi @ beta
+        sigma2 = np.einsum("ij,ik,kj->j", res, Ri, res) / len(X)
+        f_ref = len(X) * np.log(sigma2).sum() + Y.shape[1] * np.linalg.slogdet(R)[1]
+        out = _nll(Phi, Y, pairs, np.array([theta]), rho, 1e-10, True, True)
+        assert out["f"] == pytest.approx(f_ref, rel=1e-9)
+        ref = _nll(Phi, Y, pairs, np.array([theta] * 9), rho, 1e-10, False, True)   # per-input path
+        assert out["f"] == pytest.approx(ref["f"], rel=1e-12)
+        assert out["grad"][0] == pytest.approx(ref["grad"][:-1].sum(), rel=1e-9)
+        assert out["grad"][-1] == pytest.approx(ref["grad"][-1], rel=1e-9)
