@@ -37,14 +37,13 @@ from numbers import Integral, Real
 from typing import Literal
 
 import numpy as np
-from scipy.linalg import cho_solve, cholesky, solve_triangular
+from scipy.linalg import cholesky, solve_triangular
 from scipy.linalg.lapack import dpotri
 from scipy.optimize import minimize
 from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from motorlab._sklearn import Interval, StrOptions
-
 
 _TPC = None
 

@@ -33,12 +33,11 @@ from pathlib import Path
 
 import numpy as np
 from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
-from sklearn.utils._param_validation import Interval
 
+from motorlab._sklearn import Interval
 from motorlab.plants.base import ConvergenceError, Equilibria
 from motorlab.plants.face.membrane import element_terms, fibre_law
-from motorlab.plants.face.mesh import (BROW_Y, EYE_A, EYE_B, EYE_X, EYE_Y, MUSCLES, Y_RANGE, FaceMesh,
-                              build_face_mesh)
+from motorlab.plants.face.mesh import BROW_Y, EYE_A, EYE_B, EYE_X, EYE_Y, MUSCLES, Y_RANGE, FaceMesh
 from motorlab.plants.face.plant import FacePlant
 
 #: documented overlaps (muscle pairs whose sheets share triangles)
@@ -590,7 +589,7 @@ class CoupledFacePlant(FacePlant):
     def check_config(cls, **params) -> tuple[tuple[str, ...], list[Path]]:
         import inspect
 
-        from sklearn.utils._param_validation import validate_parameter_constraints
+        from motorlab._sklearn import validate_parameter_constraints
 
         inspect.signature(cls).bind(**params)
         validate_parameter_constraints(cls._parameter_constraints, params, caller_name=cls.__name__)
