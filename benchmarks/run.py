@@ -47,7 +47,7 @@ def _env(store: Path) -> dict[str, str]:
 
 @bench
 def cached_rerun() -> dict[str, Any]:
-    """A fully cached rerun of a 10-stage toy pipeline vs bare `python -c 'import pipeline'`."""
+    """A fully cached rerun of a 10-stage toy pipeline vs bare `python -c 'import motorlab.pipeline'`."""
     with tempfile.TemporaryDirectory() as d:
         d = Path(d)
         env = _env(d / "store")
@@ -57,7 +57,7 @@ def cached_rerun() -> dict[str, Any]:
                               env=env, cwd=d, check=True, capture_output=True, text=True)
         stages = json.loads(plan.stdout)["stages"]
         assert all(s["status"] == "cached" for s in stages), stages
-        base = _timeit([sys.executable, "-c", "import pipeline"], env, d, repeat=5)
+        base = _timeit([sys.executable, "-c", "import motorlab.pipeline"], env, d, repeat=5)
         cached = _timeit(run, env, d, repeat=3)
     over = cached - base
     return {"stages": len(stages), "startup_s": base, "cached_run_s": cached, "overhead_s": over,
@@ -67,11 +67,11 @@ def cached_rerun() -> dict[str, Any]:
 @bench
 def compose_thesis() -> dict[str, Any]:
     """`motorlab run --cfg job experiment=thesis` (compose the whole thesis config, run nothing)
-    vs bare `python -c 'import pipeline'`; the same interpreter, best of 5."""
+    vs bare `python -c 'import motorlab.pipeline'`; the same interpreter, best of 5."""
     with tempfile.TemporaryDirectory() as d:
         d = Path(d)
         env = _env(d / "store")
-        base = _timeit([sys.executable, "-c", "import pipeline"], env, d, repeat=5)
+        base = _timeit([sys.executable, "-c", "import motorlab.pipeline"], env, d, repeat=5)
         cmd = [sys.executable, "-m", "motorlab.pipeline", "run", "--cfg", "job", "experiment=thesis"]
         out = subprocess.run(cmd, env=env, cwd=d, check=True, capture_output=True, text=True).stdout
         assert "name: thesis" in out, out[:500]

@@ -107,7 +107,8 @@ def test_config_dir_and_searchpath_reach_prevalidation_and_the_run(ws, user_conf
 
 def test_project_search_path_is_used_by_prevalidation_and_run(ws, user_conf, monkeypatch):
     """motorlab.pipeline.core.paths.project_search_path() entries are put on the search path (one place)."""
-    from motorlab.pipeline.cli import app, paths
+    from motorlab.pipeline.cli import app
+    from motorlab.pipeline.core import paths
 
     d, _ = user_conf
     monkeypatch.setattr(paths, "project_search_path", lambda: [f"file://{d}"])

@@ -39,7 +39,7 @@ def test_engine_and_executors_never_import_the_hydra_edge():
 
 
 def test_showing_a_config_does_not_import_the_engine():
-    code = ("import sys; from pipeline.cli import main; "
+    code = ("import sys; from motorlab.pipeline.cli.main import main; "
             "rc = main(['run', '--cfg', 'job', 'experiment=toy']); "
             "assert rc == 0; bad = [m for m in ('motorlab.pipeline.engine.engine', 'numpy', 'motorlab.pipeline.cli.app') if m in sys.modules]; "
             "assert not bad, bad")
@@ -51,10 +51,10 @@ def test_gc_walk_is_in_gc_module_and_cli_has_no_private_store_access():
     from motorlab.pipeline.store import gc
 
     assert callable(gc.reachable) and callable(gc.collect)
-    src = (ROOT / "pipeline" / "cli.py").read_text()
+    src = "\n".join(f.read_text() for f in sorted((ROOT / "pipeline" / "cli").glob("*.py")))
     assert "def _reachable" not in src and "store._" not in src
     assert "sys.argv = [" not in src      # Hydra's argv is swapped in one context manager only
-    for mod in ("cli", "app", "compose"):   # no Hydra private classes
+    for mod in ("cli/main", "cli/common", "cli/run_cmd", "cli/app", "config/compose"):   # no Hydra private classes
         tree = ast.parse((ROOT / "pipeline" / f"{mod}.py").read_text())
         for node in ast.walk(tree):
             if isinstance(node, ast.ImportFrom):

@@ -165,7 +165,7 @@ def test_submitit_local_dry_run_and_slurm_preset_composes(tmp_path):
              env=env, cwd=cwd, timeout=900)
     tables = list(cwd.glob("multirun/[0-9]*/*/report/toy.csv"))
     assert len(tables) == 1 and len(pd.read_csv(tables[0])) == 2
-    code = ("from hydra import compose, initialize_config_dir; from pipeline.paths import conf_dir\n"
+    code = ("from hydra import compose, initialize_config_dir; from motorlab.pipeline.core.paths import conf_dir\n"
             "with initialize_config_dir(config_dir=str(conf_dir()), version_base=None):\n"
             "    c = compose('config', overrides=['experiment=toy', 'hydra/launcher=slurm_partition'],"
             " return_hydra_config=True)\n"

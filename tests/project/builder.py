@@ -42,7 +42,8 @@ def make_project(dst: Path) -> Path:
     (dst / "mylab" / "__init__.py").write_text("")
     (dst / "mylab" / "helper.py").write_text(HELPER)
     src = (ROOT / "plants" / "toy.py").read_text()
-    src = src.replace("from plants.base import", "from mylab.helper import scale\nfrom plants.base import", 1)
+    assert "from motorlab.plants.base import" in src
+    src = src.replace("from motorlab.plants.base import", "from mylab.helper import scale\nfrom motorlab.plants.base import", 1)
     (dst / "mylab" / "myplant.py").write_text(src)
     plant = (ROOT / "conf" / "plant" / "toy.yaml").read_text().replace("motorlab.plants.toy.ToyPlant", "mylab.myplant.ToyPlant")
     assert "mylab.myplant.ToyPlant" in plant

@@ -157,7 +157,7 @@ def test_oversized_store_files_are_refused_unread(primed, what):
             "record": ws.store / "runs" / "big.json"}[what]
     env = dict(ws.env, PYTHONPATH=str(ws.root))
     verb = ["verify"] if what == "manifest" else ["gc"]
-    code = ("import sys\nfrom pipeline.cli import main\nc = main(sys.argv[1:])\n"
+    code = ("import sys\nfrom motorlab.pipeline.cli.main import main\nc = main(sys.argv[1:])\n"
             "hwm = next(l for l in open('/proc/self/status') if l.startswith('VmHWM:')).split()[1]\n"
             "print('maxrss_kb', hwm, file=sys.stderr)\n")
 
