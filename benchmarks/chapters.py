@@ -436,3 +436,38 @@ def thesis_muscles_cold() -> dict[str, Any]:
     return {"cold_s": cold, "per_part_compute_s": per_part, "load_avg_start": load0,
             "load_avg_end_1_5_15": list(load1), "cpus": os.cpu_count(),
             "target": "cold <= 720 s on a 2-core machine", "ok": cold <= 720}
+
+
+@bench()
+def tracking_rtf_ch5() -> dict[str, Any]:
+    """Issue 23: the closed-loop real-time factor of the passive controller (3-D circle, q1q3,
+    Δt = 3 ms, the benchmark's tables, MuJoCo muscles) in the default chapter-5 configuration
+    (equilibrium-anchored QP, relative weights; and with the carry-over model) against the
+    thesis-literal one (β‖u‖², SI — today's controller code path), interleaved, best of 10."""
+    from motorlab.pipeline.config.presets import controller as controller_preset
+    from motorlab.tasks import CircleTask
+    from motorlab.stages.tracking import track
+    from motorlab.stages.identify import avm_table
+
+    plant, avm, gains, eq = _finger_tracking_setup(scale="bench")
+    avm = {**avm, **{k: v for k, v in avm_table(plant=plant, n_locations=len(avm["q"]),
+                                                rng=np.random.default_rng(0),
+                                                carry_over=True).items() if k in ("A", "A_init")}}
+    task = CircleTask(plane="q1q3")
+    variants = {"thesis": dict(regulariser="norm", qp_units="si", model="one_step"),
+                "default": {}, "carry_over": dict(model="carry_over")}
+    best = {k: float("inf") for k in variants}
+    for _ in range(10):
+        for k, over in variants.items():
+            out = track(plant=plant, controller=controller_preset("passive", **over), task=task,
+                        avm=avm, gains=gains, equilibria=eq, mcap=False, figures=False,
+                        rng=np.random.default_rng(0))
+            n, t = len(out["t"]), out["timing"]
+            best[k] = min(best[k], (t["controller_s"] + t["plant_s"]) / n)
+    dt = task.dt
+    res = {f"{k}_real_time_factor": dt / v for k, v in best.items()}
+    ratio = best["thesis"] / best["default"]
+    return {**res, "default_over_thesis_rtf": ratio,
+            "carry_over_over_thesis_rtf": best["thesis"] / best["carry_over"],
+            "target": "default's real-time factor not below the thesis-literal one's (ratio >= 0.95, noise)",
+            "ok": ratio >= 0.95}

@@ -34,6 +34,7 @@ gain presets), ``select_smoothing`` (α, β, γ of ``smoothed``) and ``select_sc
 from __future__ import annotations
 
 import inspect
+import math
 from dataclasses import dataclass
 from numbers import Integral, Real
 from typing import Any
@@ -71,6 +72,7 @@ def _control_step(u, v, v_b, v_p, kp, kd, R) -> ControlStep:
 
 
 _new_object = object.__new__
+_dot_flat = np.dot
 
 
 class HierarchicalController(BaseEstimator):
@@ -103,6 +105,24 @@ class HierarchicalController(BaseEstimator):
         1-NN over the converged equilibrium pairs.
     alpha, beta, gamma : float ≥ 0 with α + β + γ = 1 (±1e-6), α > 0 — QP blending weights.
     dt : float — controller step Δt (s). Thesis: 0.003.
+    regulariser : "norm" | "equilibrium" — what the β term pulls towards: the thesis's β‖u‖²
+        (eq. 5.7), or β‖u − u_eq(q_r)‖² with u_eq the equilibrium activation of the reference
+        (the passive term's 1-NN lookup; issue 23). R is d × m with m > d, so ‖Ru − v‖² leaves
+        an (m − d)-dimensional null space; β‖u‖² fills it with small activations, which is not
+        where the plant rests, so at a still target the loop settles off it. The anchored term
+        makes u_eq the QP's answer when v = R u_eq: at rest on the target the plant gets the
+        activation that holds it there.
+    qp_units : "si" | "cm" | "relative" — the units the QP's tracking term is written in, i.e.
+        what β and γ are relative to: "si" (R in m/s per activation; today's), "cm" (R and v in
+        cm/s — the thesis's units, so its 0.984 / 0.014 / 0.002 mean what they meant there;
+        the tracking term is 10⁴× larger than in "si"), "relative" (R and v divided by the rms
+        column norm of R(q) at each step: β and γ relative to one muscle's ‖R e_i‖², unit-free).
+    model : "one_step" | "carry_over" — the one-step model the QP inverts: the thesis's
+        q̇_{t+1} = q̇_t + R u_t (a step's activation changes the velocity within that step), or
+        the carry-over model q̇_{t+1} = A q̇_t + R u_t identified from the same probes
+        (:func:`motorlab.controllers.identify.identify_carry_over`; the avm table's ``A``, interpolated
+        like R): the QP then asks R u = v − (A − I) q̇ — what the plant will do anyway in the
+        next step is not asked for again (issue 23).
     """
 
     _qp: BoxQP | None = None  # built by attach(); None = no tables yet
@@ -124,6 +144,9 @@ class HierarchicalController(BaseEstimator):
         "beta": [Interval(Real, 0.0, 1.0, closed="both")],
         "gamma": [Interval(Real, 0.0, 1.0, closed="both")],
         "dt": [Interval(Real, 1e-6, 1.0, closed="both")],
+        "regulariser": [StrOptions({"norm", "equilibrium"})],
+        "qp_units": [StrOptions({"si", "cm", "relative"})],
+        "model": [StrOptions({"one_step", "carry_over"})],
     }
 
     def __init__(self, *, avm: str = "variable", avm_k: int = 3, gains: str = "fixed",
@@ -131,7 +154,8 @@ class HierarchicalController(BaseEstimator):
                  gains_scale: float = 1.0, kd_scale: float = 1.0,
                  gains_metric: str = "standardized", passive: bool = False,
                  alpha: float = 1.0, beta: float = 0.0, gamma: float = 0.0,
-                 dt: float = 0.003):
+                 dt: float = 0.003, regulariser: str = "norm", qp_units: str = "si",
+                 model: str = "one_step"):
         self.avm = avm
         self.avm_k = avm_k
         self.gains = gains
@@ -146,6 +170,9 @@ class HierarchicalController(BaseEstimator):
         self.beta = beta
         self.gamma = gamma
         self.dt = dt
+        self.regulariser = regulariser
+        self.qp_units = qp_units
+        self.model = model
         self._validate()
 
     # -- sklearn-style parameter handling ---------------------------------------------------
@@ -250,6 +277,17 @@ class HierarchicalController(BaseEstimator):
                                  "'q' (n, d) and 'R' (n, d, m)")
             self.avm_interp_ = IDWInterpolator(k=self.avm_k).fit(at["q"], at["R"])
             self.R_fixed_ = None
+        self.A_fixed_ = self.a_interp_ = None
+        if self.model == "carry_over":
+            key = "A_init" if self.avm == "fixed" else "A"
+            if key not in at:
+                raise ValueError(f"HierarchicalController(model='carry_over', avm={self.avm!r}) "
+                                 f"needs avm_table[{key!r}] (the carry-over matrices: "
+                                 "motorlab.stages.identify.avm_table(carry_over=True))")
+            if self.avm == "fixed":
+                self.A_fixed_ = np.asarray(at["A_init"], dtype=float)
+            else:
+                self.a_interp_ = IDWInterpolator(k=self.avm_k).fit(at["q"], at["A"])
         if self.gains == "scheduled":
             if gt is None:
                 raise ValueError("HierarchicalController(gains='scheduled') needs a gains_table "
@@ -260,19 +298,23 @@ class HierarchicalController(BaseEstimator):
             self.gains_interp_ = IDWInterpolator(k=self.gains_k).fit(X, Y)
         else:
             self.gains_interp_ = None
-        if self.passive:
+        self._anchored = self.regulariser == "equilibrium" and self.beta > 0
+        if self.passive or self._anchored:
             if eq is None:
-                raise ValueError("HierarchicalController(passive=True) needs equilibria "
+                need = ("passive=True" if self.passive else
+                        "regulariser='equilibrium' (with beta > 0)")
+                raise ValueError(f"HierarchicalController({need}) needs equilibria "
                                  "(u, q, converged)")
             ok = np.asarray(eq.get("converged", np.ones(len(eq["q"]), bool)), dtype=bool)
             qe = np.asarray(eq["q"], float)
             ok &= np.all(np.isfinite(qe), axis=1)
             if not ok.any():
-                raise ValueError("HierarchicalController(passive=True): no converged "
-                                 "equilibrium pairs")
+                raise ValueError("HierarchicalController: no converged equilibrium pairs "
+                                 "(the passive term and the equilibrium regulariser need them)")
             self.eq_interp_ = IDWInterpolator(k=1).fit(qe[ok], np.asarray(eq["u"], float)[ok])
         else:
             self.eq_interp_ = None
+        self._units = {"si": 1.0, "cm": 100.0}.get(self.qp_units)  # None: relative
         self._half_dt = self.dt / 2.0
         self._zeros_m = np.zeros(self.n_muscles_)
         self._lo_l, self._hi_l = self.lo_.tolist(), self.hi_.tolist()
@@ -348,16 +390,23 @@ class HierarchicalController(BaseEstimator):
                             for a, b, c, e in zip(qr.tolist(), ql, qdr.tolist(), qdl)])
         else:  # broadcasting (or its error) as before
             v_b = kp * (qr - q) + kdh * (qdr - qd)
+        u_eq = None
         if self.eq_interp_ is not None:
             u_eq = self._ueq_cache.get(qr.tobytes())
             if u_eq is None:
                 u_eq = self.eq_interp_.predict_one(qr)
+        if self.passive:
             # = R @ u_eq; for the interpolated R (a new C-contiguous float64 array) np.dot
             # makes the same BLAS gemv call with less overhead
             v_p = R @ u_eq if ai is None else np.dot(R, u_eq)
         else:
             v_p = np.zeros(v_b.shape)  # = np.zeros_like(v_b) (float64), without its wrapper
         v = v_b + v_p
+        if self.model == "carry_over":  # R u = v − (A − I) q̇
+            A = self.A_fixed_ if self.a_interp_ is None else self.a_interp_.predict_one(q)
+            v_qp = v - (A @ qd - qd)
+        else:
+            v_qp = v
         up = self._zeros_m if u_prev is None else np.asarray(u_prev, float)
         upl = up.tolist()
         # all of u_prev in [max lo, min hi] ⇒ each entry in its [lo_i, hi_i]: the quick test;
@@ -365,7 +414,16 @@ class HierarchicalController(BaseEstimator):
         if not (self._lo_max <= min(upl, default=0.0) and max(upl, default=0.0) <= self._hi_min
                 or all(lo_i <= x <= hi_i for x, lo_i, hi_i in zip(upl, self._lo_l, self._hi_l))):
             up = np.minimum(np.maximum(up, self.lo_), self.hi_)  # = np.clip(up, lo, hi)
-        u = qp.solve(R, v, up)
+        anchor = u_eq if self._anchored else None
+        su = self._units
+        if su is None:  # relative: R / rms column norm (β, γ relative to one muscle's ‖R e_i‖²)
+            n2 = float(_dot_flat(R.ravel(), R.ravel())) / self.n_muscles_
+            su = 1.0 / math.sqrt(n2) if n2 > 0 else 1.0
+        if su == 1.0:
+            u = (qp.solve(R, v_qp, up, anchor=anchor) if anchor is not None
+                 else qp.solve(R, v_qp, up))
+        else:
+            u = qp.solve(R * su, v_qp * su, up, anchor=anchor)
         return _control_step(u, v, v_b, v_p, kp, kd, R)
 
     def prepare(self, q_refs: np.ndarray) -> "HierarchicalController":

@@ -29,7 +29,7 @@ from motorlab.controllers.steps import check_control_step
 __all__ = [
     "DURATIONS_MS", "identify_avm", "estimate_gains", "settle", "maximin_lhs",
     "avm_locations", "gains_locations", "extra_gain_activations", "GainsEstimate",
-    "state_config", "avm_interpolator",
+    "state_config", "avm_interpolator", "identify_carry_over", "pulse_response",
 ]
 
 #: Thesis §5.4: cumulative application times (ms) of each gains-location activation.
@@ -84,6 +84,79 @@ def identify_avm(plant, state: np.ndarray, dt: float = 0.003,
     return R / n if n > 1 else R
 
 
+def identify_carry_over(plant, state: np.ndarray, dt: float = 0.003,
+                        probe_steps: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Algorithm 2 with one more step: the AVM R and the carry-over matrix A of the one-step
+    model (issue 23, beyond the thesis)::
+
+        q̇_{t+1} − q̇⁰_{t+1} = A (q̇_t − q̇⁰_t) + R (u_t − lo)
+
+    (q̇⁰: the response with every muscle at its lower bound). The thesis's eq. 5.1 is A = I: a
+    step's activation changes the velocity within that step and the change persists. From
+    the same probes as :func:`identify_avm` — u = e_i (fully on) for one probe of
+    ``probe_steps`` controller steps, then the lower bound for as long — the deviations after
+    the first probe are the columns of R (ΔV₁ = R), those after the second A ΔV₁ = ΔV₂, and
+    A = ΔV₂ ΔV₁⁺ (least squares over the m ≥ d muscles). On muscles with activation dynamics
+    the velocity keeps rising after the pulse (A > I: activation carries over); on a plant
+    whose velocity decays (a velocity source) A < I.
+
+    Returns
+    -------
+    R : (d, m) — exactly :func:`identify_avm`'s (the same probes, bit for bit).
+    A : (d, d).
+    """
+    if not (isinstance(probe_steps, (int, np.integer)) and not isinstance(probe_steps, bool)
+            and probe_steps >= 1):
+        raise ValueError(f"identify_carry_over: probe_steps must be an integer ≥ 1, got "
+                         f"{probe_steps!r}")
+    check_control_step(plant, dt, "the AVM probe step (params.dt)")
+    lo, hi = _bounds(plant)
+    m = lo.size
+    n = int(probe_steps)
+    h = dt * n
+    plant.set_state(state)
+    plant.step(lo.copy(), h)
+    qd0 = np.asarray(plant.config_velocity(), dtype=float)
+    plant.step(lo.copy(), h)
+    qd0b = np.asarray(plant.config_velocity(), dtype=float)
+    V1 = np.empty((qd0.size, m))
+    V2 = np.empty((qd0.size, m))
+    for i in range(m):
+        u = lo.copy()
+        u[i] = hi[i]
+        plant.set_state(state)
+        plant.step(u, h)
+        V1[:, i] = (np.asarray(plant.config_velocity(), dtype=float) - qd0) / (hi[i] - lo[i])
+        plant.step(lo.copy(), h)
+        V2[:, i] = (np.asarray(plant.config_velocity(), dtype=float) - qd0b) / (hi[i] - lo[i])
+    plant.set_state(state)
+    A = np.linalg.lstsq(V1.T, V2.T, rcond=None)[0].T
+    return (V1 / n if n > 1 else V1), A
+
+
+def pulse_response(plant, state: np.ndarray, i: int, dt: float = 0.003,
+                   n_steps: int = 10) -> np.ndarray:
+    """Velocity deviation (n_steps, d) after a one-step pulse of muscle ``i`` (fully on for
+    one controller step, then the lower bound), relative to the all-lower-bound response,
+    per unit activation: row 0 is R e_i. What :func:`identify_carry_over`'s model predicts as
+    A^k R e_i (and the thesis's one-step model as R e_i for every k)."""
+    lo, hi = _bounds(plant)
+    plant.set_state(state)
+    base = []
+    for _ in range(n_steps):
+        plant.step(lo.copy(), dt)
+        base.append(np.asarray(plant.config_velocity(), dtype=float).copy())
+    u = lo.copy()
+    u[i] = hi[i]
+    plant.set_state(state)
+    out = []
+    for k in range(n_steps):
+        plant.step(u if k == 0 else lo.copy(), dt)
+        out.append(np.asarray(plant.config_velocity(), dtype=float) - base[k])
+    plant.set_state(state)
+    return np.asarray(out) / (hi[i] - lo[i])
+
+
 @dataclass(frozen=True)
 class GainsEstimate:
     """Result of :func:`estimate_gains` (Algorithm 3) at one state.
@@ -100,7 +173,8 @@ class GainsEstimate:
     rel_residual: float
 
 
-def estimate_gains(plant, state: np.ndarray, R: np.ndarray, dt: float = 0.003) -> GainsEstimate:
+def estimate_gains(plant, state: np.ndarray, R: np.ndarray, dt: float = 0.003,
+                   A: np.ndarray | None = None) -> GainsEstimate:
     """Algorithm 3: PD gains at a plant state by non-negative least squares.
 
     For each muscle i: apply u = e_i (fully on) for one controller step from ``(q, q̇)`` to reach
@@ -132,6 +206,10 @@ def estimate_gains(plant, state: np.ndarray, R: np.ndarray, dt: float = 0.003) -
     minimum-norm solution in column-normalised coordinates (equal contributions):
     kp = 1/(2c), kd_eff = 1/2 (so kd = 1/Δt · (Δt/2)/c ≈ kp in the thesis convention).
 
+    With the carry-over model (``A`` (d, d), issue 23) the controller asks the QP for
+    R u = v − (A − I) q̇, so the feedback command that produces e_i is
+    v̂_i = R e_i + (A − I) q̇ (A = None or I: the thesis's v̂_i = R e_i).
+
     Returns
     -------
     GainsEstimate (kd reported before ×Δt/2: kd = kd_eff·2/Δt).
@@ -152,7 +230,7 @@ def estimate_gains(plant, state: np.ndarray, R: np.ndarray, dt: float = 0.003) -
         plant.step(u, dt)
         dQ.append(np.asarray(plant.config(), dtype=float) - q)
         dQd.append(np.asarray(plant.config_velocity(), dtype=float) - qd)
-        V.append(R @ u)
+        V.append(R @ u if A is None else R @ u + (A @ qd - qd))
     plant.set_state(state)
     A = np.column_stack([np.concatenate(dQ), np.concatenate(dQd)])
     y = np.concatenate(V)

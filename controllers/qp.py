@@ -38,25 +38,28 @@ import numpy as np
 __all__ = ["solve_qp", "BoxQP", "solve_qp_cvxpy", "CvxpyQP", "qp_objective", "kkt_residual"]
 
 
-def qp_objective(R, v, u, alpha, beta, gamma, u_prev) -> float:
-    """Objective value of eq. 5.4 at u."""
+def qp_objective(R, v, u, alpha, beta, gamma, u_prev, anchor=None) -> float:
+    """Objective value of eq. 5.4 at u (β‖u − anchor‖² with an anchor, else β‖u‖²)."""
     r = R @ u - v
-    return float(alpha * r @ r + beta * u @ u + gamma * (u - u_prev) @ (u - u_prev))
+    a = u if anchor is None else u - np.asarray(anchor, dtype=float)
+    return float(alpha * r @ r + beta * a @ a + gamma * (u - u_prev) @ (u - u_prev))
 
 
-def _hessian_gradient(R, v, alpha, beta, gamma, u_prev):
+def _hessian_gradient(R, v, alpha, beta, gamma, u_prev, anchor=None):
     m = R.shape[1]
-    # Objective is ½ uᵀHu + gᵀu + const with H = 2(αRᵀR + (β+γ)I), g = −2(αRᵀv + γ u_prev);
-    # the factor 2 is dropped throughout (same minimiser).
+    # Objective is ½ uᵀHu + gᵀu + const with H = 2(αRᵀR + (β+γ)I), g = −2(αRᵀv + γ u_prev
+    # [+ β u_anchor]); the factor 2 is dropped throughout (same minimiser).
     H = alpha * (R.T @ R)
     H.flat[:: m + 1] += beta + gamma
     g = -(alpha * (R.T @ v) + gamma * u_prev)
+    if anchor is not None:
+        g = g - beta * np.asarray(anchor, dtype=float)
     return H, g
 
 
-def kkt_residual(R, v, u, alpha, beta, gamma, u_prev, lo, hi) -> float:
+def kkt_residual(R, v, u, alpha, beta, gamma, u_prev, lo, hi, anchor=None) -> float:
     """Max violation of the KKT conditions at u (0 at the exact solution)."""
-    H, g = _hessian_gradient(R, v, alpha, beta, gamma, u_prev)
+    H, g = _hessian_gradient(R, v, alpha, beta, gamma, u_prev, anchor)
     grad = H @ u + g
     at_lo = u <= lo
     at_hi = u >= hi
@@ -72,7 +75,8 @@ def kkt_residual(R, v, u, alpha, beta, gamma, u_prev, lo, hi) -> float:
 def solve_qp(R: np.ndarray, v: np.ndarray, *, alpha: float = 1.0, beta: float = 0.0,
              gamma: float = 0.0, u_prev: np.ndarray | None = None,
              lo: np.ndarray | float = 0.0, hi: np.ndarray | float = 1.0,
-             warm_start: bool = True, max_iter: int = 100) -> np.ndarray:
+             warm_start: bool = True, max_iter: int = 100,
+             anchor: np.ndarray | None = None) -> np.ndarray:
     """Exact solution of eq. 5.4 (block principal pivoting, primal active-set fallback).
 
     Parameters
@@ -84,6 +88,8 @@ def solve_qp(R: np.ndarray, v: np.ndarray, *, alpha: float = 1.0, beta: float = 
     lo, hi : (m,) or scalar box bounds, lo ≤ hi.
     warm_start : start pivoting from u_prev's active bounds (see Notes).
     max_iter : safety cap of the fallback; beyond it scipy's BVLS on the stacked form finishes.
+    anchor : (m,) or None — the β term's anchor: β‖u − anchor‖² (issue 23: the equilibrium
+        activation u_eq, which pins the null space of R); None = the thesis's β‖u‖².
 
     Returns
     -------
@@ -119,7 +125,8 @@ def solve_qp(R: np.ndarray, v: np.ndarray, *, alpha: float = 1.0, beta: float = 
         qp = _BOXQP_CACHE[key] = BoxQP(m, alpha=alpha, beta=beta, gamma=gamma, lo=lo, hi=hi,
                                        max_iter=max_iter)
     up = None if u_prev is None else np.asarray(u_prev, dtype=float)
-    return qp.solve(R, v, up, warm_start=warm_start)
+    an = None if anchor is None else np.asarray(anchor, dtype=float)
+    return qp.solve(R, v, up, warm_start=warm_start, anchor=an)
 
 
 _BOXQP_CACHE: dict[tuple, "BoxQP"] = {}
@@ -185,8 +192,9 @@ class BoxQP:
         self._patterns: dict[tuple, tuple] = {}
 
     def solve(self, R: np.ndarray, v: np.ndarray, u_prev: np.ndarray | None = None, *,
-              warm_start: bool = True) -> np.ndarray:
-        """Minimiser u (m,) of eq. 5.4 (see :func:`solve_qp`); a new array."""
+              warm_start: bool = True, anchor: np.ndarray | None = None) -> np.ndarray:
+        """Minimiser u (m,) of eq. 5.4 (see :func:`solve_qp`); a new array. ``anchor``
+        (m,) float64: β‖u − anchor‖² instead of β‖u‖²."""
         # H = α RᵀR + (β+γ) I and −g = α Rᵀv + γ u_prev (the factor 2 dropped): the same
         # operations as _hessian_gradient, hence bit-for-bit the same values.
         m = self.m
@@ -205,12 +213,17 @@ class BoxQP:
                 # in the same order as `gneg *= α; gneg += γ * u_prev` (identical values)
                 alpha, gamma = self.alpha, self.gamma
                 gl = [a * alpha + gamma * b for a, b in zip(_dot(RT, v).tolist(), up_l)]
+                if anchor is not None:
+                    beta = self.beta
+                    gl = [a + beta * c for a, c in zip(gl, anchor.tolist())]
                 gneg = np.array(gl)
                 solve = _solve1_f64
             else:  # other dtypes: the numpy expressions themselves
                 gneg = RT @ v
                 gneg *= self.alpha
                 gneg += self.gamma * (self._zeros if u_prev is None else u_prev)
+                if anchor is not None:
+                    gneg += self.beta * anchor
                 gl = None  # gradient as the numpy expression H u − (−g), in H's dtype
                 solve = _solve1
             if u_prev is not None and warm_start:
@@ -219,20 +232,20 @@ class BoxQP:
             else:
                 z = _solve1(H, gneg)
                 if not _isfinite(sum(z.tolist())):
-                    return self._general(R, v, u_prev, warm_start, True)
+                    return self._general(R, v, u_prev, warm_start, True, anchor)
                 W = [-1 if x <= l else (1 if x >= h else 0)
                      for x, l, h in zip(z.tolist(), lo_l, hi_l)]
             u = self._bpp_pd(H, gneg, gl, 1e-12 * scale * self._span, W, solve)
             if u.__class__ is np.ndarray:
                 return u
-            return self._general(R, v, u_prev, warm_start, u == _BPP_NOT_PD)
+            return self._general(R, v, u_prev, warm_start, u == _BPP_NOT_PD, anchor)
         # (the general path builds its own H and g from R, v, u_prev)
-        return self._general(R, v, u_prev, warm_start, True)
+        return self._general(R, v, u_prev, warm_start, True, anchor)
 
-    def _general(self, R, v, u_prev, warm_start, try_bpp):
+    def _general(self, R, v, u_prev, warm_start, try_bpp, anchor=None):
         return _solve_general(R, v, alpha=self.alpha, beta=self.beta, gamma=self.gamma,
                               u_prev=u_prev, lo=self.lo, hi=self.hi, warm_start=warm_start,
-                              max_iter=self.max_iter, try_bpp=try_bpp)
+                              max_iter=self.max_iter, try_bpp=try_bpp, anchor=anchor)
 
     def _pattern(self, key: tuple) -> tuple:
         """Per-active-set constants: (free indices, F×F and F×B gather indices, bound values
@@ -337,7 +350,7 @@ def _solve_general(R: np.ndarray, v: np.ndarray, *, alpha: float = 1.0, beta: fl
                    gamma: float = 0.0, u_prev: np.ndarray | None = None,
                    lo: np.ndarray | float = 0.0, hi: np.ndarray | float = 1.0,
                    warm_start: bool = True, max_iter: int = 100,
-                   try_bpp: bool = True) -> np.ndarray:
+                   try_bpp: bool = True, anchor: np.ndarray | None = None) -> np.ndarray:
     """The general path of :func:`solve_qp` (the previous implementation, unchanged): any
     bounds, β = γ = 0 included. ``try_bpp=False`` skips block principal pivoting (the caller
     already ran it).
@@ -348,7 +361,7 @@ def _solve_general(R: np.ndarray, v: np.ndarray, *, alpha: float = 1.0, beta: fl
     lo = np.full(m, lo, dtype=float) if np.ndim(lo) == 0 else np.asarray(lo, dtype=float)
     hi = np.full(m, hi, dtype=float) if np.ndim(hi) == 0 else np.asarray(hi, dtype=float)
     up = np.zeros(m) if u_prev is None else np.asarray(u_prev, dtype=float)
-    H, g = _hessian_gradient(R, v, alpha, beta, gamma, up)
+    H, g = _hessian_gradient(R, v, alpha, beta, gamma, up, anchor)
     scale = max(float(np.abs(H).max()), 1e-300)
     pd = (beta + gamma) > 1e-9 * scale
     tol = 1e-12 * scale * (1.0 + float((hi - lo).max()))
@@ -450,7 +463,7 @@ def _solve_general(R: np.ndarray, v: np.ndarray, *, alpha: float = 1.0, beta: fl
     # Cycling safeguard (never observed in tests): finish with BVLS on the stacked form.
     from scipy.optimize import lsq_linear
 
-    A, b = _stacked(R, v, alpha, beta, gamma, up)
+    A, b = _stacked(R, v, alpha, beta, gamma, up, anchor)
     return lsq_linear(A, b, bounds=(lo, hi), method="bvls", tol=1e-14).x
 
 
@@ -530,11 +543,12 @@ def _bpp(H, g, lo, hi, W, tol, face_solve, max_iter: int = 50):
     return None
 
 
-def _stacked(R, v, alpha, beta, gamma, u_prev):
+def _stacked(R, v, alpha, beta, gamma, u_prev, anchor=None):
     m = R.shape[1]
     I = np.eye(m)
     A = np.vstack([np.sqrt(alpha) * R, np.sqrt(beta) * I, np.sqrt(gamma) * I])
-    b = np.concatenate([np.sqrt(alpha) * v, np.zeros(m), np.sqrt(gamma) * u_prev])
+    a = np.zeros(m) if anchor is None else np.sqrt(beta) * np.asarray(anchor, dtype=float)
+    b = np.concatenate([np.sqrt(alpha) * v, a, np.sqrt(gamma) * u_prev])
     return A, b
 
 
@@ -557,13 +571,14 @@ class CvxpyQP:
                                 [self._u >= self._lo, self._u <= self._hi])
 
     def solve(self, R, v, *, alpha=1.0, beta=0.0, gamma=0.0, u_prev=None, lo=0.0, hi=1.0,
-              polish: bool = False):
+              polish: bool = False, anchor=None):
         """Solve; with ``polish`` the interior-point answer is refined by an exact solve on the
         face of bounds it identifies as active (|u − bound| < 1e-6), as OSQP's polishing does.
         """
         m = self.m
         up = np.zeros(m) if u_prev is None else np.asarray(u_prev, dtype=float)
-        A, b = _stacked(np.asarray(R, float), np.asarray(v, float), alpha, beta, gamma, up)
+        A, b = _stacked(np.asarray(R, float), np.asarray(v, float), alpha, beta, gamma, up,
+                        anchor)
         self._A.value, self._b.value = A, b
         self._lo.value = np.broadcast_to(np.asarray(lo, float), (m,)).copy()
         self._hi.value = np.broadcast_to(np.asarray(hi, float), (m,)).copy()
@@ -587,8 +602,9 @@ class CvxpyQP:
 
 
 def solve_qp_cvxpy(R, v, *, alpha=1.0, beta=0.0, gamma=0.0, u_prev=None, lo=0.0, hi=1.0,
-                   solver: str = "CLARABEL", polish: bool = False) -> np.ndarray:
+                   solver: str = "CLARABEL", polish: bool = False, anchor=None) -> np.ndarray:
     """One-off reference solve of eq. 5.4 with cvxpy (see :class:`CvxpyQP`)."""
     R = np.asarray(R, dtype=float)
     return CvxpyQP(R.shape[0], R.shape[1], solver).solve(
-        R, v, alpha=alpha, beta=beta, gamma=gamma, u_prev=u_prev, lo=lo, hi=hi, polish=polish)
+        R, v, alpha=alpha, beta=beta, gamma=gamma, u_prev=u_prev, lo=lo, hi=hi, polish=polish,
+        anchor=anchor)

@@ -181,20 +181,37 @@ def metrics(record: dict) -> dict:
     avg_error_cm, max_error_cm : mean / max ‖q − q_r‖ over scored rows (cm; over all rows
         that ran if the plant diverged before the scored part, None if no step ran);
     smoothness : mean |Δu| over consecutive scored rows and muscles (activation smoothness,
-        lower is smoother); mean_activation : mean u; diverged : bool; n_scored : int;
+        lower is smoother; the activation chatter per step); activation_std : per-muscle
+        standard deviation of u over each contiguous scored stretch, averaged over muscles and
+        stretches (weighted by length) — at a still target the chatter about the held level;
+        mean_activation : mean u; diverged : bool; n_scored : int;
     real_time_factor : simulated s / wall s of the loop.
+    (Pairs of rows that are both scored but not consecutive — between two held stretches of
+    the hold task — are not differences: Δu is taken within contiguous stretches only.)
     """
     sc = np.asarray(record["scored"], bool)
     if not sc.any():  # diverged before the scored part: report what ran (flagged diverged)
         sc = np.ones_like(sc)
     e = np.asarray(record["error"])[sc] * 100.0
-    u = np.asarray(record["activation"])[sc]
-    du = np.abs(np.diff(u, axis=0)) if len(u) > 1 else np.zeros((1, u.shape[1]))
+    u_all = np.asarray(record["activation"])
+    u = u_all[sc]
+    # contiguous scored stretches [a, b) (one for the circle: the same Δu as before)
+    edges = np.flatnonzero(np.diff(np.r_[0, sc.astype(np.int8), 0]))
+    runs = list(zip(edges[::2], edges[1::2]))
+    if len(runs) <= 1:
+        du = np.abs(np.diff(u, axis=0)) if len(u) > 1 else np.zeros((1, u.shape[1]))
+    else:
+        parts = [np.abs(np.diff(u_all[a:b], axis=0)) for a, b in runs if b - a > 1]
+        du = np.vstack(parts) if parts else np.zeros((1, u.shape[1]))
+    n_rows = sum(b - a for a, b in runs)
+    astd = (sum((b - a) * float(u_all[a:b].std(axis=0).mean()) for a, b in runs) / n_rows
+            if n_rows and u.size else None)
     rtf = record["timing"]["real_time_factor"]
     return {  # None (JSON null) = undefined (no step completed); never NaN/Inf
         "avg_error_cm": float(e.mean()) if e.size else None,
         "max_error_cm": float(e.max()) if e.size else None,
         "smoothness": float(du.mean()),
+        "activation_std": astd,
         "mean_activation": float(u.mean()) if u.size else None,
         "diverged": bool(record["diverged"]),
         "n_scored": int(np.asarray(record["scored"], bool).sum()),

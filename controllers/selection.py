@@ -21,7 +21,7 @@ import pandas as pd
 from motorlab.controllers.rollout import rollout
 
 __all__ = ["select_parameters", "gain_candidates", "smoothing_candidates",
-           "schedule_candidates", "FAILED_CM"]
+           "schedule_candidates", "FAILED_CM", "grid_edges", "extend_grid"]
 
 #: Error recorded for a candidate whose rollout failed before its first step.
 FAILED_CM = 1e9
@@ -53,7 +53,8 @@ def select_parameters(*, plant, controller, trajectory, candidates: list[dict],
                       tables: dict, equilibria: dict | None = None,
                       rng: np.random.Generator | None = None, start: str = "equilibrium",
                       progress: Callable | None = None,
-                      tolerance: float = 0.0) -> tuple[dict, pd.DataFrame]:
+                      tolerance: float = 0.0,
+                      hold_trajectory=None) -> tuple[dict, pd.DataFrame]:
     """Evaluate each candidate override on the trial trajectory; return (best, table).
 
     Parameters
@@ -67,6 +68,11 @@ def select_parameters(*, plant, controller, trajectory, candidates: list[dict],
     rng : Generator; every candidate gets a child with the same seed (common random numbers).
     tolerance : float ≥ 0 — relative slack on the average error within which the smoothest
         candidate wins (0 = the most accurate wins).
+    hold_trajectory : a trial :class:`tasks.Trajectory` of still targets (a
+        :class:`motorlab.tasks.HoldTask` on other points than the evaluation's) or None. Given, each
+        candidate also runs it, and the score (``avg_error_cm``) is the sum of the two average
+        errors (``track_error_cm`` + ``hold_error_cm`` columns): the trial then asks for
+        holding as well as tracking (issue 23). None: the tracking error alone (the thesis).
 
     Returns
     -------
@@ -86,8 +92,18 @@ def select_parameters(*, plant, controller, trajectory, candidates: list[dict],
         sub = None if seed is None else np.random.default_rng(seed)
         rec = rollout(plant, c, trajectory, rng=sub, start=start, equilibria=equilibria)
         met = rec["metrics"]
-        rows.append({**cand, **{k: met[k] for k in ("avg_error_cm", "max_error_cm", "smoothness",
-                                                      "mean_activation", "diverged")}})
+        row = {**cand, **{k: met[k] for k in ("avg_error_cm", "max_error_cm", "smoothness",
+                                                "mean_activation", "diverged")}}
+        if hold_trajectory is not None:
+            sub = None if seed is None else np.random.default_rng(seed)
+            hm = rollout(plant, c, hold_trajectory, rng=sub, start=start,
+                         equilibria=equilibria)["metrics"]
+            te, he = met["avg_error_cm"], hm["avg_error_cm"]
+            row["track_error_cm"], row["hold_error_cm"] = te, he
+            row["avg_error_cm"] = (te + he) if te is not None and he is not None else None
+            row["hold_smoothness"] = hm["smoothness"]
+            row["diverged"] = bool(met["diverged"] or hm["diverged"])
+        rows.append(row)
         if progress is not None:
             progress(1)
     df = pd.DataFrame(rows)
@@ -105,3 +121,39 @@ def select_parameters(*, plant, controller, trajectory, candidates: list[dict],
     df["selected"] = np.arange(len(df)) == i
     best = dict(candidates[i])
     return best, df
+
+
+def grid_edges(candidates: list[dict], best: dict,
+               keys: Sequence[str] | None = None) -> dict[str, str]:
+    """Which numeric grid axes the selected candidate ``best`` sits on the edge of:
+    {key: "low" | "high"} for every key (default: every numeric key of the candidates) with at
+    least 3 distinct values among ``candidates`` whose selected value is the smallest or the
+    largest of them (a 2-value axis has only edges, so it is not flagged)."""
+    out = {}
+    for k in (keys or list(best)):
+        vals = sorted({float(c[k]) for c in candidates if k in c
+                       and isinstance(c[k], (int, float)) and not isinstance(c[k], bool)})
+        if len(vals) < 3 or k not in best:
+            continue
+        v = float(best[k])
+        if v == vals[0]:
+            out[k] = "low"
+        elif v == vals[-1]:
+            out[k] = "high"
+    return out
+
+
+def extend_grid(values: Sequence[float], side: str, *, floor: float = 0.0) -> list[float]:
+    """One more value beyond the ``side`` ("low" | "high") end of a sorted numeric axis, by
+    the ratio of its two end values (geometric grids) or their difference (grids through 0);
+    a low extension never goes below ``floor``. Returns the new values only ([] if none)."""
+    v = sorted(float(x) for x in set(values))
+    if side == "high":
+        a, b = v[-2], v[-1]
+        new = b * (b / a) if a > 0 else b + (b - a)
+    else:
+        a, b = v[0], v[1]
+        new = a * (a / b) if a > 0 else a - (b - a)
+        if new < floor or new == a:
+            return []
+    return [float(new)]

@@ -10,20 +10,13 @@ from typing import Iterator, Sequence
 
 import numpy as np
 
-from motorlab.controllers.identify import (
-    DURATIONS_MS,
-    avm_interpolator,
-    avm_locations,
-    estimate_gains,
-    extra_gain_activations,
-    gains_locations,
-    identify_avm,
-    maximin_lhs,
-    state_config,
-)
+from motorlab.controllers.identify import (DURATIONS_MS, avm_interpolator, avm_locations,
+                                  estimate_gains, extra_gain_activations, gains_locations,
+                                  identify_avm, identify_carry_over, maximin_lhs,
+                                  pulse_response, state_config)
 from motorlab.stages.common import fig_to_png, null_progress
 
-__all__ = ["avm_table", "gains_table", "location_figures"]
+__all__ = ["avm_table", "gains_table", "location_figures", "step_response_figure"]
 
 
 @contextmanager
@@ -46,7 +39,8 @@ def _design_box(plant, bounds: dict | None) -> Iterator[None]:
 
 def avm_table(*, plant, n_locations: int = 154, dt: float = 0.003, probe_steps: int = 1,
               max_time: float = 2.0, settle_tol: float | None = None, rng: np.random.Generator,
-              progress=null_progress, bounds: dict | None = None) -> dict:
+              progress=null_progress, bounds: dict | None = None,
+              carry_over: bool = False) -> dict:
     """AVMs by Algorithm 2 at ``n_locations`` stationary configurations (+ the initial state).
 
     ``probe_steps`` > 1 holds each probe for that many controller steps (per-step average; see
@@ -61,31 +55,47 @@ def avm_table(*, plant, n_locations: int = 154, dt: float = 0.003, probe_steps: 
     -------
     dict — ``q`` (n, d) m, ``qd`` (n, d) m/s (≈0), ``R`` (n, d, m) (m/s per unit activation per
     step Δt), ``u`` (n, m) settling activations, ``converged`` (n,) bool, ``q_init`` (d,),
-    ``R_init`` (d, m), ``dt`` (float, s), ``probe_steps`` (int).
+    ``R_init`` (d, m), ``dt`` (float, s), ``probe_steps`` (int); with ``carry_over`` (issue 23)
+    also ``A`` (n, d, d) and ``A_init`` (d, d), the carry-over matrices of the one-step model
+    q̇_{t+1} = A q̇_t + R u_t at the same locations
+    (:func:`motorlab.controllers.identify.identify_carry_over`; R itself is Algorithm 2's, unchanged).
     """
     with progress(total=n_locations, desc="AVM locations") as bar, _design_box(plant, bounds):
         U, states, conv = avm_locations(plant, n=n_locations, rng=rng, max_time=max_time,
                                         tol=settle_tol, progress=bar.update)
-    Q, QD, R = [], [], []
+    Q, QD, R, A = [], [], [], []
     for s in states:
         q, qd = state_config(plant, s)
         Q.append(q)
         QD.append(qd)
         R.append(identify_avm(plant, s, dt, probe_steps))
+        if carry_over:
+            A.append(identify_carry_over(plant, s, dt, probe_steps)[1])
     plant.reset()
     s0 = plant.get_state()
     q0, _ = state_config(plant, s0)
     R0 = identify_avm(plant, s0, dt, probe_steps)
+    out = {"q": np.asarray(Q), "qd": np.asarray(QD), "R": np.asarray(R), "u": U,
+           "converged": conv, "q_init": q0, "R_init": R0, "dt": float(dt),
+           "probe_steps": int(probe_steps)}
+    if carry_over:
+        out["A"] = np.asarray(A)
+        out["A_init"] = identify_carry_over(plant, s0, dt, probe_steps)[1]
+        # the identified one-step models against the plant (figure data): the pulse response
+        # of every muscle at the location nearest the table's median configuration
+        j = int(np.argmin(np.linalg.norm(out["q"] - np.median(out["q"], axis=0), axis=1)))
+        out["pulse"] = np.asarray([pulse_response(plant, states[j], i, dt)
+                                   for i in range(len(R0[0]))])
+        out["pulse_index"] = j
     plant.reset()
-    return {"q": np.asarray(Q), "qd": np.asarray(QD), "R": np.asarray(R), "u": U,
-            "converged": conv, "q_init": q0, "R_init": R0, "dt": float(dt),
-            "probe_steps": int(probe_steps)}
+    return out
 
 
 def gains_table(*, plant, avm: dict | None = None, n_lhs: int = 500, n_extra: int = 100,
                 durations_ms: Sequence[float] = DURATIONS_MS, dt: float = 0.003,
                 avm_k: int = 3, settle_tol: float | None = None, rng: np.random.Generator,
-                progress=null_progress, bounds: dict | None = None) -> dict:
+                progress=null_progress, bounds: dict | None = None,
+                model: str = "one_step") -> dict:
     """Optimal PD gains by Algorithm 3 at position-velocity locations (thesis §5.4).
 
     Locations: ``n_lhs`` maximin-LHS activations + ``n_extra`` activations built from
@@ -95,7 +105,10 @@ def gains_table(*, plant, avm: dict | None = None, n_lhs: int = 500, n_extra: in
     R(q) in Algorithm 3 is the controller's variable AVM: the IDW mean of the ``avm_k`` nearest
     entries of ``avm`` (the thesis's "assume a variable AVM"); without ``avm`` the AVM is
     identified at each location itself (Algorithm 2). ``bounds``: the ``design_range`` stage's
-    box (both kinds of location activations lie in it; default the ctrlrange).
+    box (both kinds of location activations lie in it; default the ctrlrange). ``model``
+    "carry_over" (issue 23; needs ``avm`` with ``A``): Algorithm 3's ideal command uses the
+    carry-over one-step model the controller uses (:func:`motorlab.controllers.identify.estimate_gains`
+    with A); "one_step" is the thesis's.
 
     Returns
     -------
@@ -110,13 +123,21 @@ def gains_table(*, plant, avm: dict | None = None, n_lhs: int = 500, n_extra: in
     with progress(total=len(U), desc="gains locations") as bar:
         states, src, tms = gains_locations(plant, U=U, durations_ms=durations_ms,
                                            tol=settle_tol, progress=bar.update)
+    if model not in ("one_step", "carry_over"):
+        raise ValueError(f"gains_table: model must be 'one_step' or 'carry_over', got {model!r}")
+    if model == "carry_over" and (avm is None or "A" not in avm):
+        raise ValueError("gains_table(model='carry_over') needs the avm table with its "
+                         "carry-over matrices 'A' (avm_table(carry_over=True))")
     interp = avm_interpolator(avm["q"], avm["R"], k=avm_k) if avm is not None else None
+    a_interp = (avm_interpolator(avm["q"], avm["A"], k=avm_k) if model == "carry_over"
+                else None)
     out = {k: [] for k in ("q", "qd", "kp", "kd", "kd_eff", "residual", "rel_residual")}
     with progress(total=len(states), desc="gains (Algorithm 3)") as bar:
         for s in states:
             q, qd = state_config(plant, s)
             R = interp.predict_one(q) if interp is not None else identify_avm(plant, s, dt)
-            g = estimate_gains(plant, s, R, dt)
+            g = estimate_gains(plant, s, R, dt,
+                               A=a_interp.predict_one(q) if a_interp is not None else None)
             out["q"].append(q)
             out["qd"].append(qd)
             for k in ("kp", "kd", "kd_eff", "residual", "rel_residual"):
@@ -156,3 +177,41 @@ def location_figures(*, avm: dict, gains: dict | None = None) -> dict:
         ax.set_title(f"{title} (n={len(q)})")
         figs[key] = fig_to_png(fig)
     return figs
+
+
+def step_response_figure(*, avm: dict) -> dict:
+    """Issue 23: the plant's velocity response to a one-step pulse of each muscle (at the AVM
+    location nearest the table's median) against the two one-step models identified from the
+    same probes — the thesis's (A = I: the pulse's velocity change persists unchanged) and the
+    carry-over model (A^k R e_i). Returns {``fig_step_response``: PNG} ({} without ``A``)."""
+    import matplotlib.pyplot as plt
+
+    if "A" not in avm or "pulse" not in avm:
+        return {}
+    P = np.asarray(avm["pulse"])           # (m, K, d)
+    j = int(avm["pulse_index"])
+    R, A = np.asarray(avm["R"])[j], np.asarray(avm["A"])[j]
+    m, K, d = P.shape
+    t = np.arange(1, K + 1)
+    cols = min(m, 4)
+    rows = int(np.ceil(m / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(3 * cols, 2.4 * rows), squeeze=False)
+    for i in range(m):
+        ax = axes[i // cols][i % cols]
+        r = R[:, i]
+        pred = [r]
+        for _ in range(K - 1):
+            pred.append(A @ pred[-1])
+        pred = np.asarray(pred)
+        ax.plot(t, np.linalg.norm(P[i], axis=1) * 100, "k-", lw=1.5, label="plant")
+        ax.plot(t, np.full(K, np.linalg.norm(r) * 100), "b--", lw=1.0, label="one-step (A = I)")
+        ax.plot(t, np.linalg.norm(pred, axis=1) * 100, "r:", lw=1.5, label="carry-over (A)")
+        ax.set_title(f"muscle {i}", fontsize=8)
+        ax.set_xlabel("steps after the pulse", fontsize=7)
+        if i % cols == 0:
+            ax.set_ylabel("|Δq̇| (cm/s)", fontsize=7)
+    for k in range(m, rows * cols):
+        axes[k // cols][k % cols].axis("off")
+    axes[0][0].legend(fontsize=6)
+    fig.tight_layout()
+    return {"fig_step_response": fig_to_png(fig)}

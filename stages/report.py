@@ -58,6 +58,9 @@ def table(*, results: Any, labels: list[dict] | None = None, columns: list[str] 
         rows.append(row)
     df = pd.DataFrame(rows)
     out: dict[str, Any] = {"table": df}
+    tr = transitions(df, CH5_CHAIN, ["avg_error_cm", "max_error_cm"]) if len(df) else None
+    if tr:
+        out["table_transitions"] = pd.DataFrame(tr)
     for k, v in (figures or {}).items():
         if isinstance(v, (bytes, bytearray)):
             out[k] = bytes(v)
@@ -130,6 +133,17 @@ def check_claim(claim: dict, tables: dict[str, pd.DataFrame]) -> dict:
     lab = _label_col(df)
     cols = claim.get("columns") or [claim["column"]]
     details, ok = [], True
+    if "transitions" in claim:
+        # issue 23: each step of the chain improves or worsens as it does in the thesis's own
+        # table (the thesis_<col> columns) — not a stricter pattern than the thesis's
+        rows = transitions(df, [str(x) for x in claim["transitions"]], cols)
+        if rows is None:
+            return {**res, "holds": None, "detail": "rows or thesis columns missing"}
+        for r in rows:
+            ok &= bool(r["match"])
+        details = [f"{r['metric']}: {r['from']}→{r['to']} ours {r['ours']}"
+                   f"{'' if r['match'] else ' (thesis ' + r['thesis'] + ')'}" for r in rows]
+        return {**res, "holds": bool(ok), "detail": "; ".join(details)}
     for col in cols:
         vals = {str(k): float(v) for k, v in zip(df[lab], pd.to_numeric(df[col], errors="coerce"))}
         if "chain" in claim:
@@ -155,8 +169,36 @@ def check_claim(claim: dict, tables: dict[str, pd.DataFrame]) -> dict:
     return {**res, "holds": bool(ok), "detail": " | ".join(details)}
 
 
+def transitions(df: pd.DataFrame, chain: list[str], columns: list[str]) -> list[dict] | None:
+    """Each step a → b of ``chain`` (row labels) per column: whether our value ``improves``
+    (falls) or ``worsens`` (rises), the thesis's direction (from ``thesis_<column>``), and
+    whether they match. None when a row or a thesis column is missing."""
+    lab = _label_col(df)
+    out = []
+    for col in columns:
+        if col not in df.columns or f"thesis_{col}" not in df.columns:
+            return None
+        ours = dict(zip(df[lab].astype(str), pd.to_numeric(df[col], errors="coerce")))
+        ref = dict(zip(df[lab].astype(str), pd.to_numeric(df[f"thesis_{col}"], errors="coerce")))
+        if any(c not in ours for c in chain):
+            return None
+        for a, b in zip(chain, chain[1:]):
+            do = "improves" if ours[b] < ours[a] else "worsens"
+            dt = "improves" if ref[b] < ref[a] else "worsens"
+            out.append({"metric": col, "from": a, "to": b, "ours": do, "thesis": dt,
+                        "match": do == dt, "ours_from": float(ours[a]), "ours_to": float(ours[b]),
+                        "thesis_from": float(ref[a]), "thesis_to": float(ref[b])})
+    return out
+
+
+#: The chapter-5 chain of components (tables 5.1 / 5.2 rows, in the thesis's order).
+CH5_CHAIN = ["baseline", "variable_avm", "smoothed", "gain_scheduled", "passive"]
+
+
 _FIGURES = {  # figure key (or suffix after a controller name) -> what it shows
     "trajectory": "fingertip path against the target, controller {c}",
+    "hold_activations": "muscle activations while holding still targets (held parts shaded), controller {c}",
+    "step_response": "identified one-step model's velocity response to a one-step pulse against the plant's",
     "activations": "muscle activations over the task, controller {c}",
     "gains_polar": "scheduled K_P / K_D gains around the circle (polar), controller {c}",
     "avm_locations": "configurations of the AVM table's entries",
@@ -183,7 +225,7 @@ def figure_caption(part: str, key: str) -> str:
     title = part_title(part)
     if key in _FIGURES:
         return f"{title}: {_FIGURES[key]}."
-    for suf in ("trajectory", "activations", "gains_polar"):
+    for suf in ("hold_activations", "trajectory", "activations", "gains_polar"):
         if key.endswith("_" + suf):
             return f"{title}: {_FIGURES[suf].format(c=key[:-len(suf) - 1])}."
     if key.startswith("forward_"):
@@ -312,18 +354,72 @@ def _safe(name: Any) -> str:
     return re.sub(r"\W+", "_", str(name)).strip("_")
 
 
+#: Hold-task metrics (issue 23) added to the chapter-5 tables as ``hold_<metric>`` columns.
+HOLD_COLUMNS = {"avg_error_cm": "hold_error_cm", "max_error_cm": "hold_max_error_cm",
+                "smoothness": "hold_smoothness", "activation_std": "hold_activation_std"}
+
+
+def hold_activation_figure(rec: dict, title: str = "") -> bytes:
+    """Activations while holding the still targets (held stretches shaded): chatter shows as
+    fast switching inside the shaded parts."""
+    import matplotlib.pyplot as plt
+
+    from motorlab.stages.common import fig_to_png
+
+    t = np.asarray(rec["t"])
+    U = np.asarray(rec["activation"])
+    sc = np.asarray(rec["scored"], bool)
+    fig, ax = plt.subplots(figsize=(7, 3))
+    edges = np.flatnonzero(np.diff(np.r_[0, sc.astype(np.int8), 0]))
+    for a, b in zip(edges[::2], edges[1::2]):
+        ax.axvspan(t[a], t[min(b, len(t)) - 1], color="0.92", lw=0)
+    names = (rec.get("info") or {}).get("muscles") or [f"u{i}" for i in range(U.shape[1])]
+    for i, name in enumerate(names):
+        ax.plot(t, U[:, i], lw=0.8, label=name)
+    m = rec.get("metrics") or {}
+    ax.set_title(f"{title} hold: error {m.get('avg_error_cm', float('nan')):.4f} cm, "
+                 f"|Δu| {m.get('smoothness', float('nan')):.3f}/step, "
+                 f"std {m.get('activation_std') or float('nan'):.3f}", fontsize=9)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("activation")
+    ax.set_ylim(-0.02, 1.02)
+    ax.legend(loc="upper right", fontsize=7, ncol=3)
+    return fig_to_png(fig)
+
+
+#: The chapter-5 table's columns (``activation_std`` and the ``hold_*`` columns: issue 23).
+TRACKING_COLUMNS = ["avg_error_cm", "max_error_cm", "smoothness", "mean_activation",
+                    "real_time_factor", "diverged"]
+
+
 def tracking_table(*, results: list, labels: list[dict] | None = None, locations: dict | None = None,
                    selected_gains: dict | None = None, selected_smoothing: dict | None = None,
                    selected_schedule: dict | None = None,
                    thesis: dict | None = None, plane: str = "q1q2",
-                   diagnostics: dict | None = None) -> dict:
-    """Tables 5.1 / 5.2: one row per controller, figures, MCAP rollouts, the automatic choices."""
+                   diagnostics: dict | None = None, hold: list | None = None,
+                   models: dict | None = None) -> dict:
+    """Tables 5.1 / 5.2: one row per controller, figures, MCAP rollouts, the automatic choices.
+
+    ``hold`` (the ``track_hold`` fan-out, one result per controller in the same order): the
+    hold task's error and chatter as ``hold_*`` columns (:data:`HOLD_COLUMNS`) and a figure of
+    the held activations per controller (``<controller>_hold_activations``). The circle's own
+    chatter is ``smoothness`` (mean |Δu| per step) and ``activation_std``.
+    """
     base = table(results=results, labels=labels,
-                 columns=["avg_error_cm", "max_error_cm", "smoothness", "mean_activation",
-                          "real_time_factor", "diverged"], thesis=thesis)
-    out: dict[str, Any] = {"table": base["table"]}
+                 columns=TRACKING_COLUMNS + ["activation_std"], thesis=thesis)
+    df = base["table"]
     res = _as_list(results)
     labels = labels or [{"controller": str(i)} for i in range(len(res))]
+    if hold:
+        hres = _as_list(hold)
+        for src, col in HOLD_COLUMNS.items():
+            vals = [(h.get("metrics") or {}).get(src) for h in hres]
+            df.insert(len(df.columns) - sum(c.startswith("thesis_") for c in df.columns), col,
+                      vals + [None] * (len(df) - len(vals)))
+    out: dict[str, Any] = {"table": df}
+    tr = transitions(df, CH5_CHAIN, ["avg_error_cm", "max_error_cm"]) if len(df) else None
+    if tr:
+        out["table_transitions"] = pd.DataFrame(tr)
     # one flat record per run (what a sweep's comparison table shows): <controller>_<metric>
     flat: dict[str, Any] = {}
     out["metrics"] = flat
@@ -338,6 +434,16 @@ def tracking_table(*, results: list, labels: list[dict] | None = None, locations
                 out[f"{name}_{k[4:]}"] = r[k]
         if isinstance(r.get("mcap"), (bytes, bytearray)):
             out[f"{name}_rollout"] = r["mcap"]
+    for lab, h in zip(labels, _as_list(hold) if hold else []):
+        name = _safe(next(iter(lab.values())))
+        if "activation" in h and "t" in h:
+            out[f"{name}_hold_activations"] = hold_activation_figure(h, title=name)
+        v = (h.get("metrics") or {}).get("avg_error_cm")
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            flat[f"{name}_hold_error_cm"] = float(v)
+    for k, v in (models or {}).items():
+        if isinstance(v, (bytes, bytearray)):
+            out[k[4:] if k.startswith("fig_") else k] = v
     for k, v in (locations or {}).items():
         if isinstance(v, (bytes, bytearray)):
             out[k[4:] if k.startswith("fig_") else k] = v
@@ -365,6 +471,27 @@ def tracking_table(*, results: list, labels: list[dict] | None = None, locations
                          f"× its kd; 1, 1 = Algorithm 3 as is){w}.")
         if isinstance(selected_schedule.get("table"), pd.DataFrame):
             out["table_schedule_selection"] = selected_schedule["table"]
+    # issue 23: a selected value on the edge of its grid is reported (and was extended, if asked)
+    for what, sel in (("gain selection", selected_gains), ("schedule selection", selected_schedule)):
+        if not sel:
+            continue
+        edges = sel.get("edges") or {}
+        ext = sel.get("extended") or {}
+        per = edges if what == "gain selection" else edges
+        items = ({"": per} if what == "gain selection" else per).items()
+        for label, e in items:
+            if not isinstance(e, dict):
+                continue
+            x = ext if what == "gain selection" else ext.get(label, {})
+            for axis, side in e.items():
+                more = f" after extending it by {x[axis]}" if x.get(axis) else ""
+                notes.append(f"Grid edge: the {what}{' for ' + label if label else ''} chose "
+                             f"{axis} at the {side} end of its grid{more}; the optimum may lie "
+                             "beyond it.")
+            for axis, vals in x.items():
+                if axis not in e:
+                    notes.append(f"Grid extended: the {what}{' for ' + label if label else ''} "
+                                 f"added {axis} = {vals} beyond the grid's edge and settled inside it.")
     out["notes"] = notes
     _add_diagnostics(out, diagnostics)
     return out

@@ -13,16 +13,17 @@ from typing import Sequence
 import numpy as np
 
 from motorlab.controllers.rollout import rollout, rollout_to_mcap
-from motorlab.controllers.selection import gain_candidates, schedule_candidates, select_parameters, smoothing_candidates
-from motorlab.stages.common import fig_to_png, null_progress
+from motorlab.controllers.selection import (extend_grid, gain_candidates, grid_edges,
+                                   schedule_candidates, select_parameters, smoothing_candidates)
 from motorlab.tasks import PLANES
+from motorlab.stages.common import fig_to_png, null_progress
 
 __all__ = ["select_gains", "select_smoothing", "select_schedule", "track", "track_table",
            "trajectory_figure", "activation_figure", "gains_polar_figure"]
 
 #: The columns of tables 5.1 / 5.2 (and of the one-controller table).
 TABLE_COLUMNS = ("avg_error_cm", "max_error_cm", "smoothness", "mean_activation",
-                 "real_time_factor", "diverged")
+                 "real_time_factor", "diverged", "activation_std")
 
 _RECORD_ARRAYS = ("t", "target", "target_velocity", "fingertip", "velocity", "observed",
                   "activation", "command", "velocity_command", "passive_command", "kp", "kd",
@@ -35,7 +36,10 @@ def _tables(plant, avm, gains, equilibria) -> dict:
 
 
 def _with(task, **over):
-    return type(task)(**{**task.get_params(), **{k: v for k, v in over.items() if v is not None}})
+    """A copy of ``task`` with the given (non-None) parameters it has replaced (a HoldTask has
+    no ``laps``: a trial-length override leaves it as it is)."""
+    own = task.get_params()
+    return type(task)(**{**own, **{k: v for k, v in over.items() if v is not None and k in own}})
 
 
 def _best(sel: dict | None) -> dict:
@@ -44,37 +48,105 @@ def _best(sel: dict | None) -> dict:
     return dict(sel.get("best", sel))
 
 
+def _hold_traj(trial_hold, equilibria):
+    return None if trial_hold is None else trial_hold.trajectory(equilibria)
+
+
 def _select(plant, controller, task, avm, gains, equilibria, cands, trial_laps, start, rng,
-            progress, desc: str, tolerance: float = 0.0) -> dict:
-    """Run every candidate on the trial task; the best by average error and the full table."""
+            progress, desc: str, tolerance: float = 0.0, trial_hold=None) -> dict:
+    """Run every candidate on the trial task (and, with ``trial_hold``, the trial hold task);
+    the best by average error and the full table."""
     traj = _with(task, laps=trial_laps).trajectory(equilibria)
     with progress(total=len(cands), desc=desc) as bar:
         best, df = select_parameters(plant=plant, controller=controller, trajectory=traj,
                                      candidates=cands,
                                      tables=_tables(plant, avm, gains, equilibria),
                                      equilibria=equilibria, rng=rng, start=start,
-                                     progress=bar.update, tolerance=tolerance)
+                                     progress=bar.update, tolerance=tolerance,
+                                     hold_trajectory=_hold_traj(trial_hold, equilibria))
     return {"best": best, "table": df}
+
+
+def _reselect(df) -> tuple[int, "object"]:
+    """Index of the most accurate non-diverged row of a (merged) selection table, with the
+    rank and selected columns recomputed (tolerance 0: what the gains and schedule use)."""
+    score = df["avg_error_cm"].where(~df["diverged"].astype(bool), np.inf)
+    df = df.copy()
+    df["rank"] = score.rank(method="first").astype(int)
+    i = int(np.argmin(score.to_numpy()))
+    df["selected"] = np.arange(len(df)) == i
+    return i, df
+
+
+def _extend_edges(run, axes: dict, build, best: dict, df, *, max_extend: int,
+                  floors: dict | None = None) -> dict:
+    """Grid-edge check of a selection over the product grid ``build(axes)`` (issue 23): while
+    the selected value of an axis is its smallest or largest (:func:`grid_edges`) and fewer
+    than ``max_extend`` extensions were made, add one value beyond that edge
+    (:func:`extend_grid`), evaluate only the new candidates (``run(cands) → (best, table)``)
+    and select again over all of them. Returns {best, table, edges (what is still on an edge
+    after the extensions), extended {axis: values added}}."""
+    import pandas as pd
+
+    axes = {k: [float(x) for x in v] for k, v in axes.items()}
+    extended: dict[str, list[float]] = {}
+    cands = build(axes)
+    for _ in range(max(0, int(max_extend))):
+        edges = grid_edges(cands, best, keys=list(axes))
+        grew = False
+        for k, side in edges.items():
+            new = extend_grid(axes[k], side, floor=(floors or {}).get(k, 0.0))
+            if new:
+                axes[k] = sorted(axes[k] + new)
+                extended.setdefault(k, []).extend(new)
+                grew = True
+        if not grew:
+            break
+        seen = {tuple(sorted(c.items())) for c in cands}
+        fresh = [c for c in build(axes) if tuple(sorted(c.items())) not in seen]
+        if not fresh:
+            break
+        _, df_new = run(fresh)
+        cands = cands + fresh
+        df = pd.concat([df, df_new], ignore_index=True)
+        i, df = _reselect(df)
+        best = dict(cands[i])
+    return {"best": best, "table": df, "edges": grid_edges(cands, best, keys=list(axes)),
+            "extended": extended}
 
 
 def select_gains(*, plant, controller, task, avm: dict, gains: dict | None = None,
                  equilibria: dict | None = None, kp: Sequence[float] = (1.0, 1.9, 4.0),
                  kd: Sequence[float] = (3.8, 7.6, 15.2), trial_laps: float | None = None,
                  start: str = "equilibrium", rng: np.random.Generator | None = None,
-                 progress=null_progress) -> dict:
+                 extend_edges: int = 0, trial_hold=None, progress=null_progress) -> dict:
     """§5.1.1: choose (kp, kd) from the grid kp × kd by average error on a trial task.
 
     ``task`` is the trial task (``trial_laps`` overrides a CircleTask's laps). kd is before
     ×Δt/2. Every candidate starts from the same state; ``rng`` only matters if the task has
     disturbances (all candidates then see the same noise sequence).
 
+    ``extend_edges`` n > 0 (issue 23): a selected kp or kd on the edge of its grid extends
+    that axis by one value (the grid's end ratio) and selects again, up to n times
+    (:func:`_extend_edges`); what is still on an edge afterwards is in ``edges``.
+
     Returns
     -------
     dict — ``best`` {kp, kd}; ``table`` DataFrame (kp, kd, avg_error_cm, max_error_cm,
-    smoothness, mean_activation, diverged, rank).
+    smoothness, mean_activation, diverged, rank); ``edges`` {axis: "low" | "high"} and
+    ``extended`` {axis: added values}.
     """
-    return _select(plant, controller, task, avm, gains, equilibria, gain_candidates(kp, kd),
-                   trial_laps, start, rng, progress, "gain selection")
+    out = _select(plant, controller, task, avm, gains, equilibria, gain_candidates(kp, kd),
+                  trial_laps, start, rng, progress, "gain selection", trial_hold=trial_hold)
+
+    def run(cands):
+        r = _select(plant, controller, task, avm, gains, equilibria, cands, trial_laps, start,
+                    rng, progress, "gain selection (grid extended)", trial_hold=trial_hold)
+        return r["best"], r["table"]
+
+    return _extend_edges(run, {"kp": kp, "kd": kd},
+                         lambda ax: gain_candidates(ax["kp"], ax["kd"]), out["best"],
+                         out["table"], max_extend=extend_edges)
 
 
 def select_smoothing(*, plant, controller, task, avm: dict, gains: dict | None = None,
@@ -85,7 +157,8 @@ def select_smoothing(*, plant, controller, task, avm: dict, gains: dict | None =
                                                            (0.9, 0.05, 0.05)),
                      selected_gains: dict | None = None, trial_laps: float | None = None,
                      tolerance: float = 0.0, start: str = "equilibrium",
-                     rng: np.random.Generator | None = None, progress=null_progress) -> dict:
+                     rng: np.random.Generator | None = None, trial_hold=None,
+                     progress=null_progress) -> dict:
     """§5.3.1: choose (α, β, γ) from ``weights`` on a trial task: the most accurate by average
     error, or with ``tolerance`` τ > 0 the smoothest (mean |Δu|) of those within (1 + τ) × the
     lowest average error (smoothing exists to smooth; see
@@ -99,7 +172,8 @@ def select_smoothing(*, plant, controller, task, avm: dict, gains: dict | None =
     """
     base = type(controller)(**{**controller.get_params(), **_best(selected_gains)})
     return _select(plant, base, task, avm, gains, equilibria, smoothing_candidates(weights),
-                   trial_laps, start, rng, progress, "smoothing selection", tolerance)
+                   trial_laps, start, rng, progress, "smoothing selection", tolerance,
+                   trial_hold=trial_hold)
 
 
 #: Hyperparameters chosen by :func:`select_schedule` (excluded when matching a controller).
@@ -112,6 +186,8 @@ def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
                     kd_scale: Sequence[float] = (1.0, 2.0, 4.0, 8.0),
                     weights: Sequence[Sequence[float]] | None = None,
                     trial_laps: float | None = None, start: str = "equilibrium",
+                    selected_smoothing: dict | None = None, reselect_weights: bool = True,
+                    extend_edges: int = 0, trial_hold=None,
                     rng: np.random.Generator | None = None, progress=null_progress) -> dict:
     """Level and damping of the scheduled gains (and, with ``weights``, the smoothing) of each
     gain-scheduled controller, by the same automatic selection (§5.1.1) on the trial task.
@@ -124,6 +200,11 @@ def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
     changes what the feedback has to do, so the full controller gets its own choice —
     ``controller`` for a single one (label ``"controller"``). Every candidate starts from the
     same state; the candidates of one controller see the same disturbance sequence.
+
+    ``reselect_weights`` False (issue 23; the thesis: α, β, γ "for the remaining
+    demonstrations"): ``weights`` are not searched; the controllers keep the weights of
+    ``selected_smoothing`` (the §5.3.1 choice, applied to every candidate here and, by
+    :func:`track`, to the run) and only the gains' level and damping are selected.
 
     Returns
     -------
@@ -143,16 +224,37 @@ def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
         if getattr(c, "gains", None) != "scheduled":
             raise ValueError(f"select_schedule: controller {label!r} must have "
                              f"gains='scheduled', got gains={getattr(c, 'gains', None)!r}")
+    if not reselect_weights:
+        weights = None
+        keep = _best(selected_smoothing)
+        ctrls = {k: (type(c)(**{**c.get_params(), **keep})
+                     if keep and (c.alpha, c.beta, c.gamma) != (1.0, 0.0, 0.0) else c)
+                 for k, c in ctrls.items()}
     cands = schedule_candidates(gains_scale, kd_scale, weights)
     traj = _with(task, laps=trial_laps).trajectory(equilibria)
+    htraj = _hold_traj(trial_hold, equilibria)
     tabs = _tables(plant, avm, gains, equilibria)
-    choices, params, tables = {}, {}, []
+    choices, params, tables, edges, extended = {}, {}, [], {}, {}
     with progress(total=len(cands) * len(ctrls), desc="schedule selection") as bar:
         for label, c in ctrls.items():
             best, df = select_parameters(plant=plant, controller=c, trajectory=traj,
                                          candidates=cands, tables=tabs,
                                          equilibria=equilibria, rng=rng, start=start,
-                                         progress=bar.update)
+                                         progress=bar.update, hold_trajectory=htraj)
+            if extend_edges and not weights:
+                def run(cs, c=c):
+                    return select_parameters(plant=plant, controller=c, trajectory=traj,
+                                             candidates=cs, tables=tabs,
+                                             equilibria=equilibria, rng=rng, start=start,
+                                             hold_trajectory=htraj)
+                ext = _extend_edges(run, {"gains_scale": gains_scale, "kd_scale": kd_scale},
+                                    lambda ax: schedule_candidates(ax["gains_scale"],
+                                                                   ax["kd_scale"]),
+                                    best, df, max_extend=extend_edges)
+                best, df = ext["best"], ext["table"]
+                edges[label], extended[label] = ext["edges"], ext["extended"]
+            else:
+                edges[label] = grid_edges(cands, best, keys=["gains_scale", "kd_scale"])
             choices[label] = best
             params[label] = {k: (v.item() if hasattr(v, "item") else v)
                              for k, v in c.get_params().items() if k not in SCHEDULE_KEYS}
@@ -160,7 +262,8 @@ def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
     table = pd.concat(tables, ignore_index=True)
     table = table[["controller"] + [c for c in table.columns if c != "controller"]]
     first = next(iter(choices))
-    return {"best": choices[first], "choices": choices, "params": params, "table": table}
+    return {"best": choices[first], "choices": choices, "params": params, "table": table,
+            "edges": edges, "extended": extended}
 
 
 def _schedule_for(own: dict, selected: dict | None) -> dict:

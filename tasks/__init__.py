@@ -31,8 +31,8 @@ import numpy as np
 from sklearn.base import BaseEstimator
 from sklearn.utils._param_validation import Interval, StrOptions
 
-__all__ = ["Trajectory", "Disturbances", "CircleTask", "WaypointTask", "workspace_summary",
-           "reachable_centre", "PLANES"]
+__all__ = ["Trajectory", "Disturbances", "CircleTask", "WaypointTask", "HoldTask",
+           "workspace_summary", "reachable_centre", "hold_points", "PLANES"]
 
 #: Plane name → the two configuration axes spanned by the circle.
 PLANES = {"q1q2": (0, 1), "q1q3": (0, 2), "q2q3": (1, 2)}
@@ -367,5 +367,120 @@ class WaypointTask(BaseEstimator):
                           qd=np.vstack([np.zeros_like(qh), qd]),
                           scored=np.r_[np.zeros(n_hold, bool), np.ones(len(tm), bool)],
                           dt=self.dt, name="waypoints",
+                          disturbances=_disturbances(self.sensory_noise_cm,
+                                                     self.sensory_delay_ms, self.motor_noise))
+
+
+def hold_points(equilibria: dict | None, n: int, seed: int = 0,
+                inner: float = 0.2) -> np.ndarray:
+    """``n`` stationary targets (n, d) drawn from the converged equilibrium configurations
+    inside the central box of the workspace (the ``inner``–(1 − ``inner``) quantiles per axis,
+    default 20–80 %; all of them if that box holds fewer than ``n``): a seeded choice without
+    replacement, so every controller and every run holds the same points. Each is a
+    configuration the plant can hold at rest (an equilibrium of the training data)."""
+    ws = workspace_summary(equilibria)
+    q = ws["q"]
+    lo, hi = np.quantile(q, [inner, 1.0 - inner], axis=0)
+    inside = np.flatnonzero(np.all((q >= lo) & (q <= hi), axis=1))
+    pool = inside if len(inside) >= n else np.arange(len(q))
+    if len(pool) < n:
+        raise ValueError(f"HoldTask: {n} hold points asked for, but the workspace has only "
+                         f"{len(pool)} converged equilibria")
+    idx = np.random.default_rng(seed).choice(pool, size=n, replace=False)
+    return q[np.sort(idx)].copy()
+
+
+class HoldTask(BaseEstimator):
+    """Holding still targets (beyond the thesis; issue 23): the target jumps to each point of
+    ``points`` in turn — or to ``n_points`` sampled equilibria of the workspace
+    (:func:`hold_points`) — and stays there with zero reference velocity.
+
+    Per point: ``settle`` s unscored (for the first point the plant starts at rest at its
+    1-NN equilibrium, see :func:`motorlab.controllers.rollout.rollout`; for the others the reference
+    moves there along a smooth cosine ramp over the first half of the settle), then ``duration``
+    s scored: the hold error is the mean distance to the still target over the held parts,
+    and the activation chatter is measured on the same rows.
+
+    Parameters
+    ----------
+    points : list of d-lists (m) or None → ``n_points`` equilibria of the workspace.
+    n_points : int ≥ 1. seed : int — which equilibria (fixed per task, not per run).
+    settle, duration : s (settle ≥ 0, duration > 0). plane : figure plane (as CircleTask).
+    dt, sensory_noise_cm, sensory_delay_ms, motor_noise : as in :class:`CircleTask`
+    (``hold`` is accepted for the common interface and adds unscored time before the first
+    point's settle).
+    """
+
+    _parameter_constraints = {
+        "points": ["array-like", None],
+        "n_points": [Interval(Integral, 1, 10_000, closed="both")],
+        "seed": [Interval(Integral, 0, None, closed="left")],
+        "settle": [Interval(Real, 0.0, 1e3, closed="both")],
+        "duration": [Interval(Real, 0.0, 1e3, closed="neither")],
+        "plane": [StrOptions(set(PLANES))],
+        **_COMMON_CONSTRAINTS,
+    }
+
+    def __init__(self, *, points: list[list[float]] | None = None, n_points: int = 3,
+                 seed: int = 0, settle: float = 0.3, duration: float = 0.6,
+                 plane: str = "q1q2", dt: float = 0.003, hold: float = 0.0,
+                 sensory_noise_cm: float = 0.0, sensory_delay_ms: float = 0.0,
+                 motor_noise: float = 0.0):
+        self.points = points
+        self.n_points = n_points
+        self.seed = seed
+        self.settle = settle
+        self.duration = duration
+        self.plane = plane
+        self.dt = dt
+        self.hold = hold
+        self.sensory_noise_cm = sensory_noise_cm
+        self.sensory_delay_ms = sensory_delay_ms
+        self.motor_noise = motor_noise
+        self._validate_params()
+        if points is not None:
+            P = np.asarray(points, dtype=float)
+            if P.ndim == 1:
+                P = P[None, :]
+            if P.ndim != 2 or len(P) == 0 or not np.all(np.isfinite(P)):
+                raise ValueError(f"HoldTask: points must be a non-empty list of finite "
+                                 f"d-vectors (m), got {points!r}")
+
+    def targets(self, equilibria: dict | None = None) -> np.ndarray:
+        """The still targets (n, d), m."""
+        if self.points is not None:
+            P = np.asarray(self.points, dtype=float)
+            return P[None, :] if P.ndim == 1 else P
+        return hold_points(equilibria, int(self.n_points), int(self.seed))
+
+    def trajectory(self, equilibria: dict | None = None) -> Trajectory:
+        P = self.targets(equilibria)
+        if equilibria is not None:
+            dq = np.asarray(equilibria["q"]).shape[1]
+            if P.shape[1] != dq:
+                raise ValueError(f"HoldTask: points have dimension {P.shape[1]}, the plant's "
+                                 f"configuration has {dq}")
+        n_pre = int(round(self.hold / self.dt))
+        n_set = int(round(self.settle / self.dt))
+        n_hold = max(1, int(round(self.duration / self.dt)))
+        n_ramp = n_set // 2
+        qs, qds, sc = [np.tile(P[0], (n_pre, 1))], [np.zeros((n_pre, P.shape[1]))], [np.zeros(n_pre, bool)]
+        prev = P[0]
+        for p in P:
+            seg = np.tile(p, (n_set + n_hold, 1))
+            vel = np.zeros_like(seg)
+            if n_ramp > 0 and not np.array_equal(p, prev):
+                s = np.arange(n_ramp) / n_ramp            # cosine ramp prev → p
+                w = 0.5 - 0.5 * np.cos(np.pi * s)
+                wd = 0.5 * np.pi * np.sin(np.pi * s) / (n_ramp * self.dt)
+                seg[:n_ramp] = prev + w[:, None] * (p - prev)
+                vel[:n_ramp] = wd[:, None] * (p - prev)
+            qs.append(seg)
+            qds.append(vel)
+            sc.append(np.r_[np.zeros(n_set, bool), np.ones(n_hold, bool)])
+            prev = p
+        q = np.vstack(qs)
+        return Trajectory(t=np.arange(len(q)) * self.dt, q=q, qd=np.vstack(qds),
+                          scored=np.concatenate(sc), dt=self.dt, name="hold",
                           disturbances=_disturbances(self.sensory_noise_cm,
                                                      self.sensory_delay_ms, self.motor_noise))

@@ -27,6 +27,12 @@ params:
        column: avg_error_cm, chain: [passive, gain_scheduled, smoothed, variable_avm, baseline]}
     - {text: "Each chapter-5 component improves 3-D tracking (average error)", part: table_5_2,
        column: avg_error_cm, chain: [passive, gain_scheduled, smoothed, variable_avm, baseline]}
+    - {text: "Each chapter-5 component changes 2-D tracking as in the thesis's table 5.1 (improves / worsens, average and maximum error)",
+       part: table_5_1, columns: [avg_error_cm, max_error_cm],
+       transitions: [baseline, variable_avm, smoothed, gain_scheduled, passive]}
+    - {text: "Each chapter-5 component changes 3-D tracking as in the thesis's table 5.2 (improves / worsens, average and maximum error)",
+       part: table_5_2, columns: [avg_error_cm, max_error_cm],
+       transitions: [baseline, variable_avm, smoothed, gain_scheduled, passive]}
     - {text: "The full controller (passive) beats the baseline on the 2-D task (average and maximum error)",
        part: table_5_1, columns: [avg_error_cm, max_error_cm], chain: [passive, baseline]}
     - {text: "The full controller (passive) beats the baseline on the 3-D task (average and maximum error)",

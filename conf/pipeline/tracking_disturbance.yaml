@@ -22,12 +22,13 @@ stages:
     run: motorlab.stages.identify.avm_table
     inputs: {bounds: design_range}
     with: {plant: "${plant}", n_locations: "${scale.avm_locations}", dt: "${params.dt}",
-           probe_steps: "${params.avm_probe_steps}"}
+           probe_steps: "${params.avm_probe_steps}", carry_over: "${oc.select:params.ch5.carry_over,false}"}
   gains:
     run: motorlab.stages.identify.gains_table
     inputs: {avm: avm, bounds: design_range}
     with: {plant: "${plant}", n_lhs: "${scale.gains_lhs}", n_extra: "${scale.gains_extra}",
-           durations_ms: "${params.durations_ms}", dt: "${params.dt}"}
+           durations_ms: "${params.durations_ms}", dt: "${params.dt}",
+           model: "${oc.select:params.ch5.model,one_step}"}
   locations:
     run: motorlab.stages.identify.location_figures
     inputs: {avm: avm, gains: gains}
@@ -35,21 +36,27 @@ stages:
     run: motorlab.stages.tracking.select_gains
     inputs: {avm: avm, gains: gains, equilibria: train_data}
     with: {plant: "${plant}", controller: "${params.controllers.baseline}", task: "${task}",
-           kp: "${params.select.kp}", kd: "${params.select.kd}", trial_laps: "${params.select.trial_laps}"}
+           kp: "${params.select.kp}", kd: "${params.select.kd}", trial_laps: "${params.select.trial_laps}",
+           trial_hold: "${oc.select:params.ch5.trial_hold,null}",
+           extend_edges: "${oc.select:params.ch5.extend_edges,0}"}
   select_smoothing:
     run: motorlab.stages.tracking.select_smoothing
     inputs: {avm: avm, gains: gains, equilibria: train_data, selected_gains: select_gains}
     with: {plant: "${plant}", controller: "${params.controllers.smoothed}", task: "${task}",
-           weights: "${params.select.weights}", trial_laps: "${params.select.trial_laps}",
+           weights: "${oc.select:params.ch5.weights,${params.select.weights}}", trial_laps: "${params.select.trial_laps}",
+           trial_hold: "${oc.select:params.ch5.trial_hold,null}",
            tolerance: "${params.select.smoothing_tolerance}"}
-  select_schedule:      # level and damping of Algorithm 3's gains + smoothing, per scheduled controller
+  select_schedule:      # level and damping of Algorithm 3's gains (+ smoothing if re-selected), per scheduled controller
     run: motorlab.stages.tracking.select_schedule
-    inputs: {avm: avm, gains: gains, equilibria: train_data}
+    inputs: {avm: avm, gains: gains, equilibria: train_data, selected_smoothing: select_smoothing}
     with: {plant: "${plant}", task: "${task}",
            controllers: {gain_scheduled: "${params.controllers.gain_scheduled}",
                          passive: "${params.controllers.passive}"},
            gains_scale: "${params.select.gains_scale}", kd_scale: "${params.select.kd_scale}",
-           weights: "${params.select.weights}", trial_laps: "${params.select.trial_laps}"}
+           weights: "${oc.select:params.ch5.schedule_weights,${params.select.weights}}", trial_laps: "${params.select.trial_laps}",
+           trial_hold: "${oc.select:params.ch5.trial_hold,null}",
+           reselect_weights: "${oc.select:params.ch5.reselect_weights,true}",
+           extend_edges: "${oc.select:params.ch5.extend_edges,0}"}
   track:
     run: motorlab.stages.tracking.track
     inputs: {avm: avm, gains: gains, equilibria: train_data, selected_gains: select_gains,

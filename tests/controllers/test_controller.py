@@ -60,7 +60,7 @@ def test_passive_term(toy, toy_tables):
 def test_get_set_params_and_clone(toy_tables):
     c = controller_preset("smoothed")
     assert HierarchicalController(**c.get_params()).get_params() == c.get_params()
-    c.attach(avm_table=toy_tables["avm"])
+    c.attach(avm_table=toy_tables["avm"], equilibria=toy_tables["equilibria"])
     c2 = c.clone().set_params(kp=3.0)
     assert c2.kp == 3.0 and c.kp == 1.9 and hasattr(c2, "avm_interp_")
 

@@ -1,0 +1,22 @@
+# @package params.ch5
+# Chapter-5 controller options (issue 23), read by conf/controller/*.yaml and the tracking pipelines.
+# The default: the QP's beta term anchored at the equilibrium activation, beta and gamma relative to
+# one muscle's |R e_i|^2 (unit-free), the smoothing weights selected once (smoothed, §5.3.1) and kept
+# for the later controllers, selected values on a grid edge extend the grid.
+#   ch5=thesis   -> the thesis-literal configuration (the tables as before issue 23)
+regulariser: equilibrium   # beta*||u - u_eq(q_r)||^2 (equilibrium) or beta*||u||^2 (norm, eq. 5.7)
+qp_units: relative         # relative (R / rms column norm) | si (m/s) | cm (the thesis's cm/s)
+model: one_step            # one_step (thesis eq. 5.1) | carry_over (qd' = A qd + R u; QP and Algorithm 3)
+carry_over: true           # identify A beside R (the avm table's A; the step_response figure)
+reselect_weights: true     # select_schedule re-selects (alpha, beta, gamma) per scheduled controller from
+                           # schedule_weights; false: the smoothed controller's choice is kept (the thesis's way)
+extend_edges: 2            # a selected kp / kd / gains_scale / kd_scale on its grid edge extends that axis (up to 2 values)
+# (alpha, beta, gamma) candidates of the smoothing selection, in the units above: beta / alpha = how
+# strongly the null space is held at u_eq relative to one muscle's tracking term (0.05 ... 4)
+weights: [[1.0, 0.0, 0.0], [0.95, 0.05, 0.0], [0.8, 0.2, 0.0], [0.5, 0.5, 0.0], [0.2, 0.8, 0.0],
+          [0.78, 0.2, 0.02]]
+# the selections' trial also holds three still targets (other equilibria than the evaluation's hold
+# points: seed 1 vs the tables' seed 0); score = trial circle error + trial hold error. null: the circle only.
+trial_hold: {_target_: motorlab.tasks.HoldTask, n_points: 3, seed: 1, settle: 0.2, duration: 0.2, dt: "${params.dt}"}
+# the weights select_schedule crosses with the gains' level and damping (reselect_weights: true)
+schedule_weights: [[0.95, 0.05, 0.0], [0.8, 0.2, 0.0], [0.5, 0.5, 0.0]]

@@ -1,0 +1,14 @@
+# @package params.ch5
+# The thesis-literal chapter-5 configuration (the tables as before issue 23): beta*||u||^2 (eq. 5.7),
+# lengths in metres, the thesis's one-step model, the smoothing weights re-selected for each
+# gain-scheduled controller, grids as given.
+#   motorlab run experiment=table_5_2 ch5=thesis
+regulariser: norm
+qp_units: si
+model: one_step
+carry_over: false
+reselect_weights: true
+extend_edges: 0
+weights: ${params.select.weights}
+trial_hold: null
+schedule_weights: ${params.select.weights}

@@ -1,0 +1,203 @@
+"""Issue 23: holding a still target, the equilibrium-anchored QP, the carry-over one-step model,
+grid-edge selection, and the thesis-literal options."""
+import numpy as np
+import pytest
+
+from motorlab.controllers.hierarchical import HierarchicalController
+from motorlab.controllers.identify import identify_avm, identify_carry_over, pulse_response
+from motorlab.controllers.qp import BoxQP, kkt_residual, solve_qp, solve_qp_cvxpy
+from motorlab.controllers.rollout import rollout
+from motorlab.controllers.selection import extend_grid, grid_edges
+from motorlab.plants.toy import ToyPlant
+from motorlab.tasks import HoldTask
+
+DT = 0.003
+
+
+def _toy_R(plant):
+    return plant.true_avm(DT)
+
+
+# -- the anchored QP ------------------------------------------------------------------------
+@pytest.mark.parametrize("gamma", [0.0, 0.3])
+def test_anchored_qp_returns_u_eq_when_v_is_R_u_eq(gamma):
+    plant = ToyPlant()
+    R = _toy_R(plant)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        u_eq = rng.uniform(0.05, 0.95, plant.n_muscles)
+        v = R @ u_eq
+        up = u_eq if gamma else rng.uniform(0, 1, plant.n_muscles)
+        u = solve_qp(R, v, alpha=0.5, beta=0.5 - gamma, gamma=gamma, u_prev=up, anchor=u_eq)
+        np.testing.assert_allclose(u, u_eq, atol=1e-12)
+        # the thesis's beta*||u||^2 does not: it shrinks u along R's null space
+        u_norm = solve_qp(R, v, alpha=0.5, beta=0.5 - gamma, gamma=gamma, u_prev=up)
+        assert np.abs(u_norm - u_eq).max() > 1e-3
+
+
+def test_anchored_qp_matches_the_reference_solver_and_kkt():
+    plant = ToyPlant()
+    R = _toy_R(plant)
+    rng = np.random.default_rng(1)
+    qp = BoxQP(plant.n_muscles, alpha=0.6, beta=0.3, gamma=0.1)
+    for _ in range(10):
+        a = rng.uniform(0, 1, plant.n_muscles)
+        up = rng.uniform(0, 1, plant.n_muscles)
+        v = R @ rng.uniform(-0.5, 1.5, plant.n_muscles)   # often outside the box: bounds active
+        u = qp.solve(R, v, up, anchor=a)
+        assert kkt_residual(R, v, u, 0.6, 0.3, 0.1, up, 0.0, 1.0, anchor=a) < 1e-10
+        ref = solve_qp_cvxpy(R, v, alpha=0.6, beta=0.3, gamma=0.1, u_prev=up, anchor=a,
+                             polish=True)
+        np.testing.assert_allclose(u, ref, atol=1e-6)
+
+
+# -- the hold task ----------------------------------------------------------------------------
+def _toy_eq(plant, n=400, seed=3):
+    U = np.random.default_rng(seed).uniform(0.0, 1.0, size=(n, plant.n_muscles))
+    return {"u": U, "q": plant.equilibrium(U), "converged": np.ones(n, bool)}
+
+
+def test_hold_task_trajectory():
+    plant = ToyPlant()
+    eq = _toy_eq(plant)
+    task = HoldTask(n_points=3, settle=0.3, duration=0.6, plane="q1q3")
+    tr = task.trajectory(eq)
+    P = task.targets(eq)
+    assert P.shape == (3, 3) and tr.scored.sum() == 3 * 200 and len(tr) == 3 * 300
+    # every target is an equilibrium of the data, held still while scored
+    assert all(np.min(np.linalg.norm(eq["q"] - p, axis=1)) == 0 for p in P)
+    np.testing.assert_array_equal(tr.qd[tr.scored], 0)
+    for k, p in enumerate(P):
+        np.testing.assert_array_equal(tr.q[k * 300 + 100:(k + 1) * 300], np.tile(p, (200, 1)))
+    np.testing.assert_array_equal(task.targets(eq), HoldTask(n_points=3).targets(eq))  # fixed
+    with pytest.raises(ValueError, match="points"):
+        HoldTask(points=[[np.nan, 0, 0]])
+    with pytest.raises(ValueError, match="dimension"):
+        HoldTask(points=[[0.0, 0.0]]).trajectory(eq)
+
+
+def _anchored_passive(regulariser, **kw):
+    p = dict(avm="fixed", gains="fixed", passive=True, kp=20.0, kd=200.0, alpha=0.5,
+             beta=0.5, gamma=0.0, regulariser=regulariser, qp_units="relative")
+    p.update(kw)
+    return HierarchicalController(**p)
+
+
+def test_hold_task_holds_a_still_target_of_the_toy_to_solver_precision():
+    plant = ToyPlant()
+    eq = _toy_eq(plant)
+    R = _toy_R(plant)
+    tabs = dict(avm_table={"R_init": R}, equilibria=eq, bounds=plant.activation_bounds())
+    task = HoldTask(n_points=2, settle=0.6, duration=0.3)
+    tr = task.trajectory(eq)
+    rec = rollout(plant, _anchored_passive("equilibrium").attach(**tabs), tr, equilibria=eq)
+    e = rec["error"][rec["scored"]]
+    assert e.max() < 1e-9, e.max()                     # metres: solver precision, not a floor
+    assert rec["metrics"]["smoothness"] < 1e-9 and rec["metrics"]["activation_std"] < 1e-9
+    # the thesis's beta*||u||^2 settles off the target (the null-space drift of issue 23)
+    rec_n = rollout(plant, _anchored_passive("norm").attach(**tabs), tr, equilibria=eq)
+    assert rec_n["error"][rec_n["scored"]].mean() > 1e-5
+
+
+def test_anchor_needs_equilibria_and_bad_options_are_named():
+    with pytest.raises(ValueError, match="equilibria"):
+        _anchored_passive("equilibrium", passive=False).attach(avm_table={"R_init": np.eye(3, 6)})
+    for kw, word in ((dict(regulariser="l1"), "regulariser"), (dict(qp_units="mm"), "qp_units"),
+                     (dict(model="two_step"), "model")):
+        with pytest.raises(ValueError, match=word):
+            HierarchicalController(**kw)
+
+
+# -- the carry-over one-step model -------------------------------------------------------------
+def test_carry_over_model_recovers_known_A_and_R_on_the_toy():
+    plant = ToyPlant()
+    u = np.random.default_rng(2).uniform(0, 1, plant.n_muscles)
+    state = np.r_[plant.equilibrium(u), np.zeros(plant.dim)]
+    R, A = identify_carry_over(plant, state, DT)
+    np.testing.assert_array_equal(R, identify_avm(plant, state, DT))   # Algorithm 2's, unchanged
+    Ad, Bd = plant._discrete(DT)
+    d = plant.dim
+    np.testing.assert_allclose(R, Bd[d:], rtol=1e-9, atol=1e-12)
+    # ΔV₂ = Ad_vq Δq₁ + Ad_vv ΔV₁ with Δq₁ = c ΔV₁ on the isotropic toy: A = c Ad_vq + Ad_vv
+    c = Bd[:d, 0][np.argmax(np.abs(Bd[:d, 0]))] / Bd[d:, 0][np.argmax(np.abs(Bd[:d, 0]))]
+    A_true = c * Ad[d:, :d] + Ad[d:, d:]
+    np.testing.assert_allclose(A, A_true, rtol=1e-8, atol=1e-10)
+    assert not np.allclose(A, np.eye(d), atol=1e-3)       # the thesis's A = I is not the plant
+    # the pulse response's second step is A R e_i
+    P = pulse_response(plant, state, 0, DT, n_steps=3)
+    np.testing.assert_allclose(P[0], R[:, 0], rtol=1e-9)
+    np.testing.assert_allclose(P[1], A @ R[:, 0], rtol=1e-6, atol=1e-12)
+
+
+def test_carry_over_controller_asks_for_what_the_plant_will_not_do():
+    plant = ToyPlant()
+    R = _toy_R(plant)
+    A = 0.5 * np.eye(plant.dim)
+    c = HierarchicalController(avm="fixed", model="carry_over", kp=0.0, kd=0.0).attach(
+        avm_table={"R_init": R, "A_init": A})
+    qd = np.array([0.01, -0.02, 0.005])
+    step = c.compute(np.zeros(3), qd, np.zeros(3), np.zeros(3))
+    # v = 0, so R u ≈ −(A − I) q̇ = 0.5 q̇ (least squares, inside the box where reachable)
+    ref = solve_qp(R, -(A @ qd - qd))
+    np.testing.assert_allclose(step.u, ref, atol=1e-12)
+    with pytest.raises(ValueError, match="A_init"):
+        HierarchicalController(avm="fixed", model="carry_over").attach(avm_table={"R_init": R})
+
+
+# -- grid edges ----------------------------------------------------------------------------------
+def test_grid_edge_detection_and_extension():
+    cands = [{"kp": a, "kd": b} for a in (1.0, 10.0, 100.0) for b in (2.0, 4.0, 8.0)]
+    assert grid_edges(cands, {"kp": 100.0, "kd": 4.0}) == {"kp": "high"}
+    assert grid_edges(cands, {"kp": 10.0, "kd": 2.0}) == {"kd": "low"}
+    assert grid_edges(cands, {"kp": 10.0, "kd": 4.0}) == {}
+    assert extend_grid([1.0, 10.0, 100.0], "high") == [1000.0]
+    assert extend_grid([2.0, 4.0, 8.0], "low") == [1.0]
+    assert extend_grid([0.0, 1.0, 2.0], "low") == []          # never below the floor
+
+
+def test_grid_edge_selection_is_extended_and_reported():
+    """The trial's best lies beyond the grid: the selection extends the axis until the chosen
+    value is inside, and reports what it added; with no extension it reports the edge."""
+    import pandas as pd
+
+    from motorlab.stages.tracking import _extend_edges
+
+    def score(c):  # a bowl with its minimum at kp = 400, kd = 4
+        return (np.log(c["kp"] / 400.0)) ** 2 + (np.log(c["kd"] / 4.0)) ** 2
+
+    def run(cands):
+        df = pd.DataFrame([{**c, "avg_error_cm": score(c), "diverged": False} for c in cands])
+        return dict(cands[int(np.argmin(df["avg_error_cm"]))]), df
+
+    axes = {"kp": [1.0, 10.0, 100.0], "kd": [2.0, 4.0, 8.0]}
+    build = lambda ax: [{"kp": a, "kd": b} for a in ax["kp"] for b in ax["kd"]]
+    best, df = run(build(axes))
+    assert best == {"kp": 100.0, "kd": 4.0}
+    out = _extend_edges(run, axes, build, best, df, max_extend=3)
+    assert out["best"] == {"kp": 1000.0, "kd": 4.0} or out["best"]["kp"] == 1000.0
+    assert out["extended"] == {"kp": [1000.0, 10000.0]}        # 1000 is interior once 1e4 is in
+    assert out["edges"] == {} and out["table"]["selected"].sum() == 1
+    assert len(out["table"]) == 9 + 3 + 3                       # only the new candidates ran
+    none = _extend_edges(run, axes, build, best, df, max_extend=0)
+    assert none["edges"] == {"kp": "high"} and none["extended"] == {}
+
+
+# -- claims as the thesis's tables state them ---------------------------------------------------
+def test_transition_claim_follows_the_thesis_own_directions():
+    import pandas as pd
+
+    from motorlab.stages.report import check_claim, transitions
+
+    chain = ["baseline", "variable_avm", "smoothed", "gain_scheduled", "passive"]
+    thesis_avg = [0.133, 0.0420, 0.0221, 0.0282, 0.0218]      # table 5.1: rises at gain scheduling
+    df = pd.DataFrame({"controller": chain, "avg_error_cm": [0.2, 0.1, 0.05, 0.06, 0.01],
+                       "thesis_avg_error_cm": thesis_avg})
+    claim = {"text": "t", "part": "p", "columns": ["avg_error_cm"], "transitions": chain}
+    strict = {"text": "s", "part": "p", "column": "avg_error_cm", "chain": chain[::-1]}
+    assert check_claim(claim, {"p": df})["holds"] is True      # same pattern as the thesis
+    assert check_claim(strict, {"p": df})["holds"] is False    # the strict chain is stricter
+    tr = transitions(df, chain, ["avg_error_cm"])
+    assert [t["thesis"] for t in tr] == ["improves", "improves", "worsens", "improves"]
+    df.loc[3, "avg_error_cm"] = 0.04                           # ours improves where it worsened
+    res = check_claim(claim, {"p": df})
+    assert res["holds"] is False and "thesis worsens" in res["detail"]
