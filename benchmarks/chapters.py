@@ -445,9 +445,9 @@ def tracking_rtf_ch5() -> dict[str, Any]:
     (equilibrium-anchored QP, relative weights; and with the carry-over model) against the
     thesis-literal one (β‖u‖², SI — today's controller code path), interleaved, best of 10."""
     from motorlab.pipeline.config.presets import controller as controller_preset
-    from motorlab.tasks import CircleTask
-    from motorlab.stages.tracking import track
     from motorlab.stages.identify import avm_table
+    from motorlab.stages.tracking import track
+    from motorlab.tasks import CircleTask
 
     plant, avm, gains, eq = _finger_tracking_setup(scale="bench")
     avm = {**avm, **{k: v for k, v in avm_table(plant=plant, n_locations=len(avm["q"]),

@@ -10,10 +10,19 @@ from typing import Iterator, Sequence
 
 import numpy as np
 
-from motorlab.controllers.identify import (DURATIONS_MS, avm_interpolator, avm_locations,
-                                  estimate_gains, extra_gain_activations, gains_locations,
-                                  identify_avm, identify_carry_over, maximin_lhs,
-                                  pulse_response, state_config)
+from motorlab.controllers.identify import (
+    DURATIONS_MS,
+    avm_interpolator,
+    avm_locations,
+    estimate_gains,
+    extra_gain_activations,
+    gains_locations,
+    identify_avm,
+    identify_carry_over,
+    maximin_lhs,
+    pulse_response,
+    state_config,
+)
 from motorlab.stages.common import fig_to_png, null_progress
 
 __all__ = ["avm_table", "gains_table", "location_figures", "step_response_figure"]

@@ -13,10 +13,16 @@ from typing import Sequence
 import numpy as np
 
 from motorlab.controllers.rollout import rollout, rollout_to_mcap
-from motorlab.controllers.selection import (extend_grid, gain_candidates, grid_edges,
-                                   schedule_candidates, select_parameters, smoothing_candidates)
-from motorlab.tasks import PLANES
+from motorlab.controllers.selection import (
+    extend_grid,
+    gain_candidates,
+    grid_edges,
+    schedule_candidates,
+    select_parameters,
+    smoothing_candidates,
+)
 from motorlab.stages.common import fig_to_png, null_progress
+from motorlab.tasks import PLANES
 
 __all__ = ["select_gains", "select_smoothing", "select_schedule", "track", "track_table",
            "trajectory_figure", "activation_figure", "gains_polar_figure"]
