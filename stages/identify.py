@@ -190,9 +190,10 @@ def location_figures(*, avm: dict, gains: dict | None = None) -> dict:
 
 def step_response_figure(*, avm: dict) -> dict:
     """Issue 23: the plant's velocity response to a one-step pulse of each muscle (at the AVM
-    location nearest the table's median) against the two one-step models identified from the
-    same probes — the thesis's (A = I: the pulse's velocity change persists unchanged) and the
-    carry-over model (A^k R e_i). Returns {``fig_step_response``: PNG} ({} without ``A``)."""
+    location nearest the table's median) against what the two one-step models identified from
+    the same probes predict one step ahead: q̇_{k+1} = q̇_k (the thesis's, A = I: a step's change
+    persists unchanged) and q̇_{k+1} = A q̇_k (carry-over), each from the plant's q̇_k; step 1 is
+    R e_i for both. Returns {``fig_step_response``: PNG} ({} without ``A``)."""
     import matplotlib.pyplot as plt
 
     if "A" not in avm or "pulse" not in avm:
@@ -207,14 +208,11 @@ def step_response_figure(*, avm: dict) -> dict:
     fig, axes = plt.subplots(rows, cols, figsize=(3 * cols, 2.4 * rows), squeeze=False)
     for i in range(m):
         ax = axes[i // cols][i % cols]
-        r = R[:, i]
-        pred = [r]
-        for _ in range(K - 1):
-            pred.append(A @ pred[-1])
-        pred = np.asarray(pred)
+        one = np.vstack([R[:, i], P[i, :-1]])            # q̇_{k+1} = q̇_k
+        co = np.vstack([R[:, i], P[i, :-1] @ A.T])       # q̇_{k+1} = A q̇_k
         ax.plot(t, np.linalg.norm(P[i], axis=1) * 100, "k-", lw=1.5, label="plant")
-        ax.plot(t, np.full(K, np.linalg.norm(r) * 100), "b--", lw=1.0, label="one-step (A = I)")
-        ax.plot(t, np.linalg.norm(pred, axis=1) * 100, "r:", lw=1.5, label="carry-over (A)")
+        ax.plot(t, np.linalg.norm(one, axis=1) * 100, "b--", lw=1.0, label="one-step (A = I)")
+        ax.plot(t, np.linalg.norm(co, axis=1) * 100, "r:", lw=1.5, label="carry-over (A)")
         ax.set_title(f"muscle {i}", fontsize=8)
         ax.set_xlabel("steps after the pulse", fontsize=7)
         if i % cols == 0:
@@ -222,5 +220,6 @@ def step_response_figure(*, avm: dict) -> dict:
     for k in range(m, rows * cols):
         axes[k // cols][k % cols].axis("off")
     axes[0][0].legend(fontsize=6)
+    fig.suptitle("one-step-ahead predictions from the plant's velocity", fontsize=8)
     fig.tight_layout()
     return {"fig_step_response": fig_to_png(fig)}
