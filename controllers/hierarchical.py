@@ -123,6 +123,15 @@ class HierarchicalController(BaseEstimator):
         (:func:`motorlab.controllers.identify.identify_carry_over`; the avm table's ``A``, interpolated
         like R): the QP then asks R u = v − (A − I) q̇ — what the plant will do anyway in the
         next step is not asked for again (issue 23).
+    kd_eff_max : float > 0, "auto" or None — cap on the applied velocity coefficient kd·Δt/2
+        (None: no cap, the thesis). 1 is the one-step model's deadbeat value: a larger
+        coefficient asks each step to reverse more than the whole velocity error. "auto" takes
+        the cap from the identified carry-over (the avm table's ``A``): min(1, 1/ā) with ā the
+        mean of tr(A)/d over the table — a pulse whose velocity keeps growing ā-fold asks for ā
+        times less per step, or the velocity loop rings (on the MuJoCo muscles ā ≈ 2 → 0.5;
+        issue 23: uncapped, Algorithm 3's kd times the selected kd_scale reached kd·Δt/2 ≈ 2.4
+        at hold points where the passive controller chattered bang-bang). The recorded kd is
+        the applied one.
     """
 
     _qp: BoxQP | None = None  # built by attach(); None = no tables yet
@@ -147,6 +156,7 @@ class HierarchicalController(BaseEstimator):
         "regulariser": [StrOptions({"norm", "equilibrium"})],
         "qp_units": [StrOptions({"si", "cm", "relative"})],
         "model": [StrOptions({"one_step", "carry_over"})],
+        "kd_eff_max": [Interval(Real, 0.0, None, closed="neither"), StrOptions({"auto"}), None],
     }
 
     def __init__(self, *, avm: str = "variable", avm_k: int = 3, gains: str = "fixed",
@@ -155,7 +165,7 @@ class HierarchicalController(BaseEstimator):
                  gains_metric: str = "standardized", passive: bool = False,
                  alpha: float = 1.0, beta: float = 0.0, gamma: float = 0.0,
                  dt: float = 0.003, regulariser: str = "norm", qp_units: str = "si",
-                 model: str = "one_step"):
+                 model: str = "one_step", kd_eff_max: float | str | None = None):
         self.avm = avm
         self.avm_k = avm_k
         self.gains = gains
@@ -173,6 +183,7 @@ class HierarchicalController(BaseEstimator):
         self.regulariser = regulariser
         self.qp_units = qp_units
         self.model = model
+        self.kd_eff_max = kd_eff_max
         self._validate()
 
     # -- sklearn-style parameter handling ---------------------------------------------------
@@ -315,6 +326,16 @@ class HierarchicalController(BaseEstimator):
         else:
             self.eq_interp_ = None
         self._units = {"si": 1.0, "cm": 100.0}.get(self.qp_units)  # None: relative
+        self._kd_cap = self.kd_eff_max
+        if self.kd_eff_max == "auto":
+            A = at.get("A", at.get("A_init"))
+            if A is None:
+                raise ValueError("HierarchicalController(kd_eff_max='auto') needs the avm table's "
+                                 "carry-over matrices 'A' (stages.identify.avm_table("
+                                 "carry_over=True)); or give a number")
+            A = np.asarray(A, dtype=float).reshape(-1, *np.shape(A)[-2:])
+            a_bar = float(np.mean(np.trace(A, axis1=1, axis2=2))) / A.shape[-1]
+            self._kd_cap = min(1.0, 1.0 / a_bar) if a_bar > 0 else 1.0
         self._half_dt = self.dt / 2.0
         self._zeros_m = np.zeros(self.n_muscles_)
         self._lo_l, self._hi_l = self.lo_.tolist(), self.hi_.tolist()
@@ -385,6 +406,10 @@ class HierarchicalController(BaseEstimator):
             kp *= self.gains_scale
             kd *= self.gains_scale * self.kd_scale
         kdh = kd * h
+        cap = self._kd_cap
+        if cap is not None and kdh > cap:
+            kdh = float(cap)
+            kd = kdh / h
         if small:  # v_b = kp (q_r − q) + kd·Δt/2 (q̇_r − q̇)
             v_b = np.array([kp * (a - b) + kdh * (c - e)
                             for a, b, c, e in zip(qr.tolist(), ql, qdr.tolist(), qdl)])

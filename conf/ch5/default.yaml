@@ -7,6 +7,7 @@
 regulariser: equilibrium   # beta*||u - u_eq(q_r)||^2 (equilibrium) or beta*||u||^2 (norm, eq. 5.7)
 qp_units: relative         # relative (R / rms column norm) | si (m/s) | cm (the thesis's cm/s)
 model: one_step            # one_step (thesis eq. 5.1) | carry_over (qd' = A qd + R u; QP and Algorithm 3)
+kd_eff_max: auto           # applied kd*dt/2 capped at min(1, 1/mean tr(A)/d) of the identified carry-over (null: no cap)
 carry_over: true           # identify A beside R (the avm table's A; the step_response figure)
 reselect_weights: true     # select_schedule re-selects (alpha, beta, gamma) per scheduled controller from
                            # schedule_weights; false: the smoothed controller's choice is kept (the thesis's way)

@@ -12,3 +12,4 @@ extend_edges: 0
 weights: ${params.select.weights}
 trial_hold: null
 schedule_weights: ${params.select.weights}
+kd_eff_max: null

@@ -19,3 +19,4 @@ dt: 0.003
 regulariser: ${oc.select:params.ch5.regulariser,equilibrium}   # beta term: ||u - u_eq(q_r)||^2 | norm: ||u||^2
 qp_units: ${oc.select:params.ch5.qp_units,relative}           # beta, gamma relative to a muscle's |R e_i|^2 | si | cm
 model: ${oc.select:params.ch5.model,one_step}                 # one-step model: thesis (one_step) | carry_over (A)
+kd_eff_max: ${oc.select:params.ch5.kd_eff_max,null}           # cap on kd*dt/2: auto = min(1, 1/mean carry-over) | number | null (thesis)

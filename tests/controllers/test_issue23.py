@@ -201,3 +201,18 @@ def test_transition_claim_follows_the_thesis_own_directions():
     df.loc[3, "avg_error_cm"] = 0.04                           # ours improves where it worsened
     res = check_claim(claim, {"p": df})
     assert res["holds"] is False and "thesis worsens" in res["detail"]
+
+
+def test_kd_cap_from_the_identified_carry_over():
+    plant = ToyPlant()
+    R = _toy_R(plant)
+    A = 2.0 * np.eye(plant.dim)
+    c = HierarchicalController(avm="fixed", kp=0.0, kd=1e4, kd_eff_max="auto").attach(
+        avm_table={"R_init": R, "A_init": A})
+    step = c.compute(np.zeros(3), np.zeros(3), np.zeros(3), np.array([0.01, 0.0, 0.0]))
+    assert step.kd * c.dt / 2 == pytest.approx(0.5)           # min(1, 1/2)
+    np.testing.assert_allclose(step.v_b, [0.5 * 0.01, 0, 0])
+    free = HierarchicalController(avm="fixed", kp=0.0, kd=1e4).attach(avm_table={"R_init": R})
+    assert free.compute(np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3)).kd == 1e4
+    with pytest.raises(ValueError, match="carry-over"):
+        HierarchicalController(avm="fixed", kd_eff_max="auto").attach(avm_table={"R_init": R})
