@@ -43,9 +43,12 @@ def test_new_refuses_a_non_empty_directory_and_bad_names(tmp_path):
     p = motorlab("new", str(tmp_path / "taken"), env=env, cwd=tmp_path, check=False)
     assert p.returncode == 2 and "exists and is not an empty directory" in p.stderr
     assert p.stderr.count("\n") == 1
-    p = motorlab("new", str(tmp_path / "ok"), "--package", "stages", env=env, cwd=tmp_path, check=False)
-    assert p.returncode == 2 and "other than Motorlab's own packages" in p.stderr
+    # Motorlab's own names are free since the one namespace; a standard-library name is not
+    p = motorlab("new", str(tmp_path / "ok"), "--package", "json", env=env, cwd=tmp_path, check=False)
+    assert p.returncode == 2 and "standard-library module name" in p.stderr
     assert not (tmp_path / "ok").exists()
+    p = motorlab("new", str(tmp_path / "ok"), "--package", "stages", env=env, cwd=tmp_path, check=False)
+    assert p.returncode == 0, p.stderr
 
 
 @pytest.mark.parametrize("name,pkg", [("my-lab", "my_lab"), ("My Lab 2", "my_lab_2"), ("3arms", "lab_3arms")])
@@ -60,7 +63,7 @@ def test_every_template_file_ships_as_package_data():
     import tomllib
 
     data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
-    assert "templates/**/*" in data["pipeline"]
+    assert "templates/**/*" in data["motorlab.pipeline"]
     tpl = ROOT / "pipeline" / "templates"
     files = [p for p in tpl.rglob("*") if p.is_file() and "__pycache__" not in p.parts]
     assert len(files) >= 12
