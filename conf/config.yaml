@@ -1,7 +1,7 @@
 # Motorlab root config. Groups are the swap points; experiments (conf/experiment/) are override files.
 defaults:
   - plant: toy
-  - muscles: mujoco   # finger muscle model (conf/muscles/; issue 19): sets plant.muscle_model
+  - muscles: mujoco   # finger muscle model (conf/muscles/): sets plant.muscle_model
   - design: uniform
   - learner: knn
   - scale: quick
@@ -9,7 +9,7 @@ defaults:
   - executor: local
   - controller: null
   - task: null
-  - logger: null     # logger=mlflow: MLflow tracking (issue 16)
+  - logger: null     # logger=mlflow: MLflow tracking
   - _self_
   - experiment: null
   - override hydra/help: motorlab
@@ -20,18 +20,17 @@ cache_salt: ""
 store: null        # null: $MOTORLAB_STORE, else artifacts/ beside the code
 outputs: null      # stage names to produce; null: the pipeline's report stage
 objective: null    # a table metric (e.g. error_cm) each job returns to the sweeper (hydra/sweeper=optuna)
-remote:            # a remote store as a run-cache (issue 17; `motorlab remote add NAME URL`)
+remote:            # a remote store as a run-cache (`motorlab remote add NAME URL`)
   name: null       # a remote's name (null: the default remote)
   url: null        # or a URL (s3://bucket/prefix, gs://…, file:///path) for machines without the config
   pull: false      # true: look a missing stage up on the remote before computing it
   push: false      # true: send every commit to the remote too (first complete writer wins)
 
-# -- issue 18: workspace diagnostics (the diagnose stage; README "Design ranges and diagnostics") --
+# -- workspace diagnostics (the diagnose stage; README "Design ranges and diagnostics") --
 diagnostics:
   strict: false       # true: a degenerate training design fails the run (exit 1, one line)
   max_at_limit: 0.5   # degenerate when more than this fraction of settled samples rest on a joint limit
   min_settled: 0.9    # ... or fewer than this fraction of all samples settle
-# -- end of issue 18 diagnostics block --
 
 hydra:
   job:

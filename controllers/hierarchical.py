@@ -107,7 +107,7 @@ class HierarchicalController(BaseEstimator):
     dt : float — controller step Δt (s). Thesis: 0.003.
     regulariser : "norm" | "equilibrium" — what the β term pulls towards: the thesis's β‖u‖²
         (eq. 5.7), or β‖u − u_eq(q_r)‖² with u_eq the equilibrium activation of the reference
-        (the passive term's 1-NN lookup; issue 23). R is d × m with m > d, so ‖Ru − v‖² leaves
+        (the passive term's 1-NN lookup). R is d × m with m > d, so ‖Ru − v‖² leaves
         an (m − d)-dimensional null space; β‖u‖² fills it with small activations, which is not
         where the plant rests, so at a still target the loop settles off it. The anchored term
         makes u_eq the QP's answer when v = R u_eq: at rest on the target the plant gets the
@@ -122,14 +122,14 @@ class HierarchicalController(BaseEstimator):
         the carry-over model q̇_{t+1} = A q̇_t + R u_t identified from the same probes
         (:func:`motorlab.controllers.identify.identify_carry_over`; the avm table's ``A``, interpolated
         like R): the QP then asks R u = v − (A − I) q̇ — what the plant will do anyway in the
-        next step is not asked for again (issue 23).
+        next step is not asked for again.
     kd_eff_max : float > 0, "auto" or None — cap on the applied velocity coefficient kd·Δt/2
         (None: no cap, the thesis). 1 is the one-step model's deadbeat value: a larger
         coefficient asks each step to reverse more than the whole velocity error. "auto" takes
         the cap from the identified carry-over (the avm table's ``A``): min(1, 1/ā) with ā the
         mean of tr(A)/d over the table — a pulse whose velocity keeps growing ā-fold asks for ā
         times less per step, or the velocity loop rings (on the MuJoCo muscles ā ≈ 2 → 0.5;
-        issue 23: uncapped, Algorithm 3's kd times the selected kd_scale reached kd·Δt/2 ≈ 2.4
+        Uncapped, Algorithm 3's kd times the selected kd_scale reached kd·Δt/2 ≈ 2.4
         at hold points where the passive controller chattered bang-bang). The recorded kd is
         the applied one.
     """

@@ -87,7 +87,7 @@ def identify_avm(plant, state: np.ndarray, dt: float = 0.003,
 def identify_carry_over(plant, state: np.ndarray, dt: float = 0.003,
                         probe_steps: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """Algorithm 2 with one more step: the AVM R and the carry-over matrix A of the one-step
-    model (issue 23, beyond the thesis)::
+    model (beyond the thesis)::
 
         q̇_{t+1} − q̇⁰_{t+1} = A (q̇_t − q̇⁰_t) + R (u_t − lo)
 
@@ -206,7 +206,7 @@ def estimate_gains(plant, state: np.ndarray, R: np.ndarray, dt: float = 0.003,
     minimum-norm solution in column-normalised coordinates (equal contributions):
     kp = 1/(2c), kd_eff = 1/2 (so kd = 1/Δt · (Δt/2)/c ≈ kp in the thesis convention).
 
-    With the carry-over model (``A`` (d, d), issue 23) the controller asks the QP for
+    With the carry-over model (``A`` (d, d)) the controller asks the QP for
     R u = v − (A − I) q̇, so the feedback command that produces e_i is
     v̂_i = R e_i + (A − I) q̇ (A = None or I: the thesis's v̂_i = R e_i).
 

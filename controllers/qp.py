@@ -88,7 +88,7 @@ def solve_qp(R: np.ndarray, v: np.ndarray, *, alpha: float = 1.0, beta: float = 
     lo, hi : (m,) or scalar box bounds, lo ≤ hi.
     warm_start : start pivoting from u_prev's active bounds (see Notes).
     max_iter : safety cap of the fallback; beyond it scipy's BVLS on the stacked form finishes.
-    anchor : (m,) or None — the β term's anchor: β‖u − anchor‖² (issue 23: the equilibrium
+    anchor : (m,) or None — the β term's anchor: β‖u − anchor‖² (the equilibrium
         activation u_eq, which pins the null space of R); None = the thesis's β‖u‖².
 
     Returns

@@ -72,7 +72,7 @@ def select_parameters(*, plant, controller, trajectory, candidates: list[dict],
         :class:`motorlab.tasks.HoldTask` on other points than the evaluation's) or None. Given, each
         candidate also runs it, and the score (``avg_error_cm``) is the sum of the two average
         errors (``track_error_cm`` + ``hold_error_cm`` columns): the trial then asks for
-        holding as well as tracking (issue 23). None: the tracking error alone (the thesis).
+        holding as well as tracking. None: the tracking error alone (the thesis).
 
     Returns
     -------

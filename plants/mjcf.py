@@ -34,7 +34,7 @@ length ``L`` and net displacement ``D`` are measured; ``D < OSCILLATION_RATIO ·
 changing, at the cap). A non-finite state or a MuJoCo warning is ``unstable``: it raises
 :class:`~plants.base.UnstableSimulation` (NaNs never enter a data set).
 
-Design range defaults (issue 18): ``design_low`` / ``design_high`` (a number, one per actuator,
+Design range defaults: ``design_low`` / ``design_high`` (a number, one per actuator,
 or ``"auto"`` for ``design_high``; None = the ctrlrange) are this model's defaults for the
 ``design.low`` / ``design.high`` options (which win when set). They change no simulation.
 """

@@ -47,7 +47,7 @@ For ``lhs`` and ``maximin_lhs``, ``centered`` puts the points at the centres of 
 (values ``(k + 0.5) / n``) instead of uniformly inside them (the default, like MATLAB's
 ``'smooth', 'on'`` and scipy's ``scramble=True``).
 
-Design ranges (issue 18)
+Design ranges
 ------------------------
 Every kind takes ``low`` / ``high``: the box in actuator control units, a number (every
 actuator) or one number per actuator; ``high`` may also be ``"auto"``. ``null`` (the default)
@@ -357,7 +357,7 @@ def sample(*, kind: Kind, n: int, dim: int, rng: np.random.Generator,
     return np.clip(lo + (hi - lo) * U, lo, hi)
 
 
-# -- design ranges (issue 18) ----------------------------------------------------------------------
+# -- design ranges ----------------------------------------------------------------------
 AUTO_TARGET = 0.2   #: design.auto_target default: at most 20 % of the pilot at a joint limit
 AUTO_PILOT = 64     #: design.auto_pilot default: pilot samples per bisection step
 

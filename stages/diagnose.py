@@ -1,4 +1,4 @@
-"""Workspace diagnostics (issue 18): is the training design any good on this plant?
+"""Workspace diagnostics: is the training design any good on this plant?
 
 The ``diagnose`` stage (cached, in the reaching / tracking pipelines after the simulate stage)
 summarises the simulate stage's per-sample flags over the design:

@@ -259,7 +259,7 @@ def local_search(*, plant, targets: dict, pose_range: dict, rng: np.random.Gener
             "histories": {"value": hv, "activation_error": ha, "case": labels[:n]}}
 
 
-# -- local search, one case per chunk (issue 24) -------------------------------------------------
+# -- local search, one case per chunk -------------------------------------------------
 #: stopped_by codes of local_search_cases (arrays only cross the shard boundary)
 STOP_CODES = ("max_fails", "max_iter")
 

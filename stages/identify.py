@@ -64,7 +64,7 @@ def avm_table(*, plant, n_locations: int = 154, dt: float = 0.003, probe_steps: 
     -------
     dict — ``q`` (n, d) m, ``qd`` (n, d) m/s (≈0), ``R`` (n, d, m) (m/s per unit activation per
     step Δt), ``u`` (n, m) settling activations, ``converged`` (n,) bool, ``q_init`` (d,),
-    ``R_init`` (d, m), ``dt`` (float, s), ``probe_steps`` (int); with ``carry_over`` (issue 23)
+    ``R_init`` (d, m), ``dt`` (float, s), ``probe_steps`` (int); with ``carry_over``
     also ``A`` (n, d, d) and ``A_init`` (d, d), the carry-over matrices of the one-step model
     q̇_{t+1} = A q̇_t + R u_t at the same locations
     (:func:`motorlab.controllers.identify.identify_carry_over`; R itself is Algorithm 2's, unchanged).
@@ -115,7 +115,7 @@ def gains_table(*, plant, avm: dict | None = None, n_lhs: int = 500, n_extra: in
     entries of ``avm`` (the thesis's "assume a variable AVM"); without ``avm`` the AVM is
     identified at each location itself (Algorithm 2). ``bounds``: the ``design_range`` stage's
     box (both kinds of location activations lie in it; default the ctrlrange). ``model``
-    "carry_over" (issue 23; needs ``avm`` with ``A``): Algorithm 3's ideal command uses the
+    "carry_over" (needs ``avm`` with ``A``): Algorithm 3's ideal command uses the
     carry-over one-step model the controller uses (:func:`motorlab.controllers.identify.estimate_gains`
     with A); "one_step" is the thesis's.
 

@@ -134,7 +134,7 @@ def check_claim(claim: dict, tables: dict[str, pd.DataFrame]) -> dict:
     cols = claim.get("columns") or [claim["column"]]
     details, ok = [], True
     if "transitions" in claim:
-        # issue 23: each step of the chain improves or worsens as it does in the thesis's own
+        # each step of the chain improves or worsens as it does in the thesis's own
         # table (the thesis_<col> columns) — not a stricter pattern than the thesis's
         rows = transitions(df, [str(x) for x in claim["transitions"]], cols)
         if rows is None:
@@ -354,7 +354,7 @@ def _safe(name: Any) -> str:
     return re.sub(r"\W+", "_", str(name)).strip("_")
 
 
-#: Hold-task metrics (issue 23) added to the chapter-5 tables as ``hold_<metric>`` columns.
+#: Hold-task metrics added to the chapter-5 tables as ``hold_<metric>`` columns.
 HOLD_COLUMNS = {"avg_error_cm": "hold_error_cm", "max_error_cm": "hold_max_error_cm",
                 "smoothness": "hold_smoothness", "activation_std": "hold_activation_std"}
 
@@ -387,7 +387,7 @@ def hold_activation_figure(rec: dict, title: str = "") -> bytes:
     return fig_to_png(fig)
 
 
-#: The chapter-5 table's columns (``activation_std`` and the ``hold_*`` columns: issue 23).
+#: The chapter-5 table's columns (``activation_std`` and the ``hold_*`` columns of the hold task).
 TRACKING_COLUMNS = ["avg_error_cm", "max_error_cm", "smoothness", "mean_activation",
                     "real_time_factor", "diverged"]
 
@@ -471,7 +471,7 @@ def tracking_table(*, results: list, labels: list[dict] | None = None, locations
                          f"× its kd; 1, 1 = Algorithm 3 as is){w}.")
         if isinstance(selected_schedule.get("table"), pd.DataFrame):
             out["table_schedule_selection"] = selected_schedule["table"]
-    # issue 23: a selected value on the edge of its grid is reported (and was extended, if asked)
+    # a selected value on the edge of its grid is reported (and was extended, if asked)
     for what, sel in (("gain selection", selected_gains), ("schedule selection", selected_schedule)):
         if not sel:
             continue

@@ -86,7 +86,7 @@ def _reselect(df) -> tuple[int, "object"]:
 
 def _extend_edges(run, axes: dict, build, best: dict, df, *, max_extend: int,
                   floors: dict | None = None) -> dict:
-    """Grid-edge check of a selection over the product grid ``build(axes)`` (issue 23): while
+    """Grid-edge check of a selection over the product grid ``build(axes)``: while
     the selected value of an axis is its smallest or largest (:func:`grid_edges`) and fewer
     than ``max_extend`` extensions were made, add one value beyond that edge
     (:func:`extend_grid`), evaluate only the new candidates (``run(cands) → (best, table)``)
@@ -132,7 +132,7 @@ def select_gains(*, plant, controller, task, avm: dict, gains: dict | None = Non
     ×Δt/2. Every candidate starts from the same state; ``rng`` only matters if the task has
     disturbances (all candidates then see the same noise sequence).
 
-    ``extend_edges`` n > 0 (issue 23): a selected kp or kd on the edge of its grid extends
+    ``extend_edges`` n > 0: a selected kp or kd on the edge of its grid extends
     that axis by one value (the grid's end ratio) and selects again, up to n times
     (:func:`_extend_edges`); what is still on an edge afterwards is in ``edges``.
 
@@ -207,7 +207,7 @@ def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
     ``controller`` for a single one (label ``"controller"``). Every candidate starts from the
     same state; the candidates of one controller see the same disturbance sequence.
 
-    ``reselect_weights`` False (issue 23; the thesis: α, β, γ "for the remaining
+    ``reselect_weights`` False (the thesis: α, β, γ "for the remaining
     demonstrations"): ``weights`` are not searched; the controllers keep the weights of
     ``selected_smoothing`` (the §5.3.1 choice, applied to every candidate here and, by
     :func:`track`, to the run) and only the gains' level and damping are selected.

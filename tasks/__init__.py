@@ -392,7 +392,7 @@ def hold_points(equilibria: dict | None, n: int, seed: int = 0,
 
 
 class HoldTask(BaseEstimator):
-    """Holding still targets (beyond the thesis; issue 23): the target jumps to each point of
+    """Holding still targets (beyond the thesis): the target jumps to each point of
     ``points`` in turn — or to ``n_points`` sampled equilibria of the workspace
     (:func:`hold_points`) — and stays there with zero reference velocity.
 

@@ -1,9 +1,9 @@
 # @package params.ch5
-# Chapter-5 controller options (issue 23), read by conf/controller/*.yaml and the tracking pipelines.
+# Chapter-5 controller options, read by conf/controller/*.yaml and the tracking pipelines.
 # The default: the QP's beta term anchored at the equilibrium activation, beta and gamma relative to
 # one muscle's |R e_i|^2 (unit-free), the smoothing weights selected once (smoothed, §5.3.1) and kept
 # for the later controllers, selected values on a grid edge extend the grid.
-#   ch5=thesis   -> the thesis-literal configuration (the tables as before issue 23)
+#   ch5=thesis   -> the thesis-literal configuration (the tables as before the hold task, the anchored regulariser and the kd cap)
 regulariser: equilibrium   # beta*||u - u_eq(q_r)||^2 (equilibrium) or beta*||u||^2 (norm, eq. 5.7)
 qp_units: relative         # relative (R / rms column norm) | si (m/s) | cm (the thesis's cm/s)
 model: one_step            # one_step (thesis eq. 5.1) | carry_over (qd' = A qd + R u; QP and Algorithm 3)

@@ -1,5 +1,5 @@
 # @package params.ch5
-# The thesis-literal chapter-5 configuration (the tables as before issue 23): beta*||u||^2 (eq. 5.7),
+# The thesis-literal chapter-5 configuration (the tables as before the hold task, the anchored regulariser and the kd cap): beta*||u||^2 (eq. 5.7),
 # lengths in metres, the thesis's one-step model, the smoothing weights re-selected for each
 # gain-scheduled controller, grids as given.
 #   motorlab run experiment=table_5_2 ch5=thesis

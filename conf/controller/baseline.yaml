@@ -15,7 +15,7 @@ alpha: 1.0
 beta: 0.0
 gamma: 0.0
 dt: 0.003
-# issue 23 (conf/ch5/: ch5=default | thesis; outside a chapter-5 experiment the default's values):
+# The chapter-5 options (conf/ch5/: ch5=default | thesis; outside a chapter-5 experiment the default's values):
 regulariser: ${oc.select:params.ch5.regulariser,equilibrium}   # beta term: ||u - u_eq(q_r)||^2 | norm: ||u||^2
 qp_units: ${oc.select:params.ch5.qp_units,relative}           # beta, gamma relative to a muscle's |R e_i|^2 | si | cm
 model: ${oc.select:params.ch5.model,one_step}                 # one-step model: thesis (one_step) | carry_over (A)

@@ -2,7 +2,7 @@
 # Thesis table 3.1: forward prediction u -> pose by kriging, manual (theta=2, rho=2) vs MLE
 # correlation parameters; 350 maximin-LHD training points, 50 uniform random test points.
 defaults:
-  - override /plant: face_coupled   # issue 24; today's membrane: plant=face
+  - override /plant: face_coupled   # today's membrane: plant=face
   - override /design: maximin_lhs
   - override /learner: kriging
   - override /pipeline: face_forward

@@ -2,7 +2,7 @@
 # Thesis table 3.2: the 28 boundary poses (7 single-muscle + 21 two-muscle full activations):
 # inverse kriging alone, Algorithm 1 local search from random starts, and kriging + local search.
 defaults:
-  - override /plant: face_coupled   # issue 24; today's membrane: plant=face
+  - override /plant: face_coupled   # today's membrane: plant=face
   - override /design: maximin_lhs
   - override /learner: kriging_inverse
   - override /pipeline: face_inverse

@@ -1,7 +1,7 @@
 # @package _global_
 # Thesis table 5.2: tracing a circle in free space (3-D, q1q3 plane), five controllers.
 defaults:
-  - /ch5: default          # issue 23: ch5=thesis for the thesis-literal controllers and selections
+  - /ch5: default          # ch5=thesis for the thesis-literal controllers and selections
   - /controller@params.controllers.baseline: baseline
   - /controller@params.controllers.variable_avm: variable_avm
   - /controller@params.controllers.smoothed: smoothed
@@ -28,7 +28,7 @@ params:
     gains_scale: [0.0625, 0.125, 0.25, 0.5, 1.0]   # level of Algorithm 3's gains (1 = as is)
     kd_scale: [1.0, 2.0, 4.0, 8.0, 16.0, 32.0]     # extra damping on Algorithm 3's kd
     trial_laps: 0.5
-  hold_task:                    # issue 23: the tables' hold_* columns (tasks.HoldTask; conf/task/hold.yaml)
+  hold_task:                    # the tables' hold_* columns (tasks.HoldTask; conf/task/hold.yaml)
     _target_: motorlab.tasks.HoldTask
     n_points: 3                 # equilibria of the training data, inside the workspace's 20-80 % box
     seed: 0

@@ -1,5 +1,5 @@
 # @package _global_
-# Chapters 4 and 5 on both finger muscle models, beside the thesis (issue 19): every table with
+# Chapters 4 and 5 on both finger muscle models, beside the thesis: every table with
 # the MuJoCo muscles (the default) and with the thesis's own muscle model (muscles=thesis), the
 # claims evaluated on each, and report/side_by_side.csv. Each part has the keys of running it
 # alone (`motorlab run experiment=table_5_2 muscles=thesis`), so single-table runs are reused.

@@ -1,6 +1,6 @@
 # Chapter 3, table 3.2: inverse kriging pose -> u on the 28 boundary poses, Algorithm 1 local
 # search from random starts, and regression + local search. Shares train/test/range with table 3.1.
-# The local searches run one case per chunk (issue 24); the earlier serial form: face_inverse_serial.
+# The local searches run one case per chunk; the earlier serial form: face_inverse_serial.
 name: face_inverse
 report: report
 stages:

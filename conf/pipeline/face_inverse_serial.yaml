@@ -1,4 +1,4 @@
-# Chapter 3, table 3.2 as before issue 24: the two local searches run their cases one after another
+# Chapter 3, table 3.2 as before the sharded local search: the two local searches run their cases one after another
 # in one stage from one generator (reproduces the earlier tables exactly; `pipeline=face_inverse_serial`).
 name: face_inverse_serial
 report: report

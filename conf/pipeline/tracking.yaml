@@ -31,7 +31,7 @@ stages:
   locations:
     run: motorlab.stages.identify.location_figures
     inputs: {avm: avm, gains: gains}
-  step_response:        # issue 23: the identified one-step models' pulse response against the plant's (figure)
+  step_response:        # the identified one-step models' pulse response against the plant's (figure)
     run: motorlab.stages.identify.step_response_figure
     inputs: {avm: avm}
   select_gains:
@@ -71,7 +71,7 @@ stages:
                "${params.controllers.passive}"]
       labels: [baseline, variable_avm, smoothed, gain_scheduled, passive]
       label: controller
-  track_hold:          # issue 23: each controller holding still targets (the tables' hold_* columns)
+  track_hold:          # each controller holding still targets (the tables' hold_* columns)
     run: motorlab.stages.tracking.track
     inputs: {avm: avm, gains: gains, equilibria: train_data, selected_gains: select_gains,
              selected_smoothing: select_smoothing, selected_schedule: select_schedule}

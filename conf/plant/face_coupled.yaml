@@ -1,4 +1,4 @@
-# Mid-face membrane with the thesis's difficulty (issue 24; plants/face/coupled.py, README "face_coupled"):
+# Mid-face membrane with the thesis's difficulty (plants/face/coupled.py, README "face_coupled"):
 # overlapping coupled sheets (frontalis/corrugator, orbicularis/levator), saturating activation,
 # Newton stopped at a physical force residual. Same 163 nodes, 7 muscles and keys as plant=face.
 _target_: motorlab.plants.face.coupled.CoupledFacePlant

@@ -1,4 +1,4 @@
-# Holding still targets (issue 23, beyond the thesis): the target sits at each of n_points
+# Holding still targets (beyond the thesis): the target sits at each of n_points
 # equilibria of the workspace (or the given points, m) for `duration` s after `settle` s
 # unscored; hold error = mean distance over the held parts. See tasks/__init__.py (HoldTask).
 #   motorlab run experiment=track_3d task=hold

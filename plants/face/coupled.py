@@ -1,4 +1,4 @@
-"""CoupledFacePlant: the mid-face membrane with overlapping, coupled muscle sheets (issue 24).
+"""CoupledFacePlant: the mid-face membrane with overlapping, coupled muscle sheets.
 
 Same 163-node mesh, the same neo-Hookean skin and the same seven muscle names as
 :class:`motorlab.plants.face.FacePlant`, with three changes that give the thesis's difficulty (§3.1):
