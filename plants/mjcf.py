@@ -133,6 +133,8 @@ class MjcfPlant(BaseEstimator):
     }
 
     config_names: tuple[str, ...] = ("x", "y", "z")
+    #: parameters that change only how fast results come, never the results: not in cache keys
+    execution_only: tuple[str, ...] = ("n_threads",)
 
     def __init__(self, *, model: str, site: str, actuators: list[str] | None = None,
                  keyframe: str | None = None, speed_tol: float = 5e-4, act_tol: float = 1e-3,

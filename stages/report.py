@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import re
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -263,8 +264,56 @@ def render_html(data: dict) -> str:
     return env.get_template("thesis_report.html.j2").render(**data)
 
 
+#: the claims' verdicts at thesis scale (from the README's last thesis-scale run), shown beside
+#: a smaller scale's verdicts, which are indicative only (issue 27)
+THESIS_SCALE_CLAIMS = Path(__file__).with_name("thesis_scale_claims.json")
+
+
+def scale_framing(scale: str | None) -> dict[str, str]:
+    """How a report names its scale: ``title`` (appended to every title and caption) and
+    ``note`` (one sentence under the title). Thesis scale (or unknown) adds nothing."""
+    if not scale or scale == "thesis":
+        return {"title": " (thesis scale)" if scale else "", "note": "", "indicative": ""}
+    return {"title": f" ({scale} scale, indicative)",
+            "note": (f"Scale {scale!r}: fewer samples than the thesis, for a first look. Its numbers "
+                     "and verdicts are indicative only; `scale=thesis` gives the thesis-scale run "
+                     "(verdicts of the last one are shown beside each claim)."),
+            "indicative": "indicative"}
+
+
+def _thesis_scale_verdicts(path: str | None) -> dict[str, dict]:
+    import json
+
+    p = Path(path) if path else THESIS_SCALE_CLAIMS
+    if not p.is_absolute():   # relative to the package root (the checkout, or the installed tree)
+        p = Path(__file__).resolve().parents[1] / p
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return {str(k): v for k, v in (data.get("claims") or {}).items() if isinstance(v, dict)}
+
+
+def _claim_rows(checked: list[dict], scale: str | None, verdicts: dict[str, dict]) -> list[dict]:
+    frame = scale_framing(scale)
+    rows = []
+    for c in checked:
+        word = {True: "yes", False: "no", None: "not run"}[c["holds"]]
+        if frame["indicative"] and c["holds"] is not None:
+            word += f" ({frame['indicative']})"
+        ref = verdicts.get(c["claim"], {}).get("holds") if frame["indicative"] else None
+        at_thesis = {True: "yes", False: "no"}.get(ref, "not known") if frame["indicative"] else ""
+        c.update(scale=scale or "", indicative=bool(frame["indicative"]),
+                 thesis_scale_holds=ref if isinstance(ref, bool) else None)
+        cls = {True: "holds", False: "fails", None: ""}[c["holds"]]
+        rows.append({"claim": c["claim"], "part": c["part"], "word": word, "css": cls,
+                     "detail": c["detail"], "thesis_scale": at_thesis})
+    return rows
+
+
 def thesis_report(*, tables: list, labels: list[dict] | None = None, claims: list | None = None,
-                  thesis_times: dict | None = None) -> dict:
+                  thesis_times: dict | None = None, scale: str | None = None,
+                  thesis_scale_claims: str | None = None) -> dict:
     """One report for all thesis tables: ours, the thesis's, the difference; claims; figures.
 
     Writes ``files`` (``index.html`` from the Jinja2 template ``stages/templates/
@@ -278,21 +327,24 @@ def thesis_report(*, tables: list, labels: list[dict] | None = None, claims: lis
     dfs = {p: t["table"] for p, t in parts.items() if isinstance(t.get("table"), pd.DataFrame)}
     out: dict[str, Any] = {}
     long_rows = []
-    md = ["# Thesis reproduction (Bradley 2015)", "",
+    frame = scale_framing(scale)
+    md = [f"# Thesis reproduction (Bradley 2015){frame['title']}", "",
           "Ours beside the thesis's values (`thesis_*`) and the difference (`diff_*` = ours − thesis).", ""]
+    md += [frame["note"], ""] if frame["note"] else []
     checked = [check_claim(c, dfs) for c in (claims or [])]
-    md += ["## Claims of the thesis", "", "| claim | table | holds here | detail |", "|---|---|---|---|"]
-    claim_rows = []
-    for c in checked:
-        word = {True: "yes", False: "no", None: "not run"}[c["holds"]]
-        cls = {True: "holds", False: "fails", None: ""}[c["holds"]]
-        claim_rows.append({"claim": c["claim"], "part": c["part"], "word": word, "css": cls, "detail": c["detail"]})
-        md.append(f"| {c['claim']} | {c['part']} | {word} | {c['detail']} |")
+    claim_rows = _claim_rows(checked, scale, _thesis_scale_verdicts(thesis_scale_claims))
+    ref_col = bool(frame["indicative"])
+    md += [f"## Claims of the thesis{frame['title']}", "",
+           "| claim | table | holds here |" + (" at thesis scale |" if ref_col else "") + " detail |",
+           "|---|---|---|" + ("---|" if ref_col else "") + "---|"]
+    for r in claim_rows:
+        md.append(f"| {r['claim']} | {r['part']} | {r['word']} |"
+                  + (f" {r['thesis_scale']} |" if ref_col else "") + f" {r['detail']} |")
     md.append("")
     page_parts = []
     for part, t in parts.items():
-        title = part_title(part)
-        md += [f"## {part}", ""]
+        title = part_title(part) + frame["title"]
+        md += [f"## {part}{frame['title']}", ""]
         ptables, pfigs, rollouts, notes = [], [], [], []
         for k, v in t.items():
             if isinstance(v, pd.DataFrame):
@@ -314,7 +366,8 @@ def thesis_report(*, tables: list, labels: list[dict] | None = None, claims: lis
                             ref = row.get(f"thesis_{c}")
                             ref = float(ref) if ref is not None and not pd.isna(ref) else float("nan")
                             long_rows.append({"part": part, "row": str(row[lab]), "metric": str(c),
-                                              "ours": float(val), "thesis": ref, "diff": float(val) - ref})
+                                              "ours": float(val), "thesis": ref, "diff": float(val) - ref,
+                                              "scale": scale or ""})
         figs = [(k, v) for k, v in t.items() if isinstance(v, (bytes, bytearray))]
         for k, v in figs:
             name = f"{part}__{k}"
@@ -335,10 +388,11 @@ def thesis_report(*, tables: list, labels: list[dict] | None = None, claims: lis
     if thesis_times:
         md += ["## Compute time", "", "The thesis's reported times:", ""] + [f"- {k}: {v}" for k, v in thesis_times.items()] + [""]
     md.append("<!--PROVENANCE-->")
-    page = render_html({"parts": page_parts, "claims": claim_rows,
+    page = render_html({"parts": page_parts, "claims": claim_rows, "scale_title": frame["title"],
+                        "scale_note": frame["note"], "claims_ref": ref_col,
                         "thesis_times": {str(k): str(v) for k, v in (thesis_times or {}).items()}})
     out["files"] = {"index.html": page, "thesis.md": "\n".join(md) + "\n"}
-    out["table"] = pd.DataFrame(long_rows, columns=["part", "row", "metric", "ours", "thesis", "diff"])
+    out["table"] = pd.DataFrame(long_rows, columns=["part", "row", "metric", "ours", "thesis", "diff", "scale"])
     out["claims"] = [{k: v for k, v in c.items()} for c in checked]
     return out
 

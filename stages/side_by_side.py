@@ -57,7 +57,8 @@ def side_by_side(parts: dict[str, pd.DataFrame], variants: list[dict]) -> pd.Dat
 
 
 def variants_report(*, tables: list, labels: list[dict] | None = None, claims: list | None = None,
-                    thesis_times: dict | None = None, variants: list | None = None) -> dict:
+                    thesis_times: dict | None = None, variants: list | None = None,
+                    scale: str | None = None, thesis_scale_claims: str | None = None) -> dict:
     """:func:`motorlab.stages.report.thesis_report` plus the side-by-side table (first on the page)."""
     labels = labels or [{"part": f"part{i}"} for i in range(len(tables))]
     dfs = {lab["part"]: t["table"] for lab, t in zip(labels, tables)
@@ -65,6 +66,7 @@ def variants_report(*, tables: list, labels: list[dict] | None = None, claims: l
     sbs = side_by_side(dfs, list(variants or []))
     out = thesis_report(tables=[{"side_by_side": sbs}, *tables],
                         labels=[{"part": "side_by_side"}, *labels],
-                        claims=claims, thesis_times=thesis_times)
+                        claims=claims, thesis_times=thesis_times, scale=scale,
+                        thesis_scale_claims=thesis_scale_claims)
     out["table_side_by_side"] = sbs
     return out

@@ -10,4 +10,5 @@ stages:
     inputs: {tables: parts}
     gather: true
     allow_nonfinite: true
-    with: {claims: "${params.claims}", thesis_times: "${params.thesis_times}", variants: "${params.variants}"}
+    with: {claims: "${params.claims}", thesis_times: "${params.thesis_times}", variants: "${params.variants}",
+           scale: "${scale.name}", thesis_scale_claims: stages/thesis_scale_claims.json}

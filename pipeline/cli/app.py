@@ -146,7 +146,8 @@ def build(plain: dict[str, Any], overrides: list[str] | None = None,
     targets = plain.get("outputs") or ([graph.report] if graph.report else graph.sinks())
     engine = Engine(graph, store, seed=plain.get("seed", 0),
                     cache_salt=plain.get("cache_salt", ""), instantiate=instantiate,
-                    executor=plain.get("executor"), scope=str(plain.get("name") or ""))
+                    executor=plain.get("executor"), scope=str(plain.get("name") or ""),
+                    scale=str((plain.get("scale") or {}).get("name") or ""))
     graph.needed(targets)  # validates target names
     if new_stamps and store.writable:  # only a config that passed every check leaves a trace
         try:

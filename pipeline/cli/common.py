@@ -66,7 +66,19 @@ def _user_error_types() -> tuple[type, ...]:
 
 
 def _message(e: BaseException) -> str:
-    """The whole message (Hydra's hints included: every available option, "add --multirun")."""
+    """One line where Motorlab knows better (issue 27: an unknown option or key names the group or
+    node, what it has and the nearest match; code errors name their file and line), else the whole
+    message (Hydra's other hints included, e.g. "add --multirun")."""
+    from motorlab.pipeline.config import hints
+
+    if type(e).__module__.startswith("hydra"):
+        line = hints.explain(e, hints.config_groups() if "Could not override" in str(e) else ())
+        if line:
+            return line
+    if isinstance(e, SyntaxError):
+        from motorlab.pipeline.core.errors import code_error
+
+        return code_error(e)
     text = str(e).strip() or type(e).__name__
     from motorlab.pipeline.config.schema import ConfigError
     from motorlab.pipeline.engine.graph import GraphError
@@ -116,6 +128,19 @@ def fail(e: BaseException) -> int:
     if isinstance(e, _user_error_types()):
         return _err(_message(e), USAGE)
     return _err(_message(e), FAILED, _log_traceback(e))
+
+
+def version() -> str:
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as v
+
+    def ver(name: str) -> str:
+        try:
+            return v(name)
+        except PackageNotFoundError:
+            return "?"
+
+    return f"motorlab {ver('motorlab')} (hydra-core {ver('hydra-core')}, Python {sys.version.split()[0]})"
 
 
 # -- logging ------------------------------------------------------------------------------------
@@ -184,7 +209,21 @@ def _overrides_args(p: argparse.ArgumentParser, multirun: bool = True) -> None:
     p.add_argument("-cp", "--config-path", metavar="DIR",
                    help="the primary config directory instead of Motorlab's conf/ (relative to the working directory)")
     p.add_argument("-cn", "--config-name", metavar="NAME", help="the primary config's name (default: config)")
+    store_arg(p)
     p.add_argument("overrides", nargs="*", metavar="OVERRIDE", help=OVERRIDES_HELP)
+
+
+def store_arg(p: argparse.ArgumentParser) -> None:
+    """``--store DIR``: the same as the override ``store=DIR`` (issue 27; :func:`store_override`)."""
+    p.add_argument("--store", metavar="DIR", dest="store_dir",
+                   help="the store for this command (same as the override store=DIR)")
+
+
+def store_override(a: argparse.Namespace) -> None:
+    """Turn ``--store DIR`` into the override ``store=DIR`` (after any the user gave: it wins)."""
+    d = getattr(a, "store_dir", None)
+    if d:
+        a.overrides = list(a.overrides) + [f"store={Path(d).absolute()}"]
 
 
 # -- composition over a command line's jobs ------------------------------------------------------

@@ -25,24 +25,13 @@ from motorlab.pipeline.cli.common import (
     _parser,
     _setup_logging,
     fail,
+    store_override,
+    version,
 )
 from motorlab.pipeline.cli.run_cmd import _hydra
 
 
 # -- the top level --------------------------------------------------------------------------------
-def version() -> str:
-    from importlib.metadata import PackageNotFoundError
-    from importlib.metadata import version as v
-
-    def ver(name: str) -> str:
-        try:
-            return v(name)
-        except PackageNotFoundError:
-            return "?"
-
-    return f"motorlab {ver('motorlab')} (hydra-core {ver('hydra-core')}, Python {sys.version.split()[0]})"
-
-
 def usage() -> str:
     width = max(len(n) for n in VERBS) + 2
     verbs = "\n".join(f"  {n:{width}s}{v.help}" for n, v in VERBS.items())
@@ -93,6 +82,7 @@ def _dispatch(argv: list[str]) -> int:
         a = parser.parse_intermixed_args(argv[1:])
     except SystemExit as e:   # argparse: --help (0) or a usage error (2), message already printed
         return int(e.code or 0) if not isinstance(e.code, str) else USAGE
+    store_override(a)
     try:
         return verb.run(a)
     except (KeyboardInterrupt, BrokenPipeError):

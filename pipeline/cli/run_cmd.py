@@ -30,6 +30,8 @@ from motorlab.pipeline.cli.common import (
     log,
     prevalidate,
     register,
+    store_arg,
+    version,
 )
 
 # -- run ------------------------------------------------------------------------------------------
@@ -41,7 +43,7 @@ def _run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("-h", "--help", action="store_true",
                    help="the application's help: config groups and their options, the config (Hydra's --help)")
     p.add_argument("--hydra-help", action="store_true", help="Hydra's own help (its flags and config)")
-    p.add_argument("--version", action="store_true", help="show Hydra's version and exit")
+    p.add_argument("--version", action="store_true", help="show Motorlab's version (with Hydra's and Python's) and exit")
     p.add_argument("-c", "--cfg", choices=["job", "hydra", "all"],
                    help="print the composed config instead of running (job, hydra or all)")
     p.add_argument("--resolve", action="store_true", help="with --cfg: resolve interpolations before printing")
@@ -61,6 +63,7 @@ def _run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("-cd", "--config-dir", metavar="DIR",
                    help="an extra config directory on the search path (e.g. your own experiments)")
     _verbosity(p)
+    store_arg(p)
     p.add_argument("overrides", nargs="*", metavar="OVERRIDE", help=OVERRIDES_HELP)
 
 
@@ -139,6 +142,9 @@ def _job_task(failed_single: dict[str, Any]):
 def cmd_run(a: argparse.Namespace) -> int:
     from motorlab.pipeline.config.compose import with_searchpath
 
+    if a.version:   # Motorlab's version first (Hydra's own --version names only Hydra)
+        print(version())
+        return OK
     overrides = with_searchpath(list(a.overrides))
     runs_job = not any(getattr(a, f) for f in NO_JOB_FLAGS)
     _setup_logging(_level(a))

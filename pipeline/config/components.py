@@ -7,15 +7,24 @@ import re
 from functools import lru_cache
 from typing import Any
 
-from motorlab.pipeline.core.errors import ConfigError
+from motorlab.pipeline.core.errors import ConfigError, code_error
 
 
 def _import_target(path: str, where: str):
     mod, _, attr = path.rpartition(".")
     try:
-        obj = getattr(importlib.import_module(mod), attr)
-    except (ImportError, AttributeError, ValueError):
-        raise ConfigError(f"{where}._target_: cannot import {path!r}") from None
+        module = importlib.import_module(mod)
+    except ModuleNotFoundError as e:
+        if e.name and mod.startswith(e.name):   # the module itself is not there
+            raise ConfigError(f"{where}._target_: cannot import {path!r} (no module {e.name!r})") from None
+        raise ConfigError(f"{where}._target_: cannot import {path!r}: {code_error(e)}") from None
+    except (ValueError, AttributeError) as e:
+        raise ConfigError(f"{where}._target_: cannot import {path!r} ({e})") from None
+    except Exception as e:   # a syntax or other error in the module's code: its file and line
+        raise ConfigError(f"{where}._target_: cannot import {path!r}: {code_error(e)}") from None
+    obj = getattr(module, attr, None)
+    if obj is None:
+        raise ConfigError(f"{where}._target_: cannot import {path!r} (module {mod!r} has no {attr!r})")
     return obj
 
 

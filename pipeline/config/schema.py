@@ -37,6 +37,7 @@ from motorlab.pipeline.config.components import (  # noqa: F401 (re-exported)
     plant_actuators,
     strip_meta,
 )
+from motorlab.pipeline.config.hints import did_you_mean, nearest
 from motorlab.pipeline.core.errors import ConfigError  # noqa: F401 (re-exported)
 
 ROOT_KEYS = {
@@ -64,8 +65,9 @@ GROUP_CONTRACTS = {"design": "motorlab.stages.design.Design"}
 def _check_root(cfg: dict[str, Any]) -> None:
     unknown = [k for k in cfg if k not in ROOT_KEYS]
     if unknown:
+        allowed = sorted(k for k in ROOT_KEYS if k != 'hydra')
         raise ConfigError(f"unknown config key {unknown[0]!r} (allowed top-level keys: "
-                          f"{', '.join(sorted(k for k in ROOT_KEYS if k != 'hydra'))})")
+                          f"{', '.join(allowed)}){did_you_mean(unknown[0], allowed)}")
     seed = cfg.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ConfigError(f"seed: expected a non-negative integer, got {seed!r}")
@@ -422,8 +424,23 @@ def check_overrides(plain: dict[str, Any], overrides: list[str] | None) -> None:
         hint = (f"experiments whose pipeline reads it: {', '.join(users)}" if users
                 else "no experiment reads it")
         what = "the config group" if "." not in k else "the key"
+        hint += _nearest_sibling(plain, k)
         raise ConfigError(f"{k}: {what} {k!r} is not read by any stage of pipeline "
                           f"{pipe.get('name', '?')!r} (experiment {name!r}), so overriding it "
                           f"would change nothing; {hint}"
                           + (" (the tracking tables read params.controllers.<label>)"
                              if group == "controller" and "params.controllers" in " ".join(sorted(reads)) else ""))
+
+
+def _nearest_sibling(plain: dict[str, Any], key: str) -> str:
+    """``"; did you mean 'scale.n_train'?"`` when ``key`` (added with ``+``) is a near miss of a
+    key its node already has (issue 27), else ``""``."""
+    head, _, leaf = key.rpartition(".")
+    node: Any = plain
+    for part in head.split(".") if head else []:
+        node = node.get(part) if isinstance(node, dict) else None
+    if not isinstance(node, dict):
+        return ""
+    others = [str(k) for k in node if str(k) != leaf]
+    m = nearest(leaf, others)
+    return f"; did you mean {(head + '.' if head else '') + m!r}?" if m else ""

@@ -48,7 +48,7 @@ def _norm_path(s: str) -> str:
     except ValueError:
         pass
     if p.is_file():
-        return "file-sha256:" + file_digest(p)
+        return "file-sha256:" + model_digest(p)
     return s
 
 
@@ -58,6 +58,25 @@ def file_digest(path: Path) -> str:
         for chunk in iter(lambda: f.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()
+
+
+XML_SUFFIXES = (".xml", ".mjcf", ".urdf")
+
+
+def model_digest(path: Path) -> str:
+    """A model file's digest for keys (issue 27): an XML model (MJCF, URDF) in canonical form —
+    C14N 2.0 without comments, whitespace-only text dropped, so comments, indentation and
+    attribute order do not count while every element, attribute value and text does; any other
+    file (or XML that does not parse) byte for byte."""
+    if Path(path).suffix.lower() in XML_SUFFIXES:
+        import xml.etree.ElementTree as ET
+
+        try:
+            text = ET.canonicalize(from_file=str(path), with_comments=False, strip_text=True)
+        except (ET.ParseError, ValueError, UnicodeDecodeError):
+            return file_digest(path)
+        return "c14n:" + hashlib.sha256(text.encode("utf-8")).hexdigest()
+    return file_digest(path)
 
 
 def canonical(value: Any, where: str = "config") -> Any:

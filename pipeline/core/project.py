@@ -93,7 +93,10 @@ def find_project(start: Path | None = None) -> Project | None:
 
 
 def activate(project: Project) -> None:
-    """Make the project's packages importable (here and in worker processes)."""
+    """Make the project's packages importable (here and in worker processes), and its root the
+    place relative model paths resolve against (``MOTORLAB_PROJECT_ROOT``), wherever in the
+    project the command runs."""
+    os.environ["MOTORLAB_PROJECT_ROOT"] = str(project.root)
     missing = [p for p in project.packages if _spec(p) is None]
     root = str(project.root)
     if missing and root not in sys.path:

@@ -5,17 +5,24 @@ import hashlib
 import logging
 import os
 import socket
-import sys
 import time
-from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 
 from motorlab.pipeline.core import canonical
+from motorlab.pipeline.engine.execution_only import keyed
 from motorlab.pipeline.engine.fingerprint import code_fingerprint, file_hashes, library_versions
 from motorlab.pipeline.engine.graph import Graph, Node
+from motorlab.pipeline.engine.progress import (  # noqa: F401 (re-exported)
+    LineProgress,
+    RunProgress,
+    StageWarnings,
+    progress_mode,
+    timing_record,
+    tqdm_progress,
+)
 from motorlab.pipeline.store.serialize import decode, encode
 from motorlab.pipeline.store.store import CorruptEntry, Store, StoreError
 
@@ -92,106 +99,6 @@ def stage_seed(root_seed: int, base: str) -> np.random.SeedSequence:
     return np.random.SeedSequence([int(root_seed), h])
 
 
-def progress_mode() -> str:
-    """``bar`` (tqdm, on a terminal), ``lines`` (plain periodic log lines) or ``off``.
-
-    ``MOTORLAB_PROGRESS``: ``0`` off, ``bar``/``lines`` to force one, unset/``1``: bars on a
-    terminal, lines otherwise (logs and pipes never get ``\\r`` fragments)."""
-    env = os.environ.get("MOTORLAB_PROGRESS", "").strip().lower()
-    if env in ("0", "off", "false", "no"):
-        return "off"
-    if env in ("bar", "lines"):
-        return env
-    try:
-        return "bar" if sys.stderr.isatty() else "lines"
-    except (AttributeError, ValueError):
-        return "lines"
-
-
-class LineProgress:
-    """A tqdm-like counter that logs ``stage: desc n/total (p%)`` at most every ``every`` seconds."""
-
-    def __init__(self, total: int | None, desc: str, every: float = 10.0):
-        self.total, self.desc, self.every, self.n = total, desc, every, 0
-        self._t0 = self._last = time.monotonic()
-
-    def update(self, n: int = 1) -> None:
-        self.n += n
-        now = time.monotonic()
-        if now - self._last >= self.every:
-            self._last = now
-            log.info("%s", self._line(now))
-
-    def _line(self, now: float) -> str:
-        if self.total:
-            return f"{self.desc} {self.n}/{self.total} ({100 * self.n / self.total:.0f}%, {now - self._t0:.0f} s)"
-        return f"{self.desc} {self.n} ({now - self._t0:.0f} s)"
-
-    def set_postfix(self, *a: Any, **k: Any) -> None:
-        pass
-
-    def set_description(self, desc: str, *a: Any, **k: Any) -> None:
-        self.desc = desc
-
-    def close(self) -> None:
-        pass
-
-
-class _Off(LineProgress):
-    def update(self, n: int = 1) -> None:
-        self.n += n
-
-
-def tqdm_progress(stage: str):
-    mode = progress_mode()
-
-    @contextmanager
-    def progress(total: int | None = None, desc: str = "") -> Iterator[Any]:
-        label = f"{stage}{': ' + desc if desc else ''}"
-        if mode == "bar":
-            from tqdm.auto import tqdm
-
-            bar = tqdm(total=total, desc=label, file=sys.stderr, mininterval=0.5, leave=False,
-                       dynamic_ncols=True)
-        else:
-            bar = LineProgress(total, label) if mode == "lines" else _Off(total, label)
-        try:
-            yield bar
-        finally:
-            bar.close()
-
-    return progress
-
-
-class RunProgress:
-    """The overall line of a run: ``stage 7/12 select_schedule, 3 cached, ETA 40 s``. The ETA sums
-    the compute times the store recorded for the remaining stages (unknown ones count as the
-    mean of the others)."""
-
-    def __init__(self, engine: "Engine", needed: list[str], cached: dict[str, bool]):
-        self.engine, self.needed, self.cached = engine, needed, cached
-        self.n_cached = sum(cached.values())
-        self.todo = [n for n in needed if not cached[n]]
-        self.prior = {n: engine.previous_compute_s(n) for n in self.todo}
-        self.done = 0
-
-    def eta(self, remaining: list[str]) -> str:
-        known = [self.prior[n] for n in remaining if self.prior.get(n) is not None]
-        if not remaining:
-            return "0 s"
-        if not known:
-            return "?"
-        mean = sum(known) / len(known)
-        t = sum(self.prior[n] if self.prior.get(n) is not None else mean for n in remaining)
-        return f"{t:.0f} s" if t < 120 else f"{t / 60:.1f} min"
-
-    def start(self, name: str) -> None:
-        i = self.needed.index(name) + 1
-        rest = self.todo[self.todo.index(name):] if name in self.todo else []
-        log.info("stage %d/%d %s, %d cached, ETA %s", i, len(self.needed), name, self.n_cached,
-                 self.eta(rest))
-
-
 def _count(node: Node, key: str) -> None:
     """Execution counter for tests: one line per executed stage in $MOTORLAB_COUNTER_DIR."""
     d = os.environ.get("MOTORLAB_COUNTER_DIR")
@@ -209,8 +116,10 @@ class Engine:
     """Computes keys for a graph, decides what is cached, runs the rest, commits results."""
 
     def __init__(self, graph: Graph, store: Store, *, seed: int = 0, cache_salt: str = "",
-                 instantiate=None, executor: dict[str, Any] | None = None, scope: str = ""):
+                 instantiate=None, executor: dict[str, Any] | None = None, scope: str = "",
+                 scale: str = ""):
         self.executor_cfg = executor
+        self.scale = str(scale or "")   # the run's scale name: the ETA of a stage never run here
         self.scope = scope   # the experiment: plan reasons compare with its own last run
         self.graph, self.store, self.seed, self.salt = graph, store, int(seed), str(cache_salt)
         self._instantiate = instantiate
@@ -219,6 +128,7 @@ class Engine:
         self.values: dict[str, Any] = {}
         self.timings: dict[str, dict[str, Any]] = {}
         self.executed: list[str] = []
+        self.computed_keys: dict[str, str] = {}   # key -> the stage of this run that computed it
 
     # -- keys --------------------------------------------------------------------------------------
     def components(self, name: str) -> dict[str, Any]:
@@ -231,7 +141,8 @@ class Engine:
             "label": node.label,
             "version": node.version,
             "run": node.run,
-            "config": canonical.canonical(node.params, f"stage {node.base}"),
+            # execution-only parameters (threads, n_jobs) are not part of the key (issue 27)
+            "config": canonical.canonical(keyed(node.params), f"stage {node.base}"),
             "inputs": {kw: [self.key(u) for u in ups] if kw in node.gathered else self.key(ups[0])
                        for kw, ups in sorted(node.inputs.items())},
             "code": code_fingerprint(modules),
@@ -289,7 +200,9 @@ class Engine:
             prev = (self.store.latest(f"{self.scope}/{name}") if self.scope else None) or self.store.latest(name)
             m = self.store.manifest(prev["key"]) if prev and prev.get("key") else None
             t = ((m or {}).get("timings") or {}).get("compute_s")
-            return float(t) if isinstance(t, (int, float)) else None
+            if isinstance(t, (int, float)):
+                return float(t)
+            return timing_record(self.store, self.graph.nodes[name].run, self.scale)
         except Exception:
             return None
 
@@ -342,16 +255,18 @@ class Engine:
         log.info("%s: running (key %s)", name, key[:12])
         chunk_keys: list[str] = []
         try:
-            if node.shard is not None:
-                value, chunk_keys = self._run_sharded(node, kwargs)
-            else:
-                value = node.func(**kwargs)
+            with StageWarnings(name):   # counted in one line; the full text goes to the job log
+                if node.shard is not None:
+                    value, chunk_keys = self._run_sharded(node, kwargs)
+                else:
+                    value = node.func(**kwargs)
             kind, parts = encode(value, allow_nonfinite=node.allow_nonfinite)
         except Exception as e:
             raise StageFailed(name, e) from e
         t2 = time.perf_counter()
         _count(node, key)
         self.executed.append(name)
+        self.computed_keys[key] = name
         value = decode(kind, [(p.name, p.format, p.data) for p in parts])
         meta = {"stage": name, "index_as": f"{self.scope}/{name}" if self.scope else name,
                 "components": self.components(name), "host": socket.gethostname(),
@@ -372,7 +287,9 @@ class Engine:
                                                    f"{name} is not cached"))
             log.warning("%s: store %s is read-only; result not cached", name, self.store.root)
         self.timings[name] = {"compute_s": t2 - t1, "cached": False}
-        log.info("%s: done in %.2f s (key %s)", name, t2 - t1, key[:12])
+        if self.store.writable:
+            timing_record(self.store, node.run, self.scale, t2 - t1)
+        log.info("%s: computed here in %.2f s (key %s)", name, t2 - t1, key[:12])
         return value
 
     # -- sharding --------------------------------------------------------------------------------
@@ -446,14 +363,19 @@ class Engine:
             lease = self.store.acquire(key)
             if lease is not None:
                 with lease:
-                    if self._cached(key, name):   # committed while we waited
-                        log.info("%s: hit %s (committed by another job)", name, key[:12])
+                    if self._cached(key, name):   # committed while we waited, or earlier in this run
+                        if key in self.computed_keys:
+                            log.info("%s: cached %s (computed earlier in this run by %s)", name, key[:12],
+                                     self.computed_keys[key])
+                        else:
+                            log.info("%s: cached %s (committed by another job)", name, key[:12])
                         return self._load(name)
                     return self._execute(name)
             log.info("%s: another job is computing %s; waiting", name, key[:12])
             while self.store.lease_holder_alive(key) and not self._cached(key, name):
                 time.sleep(0.2)
             if self._cached(key, name):
+                log.info("%s: cached %s (committed by another job)", name, key[:12])
                 return self._load(name)
 
     def run(self, targets: list[str], load: bool = True) -> dict[str, Any]:
@@ -471,7 +393,7 @@ class Engine:
                 status = {n: status[n] or self._cached(self.key(n), n) for n in needed}
         for name in needed:
             if status[name]:
-                log.info("%s: hit %s", name, self.key(name)[:12])
+                log.info("%s: cached %s", name, self.key(name)[:12])
                 self.timings[name] = {"compute_s": 0.0, "cached": True}
         progress = RunProgress(self, needed, status)
         for name in needed:

@@ -26,6 +26,7 @@ import importlib.machinery
 import importlib.metadata as md
 import importlib.util
 import json
+import os
 import platform
 import re
 import sys
@@ -35,7 +36,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any, Iterable
 
-from motorlab.pipeline.core.canonical import file_digest
+from motorlab.pipeline.core.canonical import file_digest, model_digest
 from motorlab.pipeline.core.paths import project_root
 
 #: Libraries named in provenance (reports, manifests); keys use the distributions each stage reaches.
@@ -511,7 +512,10 @@ def model_file_candidates(v: str) -> list[Path]:
     """Where a model file named in a config is looked for: as given if absolute, else against
     the project root, then the working directory (the order plants resolve it in)."""
     p = Path(v)
-    return [p] if p.is_absolute() else [project_root() / p, Path.cwd() / p]
+    if p.is_absolute():
+        return [p]
+    project = os.environ.get("MOTORLAB_PROJECT_ROOT")   # the user's project (core.project.activate)
+    return [project_root() / p] + ([Path(project) / p] if project else []) + [Path.cwd() / p]
 
 
 def resolve_model_file(v: str) -> Path | None:
@@ -546,7 +550,7 @@ def file_hashes(config: Any) -> dict[str, str]:
             rel = "external:" + p.name
         if rel in out or not p.is_file():
             continue
-        out[rel] = file_digest(p)
+        out[rel] = model_digest(p)   # XML in canonical form: comments do not count (issue 27)
         if p.suffix.lower() in (".xml", ".mjcf"):
             todo.extend(_mjcf_refs(p))
     return dict(sorted(out.items()))

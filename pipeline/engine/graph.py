@@ -32,6 +32,8 @@ import inspect
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
+from motorlab.pipeline.core.errors import code_error
+
 STAGE_KEYS = {"run", "inputs", "with", "version", "foreach", "gather", "allow_nonfinite", "doc", "shard"}
 
 
@@ -79,7 +81,10 @@ def _ast_signature(path: str, stage: str) -> list[Param] | None:
     f = module_file(mod_name) if mod_name else None
     if f is None:
         return None
-    tree = ast.parse(f.read_text(encoding="utf-8"))
+    try:
+        tree = ast.parse(f.read_text(encoding="utf-8"), filename=str(f))
+    except SyntaxError as e:
+        raise GraphError(f"stage {stage!r}: cannot read {path!r}: {code_error(e)}") from None
     for node in tree.body:
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.name == fn_name:
             a = node.args
@@ -110,8 +115,12 @@ def resolve_function(path: str, stage: str) -> Callable[..., Any]:
         raise GraphError(f"stage {stage!r}: run must be 'module.function', got {path!r}")
     try:
         mod = importlib.import_module(mod_name)
-    except ImportError as e:
-        raise GraphError(f"stage {stage!r}: cannot import module {mod_name!r} ({e})") from None
+    except ModuleNotFoundError as e:
+        if e.name and mod_name.startswith(e.name):
+            raise GraphError(f"stage {stage!r}: cannot import module {mod_name!r} ({e})") from None
+        raise GraphError(f"stage {stage!r}: cannot import module {mod_name!r}: {code_error(e)}") from None
+    except Exception as e:   # a syntax or other error in the module's code: its file and line
+        raise GraphError(f"stage {stage!r}: cannot import module {mod_name!r}: {code_error(e)}") from None
     fn = getattr(mod, fn_name, None)
     if not callable(fn):
         raise GraphError(f"stage {stage!r}: unknown function {path!r}")

@@ -1,0 +1,47 @@
+"""Execution-only parameters (issue 27): settings that change how fast a stage runs, never what
+it returns — left out of cache keys, so changing them reruns nothing.
+
+A component declares its own in a class attribute ``execution_only`` (a tuple of ``__init__``
+parameter names; :class:`motorlab.plants.mjcf.MjcfPlant` declares ``n_threads``). scikit-learn's
+``n_jobs`` and ``verbose`` are execution-only by scikit-learn's contract (a fixed
+``random_state`` gives the same estimator for any ``n_jobs``). The root settings that only
+choose how a run executes (``executor``, ``logger``, ``MOTORLAB_PROGRESS``, ``store``) never
+reach a stage's parameters, and a sharded stage's key does not depend on its chunk size (only
+its chunks' keys do)."""
+from __future__ import annotations
+
+import importlib
+from functools import lru_cache
+from typing import Any
+
+#: execution-only parameters of third-party targets, by module prefix
+THIRD_PARTY: dict[str, tuple[str, ...]] = {"sklearn.": ("n_jobs", "verbose")}
+
+
+@lru_cache(maxsize=256)
+def execution_only(target: str) -> frozenset[str]:
+    """The execution-only parameter names of a ``_target_`` (empty when it cannot be imported:
+    then everything stays in the key)."""
+    names: set[str] = set()
+    for prefix, params in THIRD_PARTY.items():
+        if target.startswith(prefix):
+            names.update(params)
+    mod, _, attr = target.rpartition(".")
+    try:
+        obj = getattr(importlib.import_module(mod), attr)
+    except Exception:
+        return frozenset(names)
+    declared = getattr(obj, "execution_only", ())
+    if isinstance(declared, (tuple, list, frozenset, set)):
+        names.update(str(n) for n in declared)
+    return frozenset(names)
+
+
+def keyed(v: Any) -> Any:
+    """A stage's parameters without the execution-only parameters of any ``_target_`` in them."""
+    if isinstance(v, dict):
+        drop = execution_only(v["_target_"]) if isinstance(v.get("_target_"), str) else frozenset()
+        return {k: keyed(x) for k, x in v.items() if k not in drop}
+    if isinstance(v, list):
+        return [keyed(x) for x in v]
+    return v
