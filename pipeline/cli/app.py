@@ -239,6 +239,8 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
     if is_multi:
         log.info("job %d%s: %s", job_num + 1, f"/{total}" if total else "", " ".join(overrides))
     store = None
+    from motorlab.pipeline.results.provenance import provenance  # issue 27: what a tracker records
+    record["provenance"] = provenance(plain)
     try:
         graph, engine, targets = build(plain, overrides, Source.of_job())
         store = engine.store
@@ -265,7 +267,8 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
             record["objective"] = objective_value(plain["objective"], metrics)
         prov = {"experiment": name, "overrides": overrides, "keys": record["keys"],
                 "timings": engine.timings, "libs": library_versions(), "host": record["host"],
-                "wall_s": record["wall_s"], "store": str(engine.store.root)}
+                "wall_s": record["wall_s"], "store": str(engine.store.root),
+                **record["provenance"]}   # issue 27: git state, platform, scale, composed config
         (run_dir / "report").mkdir(parents=True, exist_ok=True)
         (run_dir / "report" / "provenance.json").write_text(json.dumps(prov, indent=1, default=str))
         log.info("report written to %s", run_dir / "report")

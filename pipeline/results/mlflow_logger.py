@@ -2,12 +2,16 @@
 
 A Hydra callback (added by ``conf/logger/mlflow.yaml``) that logs every job as an MLflow run:
 
-* params: the job's overrides (``learner.n_neighbors`` → ``3``) and ``experiment``;
+* params: the composed config, flattened (``learner.n_neighbors`` → ``3``; the job record's
+  ``provenance.config``), the overrides (which win) and ``experiment``;
 * metrics: every numeric table metric — the job record's metrics and each numeric cell of the
   report's table (``<name>.parquet``): a one-row table as ``<column>``, a longer one as
   ``<label column>_<label>/<column>`` (``k_4/error_cm``);
 * tags: ``motorlab.key.<stage>`` = the store key of every stage, ``motorlab.status``,
-  ``motorlab.run_dir``, ``motorlab.experiment`` (and ``motorlab.error`` for a failed job);
+  ``motorlab.run_dir``, ``motorlab.experiment`` (and ``motorlab.error`` for a failed job), the git
+  commit and dirty flag of the project and of Motorlab (``motorlab.git.<which>.commit`` /
+  ``.dirty``, and MLflow's ``mlflow.source.git.commit``), ``motorlab.scale``,
+  ``motorlab.python`` and ``motorlab.platform``;
 * artifacts: the report directory (tables, figures, MCAP rollouts under ``report/rollouts``).
 
 A sweep is one parent run (created at the sweep's start, named after the sweep directory) with
@@ -118,11 +122,17 @@ def log_job(client, experiment_id: str, record: dict[str, Any], run_dir: Path, *
         tags["motorlab.error"] = str(record["error"])[:5000]
     for stage, key in (record.get("keys") or {}).items():
         tags[_safe(f"motorlab.key.{stage}")] = str(key)
+    from motorlab.pipeline.results.provenance import flatten
+    from motorlab.pipeline.results.provenance import tags as prov_tags
+
+    prov = record.get("provenance") or {}
+    tags.update(prov_tags(prov))
     name = f"{run_dir.parent.name}/{run_dir.name}" if record.get("sweep") else run_dir.name
     run = client.create_run(experiment_id, tags={"mlflow.runName": name, **tags},
                             start_time=int(float(record.get("started") or 0) * 1000) or None)
     rid = run.info.run_id
-    params = {"experiment": str(record.get("experiment"))}
+    params = {_safe(k): str(v)[:6000] for k, v in flatten(prov.get("config") or {}).items()}
+    params["experiment"] = str(record.get("experiment"))
     for o in record.get("overrides") or []:
         k, _, v = str(o).partition("=")
         k = k.lstrip("+~")

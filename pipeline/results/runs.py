@@ -232,7 +232,8 @@ def list_runs(store_root: Path, *, experiment: str | None = None, status: str | 
                     "time": _when(r.get("started")), "experiment": r.get("experiment", "?"),
                     "overrides": differing_overrides(r.get("overrides", []), defaults),
                     "status": r.get("status", "?"), "jobs": 1, "failed": int(r.get("status") != "ok"),
-                    "wall_s": r.get("wall_s"), "dir": rd,
+                    "wall_s": r.get("wall_s"), "dir": rd, "objective": r.get("objective"),
+                    "metrics": scalar_metrics(r),
                     "report": os.path.join(rd, "report") if rd else "", "error": r.get("error")})
     for sid, jobs in sweeps.items():
         jobs.sort(key=lambda r: r.get("job", 0))
@@ -254,6 +255,7 @@ def list_runs(store_root: Path, *, experiment: str | None = None, status: str | 
                     "time": _when(min(float(j.get("started") or 0) for j in jobs)),
                     "experiment": jobs[0].get("experiment", "?"), "overrides": ov, "status": st,
                     "jobs": len(jobs), "failed": n_bad, "wall_s": sum(walls) if walls else None,
+                    "objective": _best_objective(jobs), "metrics": {},
                     "dir": sd, "report": str(Path(sd) / "report") if sd else "", "error": None})
     out.sort(key=lambda e: -float(e.get("started") or 0))
     if own:
@@ -265,14 +267,39 @@ def list_runs(store_root: Path, *, experiment: str | None = None, status: str | 
     return out
 
 
+def scalar_metrics(r: dict[str, Any]) -> dict[str, Any]:
+    """A job record's numeric metrics (a one-row table's columns)."""
+    return {str(k): v for k, v in (r.get("metrics") or {}).items()
+            if isinstance(v, (int, float)) and not isinstance(v, bool)}
+
+
+def _best_objective(jobs: list[dict[str, Any]]) -> float | None:
+    """A sweep's lowest objective over its jobs (None when no job has one)."""
+    vals = [float(j["objective"]) for j in jobs
+            if isinstance(j.get("objective"), (int, float)) and j["objective"] == j["objective"]]
+    return min(vals) if vals else None
+
+
+def _fmt(v: Any) -> str:
+    return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+
+def _metrics_cell(m: dict[str, Any], limit: int = 4) -> str:
+    items = [f"{k}={_fmt(v)}" for k, v in list(m.items())[:limit]]
+    return " ".join(items) + (f" (+{len(m) - limit})" if len(m) > limit else "") if items else "-"
+
+
 def format_runs(entries: list[dict[str, Any]]) -> str:
-    """The run list as aligned text lines (a header, then one line per run or sweep)."""
-    rows = [("time", "kind", "experiment", "status", "wall_s", "overrides", "report")]
+    """The run list as aligned text lines (a header, then one line per run or sweep): when, what,
+    status, wall time, the objective (a sweep: its best), the metrics, the overrides, the report."""
+    rows = [("time", "kind", "experiment", "status", "wall_s", "objective", "metrics", "overrides", "report")]
     for e in entries:
         st = e["status"] if e["kind"] == "run" else f"{e['status']} ({e['jobs'] - e['failed']}/{e['jobs']} ok)"
         w = f"{e['wall_s']:.1f}" if isinstance(e.get("wall_s"), (int, float)) else "-"
-        rows.append((e["time"], e["kind"], str(e["experiment"]), st, w, " ".join(e["overrides"]) or "-",
-                     e["report"] or "-"))
+        obj = e.get("objective")
+        rows.append((e["time"], e["kind"], str(e["experiment"]), st, w,
+                     _fmt(obj) if isinstance(obj, (int, float)) else "-", _metrics_cell(e.get("metrics") or {}),
+                     " ".join(e["overrides"]) or "-", e["report"] or "-"))
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]) - 1)]
     return "\n".join("  ".join(c.ljust(w) for c, w in zip(r[:-1], widths)) + "  " + r[-1] for r in rows)
 
@@ -372,6 +399,16 @@ def compare_table(records: list[dict[str, Any]], *, sort: str | None = None,
         return v if found and not isinstance(v, (dict, list)) else None
 
     filled = [{k: (_numeric(m[k]) if k in m else default_of(r, k)) for k in keys} for r, m in zip(records, maps)]
+    composed = [((r.get("provenance") or {}).get("config")) for r in records]
+    if all(isinstance(c, dict) for c in composed):   # issue 27: diff the composed parameters
+        from motorlab.pipeline.results.provenance import flatten
+
+        flat = [{k: _numeric(v) for k, v in flatten(c).items() if k not in ("store",)} for c in composed]
+        flat_keys = list(dict.fromkeys(k for f in flat for k in f))
+        choices = [k for k in keys if not any(k in f for f in flat)]   # group choices: learner=rf
+        keys = choices + flat_keys
+        filled = [{**{k: o.get(k) for k in choices}, **{k: f.get(k) for k in flat_keys}}
+                  for o, f in zip(filled, flat)]
     differ = [k for k in keys if len({json.dumps(f[k], sort_keys=True, default=str) for f in filled}) > 1]
     exps = {str(r.get("experiment")) for r in records}
     rows = []
