@@ -265,6 +265,7 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
         record.update(status="ok", metrics=metrics)
         if plain.get("objective"):
             record["objective"] = objective_value(plain["objective"], metrics)
+            record["objective_metric"] = str(plain["objective"])
         prov = {"experiment": name, "overrides": overrides, "keys": record["keys"],
                 "timings": engine.timings, "libs": library_versions(), "host": record["host"],
                 "wall_s": record["wall_s"], "store": str(engine.store.root),

@@ -16,10 +16,7 @@ import sys
 import time
 import warnings
 from contextlib import contextmanager
-from typing import TYPE_CHECKING, Any, Iterator
-
-if TYPE_CHECKING:
-    from motorlab.pipeline.engine.engine import Engine
+from typing import Any, Iterator
 
 log = logging.getLogger("motorlab")
 
@@ -137,7 +134,7 @@ class RunProgress:
     12 s)``. The run's ETA sums the recorded compute times of the remaining stages (unknown ones
     count as the mean of the known)."""
 
-    def __init__(self, engine: "Engine", needed: list[str], cached: dict[str, bool]):
+    def __init__(self, engine: Any, needed: list[str], cached: dict[str, bool]):
         self.engine, self.needed, self.cached = engine, needed, cached
         self.n_cached = sum(cached.values())
         self.todo = [n for n in needed if not cached[n]]

@@ -238,7 +238,7 @@ def part_graphs(graph, executed: Iterable[str] = ()) -> dict[str, tuple[Any, lis
 def embed_graphs(files: dict[str, bytes], graph, executed: Iterable[str] = ()) -> dict[str, bytes]:
     """Fill each ``<!--GRAPH:part-->`` slot of the report's HTML with that part's stage graph as a
     captioned figure: ``figures/graph_<part>.svg`` rendered by Graphviz when ``dot`` is installed,
-    else the Mermaid text (readable as is, and rendered by any Mermaid viewer) in a ``<pre>``. The
+    else ``figures/graph_<part>.png`` drawn with matplotlib (the Mermaid text beside it). The
     Markdown gets the Mermaid block either way (GitHub renders it)."""
     import html as _html
 
@@ -259,9 +259,14 @@ def embed_graphs(files: dict[str, bytes], graph, executed: Iterable[str] = ()) -
             out[f"figures/graph_{part}.svg"] = svg
             fig = (f"<figure class='graph'><div class='scroll'><img src='figures/graph_{part}.svg' "
                    f"alt='stage graph of {_html.escape(part)}'></div><figcaption>{_html.escape(cap)}</figcaption></figure>")
-        else:
-            fig = (f"<figure class='graph'><pre class='mermaid scroll'>{_html.escape(mer)}</pre>"
-                   f"<figcaption>{_html.escape(cap)} (Mermaid text; Graphviz was not installed)</figcaption></figure>")
+        else:   # issue 27: drawn with matplotlib where Graphviz is not installed
+            from motorlab.pipeline.results.figures import graph_png
+
+            out[f"figures/graph_{part}.png"] = graph_png(sub, items)
+            fig = (f"<figure class='graph'><div class='scroll'><img src='figures/graph_{part}.png' "
+                   f"alt='stage graph of {_html.escape(part)}'></div><figcaption>{_html.escape(cap)}"
+                   f"</figcaption><details><summary>Mermaid text</summary><pre class='mermaid scroll'>"
+                   f"{_html.escape(mer)}</pre></details></figure>")
         for k, v in list(out.items()):
             if slot not in v:
                 continue

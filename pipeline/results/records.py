@@ -3,12 +3,15 @@ the one-row-per-job comparison table built from them. Knows nothing about Hydra.
 from __future__ import annotations
 
 import json
+import logging
 import re
 from pathlib import Path
 from typing import Any
 
 from motorlab.pipeline.results.report_files import write_table
 from motorlab.pipeline.store.store import Store
+
+log = logging.getLogger("motorlab")
 
 _INT = re.compile(r"^[+-]?\d+$")
 _FLOAT = re.compile(r"^[+-]?(\d+\.\d*|\.\d+|\d+)([eE][+-]?\d+)?$|^[+-]?(inf|nan)$", re.IGNORECASE)
@@ -83,5 +86,49 @@ def finish_sweep(sweep_dir: Path, store: Store, expected_jobs: int | None = None
     df = sweep_table(recs)
     name = recs[0].get("experiment", "sweep")
     write_table(df, sweep_dir / "report", name)
+    try:
+        write_sweep_figure(df, recs, sweep_dir / "report", str(name))
+    except Exception as e:   # a figure never fails a finished sweep
+        log.warning("sweep figure not drawn: %s: %s", type(e).__name__, e)
     failed = [r for r in recs if r.get("status") != "ok"]
     return df, failed
+
+
+def swept_params(df) -> list[str]:
+    """The swept-parameter columns of a sweep table (between ``job`` and ``status``)."""
+    cols = [str(c) for c in df.columns]
+    if "status" not in cols:
+        return []
+    return [c for c in cols[1:cols.index("status")]]
+
+
+def write_sweep_figure(df, recs: list[dict[str, Any]], report_dir: Path, name: str) -> Path | None:
+    """``figures/<name>_sweep.png`` beside the sweep table (the objective, else the first metric,
+    against each swept parameter, one point per job; the optimisation history when the jobs have
+    an objective), embedded in ``<name>.md`` and ``index.html`` (issue 27)."""
+    import html
+
+    from motorlab.pipeline.results.figures import sweep_figure, sweep_metric
+
+    objective = next((r.get("objective_metric") for r in recs if r.get("objective_metric")), None)
+    metric = sweep_metric(df, objective)
+    params = swept_params(df)
+    if metric is None or not params:
+        return None
+    history = any(isinstance(r.get("objective"), (int, float)) for r in recs)
+    png, n = sweep_figure(df, params, metric, history=history, title=f"{name}: {metric}, {len(df)} jobs")
+    fig = report_dir / "figures" / f"{name}_sweep.png"
+    fig.parent.mkdir(parents=True, exist_ok=True)
+    fig.write_bytes(png)
+    cap = (f"{metric} against {', '.join(params)}: one point per job ({n} of {len(df)} with a value)"
+           + ("; right: the optimisation history (value per job, best so far)" if history else ""))
+    md = report_dir / f"{name}.md"
+    md.write_text(md.read_text() + f"\n![{cap}](figures/{fig.name})\n\n*{cap}*\n")
+    table = df.to_html(index=False, na_rep="", float_format=lambda v: f"{v:.6g}")
+    (report_dir / "index.html").write_text(
+        f"<!doctype html><html lang='en'><head><meta charset='utf-8'><title>Sweep: {html.escape(name)}"
+        f"</title></head><body><h1>Sweep: {html.escape(name)} ({len(df)} jobs)</h1>"
+        f"<div style='overflow-x:auto'>{table}</div><figure><img src='figures/{fig.name}' "
+        f"alt='{html.escape(cap)}' style='max-width:100%'><figcaption>{html.escape(cap)}</figcaption>"
+        f"</figure></body></html>\n")
+    return fig
