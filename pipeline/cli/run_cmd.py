@@ -147,7 +147,8 @@ def cmd_run(a: argparse.Namespace) -> int:
         return OK
     overrides = with_searchpath(list(a.overrides))
     runs_job = not any(getattr(a, f) for f in NO_JOB_FLAGS)
-    _setup_logging(_level(a))
+    if runs_job:   # a flag that only shows something (--info, --cfg) prints through Hydra's own
+        _setup_logging(_level(a))   # logging; a root handler here would print every line twice
     n_jobs = 0
     if runs_job:
         _require_overrides(a, "run")

@@ -1,7 +1,10 @@
 """``motorlab new DIR``: write a working project from the templates in ``pipeline/templates/project``.
 
 Template files are package data. In their contents and paths ``{{package}}`` becomes the
-project's import name and ``{{name}}`` its distribution name; a leading ``dot-`` in a path
+project's import name and ``{{name}}`` its distribution name; ``{{motorlab_requirement}}`` the
+requirement Motorlab was installed by here and ``{{motorlab_install}}`` the pip arguments that
+install it that way (:func:`install_source`: a version from an index, a path, a VCS URL or an
+archive URL, from the distribution's ``direct_url.json``, PEP 610); a leading ``dot-`` in a path
 becomes ``.`` (``dot-gitignore`` → ``.gitignore``: wheels drop nothing, globs miss no dotfile).
 """
 from __future__ import annotations
@@ -59,6 +62,47 @@ def package_problem(pkg: str) -> str | None:
     return None
 
 
+def install_source(dist: str = "motorlab") -> dict[str, str]:
+    """How ``dist`` is installed in this environment: ``{"kind", "requirement", "install",
+    "note"}``. ``kind``: ``index`` (a version from a package index: ``motorlab>=0.1.0``, the CI
+    installs ``==`` that version),
+    ``vcs`` (``motorlab @ git+URL@commit``), ``archive`` (``motorlab @ URL``), ``path`` (a local
+    directory; ``editable`` when installed with -e: the CI installs it the same way, which works
+    only where that path exists)."""
+    import json
+    from importlib import metadata
+
+    try:
+        d = metadata.distribution(dist)
+    except metadata.PackageNotFoundError:
+        return {"kind": "index", "requirement": dist, "install": dist, "note": f"{dist} is not installed here"}
+    raw = d.read_text("direct_url.json")
+    info = json.loads(raw) if raw else None
+    if not isinstance(info, dict) or not info.get("url"):
+        req = f"{dist}>={d.version}"
+        return {"kind": "index", "requirement": req, "install": f"'{dist}=={d.version}'",
+                "note": f"{dist} {d.version} from a package index"}
+    url = str(info["url"])
+    if "vcs_info" in info:
+        vcs = info["vcs_info"]
+        ref = vcs.get("commit_id") or vcs.get("requested_revision")
+        full = f"{vcs.get('vcs', 'git')}+{url}" + (f"@{ref}" if ref else "")
+        return {"kind": "vcs", "requirement": f"{dist} @ {full}", "install": f"'{dist} @ {full}'",
+                "note": f"{dist} from {full}"}
+    if "archive_info" in info:
+        return {"kind": "archive", "requirement": f"{dist} @ {url}", "install": f"'{dist} @ {url}'",
+                "note": f"{dist} from the archive {url}"}
+    editable = bool((info.get("dir_info") or {}).get("editable"))
+    path = url[len("file://"):] if url.startswith("file://") else url
+    # the dependency stays the bare name: a direct file:// reference would make `pip install -e .`
+    # reinstall Motorlab over the (editable) checkout; the CI installs it from the path first
+    return {"kind": "path", "requirement": dist,
+            "install": (f"-e '{path}'" if editable else f"'{path}'"),
+            "note": f"{dist} from the local directory {path}{' (editable)' if editable else ''}; "
+                    "the CI installs it from there, so it runs where that path exists (a "
+                    "self-hosted runner) — publish Motorlab or point it at a VCS URL otherwise"}
+
+
 def new_project(directory: Path, package: str | None = None) -> list[Path]:
     """Write the project into ``directory`` (absent or empty); returns the files written."""
     directory = Path(directory)
@@ -70,7 +114,9 @@ def new_project(directory: Path, package: str | None = None) -> list[Path]:
     if problem:
         raise ScaffoldError(f"package name {pkg!r} {problem}; choose another with --package")
     dist = re.sub(r"[^A-Za-z0-9._-]+", "-", name).strip("-._") or pkg
-    subst = {"{{package}}": pkg, "{{name}}": dist}
+    src = install_source()
+    subst = {"{{package}}": pkg, "{{name}}": dist, "{{motorlab_requirement}}": src["requirement"],
+             "{{motorlab_install}}": src["install"], "{{motorlab_note}}": src["note"]}
     written = []
     for rel, data in _files(resources.files("motorlab.pipeline") / "templates" / TEMPLATE):
         parts = [("." + p[4:]) if p.startswith("dot-") else p for p in rel.split("/")]

@@ -20,8 +20,8 @@ def test_version(ws):
     store, counter, cwd, env = ws
     p = ml("--version", env=env, cwd=cwd)
     assert p.returncode == 0 and p.stdout.startswith("motorlab 0.1.0"), p
-    p = ml("run", "--version", env=env, cwd=cwd)   # Hydra's --version
-    assert p.returncode == 0 and "Hydra 1.3" in p.stdout + p.stderr, p
+    p = ml("run", "--version", env=env, cwd=cwd)   # Motorlab's version, with Hydra's (issue 27)
+    assert p.returncode == 0 and p.stdout.startswith("motorlab 0.1.0") and "hydra-core 1.3" in p.stdout, p
 
 
 def test_cfg_job_prints_config_and_runs_nothing(ws):
@@ -53,6 +53,8 @@ def test_help_and_hydra_help_and_info(ws):
     assert p.returncode == 0 and "conf" in p.stdout and "| main" in p.stdout, p.stdout
     p = ml("run", "--info", "defaults", "experiment=toy", env=env, cwd=cwd)
     assert p.returncode == 0 and "experiment/toy" in p.stdout
+    both = (p.stdout + p.stderr).splitlines()   # each line once (issue 27: it was printed twice)
+    assert sum("experiment/toy" in ln for ln in both) == 1, both
     _nothing_ran(counter, cwd)
     p = ml("run", "--cfg", "nope", "experiment=toy", env=env, cwd=cwd)
     assert p.returncode == 2 and "Traceback" not in p.stderr and "invalid choice" in p.stderr

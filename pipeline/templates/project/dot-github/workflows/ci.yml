@@ -9,7 +9,8 @@ jobs:
       - uses: actions/checkout@v4
       - uses: actions/setup-python@v5
         with: {python-version: "3.11"}
-      - run: python -m venv .venv && .venv/bin/pip install -e '.[test]'
+      # Motorlab installed the way it was where `motorlab new` ran ({{motorlab_note}})
+      - run: python -m venv .venv && .venv/bin/pip install {{motorlab_install}} && .venv/bin/pip install -e '.[test]'
       - id: key
         run: echo "key=motorlab-$(.venv/bin/motorlab key experiment={{package}})" >> "$GITHUB_OUTPUT"
       - uses: actions/cache/restore@v4
