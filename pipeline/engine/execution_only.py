@@ -2,9 +2,11 @@
 it returns — left out of cache keys, so changing them reruns nothing.
 
 A component declares its own in a class attribute ``execution_only`` (a tuple of ``__init__``
-parameter names; :class:`motorlab.plants.mjcf.MjcfPlant` declares ``n_threads``). scikit-learn's
-``n_jobs`` and ``verbose`` are execution-only by scikit-learn's contract (a fixed
-``random_state`` gives the same estimator for any ``n_jobs``). The root settings that only
+parameter names; :class:`motorlab.plants.mjcf.MjcfPlant` declares ``n_threads``: each row is
+settled alone, so any thread count gives the same bits). scikit-learn's ``verbose`` is
+execution-only; its ``n_jobs`` is NOT: a random forest's prediction sums its trees in a
+thread-dependent order, so ``n_jobs=1`` and ``2`` differ in the last bit (measured,
+tests/engine/test_execution_only.py), and a key must not hide that. The root settings that only
 choose how a run executes (``executor``, ``logger``, ``MOTORLAB_PROGRESS``, ``store``) never
 reach a stage's parameters, and a sharded stage's key does not depend on its chunk size (only
 its chunks' keys do)."""
@@ -15,7 +17,7 @@ from functools import lru_cache
 from typing import Any
 
 #: execution-only parameters of third-party targets, by module prefix
-THIRD_PARTY: dict[str, tuple[str, ...]] = {"sklearn.": ("n_jobs", "verbose")}
+THIRD_PARTY: dict[str, tuple[str, ...]] = {"sklearn.": ("verbose",)}
 
 
 @lru_cache(maxsize=256)
