@@ -23,9 +23,9 @@ def _pyplot():
     return plt
 
 
-def _png(fig) -> bytes:
+def _png(fig, metadata: dict[str, str] | None = None) -> bytes:
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100, bbox_inches="tight")
+    fig.savefig(buf, format="png", dpi=100, bbox_inches="tight", metadata=metadata)
     _pyplot().close(fig)
     return buf.getvalue()
 
@@ -57,6 +57,7 @@ def sweep_figure(df, params: list[str], metric: str, *, history: bool = False,
     plt = _pyplot()
     ok = df[[_finite(v) for v in df[metric]]] if metric in df.columns else df.iloc[0:0]
     panels = list(params) + (["__history__"] if history else [])
+    drawn: dict[str, int] = {}
     fig, axes = plt.subplots(1, max(1, len(panels)), figsize=(4.2 * max(1, len(panels)), 3.4),
                              squeeze=False)
     for ax, p in zip(axes[0], panels):
@@ -69,6 +70,7 @@ def sweep_figure(df, params: list[str], metric: str, *, history: bool = False,
             ax.set_xlabel("job (trial)")
             ax.set_title("optimisation history")
             ax.legend(fontsize=8)
+            drawn["history"] = len(ys)
         else:
             xs = list(ok[p])
             numeric = all(_finite(x) for x in xs)
@@ -79,11 +81,16 @@ def sweep_figure(df, params: list[str], metric: str, *, history: bool = False,
                 ax.plot([cats.index(str(x)) for x in xs], [float(v) for v in ok[metric]], "o")
                 ax.set_xticks(range(len(cats)), cats, rotation=30, ha="right", fontsize=8)
             ax.set_xlabel(p)
+            drawn[p] = len(xs)
         ax.set_ylabel(metric)
         ax.grid(alpha=0.3)
     if title:
         fig.suptitle(title, fontsize=10)
-    return _png(fig), len(ok)
+    import json
+
+    # the points of every panel, readable from the PNG's text chunk (tests, tools)
+    meta = {"Description": json.dumps({"metric": metric, "points": drawn})}
+    return _png(fig, meta), len(ok)
 
 
 # -- stage graphs ---------------------------------------------------------------------------------

@@ -45,6 +45,12 @@ def test_single_run_logged_with_table_metrics_params_tags_artifacts(tracked):
     job = json.loads((run_dir / "job.json").read_text())
     assert {k: run.data.tags[f"motorlab.key.{k}"] for k in job["keys"]} == job["keys"]
     assert run.info.status == "FINISHED" and run.data.tags["motorlab.status"] == "ok"
+    # issue 27: the composed config as params (not only the overrides), git and platform as tags
+    assert run.data.params["learner.n_neighbors"] == str(job["provenance"]["config"]["learner"]["n_neighbors"])
+    assert run.data.params["plant._target_"] == "motorlab.plants.toy.ToyPlant"
+    assert len(run.data.tags["motorlab.git.motorlab.commit"]) == 40
+    assert run.data.tags["motorlab.git.motorlab.dirty"] in ("true", "false")
+    assert run.data.tags["motorlab.python"] and run.data.tags["motorlab.scale"] == "quick"
     arts = {a.path for a in client.list_artifacts(run.info.run_id, "report")}
     assert {"report/toy.csv", "report/toy.parquet", "report/provenance.json"} <= arts
 
