@@ -38,6 +38,7 @@ from motorlab.pipeline.engine.instantiate import instantiate
 from motorlab.pipeline.results.records import finish_sweep, sweep_records, sweep_table  # noqa: F401 (re-exported)
 from motorlab.pipeline.results.report_files import (  # noqa: F401
     fill_provenance,
+    frame_scale,
     render_report,
     rendered_report,
     table_files,
@@ -260,6 +261,7 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
             files = fill_provenance(files, engine, graph, targets, plain, record["wall_s"])
             from motorlab.pipeline.results.drawgraph import embed_graphs  # issue 16 hook: the report's stage graphs
             files = embed_graphs(files, graph, engine.executed)
+            files = frame_scale(files, record["provenance"]["scale"])   # issue 27: scale on every page
             write_files(run_dir / "report", files)
         record["wall_s"] = time.perf_counter() - t0
         record.update(status="ok", metrics=metrics)

@@ -118,6 +118,21 @@ def rendered_report(engine: Engine, graph: Graph, name: str) -> tuple[dict[str, 
     return files, metrics
 
 
+def frame_scale(files: dict[str, bytes], scale: str | None) -> dict[str, bytes]:
+    """Name the scale on every Markdown table of a report (issue 27): a first line
+    ``*Scale: quick — indicative …*`` unless the file names its scale already (the thesis
+    report's title does). Thesis scale (or none) changes nothing."""
+    if not scale or scale == "thesis":
+        return files
+    note = (f"*Scale: {scale} — fewer samples than the thesis, for a first look; numbers are "
+            "indicative (`scale=thesis` for the thesis-scale run).*\n\n").encode()
+    out = dict(files)
+    for k, v in files.items():
+        if k.endswith(".md") and "/" not in k and f"{scale} scale".encode() not in v[:400]:
+            out[k] = note + v
+    return out
+
+
 def fill_provenance(files: dict[str, bytes], engine: Engine, graph: Graph, targets: list[str],
                     plain: dict[str, Any], wall_s: float) -> dict[str, bytes]:
     """Replace ``<!--PROVENANCE-->`` in HTML/Markdown report files with where every number came

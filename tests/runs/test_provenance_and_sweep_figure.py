@@ -46,6 +46,7 @@ def test_provenance_fields(sweep):
     assert prov["platform"]["python"].count(".") == 2 and prov["platform"]["platform"]
     assert prov["scale"] == "quick"
     assert prov["config"]["learner"]["n_neighbors"] == 1 and prov["config"]["scale"]["n_train"] == 200
+    assert (d / "0" / "report" / "toy.md").read_text().startswith("*Scale: quick")   # scale on every page
     job = json.loads((d / "0" / "job.json").read_text())
     assert job["provenance"]["config"] == prov["config"]
 
