@@ -131,8 +131,8 @@ def timing_record(store: Any, run: str, scale: str, compute_s: float | None = No
 
 class RunProgress:
     """The overall line of a run: ``stage 7/12 select_schedule, 3 cached, ETA 40 s (this stage
-    12 s)``. The run's ETA sums the recorded compute times of the remaining stages (unknown ones
-    count as the mean of the known)."""
+    12 s)``. The run's ETA sums the recorded compute times of the remaining stages (see
+    :meth:`eta`)."""
 
     def __init__(self, engine: Any, needed: list[str], cached: dict[str, bool]):
         self.engine, self.needed, self.cached = engine, needed, cached
@@ -141,15 +141,28 @@ class RunProgress:
         self.prior = {n: engine.previous_compute_s(n) for n in self.todo}
         self.done = 0
 
+    def _refresh(self, remaining: list[str]) -> None:
+        """A stage whose key this run has computed already costs nothing; one with no time yet
+        may have one now (the same function at the same scale just ran)."""
+        done = getattr(self.engine, "computed_keys", {})
+        for n in remaining:
+            if self.engine.key(n) in done:
+                self.prior[n] = 0.0
+            elif self.prior.get(n) is None:
+                self.prior[n] = self.engine.previous_compute_s(n)
+
     def eta(self, remaining: list[str]) -> str:
-        known = [self.prior[n] for n in remaining if self.prior.get(n) is not None]
+        """The remaining stages' recorded times summed; stages with no recorded time are
+        counted, not guessed (``ETA 40 s + 3 stages never timed here``)."""
+        self._refresh(remaining)
         if not remaining:
             return "0 s"
+        known = [self.prior[n] for n in remaining if self.prior.get(n) is not None]
+        unknown = len(remaining) - len(known)
         if not known:
             return "? (no earlier run of these stages in this store)"
-        mean = sum(known) / len(known)
-        t = sum(self.prior[n] if self.prior.get(n) is not None else mean for n in remaining)
-        return _dur(t)
+        t = _dur(sum(known))
+        return t if not unknown else f"{t} + {unknown} stage{'s' if unknown > 1 else ''} never timed here"
 
     def start(self, name: str) -> None:
         i = self.needed.index(name) + 1
@@ -187,7 +200,8 @@ class StageWarnings:
         return out
 
     def report(self) -> None:
-        files = [h for h in logging.getLogger().handlers if isinstance(h, logging.FileHandler)]
+        files = [h for h in logging.getLogger().handlers
+                 if isinstance(h, logging.FileHandler) and h.baseFilename != os.devnull]
         where = f"full text in {files[0].baseFilename}" if files else "rerun with -v for the text"
         summary = ", ".join(f"{n} {c}" for c, n in sorted(self.counts().items()))
         log.warning("%s: %s (%s)", self.stage, summary, where)
