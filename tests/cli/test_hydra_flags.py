@@ -99,12 +99,12 @@ def test_config_dir_and_searchpath_reach_prevalidation_and_the_run(ws, user_conf
     assert list(cwd.glob("outputs/*/*/report/mine.csv"))
     p = ml("run", "--run", "-cd", str(d), "experiment=mine", env=env, cwd=cwd)
     assert p.returncode == 0, p.stderr
-    # without the directory the experiment is not found, with every available option listed
+    # without the directory the experiment is not found: one line with every available option
     p = ml("run", "experiment=mine", env=env, cwd=cwd)
-    assert p.returncode == 2 and "Traceback" not in p.stderr
-    assert "Could not find 'experiment/mine'" in p.stderr
+    assert p.returncode == 2 and "Traceback" not in p.stderr and len(p.stderr.strip().splitlines()) == 1
+    assert "experiment=mine: unknown option of group 'experiment'" in p.stderr
     for opt in ("bench10", "table_4_1", "table_5_2_probe", "thesis", "toy"):
-        assert f"\t{opt}" in p.stderr, opt
+        assert f" {opt}," in p.stderr or f" {opt})" in p.stderr, opt
 
 
 def test_project_search_path_is_used_by_prevalidation_and_run(ws, user_conf, monkeypatch):

@@ -74,5 +74,5 @@ def test_warnings_are_counted_in_one_line_and_kept_whole_in_the_log(tmp_path, ca
     summary = [ln for ln in lines if "12 ConvergenceWarning" in ln]
     assert len(summary) == 1 and "1 FutureWarning" in summary[0] and str(log_file) in summary[0]
     text = log_file.read_text()
-    assert text.count("lbfgs failed to converge (status=1)") == 1      # each distinct text once
+    assert text.count("ConvergenceWarning: lbfgs failed to converge (status=1)") == 1   # each distinct text once
     assert "a deprecated thing" in text
