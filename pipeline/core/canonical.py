@@ -63,12 +63,23 @@ def file_digest(path: Path) -> str:
 XML_SUFFIXES = (".xml", ".mjcf", ".urdf")
 
 
+def _looks_like_xml(path: Path) -> bool:
+    """An MJCF named ``arm.model`` is XML too: the file starts with ``<`` (after a BOM/space)."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(64)
+    except OSError:
+        return False
+    return head.lstrip(b"\xef\xbb\xbf \t\r\n").startswith(b"<")
+
+
 def model_digest(path: Path) -> str:
     """A model file's digest for keys (issue 27): an XML model (MJCF, URDF) in canonical form —
     C14N 2.0 without comments, whitespace-only text dropped, so comments, indentation and
-    attribute order do not count while every element, attribute value and text does; any other
-    file (or XML that does not parse) byte for byte."""
-    if Path(path).suffix.lower() in XML_SUFFIXES:
+    attribute order do not count while every element, attribute value and text does (also an XML
+    file by content, whatever its suffix); any other file (or XML that does not parse) byte for
+    byte."""
+    if Path(path).suffix.lower() in XML_SUFFIXES or _looks_like_xml(path):
         import xml.etree.ElementTree as ET
 
         try:
