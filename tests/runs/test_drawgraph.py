@@ -84,3 +84,22 @@ def test_labels_with_quotes_stay_valid():
 
     text = "flowchart LR\n  n0[" + _mq('a "quoted" reason\nsecond line') + "]\n"
     assert parse_mermaid(text)["nodes"]["n0"] == "a #quot;quoted#quot; reason<br/>second line"
+
+
+def test_report_graph_is_an_image_without_graphviz(monkeypatch, tmp_path):
+    """Issue 27: where Graphviz is missing the stage graph is a PNG drawn with matplotlib, one box
+    per stage, embedded as an image (the Mermaid text beside it)."""
+    from motorlab.pipeline.cli.app import build, compose, to_plain
+    from motorlab.pipeline.results import drawgraph
+
+    monkeypatch.setenv("MOTORLAB_STORE", str(tmp_path / "store"))
+    monkeypatch.setattr(drawgraph, "dot_to_svg", lambda dot, timeout=60: None)
+    graph, _, targets = build(to_plain(compose(["experiment=toy"])), ["experiment=toy"])
+    files = {"index.html": f"<p><!--GRAPH:{graph.name}--></p>".encode(),
+             "r.md": f"<!--GRAPH:{graph.name}-->".encode()}
+    out = drawgraph.embed_graphs(files, graph, executed=["report"])
+    png = out[f"figures/graph_{graph.name}.png"]
+    assert png[:4] == b"\x89PNG"
+    html = out["index.html"].decode()
+    assert f"<img src='figures/graph_{graph.name}.png'" in html and "Mermaid text" in html
+    assert "```mermaid" in out["r.md"].decode()
