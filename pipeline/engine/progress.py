@@ -3,7 +3,7 @@ library warnings counted per stage (issue 27).
 
 The ETA of a stage comes from the store: the compute time recorded when the same stage (same
 experiment and stage name) was last committed, else the time last recorded for the same stage
-function at the same scale (``<store>/timings/``, written after every computed stage), else the
+function at the same scale (``<store>/index/timings/``, written after every computed stage), else the
 mean of the other remaining stages' times; a stage with progress lines adds its own ETA from
 its chunk rate."""
 from __future__ import annotations
@@ -111,12 +111,12 @@ def tqdm_progress(stage: str):
 # -- timing records: the ETA of a stage never run under this key ----------------------------------
 def _timing_path(store: Any, run: str, scale: str) -> Any:
     h = hashlib.sha256(f"{run}@{scale}".encode()).hexdigest()[:24]
-    return f"timings/{h}.json"
+    return f"index/timings/{h}.json"   # beside the stage index (a store directory of its own layout)
 
 
 def timing_record(store: Any, run: str, scale: str, compute_s: float | None = None) -> float | None:
     """Read (``compute_s`` None) or write the last compute time of stage function ``run`` at
-    ``scale`` in ``<store>/timings/``. Never raises."""
+    ``scale`` in ``<store>/index/timings/``. Never raises."""
     rel = _timing_path(store, run, scale)
     if compute_s is not None:
         store.write_record(rel, {"run": run, "scale": scale, "compute_s": float(compute_s),
