@@ -3,8 +3,8 @@ library warnings counted per stage (issue 27).
 
 The ETA of a stage comes from the store: the compute time recorded when the same stage (same
 experiment and stage name) was last committed, else the time last recorded for the same stage
-function at the same scale (``<store>/index/timings/``, written after every computed stage), else the
-mean of the other remaining stages' times; a stage with progress lines adds its own ETA from
+function at the same scale (``<store>/index/timings/``, written after every computed stage);
+stages with neither are counted, not guessed; a stage with progress lines adds its own ETA from
 its chunk rate."""
 from __future__ import annotations
 
