@@ -79,10 +79,10 @@ def test_user_errors_keep_hydras_whole_hint(ws):
     store, counter, cwd, env = ws
     p = ml("plan", "experiment=toy", "learner=knn,rf", env=env, cwd=cwd)
     assert p.returncode == 2 and "add --multirun" in p.stderr and "Traceback" not in p.stderr
-    p = ml("run", "experiment=toy", "learner=nope", env=env, cwd=cwd)
-    assert p.returncode == 2 and "Traceback" not in p.stderr
+    p = ml("run", "experiment=toy", "learner=nope", env=env, cwd=cwd)   # one line, every option (issue 27)
+    assert p.returncode == 2 and "Traceback" not in p.stderr and len(p.stderr.strip().splitlines()) == 1
     for opt in ("knn", "lsh", "mlp", "rf", "kriging"):
-        assert f"\t{opt}" in p.stderr, (opt, p.stderr)
+        assert f" {opt}," in p.stderr or f" {opt})" in p.stderr, (opt, p.stderr)
     p = ml("pin", "x", "experiment=toy", "seed=abc", env=env, cwd=cwd)
     assert p.returncode == 2 and p.stderr.strip() == \
         "motorlab: error: seed: expected a non-negative integer, got 'abc'", p.stderr
