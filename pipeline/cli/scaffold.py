@@ -72,12 +72,15 @@ def install_source(dist: str = "motorlab") -> dict[str, str]:
     import json
     from importlib import metadata
 
-    try:
-        d = metadata.distribution(dist)
-    except metadata.PackageNotFoundError:
+    found = list(metadata.distributions(name=dist))
+    if not found:
         return {"kind": "index", "requirement": dist, "install": dist, "note": f"{dist} is not installed here"}
-    raw = d.read_text("direct_url.json")
+    # the installed one with PEP 610 metadata first (a checkout's own .egg-info has none)
+    raws = [(d, d.read_text("direct_url.json")) for d in found]
+    d, raw = next(((d, r) for d, r in raws if r), raws[0])
     info = json.loads(raw) if raw else None
+    if not isinstance(info, dict) and dist == "motorlab":
+        info = _checkout_url()   # run from a checkout without an install record: that checkout
     if not isinstance(info, dict) or not info.get("url"):
         req = f"{dist}>={d.version}"
         return {"kind": "index", "requirement": req, "install": f"'{dist}=={d.version}'",
@@ -101,6 +104,14 @@ def install_source(dist: str = "motorlab") -> dict[str, str]:
             "note": f"{dist} from the local directory {path}{' (editable)' if editable else ''}; "
                     "the CI installs it from there, so it runs where that path exists (a "
                     "self-hosted runner) — publish Motorlab or point it at a VCS URL otherwise"}
+
+
+def _checkout_url() -> dict | None:
+    """Motorlab running from a source checkout (``pyproject.toml`` beside its packages)."""
+    from motorlab import package_root
+
+    root = package_root()
+    return {"url": root.as_uri(), "dir_info": {"editable": True}} if (root / "pyproject.toml").is_file() else None
 
 
 def new_project(directory: Path, package: str | None = None) -> list[Path]:

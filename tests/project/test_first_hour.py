@@ -88,6 +88,7 @@ def test_install_source_reads_direct_url(monkeypatch):
         ({"url": "file:///src/motorlab", "dir_info": {}}, "path", "motorlab", "'/src/motorlab'"),
     ]
     for direct, kind, req, install in forms:
-        monkeypatch.setattr(metadata, "distribution", lambda name, d=direct: Dist(d))
+        monkeypatch.setattr(metadata, "distributions", lambda name, d=direct: [Dist(d)])
+        monkeypatch.setattr(scaffold, "_checkout_url", lambda: None)
         got = scaffold.install_source()
         assert (got["kind"], got["requirement"], got["install"]) == (kind, req, install), direct
