@@ -265,7 +265,7 @@ def render_html(data: dict) -> str:
 
 
 #: the claims' verdicts at thesis scale (from the README's last thesis-scale run), shown beside
-#: a smaller scale's verdicts, which are indicative only (issue 27)
+#: a smaller scale's verdicts, which are indicative only
 THESIS_SCALE_CLAIMS = Path(__file__).with_name("thesis_scale_claims.json")
 
 

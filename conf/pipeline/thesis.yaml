@@ -10,6 +10,6 @@ stages:
     gather: true
     allow_nonfinite: true
     # scale: the report names it on every page; a smaller scale's claims are shown as indicative,
-    # beside the thesis-scale verdicts read from thesis_scale_claims (issue 27)
+    # beside the thesis-scale verdicts read from thesis_scale_claims
     with: {claims: "${params.claims}", thesis_times: "${params.thesis_times}", scale: "${scale.name}",
            thesis_scale_claims: stages/thesis_scale_claims.json}
