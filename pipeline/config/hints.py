@@ -12,6 +12,8 @@ from typing import Iterable
 
 _MISSING = re.compile(r"Could not find '([^']+)'")
 _OVERRIDE = re.compile(r"Could not override '([^']+)'")
+_NOT_IN_DEFAULTS = re.compile(r"Could not override '([^']+)'\. No match in the defaults list\.\s*"
+                              r"(?:To append to your default list use \+\S+?=(\S*))?")
 
 
 def nearest(word: str, choices: Iterable[str]) -> str | None:
@@ -74,6 +76,35 @@ def _unknown_key(e: BaseException, groups: Iterable[str] = ()) -> str | None:
             f"{did_you_mean(missing, keys)}")
 
 
+def _not_in_defaults(e: BaseException) -> str | None:
+    """``ch5=x`` where the composed config does not select group ``ch5`` at all."""
+    m = _NOT_IN_DEFAULTS.search(str(e))
+    if not m:
+        return None
+    group, value = m.group(1), m.group(2) or ""
+    options = group_option_names(group)
+    if not options:
+        return None   # not a group: an unknown key (handled by _unknown_key)
+    return (f"{group}={value}: config group {group!r} is not selected by this config (options: "
+            f"{_listing(options)}){did_you_mean(value, options)}; an experiment that uses it "
+            f"selects it, or add it with +{group}=<option>")
+
+
+def group_option_names(group: str) -> list[str]:
+    from hydra import initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    from motorlab.pipeline.core.paths import conf_dir
+
+    if GlobalHydra.instance().is_initialized():
+        return []
+    try:
+        with initialize_config_dir(config_dir=str(conf_dir()), version_base=None, job_name="motorlab"):
+            return sorted(GlobalHydra.instance().config_loader().get_group_options(group))
+    except Exception:
+        return []
+
+
 def explain(e: BaseException, groups: Iterable[str] = ()) -> str | None:
     """One line for a Hydra composition error (unknown option, unknown key), else None.
     ``groups``: the config groups, suggested beside the root keys for a misspelt group."""
@@ -81,7 +112,7 @@ def explain(e: BaseException, groups: Iterable[str] = ()) -> str | None:
     if name == "MissingConfigException":
         return _missing_option(e)
     if name == "ConfigCompositionException":
-        return _unknown_key(e, groups)
+        return _not_in_defaults(e) or _unknown_key(e, groups)
     return None
 
 
