@@ -38,6 +38,7 @@ from motorlab.pipeline.engine.instantiate import instantiate
 from motorlab.pipeline.results.records import finish_sweep, sweep_records, sweep_table  # noqa: F401 (re-exported)
 from motorlab.pipeline.results.report_files import (  # noqa: F401
     fill_provenance,
+    frame_scale,
     render_report,
     rendered_report,
     table_files,
@@ -146,7 +147,8 @@ def build(plain: dict[str, Any], overrides: list[str] | None = None,
     targets = plain.get("outputs") or ([graph.report] if graph.report else graph.sinks())
     engine = Engine(graph, store, seed=plain.get("seed", 0),
                     cache_salt=plain.get("cache_salt", ""), instantiate=instantiate,
-                    executor=plain.get("executor"), scope=str(plain.get("name") or ""))
+                    executor=plain.get("executor"), scope=str(plain.get("name") or ""),
+                    scale=str((plain.get("scale") or {}).get("name") or ""))
     graph.needed(targets)  # validates target names
     if new_stamps and store.writable:  # only a config that passed every check leaves a trace
         try:
@@ -238,6 +240,8 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
     if is_multi:
         log.info("job %d%s: %s", job_num + 1, f"/{total}" if total else "", " ".join(overrides))
     store = None
+    from motorlab.pipeline.results.provenance import provenance  # issue 27: what a tracker records
+    record["provenance"] = provenance(plain)
     try:
         graph, engine, targets = build(plain, overrides, Source.of_job())
         store = engine.store
@@ -257,14 +261,17 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
             files = fill_provenance(files, engine, graph, targets, plain, record["wall_s"])
             from motorlab.pipeline.results.drawgraph import embed_graphs  # issue 16 hook: the report's stage graphs
             files = embed_graphs(files, graph, engine.executed)
+            files = frame_scale(files, record["provenance"]["scale"])   # issue 27: scale on every page
             write_files(run_dir / "report", files)
         record["wall_s"] = time.perf_counter() - t0
         record.update(status="ok", metrics=metrics)
         if plain.get("objective"):
             record["objective"] = objective_value(plain["objective"], metrics)
+            record["objective_metric"] = str(plain["objective"])
         prov = {"experiment": name, "overrides": overrides, "keys": record["keys"],
                 "timings": engine.timings, "libs": library_versions(), "host": record["host"],
-                "wall_s": record["wall_s"], "store": str(engine.store.root)}
+                "wall_s": record["wall_s"], "store": str(engine.store.root),
+                **record["provenance"]}   # issue 27: git state, platform, scale, composed config
         (run_dir / "report").mkdir(parents=True, exist_ok=True)
         (run_dir / "report" / "provenance.json").write_text(json.dumps(prov, indent=1, default=str))
         log.info("report written to %s", run_dir / "report")

@@ -20,8 +20,8 @@ def test_version(ws):
     store, counter, cwd, env = ws
     p = ml("--version", env=env, cwd=cwd)
     assert p.returncode == 0 and p.stdout.startswith("motorlab 0.1.0"), p
-    p = ml("run", "--version", env=env, cwd=cwd)   # Hydra's --version
-    assert p.returncode == 0 and "Hydra 1.3" in p.stdout + p.stderr, p
+    p = ml("run", "--version", env=env, cwd=cwd)   # Motorlab's version, with Hydra's (issue 27)
+    assert p.returncode == 0 and p.stdout.startswith("motorlab 0.1.0") and "hydra-core 1.3" in p.stdout, p
 
 
 def test_cfg_job_prints_config_and_runs_nothing(ws):
@@ -53,6 +53,8 @@ def test_help_and_hydra_help_and_info(ws):
     assert p.returncode == 0 and "conf" in p.stdout and "| main" in p.stdout, p.stdout
     p = ml("run", "--info", "defaults", "experiment=toy", env=env, cwd=cwd)
     assert p.returncode == 0 and "experiment/toy" in p.stdout
+    both = (p.stdout + p.stderr).splitlines()   # each line once (issue 27: it was printed twice)
+    assert sum("experiment/toy" in ln for ln in both) == 1, both
     _nothing_ran(counter, cwd)
     p = ml("run", "--cfg", "nope", "experiment=toy", env=env, cwd=cwd)
     assert p.returncode == 2 and "Traceback" not in p.stderr and "invalid choice" in p.stderr
@@ -97,12 +99,12 @@ def test_config_dir_and_searchpath_reach_prevalidation_and_the_run(ws, user_conf
     assert list(cwd.glob("outputs/*/*/report/mine.csv"))
     p = ml("run", "--run", "-cd", str(d), "experiment=mine", env=env, cwd=cwd)
     assert p.returncode == 0, p.stderr
-    # without the directory the experiment is not found, with every available option listed
+    # without the directory the experiment is not found: one line with every available option
     p = ml("run", "experiment=mine", env=env, cwd=cwd)
-    assert p.returncode == 2 and "Traceback" not in p.stderr
-    assert "Could not find 'experiment/mine'" in p.stderr
+    assert p.returncode == 2 and "Traceback" not in p.stderr and len(p.stderr.strip().splitlines()) == 1
+    assert "experiment=mine: unknown option of group 'experiment'" in p.stderr
     for opt in ("bench10", "table_4_1", "table_5_2_probe", "thesis", "toy"):
-        assert f"\t{opt}" in p.stderr, opt
+        assert f" {opt}," in p.stderr or f" {opt})" in p.stderr, opt
 
 
 def test_project_search_path_is_used_by_prevalidation_and_run(ws, user_conf, monkeypatch):
