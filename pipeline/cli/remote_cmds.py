@@ -56,14 +56,14 @@ def cmd_remote(a: argparse.Namespace) -> int:
         elif a.action == "list":
             cfg = rm.read_config()
             for name, url in cfg["remotes"].items():
-                print(f"{name}\t{url}{'  (default)' if name == cfg['default'] else ''}")
+                print(f"{name}\t{rm.redact(url)}{'  (default)' if name == cfg['default'] else ''}")
         else:
             r = rm.resolve(a.args[0] if a.args else None)
             r.check()
             n, problems = r.verify()
             for line in problems:
                 print(f"BAD {line}")
-            print(f"checked {n} entries on remote {r.name} ({r.url}): {len(problems)} bad")
+            print(f"checked {n} entries on remote {r.name} ({rm.redact(r.url)}): {len(problems)} bad")
             return FAILED if problems else OK
     except (rm.RemoteError, ValueError) as e:
         return _err(str(e))

@@ -6,7 +6,7 @@ import json
 import sys
 from pathlib import Path
 
-from motorlab.pipeline.cli.common import EXIT_CODES, OK, Verb, _err, _level, _setup_logging, _verbosity, register
+from motorlab.pipeline.cli.common import FAILED, EXIT_CODES, OK, Verb, _err, _level, _setup_logging, _verbosity, register
 from motorlab.pipeline.cli.store_cmds import _store, _store_arg
 
 
@@ -59,9 +59,19 @@ def cmd_compare(a: argparse.Namespace) -> int:
     except (RunsError, UnsafePath) as e:
         return _err(str(e))
     if a.out:
+        from motorlab.pipeline.core.safepath import check_creatable_dir, output_file
         from motorlab.pipeline.results.report_files import write_table
 
-        files = write_table(df, Path(a.out), a.name)
+        try:   # a directory (or one that can be made); only regular files in it are replaced
+            out = check_creatable_dir(a.out, "compare --out")
+            if out.exists():
+                for ext in (".csv", ".md", ".parquet"):
+                    output_file(out / f"{a.name}{ext}", "compare --out")
+            files = write_table(df, out, a.name)
+        except UnsafePath as e:
+            return _err(f"{e}; nothing written")
+        except OSError as e:
+            return _err(f"compare --out {a.out}: {e.strerror or e}", FAILED)
         print(f"comparison table: {', '.join(map(str, files))} ({len(df)} rows)", file=sys.stderr)
     import pandas as pd
 

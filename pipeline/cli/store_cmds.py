@@ -28,6 +28,8 @@ def _store_arg(p: argparse.ArgumentParser) -> None:
 def _verify_args(p: argparse.ArgumentParser) -> None:
     _store_arg(p)
     p.add_argument("--repair", action="store_true", help="quarantine bad entries (then exit 0)")
+    p.add_argument("--adopt", metavar="DIR", help="mark DIR, a store of an older Motorlab (no marker), as a "
+                   "store once, then verify it (gc, --repair, import and runs refuse an unmarked store)")
     _verbosity(p)
 
 
@@ -36,7 +38,12 @@ def cmd_verify(a: argparse.Namespace) -> int:
     from motorlab.pipeline.store.store import CorruptEntry, StoreError
 
     try:
-        store = _store(a.store)
+        if a.adopt and a.store and Path(a.store).absolute() != Path(a.adopt).absolute():
+            raise StoreError(f"verify --adopt {a.adopt} and --store {a.store} name different stores")
+        store = _store(a.adopt or a.store)
+        if a.adopt:
+            print(f"adopted {store.root} as a Motorlab store" if store.adopt()
+                  else f"{store.root} is a Motorlab store already (nothing to adopt)")
         kind = store.kind()
         if kind != "store" and kind != "legacy":
             raise StoreError(store.kind_message(kind))
@@ -89,6 +96,10 @@ def cmd_gc(a: argparse.Namespace) -> int:
     from motorlab.pipeline.store.gc import collect
     from motorlab.pipeline.store.store import StoreError
 
+    import math
+
+    if not (math.isfinite(a.keep_days) and a.keep_days >= 0):
+        return _err(f"gc: --keep-days must be a finite number of days >= 0, got {a.keep_days}; nothing deleted")
     try:
         r = collect(_store(a.store), a.keep_days, a.yes)
     except StoreError as e:

@@ -37,6 +37,7 @@ from motorlab.pipeline.config.components import (  # noqa: F401 (re-exported)
     plant_actuators,
     strip_meta,
 )
+from motorlab.pipeline.config.precheck import check_finite, check_stage_args
 from motorlab.pipeline.core.errors import ConfigError  # noqa: F401 (re-exported)
 
 ROOT_KEYS = {
@@ -97,8 +98,9 @@ def _check_root(cfg: dict[str, Any]) -> None:
             continue
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
             raise ConfigError(f"scale.{k}: expected a positive integer (a sample count), got {v!r}")
-        if isinstance(v, float) and not v.is_integer():
-            raise ConfigError(f"scale.{k}: expected a positive integer (a sample count), got {v!r}")
+        if isinstance(v, float):   # the stages take ints (1e3 is the float 1000.0)
+            raise ConfigError(f"scale.{k}: expected a positive integer (a sample count), got {v!r}"
+                              + (f" (write {int(v)})" if v.is_integer() else ""))
     _check_executor(cfg.get("executor"))
 
 
@@ -203,6 +205,7 @@ def validate(cfg: dict[str, Any], stamps: "Path | None" = None) -> list[str]:
     Target checks import the target's module; a check that passed before for the same config and
     code is skipped when ``stamps`` (a directory) holds its digest. Returns the digests checked now.
     """
+    check_finite(cfg)        # issue 25: NaN / inf anywhere is one line naming the key
     _check_root(cfg)
     found: list[tuple[str, dict]] = []
     for group, target in GROUP_CONTRACTS.items():   # groups whose options carry no _target_
@@ -225,6 +228,7 @@ def validate(cfg: dict[str, Any], stamps: "Path | None" = None) -> list[str]:
         _check_built(where, node)
     _check_diagnostics(cfg)   # issue 18
     _check_design_range(cfg)  # issue 18
+    check_stage_args(cfg)     # issue 25: stage argument types, the control step vs the model timestep
     derive(cfg)
     return new
 

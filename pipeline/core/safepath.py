@@ -22,9 +22,9 @@ import stat
 from pathlib import Path
 
 #: what a name may be: letters, digits, ``_``, ``-``, ``.``; not starting with ``.`` or ``-``
-NAME_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}$")
+NAME_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}\Z")
 NAME_RULE = "letters, digits, '_', '-' and '.', not starting with '.' or '-', at most 100 characters"
-DIGEST_RE = re.compile(r"^[0-9a-f]{64}$")
+DIGEST_RE = re.compile(r"^[0-9a-f]{64}\Z")
 
 
 class UnsafePath(ValueError):
@@ -113,13 +113,24 @@ def unlink_manifest(root: Path, path: Path) -> bool:
 
 
 def output_file(dest: str | os.PathLike, what: str = "output file") -> Path:
-    """The file the user named for writing (``export --to``): refuse a directory, a missing
-    parent directory or a symlink at the destination; returns it absolute."""
+    """The file the user named for writing (``export --to``, ``compare --out``'s files): refuse
+    a directory, a missing parent directory, a symlink, or anything but a regular file (a
+    device, FIFO, socket) at the destination; returns it absolute. Call it again right before
+    the final rename."""
     p = Path(dest).absolute()
     if p.is_dir():
         raise UnsafePath(f"{what}: {dest} is a directory (name a file, e.g. {Path(dest) / 'pack.tgz'})")
     if os.path.islink(p):
         raise UnsafePath(f"{what}: {dest} is a symlink (name a regular file)")
+    try:
+        st = os.lstat(p)
+    except FileNotFoundError:
+        st = None
+    except NotADirectoryError:
+        raise UnsafePath(f"{what}: {p.parent} is not a directory") from None
+    if st is not None and not stat.S_ISREG(st.st_mode):
+        raise UnsafePath(f"{what}: {dest} exists and is not a regular file (a device, FIFO or socket); "
+                         "only a regular file is ever replaced")
     if not p.parent.is_dir():
         raise UnsafePath(f"{what}: directory {p.parent} does not exist")
     return p

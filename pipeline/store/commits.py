@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from motorlab.pipeline.core import bounded
 from motorlab.pipeline.store.layout import (
     FORMATS,
     KINDS,
@@ -177,7 +178,7 @@ class _Commits:
         fname = hashlib.sha256(stage.encode()).hexdigest()[:24] + ".json"
         try:
             p = self._safe(self.root / "index" / fname)
-            return json.loads(_read_nofollow(p, MAX_MANIFEST)[0])
+            return bounded.loads_json(_read_nofollow(p, MAX_MANIFEST)[0])
         except (OSError, ValueError, CorruptEntry):
             return None
 

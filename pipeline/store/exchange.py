@@ -10,6 +10,7 @@ import stat
 from pathlib import Path
 from typing import Any, Iterable
 
+from motorlab.pipeline.core import bounded
 from motorlab.pipeline.core import safepath
 from motorlab.pipeline.store.layout import (
     HEX64,
@@ -102,7 +103,7 @@ class _Exchange:
                 p = Path(dirpath) / n
                 try:
                     raw, st = _read_nofollow(p, MAX_RECORD)
-                    rec = json.loads(raw)
+                    rec = bounded.loads_json(raw)
                 except (OSError, ValueError) as e:
                     log.warning("skipping unreadable record %s: %s", p.relative_to(self.root), e)
                     continue

@@ -16,8 +16,8 @@ log = logging.getLogger("motorlab.store")
 
 
 SCHEMA = "motorlab.manifest/1"
-HEX64 = re.compile(r"^[0-9a-f]{64}$")
-NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+HEX64 = re.compile(r"^[0-9a-f]{64}\Z")
+NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*\Z")
 FORMATS = {"npz", "npy", "parquet", "json", "png", "svg", "mcap", "skops"}
 KINDS = {"dict", "dataframe", "ndarray"}
 MAX_MANIFEST = 16 << 20   # a manifest is small JSON; refuse to slurp anything bigger

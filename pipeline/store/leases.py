@@ -8,6 +8,7 @@ import threading
 import time
 from pathlib import Path
 
+from motorlab.pipeline.core import bounded
 from motorlab.pipeline.store.layout import HEX64, CorruptEntry, StoreError, _pid_alive, _read_nofollow
 
 log = logging.getLogger("motorlab.store")
@@ -48,7 +49,7 @@ class _Leases:
 
     def _stale(self, path: Path) -> bool:
         try:
-            info = json.loads(_read_nofollow(path, 4096)[0])
+            info = bounded.loads_json(_read_nofollow(path, 4096)[0])
             age = time.time() - os.lstat(path).st_mtime
         except (OSError, ValueError):
             return True

@@ -33,6 +33,7 @@ import json
 import os
 import re
 import shutil
+import stat
 import tarfile
 import time
 import uuid
@@ -40,6 +41,8 @@ import zlib
 from pathlib import Path
 from typing import Any, Iterable
 
+from motorlab.pipeline.core import bounded, safepath
+from motorlab.pipeline.store import manifest_schema
 from motorlab.pipeline.store import store as _store_mod
 from motorlab.pipeline.store.store import HEX64, MAX_MANIFEST, CorruptEntry, Store, StoreError
 
@@ -50,12 +53,38 @@ MAX_ENV = "MOTORLAB_IMPORT_MAX_BYTES"
 DEFAULT_MAX_BYTES = 1 << 30
 MAX_INDEX = 16 << 20
 MIN_KEY = 16
-MEMBER = re.compile(r"^(manifests/[0-9a-f]{2}/[0-9a-f]{64}\.json|objects/[0-9a-f]{2}/[0-9a-f]{64})$")
+MEMBER = re.compile(r"^(manifests/[0-9a-f]{2}/[0-9a-f]{64}\.json|objects/[0-9a-f]{2}/[0-9a-f]{64})\Z")
 CHUNK = 1 << 20
 
 
 class PackError(ValueError):
     """A pack is malformed, truncated, too big, unsigned or tampered with; nothing was imported."""
+
+
+#: the largest extended header (GNU long name / long link, pax) a pack may carry: a store path
+#: is under 100 bytes; tarfile would otherwise read whatever size the header claims into memory
+MAX_HEADER = 64 << 10
+
+
+class _BoundedTarInfo(tarfile.TarInfo):
+    """A TarInfo whose extended headers are bounded like members are (issue 25): a GNU long
+    name / long link or pax header over :data:`MAX_HEADER` bytes, and any GNU sparse member,
+    is refused before its data is read."""
+
+    def _proc_member(self, tf):
+        if self.type in (tarfile.GNUTYPE_LONGNAME, tarfile.GNUTYPE_LONGLINK, tarfile.XHDTYPE,
+                         tarfile.XGLTYPE, tarfile.SOLARIS_XHDTYPE) and self.size > MAX_HEADER:
+            kind = "pax" if self.type in (tarfile.XHDTYPE, tarfile.XGLTYPE, tarfile.SOLARIS_XHDTYPE) else "GNU long-name"
+            raise PackError(f"pack has a {kind} header of {self.size} bytes (limit {MAX_HEADER}); "
+                            "not a Motorlab pack")
+        if self.type == tarfile.GNUTYPE_SPARSE:
+            raise PackError(f"pack member {_show(self.name)} is a sparse file, not a regular file")
+        return super()._proc_member(tf)
+
+
+def _show(name: str) -> str:
+    """A member name for a message: repr, at most 100 characters."""
+    return repr(name[:100] + ("…" if len(name) > 100 else ""))
 
 
 def pack_key(what: str) -> bytes:
@@ -146,6 +175,7 @@ def export(store: Store, keys: Iterable[str], dest: Path, *, key: bytes | None =
                         add(tar, name, size, f)
         with open(tmp, "rb+") as f:
             os.fsync(f.fileno())
+        safepath.output_file(dest, "export --to")   # still not a device/FIFO/symlink: replace it
         os.replace(tmp, dest)
     finally:
         try:
@@ -216,6 +246,34 @@ def _stream_to(tar: tarfile.TarFile, m: tarfile.TarInfo, dst: Path | None) -> st
     return h.hexdigest()
 
 
+def _open_pack(path: Path):
+    """The pack file, opened without blocking: a FIFO, device, socket or directory is refused
+    (``O_NONBLOCK``, then fstat) before a byte is read."""
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
+    except IsADirectoryError:
+        raise PackError(f"pack {path} is a directory, not a pack file") from None
+    except FileNotFoundError:
+        raise PackError(f"pack {path} does not exist") from None
+    except OSError as e:
+        raise PackError(f"pack {path} cannot be opened ({e.strerror or e}); a pack is a regular file") from None
+    st = os.fstat(fd)
+    if not stat.S_ISREG(st.st_mode):
+        os.close(fd)
+        kind = "a directory" if stat.S_ISDIR(st.st_mode) else "not a regular file (a FIFO, device or socket)"
+        raise PackError(f"pack {path} is {kind}, not a pack file")
+    return os.fdopen(fd, "rb")
+
+
+def _signature_key(require: bool) -> bytes | None:
+    """The key a ``PACK.sig`` is checked with: required (``--require-signature``), or whenever
+    ``$MOTORLAB_PACK_KEY`` is set — then an invalid signature is refused even unasked."""
+    if require:
+        return pack_key("import --require-signature")
+    k = os.environ.get(KEY_ENV, "")
+    return k.encode() if len(k) >= MIN_KEY else None
+
+
 def _check_index(index: Any) -> dict[str, dict]:
     if not isinstance(index, dict) or index.get("schema") != PACK_SCHEMA:
         raise PackError("PACK.json has the wrong schema")
@@ -238,23 +296,18 @@ def _receive(store: Store, path: Path, staging: Path, limit: int, require_signat
     manifests: dict[str, tuple[dict, bytes]] = {}
     objects: dict[str, tuple[int, Path | None]] = {}
     signed = False
-    try:
-        raw = open(path, "rb")
-    except IsADirectoryError:
-        raise PackError(f"pack {path} is a directory, not a pack file") from None
-    except FileNotFoundError:
-        raise PackError(f"pack {path} does not exist") from None
+    raw = _open_pack(path)
     with raw:
         capped = _Capped(gzip.GzipFile(fileobj=raw, mode="rb"), MAX_INDEX + (64 << 10))
         try:
-            tar = tarfile.open(fileobj=capped, mode="r|", bufsize=CHUNK)
+            tar = tarfile.open(fileobj=capped, mode="r|", bufsize=CHUNK, tarinfo=_BoundedTarInfo)
             it = iter(tar)
             first = next(it, None)
             if first is None or first.name != "PACK.json" or not first.isreg():
                 raise PackError("pack does not start with its PACK.json index")
             try:
                 index_bytes = _read_member(tar, first, MAX_INDEX)
-                listed = _check_index(json.loads(index_bytes))
+                listed = _check_index(bounded.loads_json(index_bytes, "PACK.json", MAX_INDEX))
             except (ValueError, UnicodeDecodeError) as e:
                 if isinstance(e, PackError):
                     raise
@@ -271,13 +324,13 @@ def _receive(store: Store, path: Path, staging: Path, limit: int, require_signat
             for m in it:
                 if m.name == "PACK.sig" and not seen and not signed:
                     sig = _read_member(tar, m, 4096)
-                    if require_signature:
+                    sig_key = _signature_key(require_signature)
+                    if sig_key is not None:
                         try:
-                            mac = json.loads(sig).get("mac", "")
-                        except (ValueError, AttributeError):
+                            mac = bounded.loads_json(sig).get("mac", "")
+                        except (ValueError, AttributeError, UnicodeDecodeError):
                             mac = ""
-                        if not isinstance(mac, str) or not hmac.compare_digest(
-                                mac, _mac(pack_key("import --require-signature"), index_bytes)):
+                        if not isinstance(mac, str) or not hmac.compare_digest(mac, _mac(sig_key, index_bytes)):
                             raise PackError("pack signature does not match (forged, altered, or signed "
                                             f"with another ${KEY_ENV})")
                         signed = True
@@ -285,12 +338,12 @@ def _receive(store: Store, path: Path, staging: Path, limit: int, require_signat
                 if require_signature and not signed:
                     raise PackError("pack is not signed (--require-signature; export it with --sign)")
                 if not m.isreg():
-                    raise PackError(f"pack member {m.name!r} is not a regular file")
+                    raise PackError(f"pack member {_show(m.name)} is not a regular file")
                 if m.name not in listed:
-                    raise PackError(f"pack member {m.name!r} is not listed in its index"
-                                    if MEMBER.match(m.name) else f"pack member {m.name!r} is not a store path")
+                    raise PackError(f"pack member {_show(m.name)} is not listed in its index"
+                                    if MEMBER.match(m.name) else f"pack member {_show(m.name)} is not a store path")
                 if m.name in seen:
-                    raise PackError(f"pack member {m.name!r} appears twice")
+                    raise PackError(f"pack member {_show(m.name)} appears twice")
                 seen.add(m.name)
                 meta = listed[m.name]
                 if m.size != meta["size"]:
@@ -302,10 +355,9 @@ def _receive(store: Store, path: Path, staging: Path, limit: int, require_signat
                         raise PackError(f"pack member {m.name} does not match its recorded digest")
                     key = base[:-5]
                     try:
-                        man = json.loads(data)
-                        Store.check_manifest(key, man)
-                    except (ValueError, CorruptEntry) as e:
-                        raise PackError(f"manifest {key[:12]} in the pack is invalid: {e}") from None
+                        man = manifest_schema.parse(key, data, "pack manifest")
+                    except CorruptEntry as e:
+                        raise PackError(f"manifest {key[:12]} in the pack is invalid: {e.reason}") from None
                     manifests[key] = (man, data)
                     referenced.update(o["digest"] for o in man["outputs"])
                 else:
@@ -346,12 +398,39 @@ def import_pack(store: Store, path: Path, *, require_signature: bool = False,
     limit = import_limit(max_bytes)
     if require_signature:
         pack_key("import --require-signature")
+    created = not os.path.lexists(store.root)
     try:
         store.require("import", create=True)
     except StoreError as e:
         raise PackError(str(e)) from None
     if not store.writable:
         raise PackError(f"store {store.root} is not writable")
+    try:
+        return _import_into(store, path, limit, require_signature)
+    except BaseException:
+        if created:
+            _unmake(store.root)
+        raise
+
+
+def _unmake(root: Path) -> None:
+    """Remove a store directory this import created, if it holds nothing but its marker and
+    empty directories (a refused import leaves no store behind)."""
+    try:
+        for dirpath, dirnames, filenames in os.walk(root, topdown=False, followlinks=False):
+            if any(f != _store_mod.MARKER or dirpath != str(root) for f in filenames):
+                return
+            for d in dirnames:
+                os.rmdir(os.path.join(dirpath, d))
+        marker = root / _store_mod.MARKER
+        if os.path.lexists(marker):
+            os.unlink(marker)
+        os.rmdir(root)
+    except OSError:
+        pass
+
+
+def _import_into(store: Store, path: Path, limit: int, require_signature: bool) -> dict:
     staging = store.stage_dir("import")
     added: list[str] = []
     try:

@@ -3,7 +3,6 @@ quarantine of what is found bad."""
 from __future__ import annotations
 
 import hashlib
-import json
 import logging
 import os
 import re
@@ -13,13 +12,10 @@ import uuid
 from pathlib import Path
 from typing import Any
 
+from motorlab.pipeline.core import bounded
+from motorlab.pipeline.store import manifest_schema
 from motorlab.pipeline.store.layout import (
-    FORMATS,
-    HEX64,
-    KINDS,
     MAX_MANIFEST,
-    NAME,
-    SCHEMA,
     CorruptEntry,
     _fsync_dir,
     _NotRegular,
@@ -53,9 +49,10 @@ class _Reads:
         except _NotRegular:
             raise CorruptEntry(key, "manifest is not a regular file") from None
         try:
-            m = json.loads(raw)
+            m = bounded.loads_json(raw, "manifest", MAX_MANIFEST)
         except (ValueError, UnicodeDecodeError) as e:
-            raise CorruptEntry(key, f"manifest is not valid JSON ({e})", self._guess_stage(key, raw)) from None
+            raise CorruptEntry(key, f"manifest is not valid JSON ({str(e)[:200]})",
+                               self._guess_stage(key, raw)) from None
         if isinstance(m, dict) and not isinstance(m.get("stage"), str):
             m = dict(m, stage=self._guess_stage(key, b""))
         self._check_manifest(key, m)
@@ -71,7 +68,7 @@ class _Reads:
             if stat.S_ISDIR(os.lstat(d).st_mode):
                 for f in d.glob("*.json"):
                     try:
-                        rec = json.loads(_read_nofollow(f, MAX_MANIFEST)[0])
+                        rec = bounded.loads_json(_read_nofollow(f, MAX_MANIFEST)[0])
                     except (OSError, ValueError):
                         continue
                     if isinstance(rec, dict) and rec.get("key") == key and isinstance(rec.get("stage"), str):
@@ -97,30 +94,7 @@ class _Reads:
 
     @staticmethod
     def _check_manifest(key: str, m: Any) -> None:
-        def bad(why: str):
-            raise CorruptEntry(key, f"manifest {why}", m.get("stage", "?") if isinstance(m, dict) else "?")
-
-        if not isinstance(m, dict) or m.get("schema") != SCHEMA:
-            bad("has the wrong schema")
-        if m.get("key") != key:
-            bad(f"names key {str(m.get('key'))[:12]}, not its own")
-        if m.get("kind") not in KINDS:
-            bad(f"has unknown kind {m.get('kind')!r}")
-        outs = m.get("outputs")
-        if not isinstance(outs, list) or not outs:
-            bad("lists no outputs")
-        for o in outs:
-            if not isinstance(o, dict):
-                bad("has a malformed output")
-            name, dig, fmt, size = o.get("name"), o.get("digest"), o.get("format"), o.get("size")
-            if not isinstance(name, str) or not NAME.match(name):
-                bad(f"has an unsafe output name {name!r}")
-            if not isinstance(dig, str) or not HEX64.match(dig):
-                bad(f"has an output digest that is not sha256 hex: {dig!r}")
-            if fmt not in FORMATS:
-                bad(f"has unknown format {fmt!r}")
-            if not isinstance(size, int) or size < 0:
-                bad("has a bad size")
+        manifest_schema.check(key, m)
 
     def _read_object(self, key: str, stage: str, o: dict[str, Any], *, full: bool) -> bytes:
         path = self._safe(self._obj(o["digest"]), key, stage)

@@ -45,11 +45,14 @@ import logging
 import os
 import re
 import socket
+import stat
+import time
 import uuid
 from pathlib import Path
 from typing import Iterable
 
 from motorlab.pipeline.core import safepath
+from motorlab.pipeline.store import manifest_schema
 from motorlab.pipeline.store.remote_config import (  # noqa: F401 (part of this module's API)
     _toml_str,
     add_remote,
@@ -73,8 +76,10 @@ from motorlab.pipeline.store.remote_fs import (  # noqa: F401 (part of this modu
     _filesystem,
     _is_exists,
     _LocalFS,
+    NotAFile,
     _timeout,
     parse_url,
+    redact,
 )
 from motorlab.pipeline.store.store import (
     HEX64,
@@ -85,6 +90,7 @@ from motorlab.pipeline.store.store import (
     CorruptEntry,
     Store,
     StoreError,
+    _pid_alive,
 )
 from motorlab.pipeline.store.sync import (
     Result,  # noqa: F401
@@ -117,11 +123,11 @@ class Remote(_Sync):
         return self._fs
 
     def __repr__(self) -> str:
-        return f"Remote({self.name}, {self.url})"
+        return f"Remote({self.name}, {redact(self.url)})"
 
     def fail(self, e: BaseException | str) -> RemoteError:
         msg = e if isinstance(e, str) else _explain(e, self)
-        return RemoteError(f"remote {self.name} ({self.url}): {msg}")
+        return RemoteError(f"remote {self.name} ({redact(self.url)}): {redact(msg)}")
 
     # -- paths -----------------------------------------------------------------------------
     def _p(self, rel: str) -> str:
@@ -186,6 +192,11 @@ class Remote(_Sync):
             return fn(*a, **k)
         except (FileNotFoundError, FileExistsError, RemoteError, CorruptEntry):
             raise
+        except (NotAFile, IsADirectoryError, NotADirectoryError) as e:
+            where = str(e.filename or (a[0] if a else "?"))
+            base = self._p("")
+            rel = where[len(base):] if where.startswith(base) else where
+            raise CorruptEntry("?" * 64, f"{rel.lstrip('/')} on the remote is not a regular file") from None
         except Exception as e:
             if _is_exists(e):
                 raise FileExistsError(str(e)) from None
@@ -202,17 +213,15 @@ class Remote(_Sync):
 
     def manifest(self, key: str) -> tuple[dict, bytes] | None:
         """(manifest, bytes) of ``key`` on the remote, checked; None if absent. CorruptEntry if bad."""
-        raw = self._cat(self.man_rel(key), MAX_MANIFEST)
+        try:
+            raw = self._cat(self.man_rel(key), MAX_MANIFEST)
+        except CorruptEntry as e:
+            raise CorruptEntry(key, e.reason) from None
         if raw is None:
             return None
         if len(raw) > MAX_MANIFEST:
             raise CorruptEntry(key, f"remote manifest has over {MAX_MANIFEST} bytes")
-        try:
-            m = json.loads(raw)
-        except (ValueError, UnicodeDecodeError):
-            raise CorruptEntry(key, "remote manifest is not valid JSON") from None
-        Store.check_manifest(key, m)
-        return m, bytes(raw)
+        return manifest_schema.parse(key, raw, "remote manifest"), bytes(raw)
 
     def has_manifests(self, keys: Iterable[str]) -> set[str]:
         keys = list(keys)
@@ -289,6 +298,40 @@ class Remote(_Sync):
     # -- writing -----------------------------------------------------------------------------
     def _tmp_rel(self, label: str) -> str:
         return f"tmp/{label[:24]}.{socket.gethostname()}.{os.getpid()}.{uuid.uuid4().hex[:12]}"
+
+    def clean_tmp(self, max_age: float = 86400.0) -> int:
+        """Remove what killed writers left in a ``file://`` remote's ``tmp/`` (their pid is dead
+        on this host, or the file is older than ``max_age``); regular files only, never through
+        a symlink. S3/GCS writes never go through ``tmp/``. Returns the count."""
+        if not self.local:
+            return 0
+        d = self._local_safe("tmp")
+        try:
+            if not os.path.isdir(d) or os.path.islink(d):
+                return 0
+            names = os.listdir(d)
+        except OSError:
+            return 0
+        host, n = socket.gethostname(), 0
+        for name in names:
+            parts = name.split(".")
+            try:
+                h, pid = ".".join(parts[1:-2]), int(parts[-2])
+            except (ValueError, IndexError):
+                h, pid = "", -1
+            p = os.path.join(d, name)
+            try:
+                st = os.lstat(p)
+                dead = (h == host and pid > 0 and pid != os.getpid() and not _pid_alive(pid)) \
+                    or time.time() - st.st_mtime > max_age
+                if dead and stat.S_ISREG(st.st_mode):
+                    os.unlink(p)
+                    n += 1
+            except OSError:
+                continue
+        if n:
+            log.warning("remote %s: removed %d leftover temp file(s) of interrupted pushes", self.name, n)
+        return n
 
     def put_object(self, digest: str, src: Path) -> None:
         rel = self.obj_rel(digest)
@@ -402,7 +445,7 @@ class Remote(_Sync):
         out = {}
         for p in paths:
             n = str(p).rsplit("/", 1)[-1]
-            if re.match(r"^[0-9]{1,9}\.json$", n):
+            if re.match(r"^[0-9]{1,9}\.json\Z", n):
                 raw = self._cat(f"sweeps/{sweep_id}/{n}", MAX_RECORD)
                 if raw is not None and len(raw) <= MAX_RECORD:
                     out[n] = bytes(raw)

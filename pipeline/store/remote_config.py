@@ -10,11 +10,17 @@ import uuid
 from pathlib import Path
 from typing import Any
 
-from motorlab.pipeline.core import safepath
-from motorlab.pipeline.store.remote_fs import CONFIG_DIR, CONFIG_FILE, RemoteError, parse_url
-from motorlab.pipeline.store.store import (
-    MAX_RECORD,
+from motorlab.pipeline.core import bounded
+from motorlab.pipeline.store.remote_fs import (
+    CONFIG_DIR,
+    CONFIG_FILE,
+    REMOTE_NAME,
+    REMOTE_NAME_RULE,
+    RemoteError,
+    check_remote_name,
+    parse_url,
 )
+from motorlab.pipeline.store.store import MAX_RECORD, _read_nofollow
 
 log = logging.getLogger("motorlab.remote")
 
@@ -29,31 +35,40 @@ def config_path(start: Path | None = None) -> Path:
     return base / CONFIG_DIR / CONFIG_FILE
 
 
+def _load(p: Path) -> dict[str, Any]:
+    """``.motorlab/config`` parsed (bounded size and depth); RemoteError naming the file."""
+    try:
+        return bounded.loads_toml(_read_nofollow(p, MAX_RECORD + 1)[0], str(p), MAX_RECORD)
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError, ValueError) as e:
+        raise RemoteError(f"{p}: cannot read it as a Motorlab config ({str(e)[:200]})") from None
+    except OSError as e:
+        raise RemoteError(f"{p}: cannot read it ({e.strerror or e})") from None
+
+
+def _table(p: Path, data: dict[str, Any]) -> dict[str, str]:
+    table = data.get("remotes", {})
+    if not isinstance(table, dict):
+        raise RemoteError(f"{p}: [remotes] must be a table of NAME = {{url = \"...\"}}")
+    out = {}
+    for name, v in table.items():
+        url = v.get("url") if isinstance(v, dict) else v
+        if not REMOTE_NAME.match(name) or not isinstance(url, str):
+            raise RemoteError(f"{p}: remote {name!r} is not NAME = {{url = \"...\"}} "
+                              f"(a name is {REMOTE_NAME_RULE}); fix or remove it")
+        out[name] = url
+    return out
+
+
 def read_config(start: Path | None = None) -> dict[str, Any]:
     """{"default": NAME | None, "remotes": {NAME: URL}} from ``.motorlab/config``."""
     remotes: dict[str, str] = {}
     default = None
     p = config_path(start)
     if p.is_file():
-        try:
-            raw = p.read_bytes()
-            if len(raw) > MAX_RECORD:
-                raise RemoteError(f"{p}: over {MAX_RECORD} bytes; not a Motorlab config")
-            data = tomllib.loads(raw.decode("utf-8"))
-        except (UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
-            raise RemoteError(f"{p}: cannot read it as TOML ({e})") from None
-        table = data.get("remotes", {})
-        if not isinstance(table, dict):
-            raise RemoteError(f"{p}: [remotes] must be a table of NAME = {{url = \"...\"}}")
-        for name, v in table.items():
-            url = v.get("url") if isinstance(v, dict) else v
-            if not isinstance(url, str):
-                raise RemoteError(f"{p}: remote {name!r} has no url")
-            remotes[name] = url
+        data = _load(p)
+        remotes = _table(p, data)
         if isinstance(data.get("default"), str):
             default = data["default"]
-        elif default is None:
-            default = next(iter(table), None)
     if default not in remotes:
         default = next(iter(remotes), None)
     return {"default": default, "remotes": remotes}
@@ -72,7 +87,7 @@ def write_config(cfg: dict[str, Any], start: Path | None = None) -> Path:
         lines.append(f"default = {_toml_str(cfg['default'])}")
         lines.append("")
     for name, url in cfg["remotes"].items():
-        lines += [f"[remotes.{name}]", f"url = {_toml_str(url)}", ""]
+        lines += [f"[remotes.{check_remote_name(name)}]", f"url = {_toml_str(url)}", ""]
     p.parent.mkdir(parents=True, exist_ok=True)
     tmp = p.with_name(f".{p.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}")
     try:
@@ -87,15 +102,17 @@ def write_config(cfg: dict[str, Any], start: Path | None = None) -> Path:
 def file_remotes(start: Path | None = None) -> dict[str, str]:
     """The remotes of ``.motorlab/config`` only (what ``remote remove`` can remove)."""
     p = config_path(start)
-    if not p.is_file():
-        return {}
-    data = tomllib.loads(p.read_text(encoding="utf-8"))
-    return {n: (v.get("url") if isinstance(v, dict) else v) for n, v in data.get("remotes", {}).items()}
+    return _table(p, _load(p)) if p.is_file() else {}
+
+
+def _file_default(p: Path) -> str | None:
+    d = _load(p).get("default") if p.is_file() else None
+    return d if isinstance(d, str) else None
 
 
 def add_remote(name: str, url: str, *, default: bool = False, start: Path | None = None) -> Path:
-    safepath.check_name(name, "remote name")
-    parse_url(name, url)   # refuse a bad URL before anything is written
+    check_remote_name(name)
+    parse_url(name, url)   # refuse a bad URL (or one with credentials) before anything is written
     cfg = read_config(start)
     mine = file_remotes(start)
     if name in cfg["remotes"] and name in mine:
@@ -103,10 +120,7 @@ def add_remote(name: str, url: str, *, default: bool = False, start: Path | None
                           f"`motorlab remote remove {name}` first")
     mine[name] = url
     p = config_path(start)
-    dflt = None
-    if p.is_file():
-        d = tomllib.loads(p.read_text(encoding="utf-8")).get("default")
-        dflt = d if isinstance(d, str) else None
+    dflt = _file_default(p)
     if default or not (dflt or cfg["default"]):
         dflt = name
     return write_config({"default": dflt, "remotes": mine}, start)
@@ -114,11 +128,12 @@ def add_remote(name: str, url: str, *, default: bool = False, start: Path | None
 
 def remove_remote(name: str, start: Path | None = None) -> Path:
     mine = file_remotes(start)
+    check_remote_name(name)
     if name not in mine:
         raise RemoteError(f"no remote named {name!r} in {config_path(start)} "
                           f"(remotes: {', '.join(read_config(start)['remotes']) or 'none'})")
     del mine[name]
     p = config_path(start)
-    d = tomllib.loads(p.read_text(encoding="utf-8")).get("default")
-    dflt = d if isinstance(d, str) and d in mine else next(iter(mine), None)
+    d = _file_default(p)
+    dflt = d if d in mine else next(iter(mine), None)
     return write_config({"default": dflt, "remotes": mine}, start)

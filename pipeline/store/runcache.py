@@ -6,7 +6,7 @@ import logging
 from typing import Any
 
 from motorlab.pipeline.store.remote import Remote, resolve
-from motorlab.pipeline.store.remote_fs import RemoteError
+from motorlab.pipeline.store.remote_fs import RemoteError, check_remote_name, parse_url, redact
 from motorlab.pipeline.store.store import (
     Store,
 )
@@ -75,7 +75,14 @@ def check_block(block: Any) -> None:
     for k in ("name", "url"):
         v = block.get(k)
         if v is not None and not (isinstance(v, str) and v):
-            raise ConfigError(f"remote.{k}: expected a string or null, got {v!r}")
+            raise ConfigError(f"remote.{k}: expected a string or null, got {redact(repr(v))}")
+    try:
+        if block.get("name") is not None:
+            check_remote_name(block["name"])
+        if block.get("url") is not None:
+            parse_url(block.get("name") or "url", block["url"])   # credentials in it: refused here
+    except RemoteError as e:
+        raise ConfigError(f"remote.{'url' if block.get('url') is not None else 'name'}: {e}") from None
 
 
 def run_cache(plain: dict[str, Any]) -> RunCache | None:

@@ -10,10 +10,13 @@ from __future__ import annotations
 import io
 import json
 import math
+import re
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from motorlab.pipeline.core import bounded
 
 MAGIC = {
     "npz": b"PK\x03\x04",
@@ -34,6 +37,10 @@ DENIED_TYPES = ("numpy.memmap", "numpy.lib", "numpy.load", "numpy.save", "numpy.
                 "numpy.distutils", "numpy.f2py", "scipy.io", "scipy.weave", "sklearn.externals",
                 "sklearn.utils._joblib", "sklearn.datasets", "sklearn.utils._testing",
                 "collections.abc", "numpy.ctypeslib")
+#: module name parts that are never imported to look a type up (issue 25: ``scipy.conftest``
+#: ran pytest configuration code before it was refused)
+_UNSAFE_PART = re.compile(r"^_*(conftest|tests?|testing|testutils?|test_\w*|\w*_tests?|setup|main|"
+                          r"benchmarks?|pytest\w*|distutils|f2py|conftest\w*)\Z")
 
 
 class FormatError(ValueError):
@@ -188,6 +195,8 @@ def _trusted_type(name: str) -> bool:
     mod, _, attr = name.rpartition(".")
     if not mod or not attr.isidentifier() or any(not p.isidentifier() for p in mod.split(".")):
         return False
+    if any(_UNSAFE_PART.match(p) for p in mod.split(".")):
+        return False          # refused by name: a test or build module is never imported
     import importlib
 
     try:
@@ -246,7 +255,7 @@ def decode_part(fmt: str, data: bytes) -> Any:
 
             return pd.read_parquet(io.BytesIO(data))
         if fmt == "json":
-            return json.loads(data)
+            return bounded.loads_json(data, max_depth=500)
         if fmt in ("png", "svg", "mcap"):
             return bytes(data)
         if fmt == "skops":

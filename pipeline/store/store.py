@@ -18,7 +18,8 @@ The marker is written when the store is created (its first write into a missing 
 directory). ``gc``, ``verify --repair`` and ``import`` refuse a directory without it, so they can
 never act on a directory that is not a store (a git repository, a home directory). A store made
 by an older Motorlab has no marker; it is recognised by its layout (nothing at its top level but
-directories named as above) and gets its marker on its first write.
+directories named as above), read, but never written to or deleted from until it is adopted
+once, explicitly: ``motorlab verify --adopt DIR`` (issue 25).
 A non-empty directory that is neither is never written to.
 
 Commit protocol: write parts into ``tmp/<unique>/``, fsync each, move each into ``objects/`` by
@@ -51,6 +52,7 @@ import stat
 import uuid
 from pathlib import Path
 
+from motorlab.pipeline.core import bounded
 from motorlab.pipeline.store.commits import _Commits
 from motorlab.pipeline.store.exchange import _Exchange
 from motorlab.pipeline.store.layout import (  # noqa: F401 (the store's public names)
@@ -184,9 +186,9 @@ class Store(_Reads, _Commits, _Leases, _Listing, _Exchange):
     def writable(self) -> bool:
         if self._writable is None:
             kind = self.kind()
-            if kind in ("foreign", "not a directory", "newer"):
+            if kind in ("foreign", "not a directory", "newer", "legacy"):
                 self._why = self.kind_message(kind)
-                log.error("%s; nothing will be written to it", self._why)
+                (log.warning if kind == "legacy" else log.error)("%s; nothing will be written to it", self._why)
                 self._writable = False
                 return False
             try:
@@ -219,14 +221,14 @@ class Store(_Reads, _Commits, _Leases, _Listing, _Exchange):
             return "foreign"
         if MARKER in names:
             try:
-                info = json.loads(_read_nofollow(self.root / MARKER, 4096)[0])
+                info = bounded.loads_json(_read_nofollow(self.root / MARKER, 4096)[0])
             except (OSError, ValueError):
                 return "foreign"
             if not isinstance(info, dict) or info.get("format") != STORE_FORMAT["format"]:
                 return "foreign"
             return "store" if info.get("version") == STORE_FORMAT["version"] else "newer"
-        if not names:
-            return "new"
+        if not names or names == {"tmp"} and not any(os.scandir(self.root / "tmp")):
+            return "new"     # (an empty tmp/ only: a creation killed before its marker)
         if names <= LAYOUT and all(stat.S_ISDIR(os.lstat(self.root / n).st_mode) for n in names):
             return "legacy"   # only a store's own directories (also: a store whose marker write failed)
         return "foreign"
@@ -238,22 +240,41 @@ class Store(_Reads, _Commits, _Leases, _Listing, _Exchange):
             return f"store {self.root} has a format this Motorlab does not know ({MARKER})"
         if kind == "new":
             return f"store {self.root} does not exist (or is empty)"
+        if kind == "legacy":
+            return (f"{self.root} has a store's layout but no {MARKER} marker (a store of an older "
+                    f"Motorlab?); nothing is written or deleted there until it is adopted once with "
+                    f"`motorlab verify --adopt {self.root}`")
         return (f"{self.root} is not a Motorlab store (it has no {MARKER} marker and holds other "
                 "files); point --store / MOTORLAB_STORE at a store or at a new directory")
 
     def require(self, verb: str, *, create: bool = False) -> None:
-        """Raise StoreError unless the root is a store ``verb`` may act on. A legacy store gets
-        its marker now (if writable); ``create``: a missing or empty directory becomes a store."""
+        """Raise StoreError unless the root is a marked store ``verb`` may act on (an unmarked
+        older store is refused until ``adopt``); ``create``: a missing or empty directory
+        becomes a store."""
         kind = self.kind()
         if kind == "store":
             return
-        if kind == "legacy" or (kind == "new" and create):
+        if kind == "new" and create:
             if self.writable:
                 return
-            if kind == "legacy":
-                return            # a read-only old store: verify (without --repair) still reads it
             raise StoreError(f"{verb}: store {self.root} is not writable")
         raise StoreError(f"{verb}: {self.kind_message(kind)}")
+
+    def adopt(self) -> bool:
+        """Write the marker into an older store (kind ``legacy``): the one explicit migration.
+        True if it was written, False if the store was marked already; StoreError otherwise."""
+        kind = self.kind()
+        if kind == "store":
+            return False
+        if kind != "legacy":
+            raise StoreError(f"verify --adopt: {self.kind_message(kind)}" if kind != "new"
+                             else f"verify --adopt: {self.root} does not exist or is empty (nothing to adopt)")
+        try:
+            self._write_marker()
+        except (OSError, CorruptEntry) as e:
+            raise StoreError(f"verify --adopt: cannot write {MARKER} into {self.root} ({e})") from None
+        self._writable = None
+        return True
 
     def _write_marker(self) -> None:
         path = self.root / MARKER

@@ -3,6 +3,7 @@ verify."""
 from __future__ import annotations
 
 import concurrent.futures as cf
+import errno
 import hashlib
 import logging
 import os
@@ -46,6 +47,7 @@ class _Sync:
         from motorlab.pipeline.store.pack import closure
 
         self.check(create=True)
+        self.clean_tmp()
         res = Result()
         keys = closure(store, keys)
         res.entries = len(keys)
@@ -248,6 +250,10 @@ class _Sync:
                     res.transferred.append(k)
                 else:
                     res.skipped += 1
+        except OSError as e:
+            why = "disk full" if e.errno in (errno.ENOSPC, errno.EDQUOT) else (e.strerror or str(e))
+            raise RemoteError(f"pull from remote {self.name}: {why} writing to store {store.root}; "
+                              f"{len(res.transferred)} entries were added, the others not") from None
         finally:
             import shutil
 

@@ -1,0 +1,117 @@
+"""Plan-time checks of what a stage would reject (issue 25), run by ``schema.validate`` before
+any run directory exists:
+
+* a number that is NaN or ±inf anywhere in the config (a config is keyed by canonical JSON,
+  which has no NaN): one line naming the key;
+* each stage argument against its function's annotation, read from the source (no import):
+  an ``int`` argument given a float (``scale.n_train=1e3`` is ``1000.0``) or a ``float``
+  argument given a non-number is refused as the stage's own code would refuse it;
+* the control step: a stage given a plant and a ``dt`` (identification, tracking) and the task's
+  ``dt``, checked against the model's timestep with the controllers' own
+  :func:`~motorlab.controllers.steps.check_control_step`.
+"""
+from __future__ import annotations
+
+import ast
+import json
+import math
+from functools import lru_cache
+from typing import Any
+
+from motorlab.pipeline.config.components import _named, _plant_instance, strip_meta
+from motorlab.pipeline.core.errors import ConfigError
+
+_INT = {"int", "int | None", "Optional[int]"}
+_FLOAT = {"float", "float | None", "Optional[float]"}
+
+
+def check_finite(v: Any, where: str = "") -> None:
+    """ConfigError naming the first NaN / ±inf number in ``v`` (``hydra`` is skipped)."""
+    if isinstance(v, float) and not math.isfinite(v):
+        raise ConfigError(f"{where or 'config'}: {v!r} is not allowed (a finite number)")
+    if isinstance(v, dict):
+        for k, x in v.items():
+            if not (where == "" and k == "hydra"):
+                check_finite(x, f"{where}.{k}" if where else str(k))
+    elif isinstance(v, list):
+        for i, x in enumerate(v):
+            check_finite(x, f"{where}[{i}]")
+
+
+@lru_cache(maxsize=256)
+def annotations_of(path: str) -> dict[str, str]:
+    """{argument: annotation source} of a first-party stage function (``module.function``),
+    from its source; {} when it cannot be read (then the stage checks at run time)."""
+    from motorlab.pipeline.engine.fingerprint import module_file
+
+    mod_name, _, fn_name = path.rpartition(".")
+    try:
+        f = module_file(mod_name) if mod_name else None
+        tree = ast.parse(f.read_text(encoding="utf-8")) if f is not None else None
+    except (OSError, SyntaxError, ValueError, UnicodeDecodeError):
+        return {}
+    for node in tree.body if tree is not None else []:
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.name == fn_name:
+            a = node.args
+            return {x.arg: ast.unparse(x.annotation) for x in a.posonlyargs + a.args + a.kwonlyargs
+                    if x.annotation is not None}
+    return {}
+
+
+def _merged_with(spec: Any) -> dict[str, Any]:
+    if isinstance(spec, dict):
+        return spec
+    out: dict[str, Any] = {}
+    for part in spec if isinstance(spec, list) else []:
+        if isinstance(part, dict):
+            out.update(part)
+    return out
+
+
+def _check_arg(stage: str, k: str, ann: str | None, v: Any) -> None:
+    where = f"stage {stage!r} argument {k!r}"
+    if ann in _INT and v is not None and (isinstance(v, bool) or not isinstance(v, int)):
+        hint = f" (write {int(v)})" if isinstance(v, float) and v.is_integer() else ""
+        raise ConfigError(f"{where}: expected an integer, got {v!r}{hint}")
+    if ann in _FLOAT and v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
+        raise ConfigError(f"{where}: expected a number, got {v!r}")
+
+
+def _stages(cfg: dict[str, Any]) -> dict[str, Any]:
+    pipe = cfg.get("pipeline")
+    st = pipe.get("stages") if isinstance(pipe, dict) else None
+    return st if isinstance(st, dict) else {}
+
+
+def check_stage_args(cfg: dict[str, Any]) -> None:
+    """Every stage's arguments against its function's ``int`` / ``float`` annotations, and
+    every (plant, dt) pair against the model's timestep."""
+    for name, st in _stages(cfg).items():
+        if not isinstance(st, dict) or not isinstance(st.get("run"), str):
+            continue
+        params = _merged_with(st.get("with"))
+        ann = annotations_of(st["run"])
+        for k, v in params.items():
+            _check_arg(str(name), str(k), ann.get(k), v)
+        if isinstance(params.get("plant"), dict) and isinstance(params.get("dt"), (int, float)):
+            _check_step(params["plant"], params["dt"], f"stage {name!r}: the control step (params.dt)")
+    task, plant = cfg.get("task"), cfg.get("plant")
+    if isinstance(task, dict) and isinstance(plant, dict) and isinstance(task.get("dt"), (int, float)) \
+            and any(isinstance(st, dict) and "task" in _merged_with(st.get("with")) for st in _stages(cfg).values()):
+        _check_step(plant, task["dt"], "the task's control step (task.dt)")
+
+
+def _check_step(plant: dict[str, Any], dt: float, what: str) -> None:
+    if isinstance(dt, bool) or not isinstance(plant.get("_target_"), str):
+        return
+    from motorlab.controllers.steps import check_control_step
+
+    params = {k: v for k, v in strip_meta(plant).items() if k != "_target_"}
+    try:
+        built = _plant_instance(plant["_target_"], json.dumps(params, sort_keys=True, default=str))
+    except Exception as e:
+        raise _named("plant", e, params) from None
+    try:
+        check_control_step(built, float(dt), what)
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
