@@ -318,23 +318,31 @@ def prevalidate(overrides: list[str], multirun: bool, source=None) -> int:
             user = [o for o in job if not o.lstrip("+~").startswith("hydra")]
             build(to_plain(compose(job, source)), user, source)
             if i == 0:
-                _check_output_dir(job, multirun, source)
+                _check_output_dir(job, multirun, source, jobs if complete else [job, job])
     except UnicodeDecodeError as e:
         raise _not_text(e, overrides, source) from None
     return len(jobs) if complete else 0
 
 
-def _check_output_dir(job: list[str], multirun: bool, source) -> None:
+def _check_output_dir(job: list[str], multirun: bool, source, jobs: list[list[str]] | None = None) -> None:
     """``hydra.run.dir`` (``hydra.sweep.dir`` for -m) must be a directory that can be created,
-    before anything runs (else Hydra fails with a raw traceback once the job starts)."""
+    before anything runs (else Hydra fails with a raw traceback once the job starts); with -m,
+    ``hydra.sweep.subdir`` must differ between jobs (config/precheck.py)."""
     from omegaconf import OmegaConf
 
     from motorlab.pipeline.config.compose import compose
+    from motorlab.pipeline.config.precheck import check_sweep_subdir
+    from motorlab.pipeline.core.errors import ConfigError
     from motorlab.pipeline.core.safepath import check_creatable_dir
 
     key = "sweep.dir" if multirun else "run.dir"
     try:
-        d = OmegaConf.select(compose(job, source, with_hydra=True).hydra, key, throw_on_missing=True)
+        hcfg = compose(job, source, with_hydra=True).hydra
+        if multirun:
+            check_sweep_subdir(OmegaConf.to_container(hcfg.sweep, resolve=False).get("subdir"), jobs or [job, job])
+        d = OmegaConf.select(hcfg, key, throw_on_missing=True)
+    except ConfigError:
+        raise
     except Exception:   # not resolvable outside a run (a custom resolver): Hydra will say
         return
     if d:

@@ -6,11 +6,13 @@ becomes ``.`` (``dot-gitignore`` → ``.gitignore``: wheels drop nothing, globs 
 """
 from __future__ import annotations
 
+import os
 import re
 from importlib import resources
 from pathlib import Path
 
 TEMPLATE = "project"
+MAX_PACKAGE = 100
 
 
 class ScaffoldError(ValueError):
@@ -50,6 +52,8 @@ def package_problem(pkg: str) -> str | None:
 
     if not (pkg.isascii() and pkg.isidentifier()):
         return "is not an ASCII Python identifier (letters, digits, underscores; not starting with a digit)"
+    if len(pkg) > MAX_PACKAGE:
+        return f"has {len(pkg)} characters (at most {MAX_PACKAGE})"
     if keyword.iskeyword(pkg) or keyword.issoftkeyword(pkg):
         return "is a Python keyword"
     if pkg in sys.stdlib_module_names or pkg in sys.builtin_module_names:
@@ -59,16 +63,32 @@ def package_problem(pkg: str) -> str | None:
     return None
 
 
+def _check_directory(directory: Path) -> None:
+    """The project directory can be made: every name in it fits the filesystem (255 bytes) and
+    its nearest existing ancestor is a writable directory (``new afile/sub`` is refused)."""
+    from motorlab.pipeline.core.safepath import UnsafePath, check_creatable_dir
+
+    for part in directory.parts:
+        if len(os.fsencode(part)) > 255:
+            raise ScaffoldError(f"directory name {part[:40]!r}… has {len(os.fsencode(part))} bytes "
+                                "(a file name has at most 255); choose a shorter one")
+    try:
+        check_creatable_dir(directory, "new")
+    except UnsafePath as e:
+        raise ScaffoldError(str(e)) from None
+
+
 def new_project(directory: Path, package: str | None = None) -> list[Path]:
     """Write the project into ``directory`` (absent or empty); returns the files written."""
     directory = Path(directory)
+    _check_directory(directory)
     if directory.exists() and (not directory.is_dir() or any(directory.iterdir())):
         raise ScaffoldError(f"{directory} exists and is not an empty directory; choose a new one")
     name = directory.resolve().name
     pkg = package or package_name(name)
     problem = package_problem(pkg)
     if problem:
-        raise ScaffoldError(f"package name {pkg!r} {problem}; choose another with --package")
+        raise ScaffoldError(f"package name {pkg[:60]!r}{'…' if len(pkg) > 60 else ''} {problem}; choose another with --package")
     dist = re.sub(r"[^A-Za-z0-9._-]+", "-", name).strip("-._") or pkg
     subst = {"{{package}}": pkg, "{{name}}": dist}
     written = []

@@ -115,3 +115,18 @@ def _check_step(plant: dict[str, Any], dt: float, what: str) -> None:
         check_control_step(built, float(dt), what)
     except ValueError as e:
         raise ConfigError(str(e)) from None
+
+
+def check_sweep_subdir(subdir: Any, jobs: list[list[str]]) -> None:
+    """``hydra.sweep.subdir`` (unresolved) must give each job of a sweep its own directory: it
+    names ``${hydra.job.num}`` or ``${hydra.job.id}``, or ``${hydra.job.override_dirname}`` with
+    every job's overrides different. Else jobs overwrite each other's output: ConfigError."""
+    if not isinstance(subdir, str) or len(jobs) == 1:
+        return
+    if "hydra.job.num" in subdir or "hydra.job.id" in subdir:
+        return
+    if "hydra.job.override_dirname" in subdir and jobs and len({tuple(sorted(j)) for j in jobs}) == len(jobs):
+        return
+    raise ConfigError(f"hydra.sweep.subdir: {subdir!r} resolves to one path for every job of the sweep "
+                      "(the jobs would overwrite each other's output); include ${hydra.job.num}, "
+                      "e.g. hydra.sweep.subdir='${hydra.job.num}'")
