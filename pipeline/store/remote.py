@@ -145,13 +145,17 @@ class Remote(_Sync):
             raise StoreError(f"{key!r} is not a store key (64 hex digits)")
         return f"manifests/{key[:2]}/{key}.json"
 
-    def _local_safe(self, rel: str) -> str:
-        """file:// remotes: the store's containment rule (no symlinked component, no '..')."""
+    def _local_safe(self, rel: str, *, read: bool = False) -> str:
+        """file:// remotes: the store's containment rule (no symlinked component, no '..').
+        ``read``: a violation refuses the entry being read (CorruptEntry), not the transfer."""
         p = self._p(rel)
         if self.local:
             try:
                 safepath.no_links(self.root, p, f"remote {self.name}")
             except safepath.UnsafePath as e:
+                if read:
+                    raise CorruptEntry("?" * 64, f"{rel} on the remote is reached through a symlink "
+                                       "(never followed)") from None
                 raise self.fail(str(e)) from None
         return p
 
@@ -205,7 +209,7 @@ class Remote(_Sync):
     # -- reading -----------------------------------------------------------------------------
     def _cat(self, rel: str, limit: int) -> bytes | None:
         """At most ``limit + 1`` bytes of a remote file (None if absent)."""
-        p = self._local_safe(rel)
+        p = self._local_safe(rel, read=True)
         try:
             return self._call(self.fs.cat_file, p, start=0, end=limit + 1)
         except FileNotFoundError:
@@ -261,7 +265,7 @@ class Remote(_Sync):
         """Copy the remote object to ``dst`` (a fresh local temp path), at most ``size`` bytes,
         and check its sha256; CorruptEntry if it is missing, too long, short or altered."""
         rel = self.obj_rel(digest)
-        p = self._local_safe(rel)
+        p = self._local_safe(rel, read=True)
         h = hashlib.sha256()
         n = 0
         fd = os.open(dst, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0), 0o644)
