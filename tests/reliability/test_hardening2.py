@@ -11,17 +11,17 @@ import hashlib
 import io
 import json
 import os
+import stat
 import tarfile
 import threading
 from pathlib import Path
 
 import pytest
 
-from motorlab.pipeline.core import bounded, safepath
+from motorlab.pipeline.core import safepath
 from motorlab.pipeline.store import gc as gc_mod
-from motorlab.pipeline.store import manifest_schema
 from motorlab.pipeline.store.pack import PackError, export, import_pack
-from motorlab.pipeline.store.remote import Remote, RemoteError, parse_url, redact
+from motorlab.pipeline.store.remote import Remote, RemoteError, parse_url
 from motorlab.pipeline.store.serialize import Part
 from motorlab.pipeline.store.store import MARKER, CorruptEntry, Store, StoreError
 
@@ -42,6 +42,18 @@ def within(seconds: float, fn, *a, **k):
     if "error" in out:
         raise out["error"]
     return out.get("value")
+
+
+@pytest.fixture(autouse=True)
+def _unblock_fifos(tmp_path):
+    """After each test, open every FIFO under tmp_path read-write once: a reader a regression
+    left blocked in open()/read() wakes up, so the session ends instead of hanging at exit."""
+    yield
+    for dirpath, _dirs, files in os.walk(tmp_path):
+        for f in files:
+            p = os.path.join(dirpath, f)
+            if stat.S_ISFIFO(os.lstat(p).st_mode):
+                os.close(os.open(p, os.O_RDWR | os.O_NONBLOCK))
 
 
 def key_of(i: int) -> str:
@@ -97,7 +109,7 @@ def test_malformed_manifests_are_refused_by_the_schema(tmp_path, case):
     k = commit(s, 0)
     good = s.manifest(k)
     with pytest.raises(CorruptEntry, match="manifest"):
-        manifest_schema.check(k, _malform(good, case))
+        Store.check_manifest(k, _malform(good, case))
     # ... in the store's own reads: verify reports it, gc keeps working (it raised TypeError before)
     path = s.manifest_path(k)
     path.write_text(json.dumps(_malform(good, case)))
@@ -141,6 +153,8 @@ def _forge_pack(pack: Path, change) -> Path:
 
 # -- Poor: deep documents are a clean refusal --------------------------------------------------
 def test_deep_json_and_toml_are_refused_not_recursion_errors(tmp_path):
+    from motorlab.pipeline.core import bounded
+
     deep = b"[" * 100_000 + b"]" * 100_000
     with pytest.raises(bounded.TooDeep):
         bounded.loads_json(deep)
@@ -294,6 +308,8 @@ def test_credentials_in_a_url_are_refused_and_redacted(tmp_path, url):
         add_remote("lab", url, start=tmp_path)
     assert "SuperSecret" not in str(e.value)
     assert not config_path(tmp_path).exists()
+    from motorlab.pipeline.store.remote import redact
+
     assert "SuperSecret" not in redact(f"error talking to {url}: x")
 
 
