@@ -186,6 +186,12 @@ class ToyPlant(BaseEstimator):
     def model_files(self) -> list[Path]:
         return []
 
+    def check_control_step(self, dt: float, what: str = "control step") -> None:
+        """ValueError unless ``dt`` is a whole number of this model's timestep (plan time too)."""
+        from motorlab.plants.base import check_control_step
+
+        check_control_step(self, dt, what)
+
     def check_design_range(self, low, high, *, keys: tuple[str, str] = ("design.low", "design.high"),
                            name: str | None = None) -> None:
         """``low`` / ``high`` against this plant's activation bounds (``plan`` calls it)."""

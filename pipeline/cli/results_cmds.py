@@ -4,9 +4,18 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 
-from motorlab.pipeline.cli.common import FAILED, EXIT_CODES, OK, Verb, _err, _level, _setup_logging, _verbosity, register
+from motorlab.pipeline.cli.common import (
+    EXIT_CODES,
+    FAILED,
+    OK,
+    Verb,
+    _err,
+    _level,
+    _setup_logging,
+    _verbosity,
+    register,
+)
 from motorlab.pipeline.cli.store_cmds import _store, _store_arg
 
 

@@ -93,10 +93,10 @@ def _gc_args(p: argparse.ArgumentParser) -> None:
 
 def cmd_gc(a: argparse.Namespace) -> int:
     _setup_logging(_level(a))
+    import math
+
     from motorlab.pipeline.store.gc import collect
     from motorlab.pipeline.store.store import StoreError
-
-    import math
 
     if not (math.isfinite(a.keep_days) and a.keep_days >= 0):
         return _err(f"gc: --keep-days must be a finite number of days >= 0, got {a.keep_days}; nothing deleted")

@@ -7,8 +7,8 @@ any run directory exists:
   an ``int`` argument given a float (``scale.n_train=1e3`` is ``1000.0``) or a ``float``
   argument given a non-number is refused as the stage's own code would refuse it;
 * the control step: a stage given a plant and a ``dt`` (identification, tracking) and the task's
-  ``dt``, checked against the model's timestep with the controllers' own
-  :func:`~motorlab.controllers.steps.check_control_step`.
+  ``dt``, checked against the model's timestep by the plant's own ``check_control_step`` (the
+  function the controllers call, :func:`motorlab.plants.base.check_control_step`).
 """
 from __future__ import annotations
 
@@ -104,15 +104,16 @@ def check_stage_args(cfg: dict[str, Any]) -> None:
 def _check_step(plant: dict[str, Any], dt: float, what: str) -> None:
     if isinstance(dt, bool) or not isinstance(plant.get("_target_"), str):
         return
-    from motorlab.controllers.steps import check_control_step
-
     params = {k: v for k, v in strip_meta(plant).items() if k != "_target_"}
     try:
         built = _plant_instance(plant["_target_"], json.dumps(params, sort_keys=True, default=str))
     except Exception as e:
         raise _named("plant", e, params) from None
+    check = getattr(built, "check_control_step", None)   # the plant's own check (plants/base.py)
+    if check is None:
+        return
     try:
-        check_control_step(built, float(dt), what)
+        check(float(dt), what)
     except ValueError as e:
         raise ConfigError(str(e)) from None
 

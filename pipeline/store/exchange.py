@@ -10,8 +10,7 @@ import stat
 from pathlib import Path
 from typing import Any, Iterable
 
-from motorlab.pipeline.core import bounded
-from motorlab.pipeline.core import safepath
+from motorlab.pipeline.core import bounded, safepath
 from motorlab.pipeline.store.layout import (
     HEX64,
     MAX_MANIFEST,
