@@ -135,6 +135,9 @@ class HierarchicalController(BaseEstimator):
     """
 
     _qp: BoxQP | None = None  # built by attach(); None = no tables yet
+    #: motorlab plan builds it (cheap: parameters only), so alpha + beta + gamma = 1 is checked
+    #: before anything runs, as the tracking stages would check it (issue 25)
+    _check_at_plan_ = True
 
     # scikit-learn's constraint system: checked by BaseEstimator._validate_params here and by
     # pipeline.schema at compose time (the same code).
