@@ -38,16 +38,18 @@ def _compose(exp: str) -> dict | None:
 
 
 def _bad_values(constraint: list) -> list:
-    from sklearn.utils._param_validation import Interval, generate_invalid_param_val
-
-    out = [float("nan"), float("inf"), "not-a-value"]
+    """Values meant to break ``constraint``: NaN, inf, a string, and for each interval the
+    numbers just outside it and a whole number written as a float."""
+    out: list = [float("nan"), float("inf"), "not-a-value"]
     for c in constraint:
-        try:
-            out.append(generate_invalid_param_val(c))
-        except (NotImplementedError, AttributeError, TypeError, ValueError):
-            pass
-        if isinstance(c, Interval) and c.left is not None and float(c.left).is_integer():
-            out.append(float(c.left) + 1.0)          # a whole number written as a float (1e3)
+        if type(c).__name__ != "Interval":
+            continue
+        for end, step in ((c.left, -1), (c.right, 1)):
+            if end is not None:
+                out.append(end + step)
+                out.append(float(end))                    # on the end (closed or open)
+        if c.left is not None and float(c.left).is_integer():
+            out.append(float(c.left) + 1.0)               # a whole number written as a float (1e3)
     return out
 
 

@@ -88,3 +88,31 @@ def test_remote_block_is_checked(tmp_path):
         _engine(tmp_path / "s", "remote.name=ghost", "remote.pull=true")
     g, e, t = _engine(tmp_path / "s")                   # defaults: off
     assert e.store.remote is None
+
+
+def test_s3_bad_entries_are_refused_one_by_one_and_the_rest_pulled(s3, tmp_path):
+    """Issue 25: malformed (`chunks: 5`), 100k-deep and lying-size manifests on S3 each refuse
+    their entry only; the others are pulled; nothing of a refused entry is linked."""
+    import json
+
+    from tests.reliability.test_hardening2 import commit, within
+
+    src = Store(tmp_path / "src")
+    keys = [commit(src, i) for i in range(6)]
+    r = Remote("lab", s3)
+    assert len(r.push(src, keys).transferred) == 6
+    cl = _boto(os.environ["AWS_ENDPOINT_URL"])
+    bucket, prefix = _split(s3)
+
+    def put_manifest(k, body: bytes):
+        cl.put_object(Bucket=bucket, Key=f"{prefix}/manifests/{k[:2]}/{k}.json", Body=body)
+    m = src.manifest(keys[0])
+    put_manifest(keys[0], json.dumps(dict(m, chunks=5)).encode())
+    put_manifest(keys[1], b'{"a": ' + b"[" * 100_000 + b"]" * 100_000 + b"}")
+    m2 = src.manifest(keys[2])
+    put_manifest(keys[2], json.dumps(dict(m2, outputs=[dict(m2["outputs"][0], size=m2["outputs"][0]["size"] + 7)])).encode())
+    dst = Store(tmp_path / "dst")
+    res = within(120, Remote("lab", s3).pull, dst, keys)
+    assert sorted(res.refused) == sorted(keys[:3]), res.refused
+    assert sorted(res.transferred) == sorted(keys[3:])
+    assert all(dst.manifest(k) is None for k in keys[:3])
