@@ -231,10 +231,14 @@ def test_marker_is_written_at_creation_and_legacy_stores_are_recognised(primed, 
     ws = primed
     info = json.loads((ws.store / MARKER).read_text())
     assert info == {"format": "motorlab.store", "version": 1}
-    # a store made by an older Motorlab (no marker): recognised by its layout, marked on first write
+    # a store made by an older Motorlab (no marker): recognised by its layout, read, and marked
+    # only when adopted explicitly (issue 25: gc adopted it and deleted digest-named files)
     (ws.store / MARKER).unlink()
     assert Store(ws.store).kind() == "legacy"
-    ws.run("gc", "--store", str(ws.store))                        # a dry run reads it
+    ws.run("verify", "--store", str(ws.store))                    # reading it is fine
+    one_error_line(ws.run("gc", "--store", str(ws.store), check=False), "verify --adopt")
+    assert not (ws.store / MARKER).exists()
+    ws.run("verify", "--adopt", str(ws.store))
     ws.run("verify", "--repair", "--store", str(ws.store))
     assert json.loads((ws.store / MARKER).read_text()) == info
     # an imported-into new directory becomes a store
