@@ -151,3 +151,31 @@ def test_plan_rejects_nan_and_whole_number_floats_where_stages_take_ints():
     with pytest.raises(ConfigError, match="expected an integer, got 1000.0"):
         precheck.check_stage_args({"pipeline": {"stages": stages}})
     assert Path(conf_dir()).is_dir()
+
+
+def _with_plant_and_dt(cfg: dict, plant: dict, dt: float) -> dict:
+    """``cfg`` as composing it with ``plant=…`` and ``params.dt=…`` would resolve it."""
+    cfg = copy.deepcopy(cfg)
+    cfg["plant"], cfg["params"]["dt"], cfg["task"]["dt"] = plant, dt, dt
+    for st in cfg["pipeline"]["stages"].values():
+        w = st.get("with")
+        for part in (w if isinstance(w, list) else [w]):
+            if isinstance(part, dict) and "dt" in part:
+                part["dt"] = dt
+            if isinstance(part, dict) and isinstance(part.get("plant"), dict):
+                part["plant"] = plant
+    return cfg
+
+
+def test_plan_refuses_a_3ms_step_on_a_2ms_model_before_the_stages_run():
+    """Bad 6: MyoSuite's 2 ms models with the thesis's 3 ms control step passed plan and failed
+    in the avm stage after the design and simulation stages ran."""
+    from tests.helpers import ROOT
+
+    cfg = _compose("table_5_1")
+    assert cfg is not None and cfg["params"]["dt"] == 0.003
+    two_ms = {"_target_": "motorlab.plants.mjcf.MjcfPlant",
+              "model": str(ROOT / "tests/models/chain3_general.xml"), "site": "tip"}
+    with pytest.raises(ConfigError, match=r"stage 'avm'.*3 ms is not a whole number of the model's timestep 2 ms"):
+        precheck.check_stage_args(_with_plant_and_dt(cfg, two_ms, 0.003))
+    precheck.check_stage_args(_with_plant_and_dt(cfg, two_ms, 0.004))
