@@ -227,8 +227,9 @@ class Store(_Reads, _Commits, _Leases, _Listing, _Exchange):
             if not isinstance(info, dict) or info.get("format") != STORE_FORMAT["format"]:
                 return "foreign"
             return "store" if info.get("version") == STORE_FORMAT["version"] else "newer"
-        if not names or names == {"tmp"} and not any(os.scandir(self.root / "tmp")):
-            return "new"     # (an empty tmp/ only: a creation killed before its marker)
+        if not names or names == {"tmp"}:
+            return "new"     # (tmp/ only: a store being created by another writer, or a creation
+            #                   killed before its marker; the marker is written before anything else)
         if names <= LAYOUT and all(stat.S_ISDIR(os.lstat(self.root / n).st_mode) for n in names):
             return "legacy"   # only a store's own directories (also: a store whose marker write failed)
         return "foreign"
