@@ -155,9 +155,13 @@ def test_pull_with_one_bad_entry_pulls_the_rest_and_exits_1(primed, tmp_path):
     share.mkdir()
     url = f"file://{share}"
     ws.run("push", "experiment=toy", f"remote.url={url}", timeout=T)
-    keys = sorted(p.stem for p in (share / "manifests").rglob("*.json"))
-    bad = keys[0]
-    obj = json.loads((share / "manifests" / bad[:2] / f"{bad}.json").read_text())["outputs"][0]["digest"]
+    mans = {p.stem: json.loads(p.read_text()) for p in (share / "manifests").rglob("*.json")}
+    keys = sorted(mans)
+    users: dict[str, list[str]] = {}
+    for k, m in mans.items():
+        for o in m["outputs"]:
+            users.setdefault(o["digest"], []).append(k)
+    obj, (bad,) = next((d, ks) for d, ks in sorted(users.items()) if len(ks) == 1)   # one entry's own object
     target = share / "objects" / obj[:2] / obj
     target.unlink()
     os.mkfifo(target)
