@@ -65,6 +65,7 @@ def object_npy_in_zip(marker: Path) -> bytes:
 def env(tmp_path):
     store = Store(tmp_path / "store")
     store.root.mkdir()
+    assert store.writable      # a marked store (issue 25: an unmarked one is never written to)
     outside = tmp_path / "outside"
     outside.mkdir()
     (outside / "precious.txt").write_text("keep me")

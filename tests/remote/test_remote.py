@@ -23,7 +23,7 @@ import pytest
 
 from motorlab.pipeline.store.remote import Remote, RemoteError
 from motorlab.pipeline.store.serialize import encode
-from motorlab.pipeline.store.store import Store
+from motorlab.pipeline.store.store import CorruptEntry, Store
 from tests.helpers import ROOT, executions, motorlab, plan
 from tests.remote.conftest import free_port
 
@@ -328,8 +328,9 @@ def test_remote_config_add_list_remove_default(tmp_path):
     assert rm.read_config(sub)["default"] == "lab"         # the default moves to what is left
     assert rm.resolve(None, start=sub).url == "s3://lab-bucket/m"
     assert "AWS" not in (proj / ".motorlab" / "config").read_text().replace("AWS_*", "")
-    with pytest.raises(ValueError, match="not a plain name"):
-        rm.add_remote("../x", "file:///x", start=sub)
+    for name in ("../x", "a.b", "x\n"):     # issue 25: a.b broke the TOML config
+        with pytest.raises(RemoteError, match="not a plain name"):
+            rm.add_remote(name, "file:///x", start=sub)
     for bad, why in [("s3://", "no valid bucket"), ("file://rel/x", "absolute"), ("s3://b/../x", "'..'"),
                      ("nourl", "not a URL")]:
         with pytest.raises(RemoteError, match=why):
@@ -373,8 +374,10 @@ def test_file_remote_push_pull_first_writer_wins(tmp_path):
     k = keys[5]
     (share / "manifests" / k[:2]).rename(tmp_path / "elsewhere")
     (share / "manifests" / k[:2]).symlink_to(tmp_path / "elsewhere")
-    with pytest.raises(RemoteError, match="symlink"):
+    with pytest.raises(CorruptEntry, match="symlink"):    # issue 25: that entry is refused, not the pull
         r.manifest(k)
+    res = r.pull(Store(tmp_path / "d"), keys)
+    assert keys[5] in res.refused and len(res.transferred) == 10
 
 
 # -- the verbs ---------------------------------------------------------------------------------
