@@ -66,6 +66,7 @@ def env(tmp_path):
     store = Store(tmp_path / "store")
     store.root.mkdir()
     assert store.writable      # a marked store (issue 25: an unmarked one is never written to)
+    os.rmdir(store.root / "tmp")   # (left by the writability probe; some tests plant tmp/ themselves)
     outside = tmp_path / "outside"
     outside.mkdir()
     (outside / "precious.txt").write_text("keep me")
