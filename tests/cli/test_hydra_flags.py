@@ -18,10 +18,13 @@ def _nothing_ran(counter, cwd):
 
 def test_version(ws):
     store, counter, cwd, env = ws
+    from importlib.metadata import version
+
+    mine = f"motorlab {version('motorlab')}"
     p = ml("--version", env=env, cwd=cwd)
-    assert p.returncode == 0 and p.stdout.startswith("motorlab 0.1.0"), p
-    p = ml("run", "--version", env=env, cwd=cwd)   # Motorlab's version, with Hydra's (issue 27)
-    assert p.returncode == 0 and p.stdout.startswith("motorlab 0.1.0") and "hydra-core 1.3" in p.stdout, p
+    assert p.returncode == 0 and p.stdout.startswith(mine), p
+    p = ml("run", "--version", env=env, cwd=cwd)   # Motorlab's version, with Hydra's
+    assert p.returncode == 0 and p.stdout.startswith(mine) and "hydra-core 1.3" in p.stdout, p
 
 
 def test_cfg_job_prints_config_and_runs_nothing(ws):
