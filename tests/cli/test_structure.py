@@ -9,33 +9,45 @@ from pathlib import Path
 from tests.helpers import ROOT
 
 
+def _file(mod: str) -> Path | None:
+    """``motorlab.pipeline.engine.engine`` → ``pipeline/engine/engine.py`` (or a package's __init__)."""
+    rel = mod.split(".", 1)[1].replace(".", "/")
+    for f in (ROOT / f"{rel}.py", ROOT / rel / "__init__.py"):
+        if f.is_file():
+            return f
+    return None
+
+
 def _imports(mod: str) -> set[str]:
     """Every pipeline module a module imports, at top level or inside functions."""
-    tree = ast.parse((ROOT / "pipeline" / f"{mod}.py").read_text())
+    tree = ast.parse(_file(mod).read_text())
     out = set()
     for node in ast.walk(tree):
-        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("pipeline"):
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("motorlab.pipeline"):
             out.add(node.module)
+            out.update(f"{node.module}.{a.name}" for a in node.names if _file(f"{node.module}.{a.name}"))
         elif isinstance(node, ast.Import):
-            out.update(a.name for a in node.names if a.name.startswith("pipeline"))
+            out.update(a.name for a in node.names if a.name.startswith("motorlab.pipeline"))
     return out
 
 
 def _closure(mod: str) -> set[str]:
-    seen, todo = set(), [f"pipeline.{mod}"]
+    seen, todo = set(), [f"motorlab.pipeline.{mod}"]
     while todo:
         m = todo.pop()
-        if m in seen or not (ROOT / (m.replace(".", "/") + ".py")).exists():
+        if m in seen or _file(m) is None:
             continue
         seen.add(m)
-        todo.extend(_imports(m.split(".", 1)[1]))
+        todo.extend(_imports(m))
     return seen
 
 
 def test_engine_and_executors_never_import_the_hydra_edge():
-    for mod in ("engine", "executors", "graph", "report_files", "records", "gc", "instantiate"):
+    assert "motorlab.pipeline.store.store" in _closure("engine.engine")   # the walk sees imports
+    for mod in ("engine.engine", "engine.executors", "engine.graph", "results.report_files",
+                "results.records", "store.gc", "engine.instantiate"):
         reach = _closure(mod)
-        assert "motorlab.pipeline.cli.app" not in reach and "motorlab.pipeline.cli.main" not in reach, (mod, sorted(reach))
+        assert not [m for m in reach if m.startswith("motorlab.pipeline.cli")], (mod, sorted(reach))
 
 
 def test_showing_a_config_does_not_import_the_engine():

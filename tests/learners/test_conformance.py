@@ -22,7 +22,7 @@ from sklearn.utils.validation import check_is_fitted
 LEARNER_DIR = Path(__file__).resolve().parents[2] / "conf" / "learner"
 LEARNER_FILES = sorted(LEARNER_DIR.glob("*.yaml"))
 #: What the store lets skops rebuild (pipeline/store/serialize.py, DESIGN.md "no pickle").
-TRUSTED_PREFIXES = ("sklearn.", "numpy.", "scipy.", "learners.", "builtins.", "collections.")
+TRUSTED_PREFIXES = ("sklearn.", "numpy.", "scipy.", "motorlab.learners.", "builtins.", "collections.")
 
 
 def reaching_data(n: int = 300, n_query: int = 40, seed: int = 0):
