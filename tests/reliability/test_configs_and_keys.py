@@ -156,4 +156,6 @@ def test_mjcf_include_changes_the_key(tmp_path):
     k2, files2 = key()
     assert len(files2) == 3
     (d / "sub" / "hand.xml").write_text("<mujoco><!-- v2 --></mujoco>\n")
-    assert key()[0] != k2
+    assert key()[0] == k2        # models are hashed in canonical form: a comment is not a change
+    (d / "sub" / "hand.xml").write_text('<mujoco><option timestep="0.001"/></mujoco>\n')
+    assert key()[0] != k2        # every value is
