@@ -80,4 +80,7 @@ def test_tables_keep_five_controllers_from_the_group_files(keyed, table):
     assert tracks == sorted(f"track[controller={c}]" for c in
                             ("baseline", "variable_avm", "smoothed", "gain_scheduled", "passive"))
     for c in ("baseline", "variable_avm", "smoothed", "gain_scheduled", "passive"):
-        assert plain["params"]["controllers"][c] == component_config("controller", c)
+        # inside a chapter-5 experiment the ch5 option group (conf/ch5/) sets these; the rest is the file's
+        ch5 = {"kd_eff_max", "regulariser", "qp_units", "model", "beta", "gamma", "alpha"}
+        got = {k: v for k, v in plain["params"]["controllers"][c].items() if k not in ch5}
+        assert got == {k: v for k, v in component_config("controller", c).items() if k not in ch5}
