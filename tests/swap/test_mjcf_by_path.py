@@ -19,7 +19,7 @@ def test_design_dimension_is_the_actuator_count(keyed):
     assert engine.components("train_design")["config"]["dim"] == 5
     _, engine, _ = keyed("experiment=table_4_1", *ARM, "plant.keyframe=mid")
     assert engine.components("train_design")["config"]["dim"] == 6
-    _, engine, _ = keyed("experiment=table_5_2", *CHAIN, "plant.actuators=[a2,a1_pos]")
+    _, engine, _ = keyed("experiment=table_5_2", *CHAIN, "plant.actuators=[a2,a1_pos]", "params.dt=0.004", "task.dt=0.004")
     assert engine.components("train_design")["config"]["dim"] == 2
     _, engine, _ = keyed("experiment=table_4_1")
     assert engine.components("train_design")["config"]["dim"] == 6   # the finger
