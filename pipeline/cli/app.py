@@ -93,7 +93,7 @@ def part_spec(entry: Any) -> tuple[str, str, list[str]]:
                      "{name: <letters, digits, _ . ->, experiment: <name>, overrides: [key=value, ...]}")
 
 
-# -- issue-19 hook (muscles group): a composite passes `muscles=` to its finger parts only -------
+# -- muscles group: a composite passes `muscles=` to its finger parts only -------
 def _finger_parts_only(plain: dict[str, Any]) -> dict[str, Any]:
     """Drop ``plant.muscle_model`` (set by ``muscles=``) where the plant takes no such parameter
     (returns a new dict then, else ``plain`` itself): a composite's own plant, or a non-finger part
@@ -108,7 +108,6 @@ def _finger_parts_only(plain: dict[str, Any]) -> dict[str, Any]:
         if "muscle_model" not in inspect.signature(target).parameters:
             plain = {**plain, "plant": {k: v for k, v in plant.items() if k != "muscle_model"}}
     return plain
-# -- end of issue-19 hook ---------------------------------------------------------------------
 
 
 def build(plain: dict[str, Any], overrides: list[str] | None = None,
@@ -121,11 +120,11 @@ def build(plain: dict[str, Any], overrides: list[str] | None = None,
     every artifact.
     """
     if isinstance(plain.get("pipeline"), dict) and plain["pipeline"].get("parts"):
-        plain = _finger_parts_only(plain)  # issue-19 hook
+        plain = _finger_parts_only(plain)
     store = make_store(plain)
     stamps = store.root / "validated"
     new_stamps = validate(plain, stamps if stamps.is_dir() else None)
-    check_overrides(plain, overrides)  # issue 12 hook: an override no stage reads is an error
+    check_overrides(plain, overrides)  # an override no stage reads is an error
     pipe = plain.get("pipeline")
     if not isinstance(pipe, dict):
         from motorlab.pipeline.engine.graph import GraphError
@@ -138,7 +137,7 @@ def build(plain: dict[str, Any], overrides: list[str] | None = None,
             part, exp, extra = part_spec(entry)
             sub_ov = _part_overrides(overrides or [], exp, (plain.get("scale") or {}).get("name")) + extra
             sub = to_plain(compose(sub_ov, source))
-            if _finger_parts_only(sub) is not sub:  # issue-19 hook: compose it without muscles=
+            if _finger_parts_only(sub) is not sub:  # compose it without muscles=
                 sub = to_plain(compose([o for o in sub_ov if o.lstrip("+~").split("=")[0] != "muscles"], source))
             g, _, _ = build(sub, source=source)
             parts[part] = g
@@ -160,7 +159,7 @@ def build(plain: dict[str, Any], overrides: list[str] | None = None,
     return graph, engine, targets
 
 
-# -- issue 18: workspace diagnostics, printed from the diagnose stages' outputs -------------------
+# -- workspace diagnostics, printed from the diagnose stages' outputs -------------------
 def check_diagnostics(engine: Engine, graph: Graph, targets: list[str], plain: dict[str, Any]) -> list[str]:
     """Run (or load, when cached) every ``diagnose`` stage whose inputs the run needs anyway, and
     log ONE warning line per distinct degenerate design (naming the fix to try); with
@@ -240,17 +239,17 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
     if is_multi:
         log.info("job %d%s: %s", job_num + 1, f"/{total}" if total else "", " ".join(overrides))
     store = None
-    from motorlab.pipeline.results.provenance import provenance  # issue 27: what a tracker records
+    from motorlab.pipeline.results.provenance import provenance  # what a tracker records
     record["provenance"] = provenance(plain)
     try:
         graph, engine, targets = build(plain, overrides, Source.of_job())
         store = engine.store
         t0 = time.perf_counter()
         strict = bool((plain.get("diagnostics") or {}).get("strict", False))
-        if strict:   # issue 18 hook: a strict run stops before the expensive stages
+        if strict:   # a strict run stops before the expensive stages
             check_diagnostics(engine, graph, targets, plain)
         engine.run(targets, load=False)
-        if not strict:   # issue 18 hook: one warning line per degenerate design (cached too)
+        if not strict:   # one warning line per degenerate design (cached too)
             check_diagnostics(engine, graph, targets, plain)
         record["keys"] = {n: engine.key(n) for n in graph.needed(targets)}
         record["executed"] = engine.executed
@@ -259,9 +258,9 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
             files, metrics = rendered_report(engine, graph, name)
             record["wall_s"] = time.perf_counter() - t0
             files = fill_provenance(files, engine, graph, targets, plain, record["wall_s"])
-            from motorlab.pipeline.results.drawgraph import embed_graphs  # issue 16 hook: the report's stage graphs
+            from motorlab.pipeline.results.drawgraph import embed_graphs  # the report's stage graphs
             files = embed_graphs(files, graph, engine.executed)
-            files = frame_scale(files, record["provenance"]["scale"])   # issue 27: scale on every page
+            files = frame_scale(files, record["provenance"]["scale"])   # scale on every page
             write_files(run_dir / "report", files)
         record["wall_s"] = time.perf_counter() - t0
         record.update(status="ok", metrics=metrics)
@@ -271,7 +270,7 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
         prov = {"experiment": name, "overrides": overrides, "keys": record["keys"],
                 "timings": engine.timings, "libs": library_versions(), "host": record["host"],
                 "wall_s": record["wall_s"], "store": str(engine.store.root),
-                **record["provenance"]}   # issue 27: git state, platform, scale, composed config
+                **record["provenance"]}   # git state, platform, scale, composed config
         (run_dir / "report").mkdir(parents=True, exist_ok=True)
         (run_dir / "report" / "provenance.json").write_text(json.dumps(prov, indent=1, default=str))
         log.info("report written to %s", run_dir / "report")
@@ -283,7 +282,7 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
     finally:
         run_dir.mkdir(parents=True, exist_ok=True)
         (run_dir / "job.json").write_text(json.dumps(record, indent=1, default=str))
-        from motorlab.pipeline.results.runs import link_latest  # issue 16 hook: outputs/latest, multirun/latest
+        from motorlab.pipeline.results.runs import link_latest  # outputs/latest, multirun/latest
         link_latest(run_dir, Path(hc.sweep.dir) if is_multi else None)
         if store is None:
             try:

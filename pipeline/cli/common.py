@@ -11,7 +11,7 @@ import tempfile
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, cast
 
 log = logging.getLogger("motorlab")
 
@@ -66,7 +66,7 @@ def _user_error_types() -> tuple[type, ...]:
 
 
 def _message(e: BaseException) -> str:
-    """One line where Motorlab knows better (issue 27: an unknown option or key names the group or
+    """One line where Motorlab knows better (an unknown option or key names the group or
     node, what it has and the nearest match; code errors name their file and line), else the whole
     message (Hydra's other hints included, e.g. "add --multirun")."""
     from motorlab.pipeline.config import hints
@@ -214,7 +214,7 @@ def _overrides_args(p: argparse.ArgumentParser, multirun: bool = True) -> None:
 
 
 def store_arg(p: argparse.ArgumentParser) -> None:
-    """``--store DIR``: the same as the override ``store=DIR`` (issue 27; :func:`store_override`)."""
+    """``--store DIR``: the same as the override ``store=DIR`` (:func:`store_override`)."""
     p.add_argument("--store", metavar="DIR", dest="store_dir",
                    help="the store for this command (same as the override store=DIR)")
 
@@ -273,7 +273,7 @@ def _sweeper_target(overrides: list[str], source) -> tuple[str, dict]:
     cfg = compose(overrides, source, with_hydra=True)
     params = OmegaConf.select(cfg, "hydra.sweeper.params", default=None)
     return (str(OmegaConf.select(cfg, "hydra.sweeper._target_", default="") or ""),
-            OmegaConf.to_container(params) if params is not None else {})
+            cast(dict, OmegaConf.to_container(params)) if params is not None else {})
 
 
 def _representative(o) -> str:
@@ -285,9 +285,10 @@ def _representative(o) -> str:
     if isinstance(v, (ChoiceSweep, RangeSweep)):
         return f"{o.get_key_element()}={next(o.sweep_string_iterator())}"
     if isinstance(v, IntervalSweep):
-        start = v.start
-        if "int" in (getattr(v, "tags", None) or set()) or (float(v.start).is_integer() and float(v.end).is_integer()
-                                                           and isinstance(v.start, int)):
+        start, end = v.start, v.end
+        assert start is not None and end is not None   # the parser gives an interval both ends
+        if "int" in (getattr(v, "tags", None) or set()) or (float(start).is_integer() and float(end).is_integer()
+                                                           and isinstance(start, int)):
             start = int(start)
         return f"{key}={start}"
     return o.input_line
@@ -378,7 +379,8 @@ def _check_output_dir(job: list[str], multirun: bool, source, jobs: list[list[st
     try:
         hcfg = compose(job, source, with_hydra=True).hydra
         if multirun:
-            check_sweep_subdir(OmegaConf.to_container(hcfg.sweep, resolve=False).get("subdir"), jobs or [job, job])
+            sweep = cast(dict[str, Any], OmegaConf.to_container(hcfg.sweep, resolve=False))
+            check_sweep_subdir(sweep.get("subdir"), jobs or [job, job])
         d = OmegaConf.select(hcfg, key, throw_on_missing=True)
     except ConfigError:
         raise

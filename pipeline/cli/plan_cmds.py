@@ -41,7 +41,7 @@ def cmd_plan(a: argparse.Namespace) -> int:
     try:
         _require_overrides(a, "plan")
         jobs = build_jobs(a)
-        if a.dot or a.mermaid:   # the stage graph of one job (issue 16)
+        if a.dot or a.mermaid:   # the stage graph of one job
             if len(jobs) > 1:
                 raise UsageError(f"--dot/--mermaid draw one job's graph; this sweep has {len(jobs)} jobs "
                                  "(drop -m or sweep a single value)")

@@ -26,7 +26,7 @@ from motorlab.pipeline.cli.common import (
 from motorlab.pipeline.cli.plan_cmds import graph_name
 
 
-# -- remote / push / pull (issue 17: a remote store on fsspec) -------------------------------------
+# -- remote / push / pull (a remote store on fsspec) -------------------------------------
 def _remote_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("action", choices=["add", "list", "remove", "verify"],
                    help="add NAME URL | list | remove NAME | verify [NAME] (re-hash every entry on the remote)")
@@ -130,6 +130,7 @@ def _entry_keys(a: argparse.Namespace) -> tuple[list[str], list[str], Any]:
             if rk not in keys:
                 keys.append(rk)
                 names[rk] = f"{graph.report}#render"
+    assert engine is not None    # build_jobs gives at least one job
     return keys, [names[k] for k in keys], engine.store
 
 

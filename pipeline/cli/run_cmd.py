@@ -170,7 +170,7 @@ def cmd_run(a: argparse.Namespace) -> int:
     if failed_single:
         return _err(failed_single["msg"], failed_single["code"], failed_single["log"])
     if a.multirun and MotorlabCallback.last_sweep:
-        _gather_remote_records(a)   # issue 17: jobs with private stores share only the remote
+        _gather_remote_records(a)   # jobs with private stores share only the remote
         return _finish_sweep(code, n_jobs)
     if code == OK and MotorlabCallback.last_report:
         print(f"report: {MotorlabCallback.last_report}")   # always the last line

@@ -150,7 +150,7 @@ def cmd_show(a: argparse.Namespace) -> int:
     if not a.what:
         return _err("show needs a key, a table file, or --sweep ID")
     p = Path(a.what)
-    if p.is_dir():  # issue 16 hook: run and sweep directories
+    if p.is_dir():  # run and sweep directories
         from motorlab.pipeline.results.runs import RunsError, show_dir
 
         try:

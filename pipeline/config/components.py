@@ -5,7 +5,7 @@ from __future__ import annotations
 import importlib
 import re
 from functools import lru_cache
-from typing import Any
+from typing import Any, cast
 
 from motorlab.pipeline.core.errors import ConfigError, code_error
 
@@ -127,7 +127,7 @@ def _resolve_actuators(node: Any) -> int:
     from omegaconf import DictConfig, OmegaConf
 
     try:
-        cfg = OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else node
+        cfg = cast(dict[str, Any], OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else node)
         return len(plant_actuators("plant", cfg))
     except Exception:
         return 0

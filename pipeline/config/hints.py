@@ -1,4 +1,4 @@
-"""One-line config errors that point the right way (issue 27).
+"""One-line config errors that point the right way.
 
 Hydra's composition errors are long (every option, then the config search path) and advise
 ``+key=value`` for a misspelt key, which only moves the error. :func:`explain` turns them into one

@@ -1,4 +1,4 @@
-"""Plan-time checks of what a stage would reject (issue 25), run by ``schema.validate`` before
+"""Plan-time checks of what a stage would reject, run by ``schema.validate`` before
 any run directory exists:
 
 * a number that is NaN or ±inf anywhere in the config (a config is keyed by canonical JSON,

@@ -5,7 +5,7 @@ For tests, benchmarks and notebooks; the pipeline itself composes groups through
 """
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 __all__ = ["options", "component_config", "component", "controller"]
 
@@ -26,7 +26,7 @@ def component_config(group: str, name: str, *overrides: str) -> dict[str, Any]:
     cfg = compose([f"{group}={name}", *overrides])
     node = OmegaConf.to_container(cfg[group], resolve=True)
     assert isinstance(node, dict)
-    return node
+    return cast(dict[str, Any], node)
 
 
 def component(group: str, name: str, *overrides: str, **params: Any) -> Any:

@@ -22,7 +22,7 @@ import math
 import re
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from motorlab.pipeline.config.components import (  # noqa: F401 (re-exported)
     _check_key,
@@ -74,7 +74,7 @@ def _check_root(cfg: dict[str, Any]) -> None:
         raise ConfigError(f"seed: expected a non-negative integer, got {seed!r}")
     if not isinstance(cfg.get("cache_salt", ""), str):
         raise ConfigError(f"cache_salt: expected a string, got {cfg.get('cache_salt')!r}")
-    # -- issue 15 hook: `name` becomes file names (report/<name>.csv, the sweep table) --------
+    # -- `name` becomes file names (report/<name>.csv, the sweep table) --------
     if cfg.get("name") is not None:
         from motorlab.pipeline.core.safepath import UnsafePath, check_name
 
@@ -82,7 +82,6 @@ def _check_root(cfg: dict[str, Any]) -> None:
             check_name(str(cfg["name"]), "name")
         except UnsafePath as e:
             raise ConfigError(str(e)) from None
-    # -- end of issue 15 hook ------------------------------------------------------------------
     st = cfg.get("store")
     if st is not None and not isinstance(st, str):
         raise ConfigError(f"store: expected a path string or null, got {st!r}")
@@ -207,7 +206,7 @@ def validate(cfg: dict[str, Any], stamps: "Path | None" = None) -> list[str]:
     Target checks import the target's module; a check that passed before for the same config and
     code is skipped when ``stamps`` (a directory) holds its digest. Returns the digests checked now.
     """
-    check_finite(cfg)        # issue 25: NaN / inf anywhere is one line naming the key
+    check_finite(cfg)        # NaN / inf anywhere is one line naming the key
     _check_root(cfg)
     found: list[tuple[str, dict]] = []
     for group, target in GROUP_CONTRACTS.items():   # groups whose options carry no _target_
@@ -228,14 +227,14 @@ def validate(cfg: dict[str, Any], stamps: "Path | None" = None) -> list[str]:
         if is_plant(node):
             plant_actuators(where, node)
         _check_built(where, node)
-    _check_diagnostics(cfg)   # issue 18
-    _check_design_range(cfg)  # issue 18
-    check_stage_args(cfg)     # issue 25: stage argument types, the control step vs the model timestep
+    _check_diagnostics(cfg)
+    _check_design_range(cfg)
+    check_stage_args(cfg)     # stage argument types, the control step vs the model timestep
     derive(cfg)
     return new
 
 
-# -- issue 18: the diagnostics block and the design range against the plant -----------------------
+# -- the diagnostics block and the design range against the plant -----------------------
 _DIAGNOSTICS = {"strict": "true or false", "max_at_limit": "a number in [0, 1]",
                 "min_settled": "a number in [0, 1]"}
 
@@ -376,7 +375,7 @@ def _raw(overrides: list[str]) -> dict[str, Any]:
 
     raw = OmegaConf.to_container(compose(overrides, resolve=False), resolve=False)
     assert isinstance(raw, dict)
-    return raw
+    return cast(dict[str, Any], raw)
 
 
 @lru_cache(maxsize=None)
@@ -438,7 +437,7 @@ def check_overrides(plain: dict[str, Any], overrides: list[str] | None) -> None:
 
 def _nearest_sibling(plain: dict[str, Any], key: str) -> str:
     """``"; did you mean 'scale.n_train'?"`` when ``key`` (added with ``+``) is a near miss of a
-    key its node already has (issue 27), else ``""``."""
+    key its node already has, else ``""``."""
     head, _, leaf = key.rpartition(".")
     node: Any = plain
     for part in head.split(".") if head else []:

@@ -1,4 +1,4 @@
-"""JSON and TOML that Motorlab parses, with size and nesting limits (issue 25).
+"""JSON and TOML that Motorlab parses, with size and nesting limits.
 
 Python's parsers recurse per nesting level: a 100k-deep ``[[[[…`` ends in ``RecursionError``
 (or, for tomllib, a long stall first). Every JSON/TOML document Motorlab reads from a store, a

@@ -74,7 +74,7 @@ def _looks_like_xml(path: Path) -> bool:
 
 
 def model_digest(path: Path) -> str:
-    """A model file's digest for keys (issue 27): an XML model (MJCF, URDF) in canonical form —
+    """A model file's digest for keys: an XML model (MJCF, URDF) in canonical form —
     C14N 2.0 without comments, whitespace-only text dropped, so comments, indentation and
     attribute order do not count while every element, attribute value and text does (also an XML
     file by content, whatever its suffix); any other file (or XML that does not parse) byte for

@@ -13,7 +13,7 @@ class DegenerateDesign(RuntimeError):
 
 
 def code_error(e: BaseException) -> str:
-    """Where importing (or parsing) code failed, as ``file:line: message`` (issue 27): a
+    """Where importing (or parsing) code failed, as ``file:line: message``: a
     ``SyntaxError`` names its own file and line; any other error raised while a module is
     imported is placed at the innermost frame outside Python's import machinery."""
     if isinstance(e, SyntaxError):

@@ -1,6 +1,6 @@
 """The one place where Motorlab decides whether a path may be written, renamed or deleted.
 
-Rules (issue 15; README "Guarantees"):
+Rules (README "Guarantees"):
 
 * Every path Motorlab writes, renames or deletes is resolved and checked to lie inside a base
   it was given: the store, the run directory, or the file the user named (:func:`inside`).
@@ -53,26 +53,40 @@ def inside(base: str | os.PathLike, path: str | os.PathLike, what: str = "path")
     return p
 
 
-def no_links(root: str | os.PathLike, path: str | os.PathLike, what: str = "path") -> Path:
-    """``path`` (absolute, below ``root``) if no existing component below ``root`` is a symlink
-    and none is ``..``; else raise. Missing tail components are fine (they will be created)."""
+def first_link(root: str | os.PathLike, path: str | os.PathLike) -> Path | None:
+    """The first existing component of ``path`` below ``root`` that is a symlink, or ``None``.
+
+    Raises :class:`UnsafePath` when ``path`` is not below ``root`` or a component is ``..``.
+    Missing tail components end the walk (they will be created)."""
     root, path = Path(root), Path(path)
     try:
         rel = path.relative_to(root)
     except ValueError:
-        raise UnsafePath(f"{what}: {path} is outside {root}") from None
+        raise UnsafePath(f"{path} is outside {root}") from None
     if any(part in ("..", "") for part in rel.parts):
-        raise UnsafePath(f"{what}: {rel} leaves {root}")
+        raise UnsafePath(f"{rel} leaves {root}")
     cur = root
     for part in rel.parts:
         cur = cur / part
         try:
             st = os.lstat(cur)
         except (FileNotFoundError, NotADirectoryError):
-            return path
+            return None
         if stat.S_ISLNK(st.st_mode):
-            raise UnsafePath(f"{what}: {cur.relative_to(root)} in {root} is a symlink (never followed)")
-    return path
+            return cur
+    return None
+
+
+def no_links(root: str | os.PathLike, path: str | os.PathLike, what: str = "path") -> Path:
+    """``path`` (absolute, below ``root``) if no existing component below ``root`` is a symlink
+    and none is ``..``; else raise. Missing tail components are fine (they will be created)."""
+    try:
+        link = first_link(root, path)
+    except UnsafePath as e:
+        raise UnsafePath(f"{what}: {e}") from None
+    if link is not None:
+        raise UnsafePath(f"{what}: {link.relative_to(root)} in {root} is a symlink (never followed)")
+    return Path(path)
 
 
 def object_path(root: Path, digest: str) -> Path:

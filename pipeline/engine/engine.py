@@ -141,13 +141,13 @@ class Engine:
             "label": node.label,
             "version": node.version,
             "run": node.run,
-            # execution-only parameters (threads, n_jobs) are not part of the key (issue 27)
+            # execution-only parameters (threads, n_jobs) are not part of the key
             "config": canonical.canonical(keyed(node.params), f"stage {node.base}"),
             "inputs": {kw: [self.key(u) for u in ups] if kw in node.gathered else self.key(ups[0])
                        for kw, ups in sorted(node.inputs.items())},
             "code": code_fingerprint(modules),
             "files": file_hashes(node.params),
-            "libs": library_versions(modules),   # the distributions this stage reaches (issue 14)
+            "libs": library_versions(modules),   # the distributions this stage reaches
             "seed": self.seed if node.uses_rng else None,
             "salt": self.salt,
         }
@@ -158,7 +158,9 @@ class Engine:
 
     def render_key(self) -> str:
         """The store key of the report stage's rendering (pipeline.report_files)."""
-        return canonical.digest({"render_of": self.key(self.graph.report), "name": self.scope or "run", "v": 1})
+        report = self.graph.report
+        assert report is not None, "render_key: this pipeline has no report stage"
+        return canonical.digest({"render_of": self.key(report), "name": self.scope or "run", "v": 1})
 
     def key(self, name: str) -> str:
         if name not in self._keys:
@@ -316,7 +318,7 @@ class Engine:
         results: dict[int, dict[str, Any]] = {}
         todo = []
         cache = getattr(self.store, "remote", None)
-        if cache is not None and cache.pull_on:   # chunks another job pushed (issue 17)
+        if cache is not None and cache.pull_on:   # chunks another job pushed
             missing = []
             for _, ck in chunks:
                 try:
@@ -385,7 +387,7 @@ class Engine:
         status = {n: self._cached(self.key(n), n) for n in needed}
         cache = getattr(self.store, "remote", None)
         if cache is not None and cache.pull_on and not all(status.values()):
-            # issue 17: a missing stage is looked up on the remote before it is computed
+            # a missing stage is looked up on the remote before it is computed
             want = [self.key(n) for n in needed if not status[n]]
             if self.graph.report in needed and not status[self.graph.report]:
                 want.append(self.render_key())

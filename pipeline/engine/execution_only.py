@@ -1,4 +1,4 @@
-"""Execution-only parameters (issue 27): settings that change how fast a stage runs, never what
+"""Execution-only parameters: settings that change how fast a stage runs, never what
 it returns — left out of cache keys, so changing them reruns nothing.
 
 A component declares its own in a class attribute ``execution_only`` (a tuple of ``__init__``

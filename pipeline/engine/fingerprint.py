@@ -184,7 +184,7 @@ class _Index:
         if top in self._top_owners:
             return self._top_owners[top]
         spec = self.top(top)
-        where = None
+        where: list[Path] = []
         if spec is not None:
             if spec.submodule_search_locations:
                 where = [Path(p).resolve() for p in spec.submodule_search_locations]
@@ -362,8 +362,8 @@ def _strip_docstrings(tree: ast.AST) -> ast.AST:
     for node in ast.walk(tree):
         if isinstance(node, (ast.Module, ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
             body = node.body
-            if body and isinstance(body[0], ast.Expr) and isinstance(getattr(body[0], "value", None), ast.Constant) \
-                    and isinstance(body[0].value.value, str):
+            first = body[0] if body else None
+            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) and isinstance(first.value.value, str):
                 node.body = body[1:] or [ast.Pass()]
     return tree
 
@@ -494,8 +494,8 @@ def _mjcf_refs(path: Path) -> list[Path]:
     meshdir = base
     for comp in root.iter("compiler"):
         for attr in ("meshdir", "assetdir"):
-            if comp.get(attr):
-                meshdir = base / comp.get(attr)
+            if d := comp.get(attr):
+                meshdir = base / d
     refs = []
     for el in root.iter():
         f = el.get("file")
@@ -550,7 +550,7 @@ def file_hashes(config: Any) -> dict[str, str]:
             rel = "external:" + p.name
         if rel in out or not p.is_file():
             continue
-        out[rel] = model_digest(p)   # XML in canonical form: comments do not count (issue 27)
+        out[rel] = model_digest(p)   # XML in canonical form: comments do not count
         if p.suffix.lower() in (".xml", ".mjcf"):
             todo.extend(_mjcf_refs(p))
     return dict(sorted(out.items()))

@@ -104,7 +104,8 @@ def signature_of(path: str, stage: str) -> list[Param]:
     fn = resolve_function(path, stage)
     out = []
     for p in inspect.signature(fn).parameters.values():
-        kind = {p.VAR_KEYWORD: "var_keyword", p.VAR_POSITIONAL: "var_positional"}.get(p.kind, "keyword")
+        kinds: dict[Any, str] = {p.VAR_KEYWORD: "var_keyword", p.VAR_POSITIONAL: "var_positional"}
+        kind = kinds.get(p.kind, "keyword")
         out.append(Param(p.name, kind))
     return out
 

@@ -1,5 +1,5 @@
 """What a run shows while it works: progress bars or lines, the run's stage line with an ETA, and
-library warnings counted per stage (issue 27).
+library warnings counted per stage.
 
 The ETA of a stage comes from the store: the compute time recorded when the same stage (same
 experiment and stage name) was last committed, else the time last recorded for the same stage

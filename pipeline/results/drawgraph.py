@@ -55,6 +55,40 @@ def _dq(s: str) -> str:
     return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
+def _clusters(graph, names: list[str]):
+    """The one walk of the drawing's clusters, shared by :func:`to_dot` and :func:`to_mermaid`:
+    yields ``(kind, text, indent, k)`` in drawing order — ``("part", label, ...)`` and
+    ``("fan", label, ...)`` open a cluster numbered ``k``, ``("node", stage name, ...)`` draws a
+    stage, ``("end", "", ...)`` closes the innermost cluster; ``indent`` prefixes the line."""
+    k = 0
+    for part, groups in _groups(graph, names).items():
+        ind = "  "
+        if part:
+            yield "part", part, "  ", k
+            k += 1
+            ind = "    "
+        for grp, members in groups.items():
+            fan = len(members) > 1 or bool(graph.nodes[members[0]].label)
+            if fan:
+                yield "fan", _short(grp) + f" ({len(members)} variants)", ind, k
+                k += 1
+            for n in members:
+                yield "node", n, ind + "  ", k
+            if fan:
+                yield "end", "", ind, k
+        if part:
+            yield "end", "", "  ", k
+
+
+def _edges(graph, names: list[str], ids: dict[str, str]):
+    """``(from id, to id, input name)`` for every drawn edge."""
+    for n in names:
+        for kw, ups in graph.nodes[n].inputs.items():
+            for u in ups:
+                if u in ids:
+                    yield ids[u], ids[n], kw
+
+
 def to_dot(graph, items: Iterable[Any] | None = None) -> str:
     """The graph as Graphviz DOT (``digraph``); ``items``: the plan (``Engine.plan``) for the
     cached / to-run marks and to restrict the drawing to the needed stages."""
@@ -65,32 +99,19 @@ def to_dot(graph, items: Iterable[Any] | None = None) -> str:
     L = [f"digraph {_dq(str(graph.name))} {{", "  rankdir=LR;",
          '  node [shape=box, style="rounded,filled", fontname="Helvetica", fontsize=10];',
          '  edge [color="#666666"];']
-    k = 0
-    for part, groups in _groups(graph, names).items():
-        ind = "  "
-        if part:
-            L.append(f"  subgraph cluster_{k} {{ label={_dq(part)}; style=dashed; color=\"#888888\";")
-            k += 1
-            ind = "    "
-        for grp, members in groups.items():
-            fan = len(members) > 1 or bool(graph.nodes[members[0]].label)
-            if fan:
-                L.append(f"{ind}subgraph cluster_{k} {{ label={_dq(_short(grp) + f' ({len(members)} variants)')}; "
-                         'style="rounded,filled"; fillcolor="#f4f4f4"; color="#bbbbbb";')
-                k += 1
-            for n in members:
-                st, col = _status(by.get(n))
-                label = _dq(_short(n) + ("\n" + st if st else "")).replace("\n", "\\n")
-                L.append(f"{ind}  {ids[n]} [label={label}, fillcolor={_dq(col)}, tooltip={_dq(n)}];")
-            if fan:
-                L.append(f"{ind}}}")
-        if part:
-            L.append("  }")
-    for n in names:
-        for kw, ups in graph.nodes[n].inputs.items():
-            for u in ups:
-                if u in ids:
-                    L.append(f"  {ids[u]} -> {ids[n]} [label={_dq(kw)}, fontsize=8];")
+    styles = {"part": 'style=dashed; color="#888888";',
+              "fan": 'style="rounded,filled"; fillcolor="#f4f4f4"; color="#bbbbbb";'}
+    for kind, text, ind, k in _clusters(graph, names):
+        if kind == "node":
+            st, col = _status(by.get(text))
+            label = _dq(_short(text) + ("\n" + st if st else "")).replace("\n", "\\n")
+            L.append(f"{ind}{ids[text]} [label={label}, fillcolor={_dq(col)}, tooltip={_dq(text)}];")
+        elif kind == "end":
+            L.append(f"{ind}}}")
+        else:
+            L.append(f"{ind}subgraph cluster_{k} {{ label={_dq(text)}; {styles[kind]}")
+    for u, v, kw in _edges(graph, names, ids):
+        L.append(f"  {u} -> {v} [label={_dq(kw)}, fontsize=8];")
     L.append("}")
     return "\n".join(L) + "\n"
 
@@ -108,30 +129,16 @@ def to_mermaid(graph, items: Iterable[Any] | None = None) -> str:
     ids = {n: f"n{i}" for i, n in enumerate(names)}
     L = ["flowchart LR", f"  classDef cached fill:{CACHED},stroke:#2e7d32",
          f"  classDef run fill:{RUN},stroke:#e65100"]
-    k = 0
-    for part, groups in _groups(graph, names).items():
-        ind = "  "
-        if part:
-            L.append(f"  subgraph g{k}[{_mq(part)}]")
-            k += 1
-            ind = "    "
-        for grp, members in groups.items():
-            fan = len(members) > 1 or bool(graph.nodes[members[0]].label)
-            if fan:
-                L.append(f"{ind}subgraph g{k}[{_mq(_short(grp) + f' ({len(members)} variants)')}]")
-                k += 1
-            for n in members:
-                st, _ = _status(by.get(n))
-                L.append(f"{ind}  {ids[n]}[{_mq(_short(n) + (chr(10) + st if st else ''))}]")
-            if fan:
-                L.append(f"{ind}end")
-        if part:
-            L.append("  end")
-    for n in names:
-        for kw, ups in graph.nodes[n].inputs.items():
-            for u in ups:
-                if u in ids:
-                    L.append(f"  {ids[u]} -->|{kw}| {ids[n]}")
+    for kind, text, ind, k in _clusters(graph, names):
+        if kind == "node":
+            st, _ = _status(by.get(text))
+            L.append(f"{ind}{ids[text]}[{_mq(_short(text) + (chr(10) + st if st else ''))}]")
+        elif kind == "end":
+            L.append(f"{ind}end")
+        else:
+            L.append(f"{ind}subgraph g{k}[{_mq(text)}]")
+    for u, v, kw in _edges(graph, names, ids):
+        L.append(f"  {u} -->|{kw}| {v}")
     for n in names:
         it = by.get(n)
         if it is not None:
@@ -259,7 +266,7 @@ def embed_graphs(files: dict[str, bytes], graph, executed: Iterable[str] = ()) -
             out[f"figures/graph_{part}.svg"] = svg
             fig = (f"<figure class='graph'><div class='scroll'><img src='figures/graph_{part}.svg' "
                    f"alt='stage graph of {_html.escape(part)}'></div><figcaption>{_html.escape(cap)}</figcaption></figure>")
-        else:   # issue 27: drawn with matplotlib where Graphviz is not installed
+        else:   # drawn with matplotlib where Graphviz is not installed
             from motorlab.pipeline.results.figures import graph_png
 
             out[f"figures/graph_{part}.png"] = graph_png(sub, items)

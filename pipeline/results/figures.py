@@ -1,4 +1,4 @@
-"""Figures the results layer draws itself (issue 27), with matplotlib only (no Graphviz):
+"""Figures the results layer draws itself, with matplotlib only (no Graphviz):
 
 * :func:`sweep_figure`: a sweep table's objective (or a chosen metric) against each swept
   parameter, one point per job, plus the optimisation history (value per job in order and the

@@ -1,4 +1,4 @@
-"""What a tracker records about a run (issue 27): the git commit and dirty flag of the project
+"""What a tracker records about a run: the git commit and dirty flag of the project
 and of Motorlab (when each is a git checkout), Python and platform, and the composed config —
 written to ``report/provenance.json``, the job record, MLflow params (the composed config,
 flattened) and tags."""

@@ -105,7 +105,7 @@ def swept_params(df) -> list[str]:
 def write_sweep_figure(df, recs: list[dict[str, Any]], report_dir: Path, name: str) -> Path | None:
     """``figures/<name>_sweep.png`` beside the sweep table (the objective, else the first metric,
     against each swept parameter, one point per job; the optimisation history when the jobs have
-    an objective), embedded in ``<name>.md`` and ``index.html`` (issue 27)."""
+    an objective), embedded in ``<name>.md`` and ``index.html``."""
     import html
 
     from motorlab.pipeline.results.figures import sweep_figure, sweep_metric

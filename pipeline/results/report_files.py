@@ -91,7 +91,9 @@ def rendered_report(engine: Engine, graph: Graph, name: str) -> tuple[dict[str, 
     from motorlab.pipeline.store.serialize import encode
 
     store = engine.store
-    rkey = canonical.digest({"render_of": engine.key(graph.report), "name": name, "v": 1})
+    report = graph.report
+    assert report is not None, "rendered_report: this pipeline has no report stage"
+    rkey = canonical.digest({"render_of": engine.key(report), "name": name, "v": 1})
     try:
         if store.has(rkey):
             v = store.load(rkey)
@@ -101,7 +103,7 @@ def rendered_report(engine: Engine, graph: Graph, name: str) -> tuple[dict[str, 
     except Exception as e:  # a bad rendering is just re-rendered
         log.warning("report rendering %s unusable (%s); re-rendering", rkey[:12], e)
         store.quarantine(rkey, str(e)) if store.writable else None
-    files, metrics = render_report(engine.load(graph.report), name)
+    files, metrics = render_report(engine.load(report), name)
     entry: dict[str, Any] = {"metrics": metrics, "b64": {}, "bins": {}}
     for i, (rel, data) in enumerate(files.items()):
         if data[:4] == b"\x89PNG" or data[:5] == b"\x89MCAP":
@@ -112,14 +114,14 @@ def rendered_report(engine: Engine, graph: Graph, name: str) -> tuple[dict[str, 
     if store.writable:
         try:
             kind, parts = encode(entry)
-            store.commit(rkey, kind, parts, {"stage": f"{graph.report}#render", "components": {"render_of": engine.key(graph.report)}})
+            store.commit(rkey, kind, parts, {"stage": f"{graph.report}#render", "components": {"render_of": engine.key(report)}})
         except Exception as e:
             log.warning("could not cache the report rendering: %s", e)
     return files, metrics
 
 
 def frame_scale(files: dict[str, bytes], scale: str | None) -> dict[str, bytes]:
-    """Name the scale on every Markdown table of a report (issue 27): a first line
+    """Name the scale on every Markdown table of a report: a first line
     ``*Scale: quick — indicative …*`` unless the file names its scale already (the thesis
     report's title does). Thesis scale (or none) changes nothing."""
     if not scale or scale == "thesis":

@@ -14,7 +14,7 @@ import json
 import os
 import time
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Iterable, cast
 
 STATUSES = ("ok", "failed", "partial")
 
@@ -94,8 +94,8 @@ class Defaults:
                 v = self._disk[dk]
                 self._cache[key] = (v[0], v[1]) if v else None
             else:
-                self._cache[key] = self._compose(exp, groups)
-                self._disk[dk] = list(self._cache[key]) if self._cache[key] else None
+                got = self._cache[key] = self._compose(exp, groups)
+                self._disk[dk] = list(got) if got else None
                 self._dirty = True
         return self._cache[key]
 
@@ -136,8 +136,8 @@ class Defaults:
             with initialize_config_dir(config_dir=str(conf_dir()), version_base=None, job_name="motorlab"):
                 cfg = compose(config_name="config", overrides=([f"experiment={exp}"] if exp else []) + list(groups),
                               return_hydra_config=True)
-            choices = dict(OmegaConf.to_container(cfg.hydra.runtime.choices, resolve=False) or {})
-            plain = OmegaConf.to_container(cfg, resolve=False)
+            choices = cast(dict[str, Any], OmegaConf.to_container(cfg.hydra.runtime.choices, resolve=False) or {})
+            plain = cast(dict[str, Any], OmegaConf.to_container(cfg, resolve=False))
             plain.pop("hydra", None)
             return plain, choices
         except Exception:  # an experiment this checkout no longer has: keep every override
@@ -219,7 +219,8 @@ def list_runs(store_root: Path, *, experiment: str | None = None, status: str | 
     own = defaults is None
     if defaults is None:
         defaults = defaults_for(store_root)
-    singles, sweeps = [], {}
+    singles: list[Any] = []
+    sweeps: dict[str, Any] = {}
     for r in recs:
         if r.get("sweep"):
             sweeps.setdefault(str(r["sweep"]), []).append(r)
@@ -400,7 +401,7 @@ def compare_table(records: list[dict[str, Any]], *, sort: str | None = None,
 
     filled = [{k: (_numeric(m[k]) if k in m else default_of(r, k)) for k in keys} for r, m in zip(records, maps)]
     composed = [((r.get("provenance") or {}).get("config")) for r in records]
-    if all(isinstance(c, dict) for c in composed):   # issue 27: diff the composed parameters
+    if all(isinstance(c, dict) for c in composed):   # diff the composed parameters
         from motorlab.pipeline.results.provenance import flatten
 
         flat = [{k: _numeric(v) for k, v in flatten(c).items() if k not in ("store",)} for c in composed]

@@ -28,12 +28,14 @@ from motorlab.pipeline.store.layout import (
     _read_nofollow,
     _write_file,
 )
+from motorlab.pipeline.store.listing import _Listing
+from motorlab.pipeline.store.reads import _Reads
 from motorlab.pipeline.store.serialize import Part
 
 log = logging.getLogger("motorlab.store")
 
 
-class _Commits:
+class _Commits(_Reads, _Listing):
     """Committing entries: objects placed by rename, the manifest hard-linked last (first writer wins),"""
 
     def _tmpdir(self, key: str) -> Path:

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any, Iterable
 
 from motorlab.pipeline.core import bounded, safepath
+from motorlab.pipeline.store.commits import _Commits
 from motorlab.pipeline.store.layout import (
     HEX64,
     MAX_MANIFEST,
@@ -25,7 +26,7 @@ from motorlab.pipeline.store.layout import (
 log = logging.getLogger("motorlab.store")
 
 
-class _Exchange:
+class _Exchange(_Commits):
     """GC roots and the exchange API packs and remotes use: pins, run / sweep records, staging and"""
 
     def write_pin(self, name: str, keys: list[str]) -> Path:

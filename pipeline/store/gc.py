@@ -14,6 +14,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
+from motorlab.pipeline.store import walk
 from motorlab.pipeline.store.store import HEX64, Store
 
 RECENT_S = 3600.0   # manifests and objects used within this window are kept
@@ -41,23 +42,13 @@ def reachable(store: Store, keep_days: float) -> set[str]:
         t = store.manifest_mtime(key)
         if t is not None and now - t < RECENT_S:
             roots.add(key)
-    seen: set[str] = set()
-    todo = list(roots)
-    while todo:
-        k = todo.pop()
-        if k in seen:
-            continue
-        seen.add(k)
+    def manifest_of(k: str):
         try:
-            m = store.manifest(k)
-        except Exception:
-            m = None
-        if not m:
-            continue
-        for v in (m.get("components", {}).get("inputs") or {}).values():
-            todo.extend(x for x in (v if isinstance(v, list) else [v]) if isinstance(x, str) and HEX64.match(x))
-        todo.extend(x for x in m.get("chunks", []) if isinstance(x, str) and HEX64.match(x))
-    return seen
+            return store.manifest(k)
+        except Exception:           # unreadable: nothing more is reachable through it
+            return None
+
+    return set(walk.walk(roots, manifest_of, inputs=True))
 
 
 def collect(store: Store, keep_days: float, yes: bool) -> dict[str, Any]:

@@ -10,7 +10,7 @@ import re
 import stat
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 log = logging.getLogger("motorlab.store")
 
@@ -111,7 +111,7 @@ def _read_nofollow(path: Path, limit: int, *, mutable: bool = False) -> tuple[by
                     break
                 n += k
             if n == st.st_size and not os.read(fd, 1):
-                return buf, st   # bytes-like; callers hash, slice and decode it
+                return cast(bytes, buf), st   # a bytearray (no copy): callers hash, slice and decode it
             os.lseek(fd, 0, os.SEEK_SET)
         chunks, n = [], 0
         while n < limit:

@@ -9,12 +9,13 @@ import time
 from pathlib import Path
 
 from motorlab.pipeline.core import bounded
+from motorlab.pipeline.store.base import _StoreBase
 from motorlab.pipeline.store.layout import HEX64, CorruptEntry, StoreError, _pid_alive, _read_nofollow
 
 log = logging.getLogger("motorlab.store")
 
 
-class _Leases:
+class _Leases(_StoreBase):
     """Leases that avoid duplicate work between concurrent runs (correctness never needs them)."""
 
     def acquire(self, key: str) -> "Lease | None":
@@ -74,9 +75,10 @@ class Lease:
             self._t.start()
 
     def _beat(self, every: float) -> None:
-        while not self._stop.wait(every):
+        path = self.path
+        while path is not None and not self._stop.wait(every):
             try:
-                os.utime(self.path)
+                os.utime(path)
             except OSError:
                 return
 

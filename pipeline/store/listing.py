@@ -10,12 +10,13 @@ from pathlib import Path
 from typing import Iterable
 
 from motorlab.pipeline.core import safepath
+from motorlab.pipeline.store.base import _StoreBase
 from motorlab.pipeline.store.layout import HEX64, CorruptEntry, _fsync_dir, _write_file
 
 log = logging.getLogger("motorlab.store")
 
 
-class _Listing:
+class _Listing(_StoreBase):
     """Walking a store: its keys, objects and links, what is anomalous, removal (for gc and verify)."""
 
     def _layout_dir(self, name: str) -> Path | None:

@@ -1,5 +1,5 @@
 """The one manifest schema, checked wherever a manifest enters: the store's own reads, import
-(packs) and pull (remotes) — issue 25.
+(packs) and pull (remotes): an entry from anywhere is held to the same rules.
 
 Every field Motorlab later reads is checked for type, range and (for keys and digests) form, so
 an entry that passes cannot make ``gc``, ``export``, ``push`` or a run fail later:
@@ -18,7 +18,7 @@ A violation raises :class:`CorruptEntry` naming the key, the stage and the field
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, TypeGuard
 
 from motorlab.pipeline.core import bounded
 from motorlab.pipeline.store.layout import FORMATS, HEX64, KINDS, MAX_MANIFEST, NAME, SCHEMA, CorruptEntry
@@ -29,7 +29,7 @@ MAX_OBJECT = 1 << 46          # 64 TiB: any larger size is a lie
 MAX_TEXT = 512
 
 
-def _is_int(v: Any) -> bool:
+def _is_int(v: Any) -> TypeGuard[int]:
     return isinstance(v, int) and not isinstance(v, bool)
 
 
@@ -112,7 +112,7 @@ def check(key: str, m: Any) -> None:
     """Raise CorruptEntry unless ``m`` is a well-formed manifest for ``key``."""
     why = problem(key, m)
     if why:
-        stage = m.get("stage") if isinstance(m, dict) and _text_ok(m.get("stage")) else "?"
+        stage = str(m["stage"]) if isinstance(m, dict) and _text_ok(m.get("stage")) else "?"
         raise CorruptEntry(key, f"manifest {why}", stage)
 
 

@@ -39,10 +39,10 @@ import time
 import uuid
 import zlib
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Iterable, cast
 
 from motorlab.pipeline.core import bounded, safepath
-from motorlab.pipeline.store import manifest_schema
+from motorlab.pipeline.store import manifest_schema, walk
 from motorlab.pipeline.store import store as _store_mod
 from motorlab.pipeline.store.store import HEX64, MAX_MANIFEST, CorruptEntry, Store, StoreError
 
@@ -67,7 +67,7 @@ MAX_HEADER = 64 << 10
 
 
 class _BoundedTarInfo(tarfile.TarInfo):
-    """A TarInfo whose extended headers are bounded like members are (issue 25): a GNU long
+    """A TarInfo whose extended headers are bounded like members are: a GNU long
     name / long link or pax header over :data:`MAX_HEADER` bytes, and any GNU sparse member,
     is refused before its data is read."""
 
@@ -119,20 +119,8 @@ def import_limit(max_bytes: int | None = None) -> int:
 
 def closure(store: Store, keys: Iterable[str]) -> list[str]:
     """Keys plus the chunk entries their manifests list (all must be present)."""
-    out: list[str] = []
-    seen: set[str] = set()
-    todo = list(keys)
-    while todo:
-        k = todo.pop()
-        if k in seen:
-            continue
-        seen.add(k)
-        m = store.manifest(k)
-        if m is None:
-            continue
-        out.append(k)
-        todo.extend(m.get("chunks", []))
-    return sorted(out)
+    walked = walk.walk(keys, store.manifest, inputs=False)
+    return sorted(k for k, m in walked.items() if m is not None)
 
 
 # -- export -----------------------------------------------------------------------------------------
@@ -300,7 +288,7 @@ def _receive(store: Store, path: Path, staging: Path, limit: int, require_signat
     with raw:
         capped = _Capped(gzip.GzipFile(fileobj=raw, mode="rb"), MAX_INDEX + (64 << 10))
         try:
-            tar = tarfile.open(fileobj=capped, mode="r|", bufsize=CHUNK, tarinfo=_BoundedTarInfo)
+            tar = tarfile.open(fileobj=cast(Any, capped), mode="r|", bufsize=CHUNK, tarinfo=_BoundedTarInfo)  # a read-only stream
             it = iter(tar)
             first = next(it, None)
             if first is None or first.name != "PACK.json" or not first.isreg():

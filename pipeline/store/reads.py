@@ -14,6 +14,7 @@ from typing import Any
 
 from motorlab.pipeline.core import bounded
 from motorlab.pipeline.store import manifest_schema
+from motorlab.pipeline.store.base import _StoreBase
 from motorlab.pipeline.store.layout import (
     MAX_MANIFEST,
     CorruptEntry,
@@ -27,7 +28,7 @@ from motorlab.pipeline.store.serialize import FormatError, check_magic, decode
 log = logging.getLogger("motorlab.store")
 
 
-class _Reads:
+class _Reads(_StoreBase):
     """Reading entries: manifests (schema-checked), objects (digest-checked on first use, stamped),"""
 
     def manifest(self, key: str) -> dict[str, Any] | None:

@@ -43,7 +43,7 @@ _QUERY = re.compile(r"[?#].*", re.S)
 
 def redact(text: object) -> str:
     """``text`` with every URL's user-info (``KEY:SECRET@``) and query string / fragment
-    replaced by ``***`` — what messages and logs show of a URL (issue 25)."""
+    replaced by ``***`` — what messages and logs show of a URL."""
     t = str(text)
     t = re.sub(r"(?i)\b([a-z][a-z0-9+.-]*://)[^/\s'\"?#]*@", r"\1***@", t)
     return re.sub(r"(?i)(\b[a-z][a-z0-9+.-]*://[^\s'\"?#]*)[?#][^\s'\"]*", r"\1?***", t)
@@ -96,6 +96,7 @@ def _filesystem(name: str, scheme: str):
     t = _timeout()
     if scheme == "file":
         return _LocalFS()
+    assert mod is not None    # only file:// has no backend module
     try:
         __import__(mod)
     except ImportError:

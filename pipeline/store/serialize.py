@@ -37,7 +37,7 @@ DENIED_TYPES = ("numpy.memmap", "numpy.lib", "numpy.load", "numpy.save", "numpy.
                 "numpy.distutils", "numpy.f2py", "scipy.io", "scipy.weave", "sklearn.externals",
                 "sklearn.utils._joblib", "sklearn.datasets", "sklearn.utils._testing",
                 "collections.abc", "numpy.ctypeslib")
-#: module name parts that are never imported to look a type up (issue 25: ``scipy.conftest``
+#: module name parts that are never imported to look a type up (``scipy.conftest``
 #: ran pytest configuration code before it was refused)
 _UNSAFE_PART = re.compile(r"^_*(conftest|tests?|testing|testutils?|test_\w*|\w*_tests?|setup|main|"
                           r"benchmarks?|pytest\w*|distutils|f2py|conftest\w*)\Z")
@@ -165,7 +165,7 @@ def encode(value: Any, *, allow_nonfinite: bool = False) -> tuple[str, list[Part
             small[k] = a
     if small:
         buf = io.BytesIO()
-        np.savez(buf, **small)
+        np.savez(buf, **small)  # type: ignore[arg-type]  # numpy's stub types the keywords as allow_pickle
         parts.append(Part("arrays", "npz", buf.getvalue()))
     if plain:
         try:

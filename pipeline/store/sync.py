@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable
 
+from motorlab.pipeline.store.remote_base import _RemoteBase
 from motorlab.pipeline.store.remote_fs import CHUNK, RemoteError
 from motorlab.pipeline.store.store import (
     HEX64,
@@ -37,7 +38,7 @@ class Result:
 
 
 
-class _Sync:
+class _Sync(_RemoteBase):
     """Push, pull and verify for :class:`~motorlab.pipeline.store.remote.Remote`."""
 
     def push(self, store: Store, keys: Iterable[str]) -> Result:
@@ -241,10 +242,10 @@ class _Sync:
                                 m.get("stage", "?"), why)
                     continue
                 staged = staging / f"{k}.json"
-                with open(staged, "xb") as f:
-                    f.write(raw)
-                    f.flush()
-                    os.fsync(f.fileno())
+                with open(staged, "xb") as out:
+                    out.write(raw)
+                    out.flush()
+                    os.fsync(out.fileno())
                 if store.link_manifest(k, staged):
                     store.update_index(m)
                     res.transferred.append(k)
