@@ -235,10 +235,10 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
     record: dict[str, Any] = {"experiment": name, "overrides": overrides, "run_dir": str(run_dir),
                               "host": socket.gethostname(), "pid": os.getpid(), "started": time.time(),
                               "job": job_num, "sweep": sweep_id}
-    total = _sweep_size(hc) if is_multi else None
     if is_multi:
+        total = _sweep_size(hc)
         log.info("job %d%s: %s", job_num + 1, f"/{total}" if total else "", " ".join(overrides))
-    store = None
+    store: Store | None = None
     from motorlab.pipeline.results.provenance import provenance  # what a tracker records
     record["provenance"] = provenance(plain)
     try:
@@ -255,13 +255,7 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
         record["executed"] = engine.executed
         metrics: dict[str, Any] = {}
         if graph.report and graph.report in targets:
-            files, metrics = rendered_report(engine, graph, name)
-            record["wall_s"] = time.perf_counter() - t0
-            files = fill_provenance(files, engine, graph, targets, plain, record["wall_s"])
-            from motorlab.pipeline.results.drawgraph import embed_graphs  # the report's stage graphs
-            files = embed_graphs(files, graph, engine.executed)
-            files = frame_scale(files, record["provenance"]["scale"])   # scale on every page
-            write_files(run_dir / "report", files)
+            metrics = _write_report(engine, graph, targets, plain, record, run_dir / "report", t0)
         record["wall_s"] = time.perf_counter() - t0
         record.update(status="ok", metrics=metrics)
         if plain.get("objective"):
@@ -280,21 +274,43 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
         record.update(status="failed", error=f"{type(e).__name__}: {e}", traceback=traceback.format_exc())
         raise
     finally:
-        run_dir.mkdir(parents=True, exist_ok=True)
-        (run_dir / "job.json").write_text(json.dumps(record, indent=1, default=str))
-        from motorlab.pipeline.results.runs import link_latest  # outputs/latest, multirun/latest
-        link_latest(run_dir, Path(hc.sweep.dir) if is_multi else None)
-        if store is None:
-            try:
-                store = make_store(plain)
-            except Exception:
-                store = None
-        if store is not None:
-            store.write_record(f"runs/{time.strftime('%Y%m%d')}-{uuid.uuid4().hex[:12]}.json",
-                               {k: v for k, v in record.items() if k != "traceback"})
-            if sweep_id:
-                store.write_record(f"sweeps/{sweep_id}/{job_num:05d}.json",
-                                   {k: v for k, v in record.items() if k != "traceback"})
+        _record_job(record, run_dir, Path(hc.sweep.dir) if is_multi else None, store, plain)
+
+
+def _write_report(engine: Engine, graph: Graph, targets: list[str], plain: dict[str, Any],
+                  record: dict[str, Any], out: Path, t0: float) -> dict[str, Any]:
+    """Render (or load the cached rendering of) the report and write its files to ``out``, with
+    provenance, stage graphs and the scale on every page; returns the report's metrics."""
+    files, metrics = rendered_report(engine, graph, record["experiment"])
+    record["wall_s"] = time.perf_counter() - t0
+    files = fill_provenance(files, engine, graph, targets, plain, record["wall_s"])
+    from motorlab.pipeline.results.drawgraph import embed_graphs  # the report's stage graphs
+
+    files = embed_graphs(files, graph, engine.executed)
+    files = frame_scale(files, record["provenance"]["scale"])   # scale on every page
+    write_files(out, files)
+    return metrics
+
+
+def _record_job(record: dict[str, Any], run_dir: Path, sweep_dir: Path | None, store: Store | None,
+                plain: dict[str, Any]) -> None:
+    """Leave the job's record — ``job.json`` in its directory, ``outputs/latest`` (or
+    ``multirun/latest``), and the store's run (and sweep) records — whether it succeeded or not."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "job.json").write_text(json.dumps(record, indent=1, default=str))
+    from motorlab.pipeline.results.runs import link_latest  # outputs/latest, multirun/latest
+
+    link_latest(run_dir, sweep_dir)
+    if store is None:
+        try:
+            store = make_store(plain)
+        except Exception:
+            store = None
+    if store is not None:
+        entry = {k: v for k, v in record.items() if k != "traceback"}
+        store.write_record(f"runs/{time.strftime('%Y%m%d')}-{uuid.uuid4().hex[:12]}.json", entry)
+        if record.get("sweep"):
+            store.write_record(f"sweeps/{record['sweep']}/{record['job']:05d}.json", entry)
 
 
 # -- sweeps --------------------------------------------------------------------------------------

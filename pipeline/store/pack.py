@@ -279,6 +279,67 @@ def _check_index(index: Any) -> dict[str, dict]:
     return listed
 
 
+def _read_index(tar: tarfile.TarFile, first: tarfile.TarInfo | None) -> tuple[bytes, dict[str, dict]]:
+    """The pack's first member, its ``PACK.json`` index: ``(raw bytes, checked listing)``."""
+    if first is None or first.name != "PACK.json" or not first.isreg():
+        raise PackError("pack does not start with its PACK.json index")
+    try:
+        index_bytes = _read_member(tar, first, MAX_INDEX)
+        return index_bytes, _check_index(bounded.loads_json(index_bytes, "PACK.json", MAX_INDEX))
+    except (ValueError, UnicodeDecodeError) as e:
+        if isinstance(e, PackError):
+            raise
+        raise PackError("PACK.json is not valid JSON") from None
+
+
+def _check_signature(sig: bytes, index_bytes: bytes, require_signature: bool) -> bool:
+    """Whether ``PACK.sig`` signs the index with this machine's key (False: no key to check
+    with); raises when a key is set and the signature does not match."""
+    sig_key = _signature_key(require_signature)
+    if sig_key is None:
+        return False
+    try:
+        mac = bounded.loads_json(sig).get("mac", "")
+    except (ValueError, AttributeError, UnicodeDecodeError):
+        mac = ""
+    if not isinstance(mac, str) or not hmac.compare_digest(mac, _mac(sig_key, index_bytes)):
+        raise PackError(f"pack signature does not match (forged, altered, or signed with another ${KEY_ENV})")
+    return True
+
+
+def _check_member(m: tarfile.TarInfo, listed: dict[str, dict], seen: set[str]) -> dict:
+    """A member's index entry, once it is known to be a regular file the index lists once, of
+    the listed size (``seen`` gains its name)."""
+    if not m.isreg():
+        raise PackError(f"pack member {_show(m.name)} is not a regular file")
+    if m.name not in listed:
+        raise PackError(f"pack member {_show(m.name)} is not listed in its index"
+                        if MEMBER.match(m.name) else f"pack member {_show(m.name)} is not a store path")
+    if m.name in seen:
+        raise PackError(f"pack member {_show(m.name)} appears twice")
+    seen.add(m.name)
+    meta = listed[m.name]
+    if m.size != meta["size"]:
+        raise PackError(f"pack member {m.name} has {m.size} bytes, its index says {meta['size']}")
+    return meta
+
+
+def _check_closure(store: Store, manifests: dict[str, tuple[dict, bytes]],
+                   objects: dict[str, tuple[int, Path | None]], referenced: set[str]) -> None:
+    """Every manifest's objects are in the pack (of the right size) or already in the store,
+    and every object of the pack is some manifest's."""
+    for key, (man, _data) in manifests.items():
+        for o in man["outputs"]:
+            if o["digest"] in objects:
+                if objects[o["digest"]][0] != o["size"]:
+                    raise PackError(f"object {o['digest'][:12]} has the wrong size for manifest {key[:12]}")
+            elif not store.has_object(o["digest"], o["size"]):
+                raise PackError(f"manifest {key[:12]} needs object {o['digest'][:12]}, absent from pack and store")
+    extra = sorted(set(objects) - referenced)
+    if extra:
+        raise PackError(f"pack object {extra[0][:12]} is not referenced by any manifest in the pack")
+
+
 def _receive(store: Store, path: Path, staging: Path, limit: int, require_signature: bool):
     """Read and check the whole pack, staging objects and manifests in ``staging``."""
     manifests: dict[str, tuple[dict, bytes]] = {}
@@ -290,16 +351,7 @@ def _receive(store: Store, path: Path, staging: Path, limit: int, require_signat
         try:
             tar = tarfile.open(fileobj=cast(Any, capped), mode="r|", bufsize=CHUNK, tarinfo=_BoundedTarInfo)  # a read-only stream
             it = iter(tar)
-            first = next(it, None)
-            if first is None or first.name != "PACK.json" or not first.isreg():
-                raise PackError("pack does not start with its PACK.json index")
-            try:
-                index_bytes = _read_member(tar, first, MAX_INDEX)
-                listed = _check_index(bounded.loads_json(index_bytes, "PACK.json", MAX_INDEX))
-            except (ValueError, UnicodeDecodeError) as e:
-                if isinstance(e, PackError):
-                    raise
-                raise PackError("PACK.json is not valid JSON") from None
+            index_bytes, listed = _read_index(tar, next(it, None))
             total = sum(meta["size"] for meta in listed.values())
             if total > limit:
                 raise PackError(f"pack members add up to {total} bytes, over the import limit of {limit} "
@@ -311,31 +363,11 @@ def _receive(store: Store, path: Path, staging: Path, limit: int, require_signat
             n_manifests = sum(1 for n in listed if n.startswith("manifests/"))
             for m in it:
                 if m.name == "PACK.sig" and not seen and not signed:
-                    sig = _read_member(tar, m, 4096)
-                    sig_key = _signature_key(require_signature)
-                    if sig_key is not None:
-                        try:
-                            mac = bounded.loads_json(sig).get("mac", "")
-                        except (ValueError, AttributeError, UnicodeDecodeError):
-                            mac = ""
-                        if not isinstance(mac, str) or not hmac.compare_digest(mac, _mac(sig_key, index_bytes)):
-                            raise PackError("pack signature does not match (forged, altered, or signed "
-                                            f"with another ${KEY_ENV})")
-                        signed = True
+                    signed = _check_signature(_read_member(tar, m, 4096), index_bytes, require_signature)
                     continue
                 if require_signature and not signed:
                     raise PackError("pack is not signed (--require-signature; export it with --sign)")
-                if not m.isreg():
-                    raise PackError(f"pack member {_show(m.name)} is not a regular file")
-                if m.name not in listed:
-                    raise PackError(f"pack member {_show(m.name)} is not listed in its index"
-                                    if MEMBER.match(m.name) else f"pack member {_show(m.name)} is not a store path")
-                if m.name in seen:
-                    raise PackError(f"pack member {_show(m.name)} appears twice")
-                seen.add(m.name)
-                meta = listed[m.name]
-                if m.size != meta["size"]:
-                    raise PackError(f"pack member {m.name} has {m.size} bytes, its index says {meta['size']}")
+                meta = _check_member(m, listed, seen)
                 base = m.name.rsplit("/", 1)[1]
                 if m.name.startswith("manifests/"):
                     data = _read_member(tar, m, MAX_MANIFEST)
@@ -365,16 +397,7 @@ def _receive(store: Store, path: Path, staging: Path, limit: int, require_signat
             if isinstance(e, PackError):
                 raise
             raise PackError(f"pack {path} is unreadable or truncated ({type(e).__name__}: {e})") from None
-    for key, (man, _data) in manifests.items():
-        for o in man["outputs"]:
-            if o["digest"] in objects:
-                if objects[o["digest"]][0] != o["size"]:
-                    raise PackError(f"object {o['digest'][:12]} has the wrong size for manifest {key[:12]}")
-            elif not store.has_object(o["digest"], o["size"]):
-                raise PackError(f"manifest {key[:12]} needs object {o['digest'][:12]}, absent from pack and store")
-    extra = sorted(set(objects) - referenced)
-    if extra:
-        raise PackError(f"pack object {extra[0][:12]} is not referenced by any manifest in the pack")
+    _check_closure(store, manifests, objects, referenced)
     for key, (_man, data) in manifests.items():
         _write_file(staging / f"{key}.json", data)
     return manifests, objects, signed

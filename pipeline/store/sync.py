@@ -55,8 +55,7 @@ class _Sync(_RemoteBase):
         have = self.has_manifests(keys)
         replace = have & self.bad_keys      # known bad there: ours replaces it
         have -= replace
-        todo: list[str] = []
-        mans: dict[str, dict] = {}
+        mans: dict[str, dict] = {}     # the local entries to send (checked), in closure order
         for k in keys:
             if k in have:
                 res.skipped += 1
@@ -67,15 +66,21 @@ class _Sync(_RemoteBase):
                 res.refused[k] = getattr(e, "reason", "missing")
                 log.warning("not pushing %s: the local entry is bad (%s)", k[:12], res.refused[k])
                 continue
-            todo.append(k)
             mans[k] = store.manifest(k) or {}
-        if not todo:
+        if not mans:
             return res
         self.write_marker()
-        objs: dict[str, int] = {}
-        for k in todo:
-            for o in mans[k]["outputs"]:
-                objs[o["digest"]] = o["size"]
+        todo = list(mans)
+        failed = self._upload(store, {o["digest"]: o["size"] for k in todo for o in mans[k]["outputs"]}, res)
+        chunks = {c for k in todo for c in mans[k].get("chunks", [])}
+        order = [k for k in todo if k in chunks] + [k for k in todo if k not in chunks]
+        ok = [k for k in order if not any(o["digest"] in failed for o in mans[k]["outputs"])]
+        self._put_manifests(store, ok, chunks, replace, res)
+        return res
+
+    def _upload(self, store: Store, objs: dict[str, int], res: Result) -> set[str]:
+        """Send the objects ``objs`` (digest → size) the remote lacks, in parallel; returns those
+        that failed with a local error (their entries are not pushed). A RemoteError stops all."""
         digests = sorted(objs)
         infos = self._present([self.obj_rel(d) for d in digests])
         send = [d for d, info in zip(digests, infos) if not self._same(d, objs[d], info, store)]
@@ -99,9 +104,12 @@ class _Sync(_RemoteBase):
                 except OSError as e:
                     failed.add(d)
                     log.warning("could not push object %s: %s", d[:12], e)
-        chunks = {c for k in todo for c in mans[k].get("chunks", [])}
-        order = [k for k in todo if k in chunks] + [k for k in todo if k not in chunks]
-        ok = [k for k in order if not any(o["digest"] in failed for o in mans[k]["outputs"])]
+        return failed
+
+    def _put_manifests(self, store: Store, ok: list[str], chunks: set[str], replace: set[str],
+                       res: Result) -> None:
+        """Write the manifests of ``ok`` (their objects are up): chunk entries first, then the
+        entries listing them; a manifest known bad on the remote (``replace``) is overwritten."""
         for level in ([k for k in ok if k in chunks], [k for k in ok if k not in chunks]):
             with self._pool(len(level)) as pool:
                 def put(k: str) -> bool:
@@ -116,7 +124,6 @@ class _Sync(_RemoteBase):
                         res.transferred.append(k)
                     else:
                         res.skipped += 1
-        return res
 
     @staticmethod
     def _same(digest: str, size: int, info: dict | None, store: Store) -> bool:
@@ -139,27 +146,8 @@ class _Sync(_RemoteBase):
         linked last. A remote entry that fails a check is refused (named in ``refused``) and
         nothing of it becomes visible; the other entries are unaffected."""
         res = Result()
-        keys = list(dict.fromkeys(keys))
-        need: list[str] = []
         seen: set[str] = set()
-        todo = keys
-        local_ok: list[str] = []
-        while todo:      # local closure first: a cached pull touches nothing remote
-            nxt = []
-            for k in todo:
-                if k in seen:
-                    continue
-                seen.add(k)
-                try:
-                    if store.has(k):
-                        local_ok.append(k)
-                        nxt.extend((store.manifest(k) or {}).get("chunks", []))
-                        continue
-                except CorruptEntry as e:
-                    if store.writable:
-                        store.quarantine(k, e.reason)
-                need.append(k)
-            todo = nxt
+        local_ok, need = _local_closure(store, list(dict.fromkeys(keys)), seen)
         res.skipped = len(local_ok)
         if not need:
             res.entries = len(local_ok)
@@ -171,14 +159,45 @@ class _Sync(_RemoteBase):
             raise RemoteError(f"pull from remote {self.name}: {e}") from None
         if not store.writable:
             raise RemoteError(f"pull from remote {self.name}: {store.why_not_writable}")
+        got = self._remote_closure(store, need, seen, res)
+        res.entries = len(local_ok) + len(got) + len(res.refused)
+        if not got:
+            return res
+        staging = store.stage_dir("pull")
+        try:
+            objs = {o["digest"]: o["size"] for m, _ in got.values() for o in m["outputs"]
+                    if not store.has_object(o["digest"], o["size"])}
+            bad = self._download(objs, staging)
+            for d in objs:       # verified: objects first (atomic renames) ...
+                if d not in bad:
+                    store.place_object(d, staging / d)
+                    res.objects += 1
+                    res.bytes += objs[d]
+            self._link_manifests(store, got, bad, staging, res)   # ... manifests last
+        except OSError as e:
+            why = "disk full" if e.errno in (errno.ENOSPC, errno.EDQUOT) else (e.strerror or str(e))
+            raise RemoteError(f"pull from remote {self.name}: {why} writing to store {store.root}; "
+                              f"{len(res.transferred)} entries were added, the others not") from None
+        finally:
+            import shutil
+
+            shutil.rmtree(staging, ignore_errors=True)
+        return res
+
+    def _remote_closure(self, store: Store, need: list[str], seen: set[str],
+                        res: Result) -> dict[str, tuple[dict, bytes]]:
+        """The remote's manifests of ``need`` and of their chunk entries the local store lacks,
+        level by level in parallel; refused and missing entries are noted in ``res``."""
         got: dict[str, tuple[dict, bytes]] = {}
+
+        def one(k: str):
+            try:
+                return k, self.manifest(k), None
+            except CorruptEntry as e:
+                return k, None, e.reason
+
         level = need
         while level:
-            def one(k: str):
-                try:
-                    return k, self.manifest(k), None
-                except CorruptEntry as e:
-                    return k, None, e.reason
             nxt = []
             with self._pool(len(level)) as pool:
                 for k, m, why in pool.map(one, level):
@@ -199,67 +218,54 @@ class _Sync(_RemoteBase):
                                     pass
                                 nxt.append(c)
             level = nxt
-        res.entries = len(local_ok) + len(got) + len(res.refused)
-        if not got:
-            return res
-        staging = store.stage_dir("pull")
-        try:
-            objs: dict[str, int] = {}
-            for k, (m, _) in got.items():
-                for o in m["outputs"]:
-                    if not store.has_object(o["digest"], o["size"]):
-                        objs[o["digest"]] = o["size"]
-            bad: dict[str, str] = {}
+        return got
 
-            def down(d: str) -> None:
-                self.fetch_object(d, objs[d], staging / d)
+    def _download(self, objs: dict[str, int], staging: Path) -> dict[str, str]:
+        """Fetch the objects ``objs`` (digest → size) into ``staging`` in parallel, each size-capped
+        and digest-checked; returns the refused ones (digest → why). A RemoteError stops all."""
+        bad: dict[str, str] = {}
 
-            with self._pool(len(objs)) as pool:
-                futs = {pool.submit(down, d): d for d in objs}
-                for f in cf.as_completed(futs):
-                    d = futs[f]
-                    try:
-                        f.result()
-                    except CorruptEntry as e:
-                        bad[d] = e.reason
-                    except RemoteError:
-                        for g in futs:
-                            g.cancel()
-                        raise
-            for d in objs:       # verified: objects first (atomic renames) ...
-                if d not in bad:
-                    store.place_object(d, staging / d)
-                    res.objects += 1
-                    res.bytes += objs[d]
-            chunks = {c for m, _ in got.values() for c in m.get("chunks", [])}
-            for k in sorted(got, key=lambda k: k not in chunks):   # ... manifests last
-                m, raw = got[k]
-                why = next((bad[o["digest"]] for o in m["outputs"] if o["digest"] in bad), None)
-                if why:
-                    res.refused[k] = why
-                    self.bad_keys.add(k)
-                    log.warning("remote %s: entry %s (stage %s) refused: %s", self.name, k[:12],
-                                m.get("stage", "?"), why)
-                    continue
-                staged = staging / f"{k}.json"
-                with open(staged, "xb") as out:
-                    out.write(raw)
-                    out.flush()
-                    os.fsync(out.fileno())
-                if store.link_manifest(k, staged):
-                    store.update_index(m)
-                    res.transferred.append(k)
-                else:
-                    res.skipped += 1
-        except OSError as e:
-            why = "disk full" if e.errno in (errno.ENOSPC, errno.EDQUOT) else (e.strerror or str(e))
-            raise RemoteError(f"pull from remote {self.name}: {why} writing to store {store.root}; "
-                              f"{len(res.transferred)} entries were added, the others not") from None
-        finally:
-            import shutil
+        def down(d: str) -> None:
+            self.fetch_object(d, objs[d], staging / d)
 
-            shutil.rmtree(staging, ignore_errors=True)
-        return res
+        with self._pool(len(objs)) as pool:
+            futs = {pool.submit(down, d): d for d in objs}
+            for f in cf.as_completed(futs):
+                d = futs[f]
+                try:
+                    f.result()
+                except CorruptEntry as e:
+                    bad[d] = e.reason
+                except RemoteError:
+                    for g in futs:
+                        g.cancel()
+                    raise
+        return bad
+
+    def _link_manifests(self, store: Store, got: dict[str, tuple[dict, bytes]], bad: dict[str, str],
+                        staging: Path, res: Result) -> None:
+        """Link the fetched manifests (chunk entries first); an entry with a refused object is
+        refused whole and remembered in ``bad_keys``."""
+        chunks = {c for m, _ in got.values() for c in m.get("chunks", [])}
+        for k in sorted(got, key=lambda k: k not in chunks):
+            m, raw = got[k]
+            why = next((bad[o["digest"]] for o in m["outputs"] if o["digest"] in bad), None)
+            if why:
+                res.refused[k] = why
+                self.bad_keys.add(k)
+                log.warning("remote %s: entry %s (stage %s) refused: %s", self.name, k[:12],
+                            m.get("stage", "?"), why)
+                continue
+            staged = staging / f"{k}.json"
+            with open(staged, "xb") as out:
+                out.write(raw)
+                out.flush()
+                os.fsync(out.fileno())
+            if store.link_manifest(k, staged):
+                store.update_index(m)
+                res.transferred.append(k)
+            else:
+                res.skipped += 1
 
     def verify(self) -> tuple[int, list[str]]:
         """Check every entry on the remote (manifest, objects: size and sha256): (n, problems)."""
@@ -293,3 +299,29 @@ class _Sync(_RemoteBase):
                 for p in pool.map(one, keys):
                     problems += p
         return len(keys), problems
+
+
+def _local_closure(store: Store, keys: list[str], seen: set[str]) -> tuple[list[str], list[str]]:
+    """``(present, needed)``: the entries of ``keys`` and their chunk entries the local store has
+    (followed through their manifests, so a cached pull touches nothing remote), and those it
+    lacks. A corrupt local entry is quarantined and needed again."""
+    local_ok: list[str] = []
+    need: list[str] = []
+    todo = keys
+    while todo:
+        nxt = []
+        for k in todo:
+            if k in seen:
+                continue
+            seen.add(k)
+            try:
+                if store.has(k):
+                    local_ok.append(k)
+                    nxt.extend((store.manifest(k) or {}).get("chunks", []))
+                    continue
+            except CorruptEntry as e:
+                if store.writable:
+                    store.quarantine(k, e.reason)
+            need.append(k)
+        todo = nxt
+    return local_ok, need
