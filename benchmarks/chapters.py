@@ -346,7 +346,7 @@ def shard_scaling() -> dict[str, Any]:
 
     def timed(ex):
         t0 = time.perf_counter()
-        out = dict(ex.map(run_chunk, jobs))
+        out = {i: value for i, (value, _warnings) in ex.map(run_chunk, jobs)}
         return time.perf_counter() - t0, out
 
     t1, a = timed(LocalExecutor(workers=1))

@@ -310,7 +310,7 @@ class Engine:
         return out
 
     def _run_sharded(self, node: Node, kwargs: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
-        from motorlab.pipeline.engine.executors import make_executor, run_chunk
+        from motorlab.pipeline.engine.executors import make_executor, reissue, run_chunk
 
         kw = node.shard["input"]  # type: ignore[index]
         arr = np.asarray(kwargs[kw])
@@ -341,7 +341,8 @@ class Engine:
         executor = make_executor(self.executor_cfg)
         with tqdm_progress(node.name)(total=len(arr), desc="chunks") as bar:
             bar.update(sum(len(arr[chunks[i][0]]) for i in results))
-            for i, value in executor.map(run_chunk, jobs):
+            for i, (value, caught) in executor.map(run_chunk, jobs):
+                reissue(caught)   # counted by the stage's StageWarnings like its own
                 kind, parts = encode(value, allow_nonfinite=node.allow_nonfinite)
                 ck = chunks[i][1]
                 meta = {"stage": f"{node.name}#chunk", "components": {"chunk_of": node.name, "index": i},

@@ -20,25 +20,52 @@ import signal
 import sys
 import threading
 import time
+import warnings
 from typing import Any, Callable, Iterator
 
 import numpy as np
 
 
 def run_chunk(run: str, params: dict[str, Any], fixed: dict[str, Any], shard_kw: str,
-              chunk: np.ndarray) -> dict[str, Any]:
-    """Executed in a worker: instantiate the stage's config, call the function on one chunk."""
+              chunk: np.ndarray) -> tuple[dict[str, Any], list[tuple]]:
+    """Executed in a worker: instantiate the stage's config, call the function on one chunk.
+
+    Returns the chunk's arrays and the warnings the call raised, as picklable
+    ``(category, message, filename, lineno)`` tuples: the parent re-issues them inside the
+    stage's :class:`~motorlab.pipeline.engine.progress.StageWarnings`, so a sharded stage's
+    library warnings are counted like an unsharded one's, wherever its chunks ran."""
     from motorlab.pipeline.engine.graph import resolve_function
     from motorlab.pipeline.engine.instantiate import instantiate
 
     fn = resolve_function(run, run)
-    kwargs = {k: instantiate(v) for k, v in params.items()}
-    kwargs.update(fixed)
-    kwargs[shard_kw] = chunk
-    out = fn(**kwargs)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        kwargs = {k: instantiate(v) for k, v in params.items()}
+        kwargs.update(fixed)
+        kwargs[shard_kw] = chunk
+        out = fn(**kwargs)
     if not isinstance(out, dict) or not all(isinstance(v, np.ndarray) for v in out.values()):
         raise TypeError(f"{run}: a sharded stage must return a dict of arrays")
-    return out
+    return out, [_portable(w) for w in caught]
+
+
+def _portable(w: warnings.WarningMessage) -> tuple:
+    """A warning as a tuple that survives pickling (a category defined where the parent cannot
+    import it becomes a UserWarning naming it)."""
+    import pickle
+
+    category, message = w.category, str(w.message)
+    try:
+        pickle.loads(pickle.dumps(category))
+    except Exception:
+        category, message = UserWarning, f"{w.category.__name__}: {message}"
+    return category, message, w.filename, w.lineno
+
+
+def reissue(caught: list[tuple]) -> None:
+    """Issue the warnings a worker recorded (:func:`run_chunk`) in this process."""
+    for category, message, filename, lineno in caught:
+        warnings.warn_explicit(message, category, filename, lineno)
 
 
 PR_SET_PDEATHSIG = 1

@@ -76,3 +76,26 @@ def test_warnings_are_counted_in_one_line_and_kept_whole_in_the_log(tmp_path, ca
     text = log_file.read_text()
     assert text.count("ConvergenceWarning: lbfgs failed to converge (status=1)") == 1   # each distinct text once
     assert "a deprecated thing" in text
+
+
+def test_warnings_of_sharded_chunks_in_worker_processes_are_counted(tmp_path, caplog):
+    """A sharded stage's chunks run in spawned worker processes; their library warnings used to
+    vanish there (only the parent's were counted). Now each worker returns what it caught and
+    the parent counts it in the stage's one line."""
+    import numpy as np
+
+    from motorlab.pipeline.engine.engine import Engine
+    from motorlab.pipeline.engine.graph import Graph
+
+    spec = {"stages": {
+        "d": {"run": "motorlab.stages.design.sample", "with": {"kind": "uniform", "n": 40, "dim": 2}},
+        "s": {"run": "tests.engine._warn_stage.noisy", "inputs": {"design": "d"},
+              "shard": {"input": "design", "size": 10}}}}
+    engine = Engine(Graph.from_spec(spec), Store(tmp_path / "store"),
+                    executor={"kind": "local", "workers": 2})
+    with caplog.at_level(logging.INFO, logger="motorlab"):
+        out = engine.run(["s"])["s"]
+    assert out["x"].shape == (40, 2) and np.all(out["x"] <= 2.0)
+    summary = [r.getMessage() for r in caplog.records if r.getMessage().startswith("s: ")
+               and "ConvergenceWarning" in r.getMessage()]
+    assert len(summary) == 1 and "4 ConvergenceWarning" in summary[0], summary
