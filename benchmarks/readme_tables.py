@@ -176,8 +176,17 @@ def add_run(run_dir: Path, part: str | None, source: str | None) -> None:
             cmd = json.loads(job.read_text()).get("overrides")
         except Exception:  # pragma: no cover
             cmd = None
+    commit = _git_commit()
+    prov = rep / "provenance.json"      # the commit the run's code came from, when it says
+    if prov.exists():
+        try:
+            code = json.loads(prov.read_text()).get("code", {}).get("motorlab") or {}
+            if code.get("commit"):
+                commit = code["commit"] + (" (dirty)" if code.get("dirty") else "")
+        except Exception:  # pragma: no cover
+            pass
     for p in sorted(parts):
-        meta["runs"][p] = {"commit": _git_commit(), "run_dir": str(run_dir), "overrides": cmd,
+        meta["runs"][p] = {"commit": commit, "run_dir": str(run_dir), "overrides": cmd,
                            "load_average_when_added": load, "source": source or run_dir.name}
     SOURCE.write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
 
