@@ -112,6 +112,14 @@ class HierarchicalController(BaseEstimator):
         where the plant rests, so at a still target the loop settles off it. The anchored term
         makes u_eq the QP's answer when v = R u_eq: at rest on the target the plant gets the
         activation that holds it there.
+    ueq_k : int ≥ 1 — neighbours of the equilibrium lookup u_eq(q_r) (the passive term and the
+        equilibrium regulariser): 1 = the thesis's nearest neighbour (§5.5); k > 1 the
+        inverse-distance-weighted mean of the k nearest equilibrium activations. The muscles
+        are redundant (m > d), so neighbouring postures' equilibria can hold very different
+        activations: along a moving reference the 1-NN answer jumps from one to the next (on
+        the 39,000 tablet pairs by 0.15 per step on average, which is the 2-D circle's
+        chatter), while at a fixed posture the muscle forces are affine in u, so a convex
+        combination of equilibria of (nearly) the same posture is again (nearly) one.
     qp_units : "si" | "cm" | "relative" — the units the QP's tracking term is written in, i.e.
         what β and γ are relative to: "si" (R in m/s per activation; today's), "cm" (R and v in
         cm/s — the thesis's units, so its 0.984 / 0.014 / 0.002 mean what they meant there;
@@ -160,6 +168,7 @@ class HierarchicalController(BaseEstimator):
         "qp_units": [StrOptions({"si", "cm", "relative"})],
         "model": [StrOptions({"one_step", "carry_over"})],
         "kd_eff_max": [Interval(Real, 0.0, None, closed="neither"), StrOptions({"auto"}), None],
+        "ueq_k": [Interval(Integral, 1, 100_000, closed="both")],
     }
 
     def __init__(self, *, avm: str = "variable", avm_k: int = 3, gains: str = "fixed",
@@ -168,7 +177,8 @@ class HierarchicalController(BaseEstimator):
                  gains_metric: str = "standardized", passive: bool = False,
                  alpha: float = 1.0, beta: float = 0.0, gamma: float = 0.0,
                  dt: float = 0.003, regulariser: str = "norm", qp_units: str = "si",
-                 model: str = "one_step", kd_eff_max: float | str | None = None):
+                 model: str = "one_step", kd_eff_max: float | str | None = None,
+                 ueq_k: int = 1):
         self.avm = avm
         self.avm_k = avm_k
         self.gains = gains
@@ -187,6 +197,7 @@ class HierarchicalController(BaseEstimator):
         self.qp_units = qp_units
         self.model = model
         self.kd_eff_max = kd_eff_max
+        self.ueq_k = ueq_k
         self._validate()
 
     # -- sklearn-style parameter handling ---------------------------------------------------
@@ -325,7 +336,8 @@ class HierarchicalController(BaseEstimator):
             if not ok.any():
                 raise ValueError("HierarchicalController: no converged equilibrium pairs "
                                  "(the passive term and the equilibrium regulariser need them)")
-            self.eq_interp_ = IDWInterpolator(k=1).fit(qe[ok], np.asarray(eq["u"], float)[ok])
+            self.eq_interp_ = IDWInterpolator(k=int(self.ueq_k)).fit(
+                qe[ok], np.asarray(eq["u"], float)[ok])
         else:
             self.eq_interp_ = None
         self._units = {"si": 1.0, "cm": 100.0}.get(self.qp_units)  # None: relative

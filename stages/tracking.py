@@ -183,7 +183,7 @@ def select_smoothing(*, plant, controller, task, avm: dict, gains: dict | None =
 
 
 #: Hyperparameters chosen by :func:`select_schedule` (excluded when matching a controller).
-SCHEDULE_KEYS = ("gains_scale", "kd_scale", "alpha", "beta", "gamma")
+SCHEDULE_KEYS = ("gains_scale", "kd_scale", "alpha", "beta", "gamma", "ueq_k")
 
 
 def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
@@ -194,6 +194,7 @@ def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
                     trial_laps: float | None = None, start: str = "equilibrium",
                     selected_smoothing: dict | None = None, reselect_weights: bool = True,
                     extend_edges: int = 0, trial_hold=None,
+                    ueq_k: Sequence[int] | None = None,
                     rng: np.random.Generator | None = None, progress=null_progress) -> dict:
     """Level and damping of the scheduled gains (and, with ``weights``, the smoothing) of each
     gain-scheduled controller, by the same automatic selection (§5.1.1) on the trial task.
@@ -211,6 +212,13 @@ def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
     demonstrations"): ``weights`` are not searched; the controllers keep the weights of
     ``selected_smoothing`` (the §5.3.1 choice, applied to every candidate here and, by
     :func:`track`, to the run) and only the gains' level and damping are selected.
+
+    ``ueq_k`` (neighbour counts, or None): after the grid, the equilibrium lookup's neighbours
+    (:class:`~motorlab.controllers.hierarchical.HierarchicalController` ``ueq_k``: the passive
+    term's and the anchor's u_eq(q_r)) are selected for each controller on the same trial with
+    its grid choice kept (a coordinate step; with ``extend_edges`` a choice on the list's top
+    extends it); the ``table`` rows of that step have ``step`` = ``"ueq_k"``. None: the
+    controller's own (the thesis's 1-NN).
 
     Returns
     -------
@@ -261,6 +269,28 @@ def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
                 edges[label], extended[label] = ext["edges"], ext["extended"]
             else:
                 edges[label] = grid_edges(cands, best, keys=["gains_scale", "kd_scale"])
+            if ueq_k:
+                df = df.assign(step="grid", ueq_k=int(c.ueq_k))
+                grid_best = dict(best)
+
+                def build(ax, gb=grid_best):
+                    return [{**gb, "ueq_k": int(round(k))} for k in ax["ueq_k"]]
+
+                def run_k(cs, c=c):
+                    return select_parameters(plant=plant, controller=c, trajectory=traj,
+                                             candidates=cs, tables=tabs,
+                                             equilibria=equilibria, rng=rng, start=start,
+                                             hold_trajectory=htraj)
+                kc = build({"ueq_k": ueq_k})
+                best, dk = run_k(kc)
+                ext = _extend_edges(run_k, {"ueq_k": ueq_k}, build, best, dk,
+                                    max_extend=extend_edges, floors={"ueq_k": 1.0})
+                best = ext["best"]
+                df = df.assign(selected=False)
+                df = pd.concat([df, ext["table"].assign(step="ueq_k")], ignore_index=True)
+                edges[label] = {**edges[label], **ext["edges"]}
+                if ext["extended"]:
+                    extended.setdefault(label, {}).update(ext["extended"])
             choices[label] = best
             params[label] = {k: (v.item() if hasattr(v, "item") else v)
                              for k, v in c.get_params().items() if k not in SCHEDULE_KEYS}

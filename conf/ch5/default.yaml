@@ -19,5 +19,12 @@ weights: [[1.0, 0.0, 0.0], [0.95, 0.05, 0.0], [0.8, 0.2, 0.0], [0.5, 0.5, 0.0], 
 # the selections' trial also holds three still targets (other equilibria than the evaluation's hold
 # points: seed 1 vs the tables' seed 0); score = trial circle error + trial hold error. null: the circle only.
 trial_hold: {_target_: motorlab.tasks.HoldTask, n_points: 3, seed: 1, settle: 0.2, duration: 0.2, dt: "${params.dt}"}
+# neighbours of the equilibrium lookup u_eq(q_r) (the passive term and the anchor), selected by
+# select_schedule for each scheduled controller on its trial after the gains grid (a coordinate step). Why: the
+# thesis's 1-NN u_eq jumps between the redundant equilibria of neighbouring postures as the reference
+# moves (2-D, 39,000 tablet pairs: |du_eq| 0.15 per step along the circle = the passive controller's
+# chatter of 0.165 there, 0.05 with the 2,000 quick-scale pairs); an IDW mean of k of them varies
+# smoothly (k = 30: 0.02 per step). At a still target the lookup does not move (the hold chatter is low).
+ueq_k: [1, 3, 10, 30, 100]
 # the weights select_schedule crosses with the gains' level and damping (reselect_weights: true)
 schedule_weights: [[0.95, 0.05, 0.0], [0.8, 0.2, 0.0], [0.5, 0.5, 0.0]]

@@ -13,3 +13,4 @@ weights: ${params.select.weights}
 trial_hold: null
 schedule_weights: ${params.select.weights}
 kd_eff_max: null
+ueq_k: null        # u_eq by 1-NN (§5.5), not selected

@@ -58,6 +58,7 @@ stages:
            weights: "${oc.select:params.ch5.schedule_weights,${params.select.weights}}", trial_laps: "${params.select.trial_laps}",
            trial_hold: "${oc.select:params.ch5.trial_hold,null}",
            reselect_weights: "${oc.select:params.ch5.reselect_weights,true}",
+           ueq_k: "${oc.select:params.ch5.ueq_k,null}",
            extend_edges: "${oc.select:params.ch5.extend_edges,0}"}
   track:
     run: motorlab.stages.tracking.track
