@@ -216,3 +216,97 @@ def test_kd_cap_from_the_identified_carry_over():
     assert free.compute(np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3)).kd == 1e4
     with pytest.raises(ValueError, match="carry-over"):
         HierarchicalController(avm="fixed", kd_eff_max="auto").attach(avm_table={"R_init": R})
+
+
+# -- the equilibrium lookup's neighbours (ueq_k) ----------------------------------------------
+def _redundant_eq(n=200):
+    """Equilibria along a line whose activations alternate between two redundant patterns
+    (neighbouring postures held by very different activations, as on the finger)."""
+    q = np.zeros((n, 3))
+    q[:, 0] = np.linspace(0.0, 0.01, n)
+    ua, ub = np.full(6, 0.2), np.full(6, 0.2)
+    ua[:3], ub[3:] = 0.8, 0.8
+    u = np.where((np.arange(n) % 2 == 0)[:, None], ua, ub)
+    return {"u": u, "q": q, "converged": np.ones(n, bool)}
+
+
+def test_ueq_k_one_is_the_thesis_nearest_neighbour_and_more_vary_smoothly():
+    eq = _redundant_eq()
+    tabs = dict(avm_table={"R_init": _toy_R(ToyPlant())}, equilibria=eq)
+    c1 = _anchored_passive("equilibrium").attach(**tabs)
+    assert HierarchicalController().ueq_k == 1                       # the thesis's 1-NN
+    path = np.zeros((400, 3))
+    path[:, 0] = np.linspace(0.0, 0.01, 400)
+    path[:, 1] = 5e-5                    # beside the line (about one spacing), as a reference is
+    U1 = np.array([c1.eq_interp_.predict_one(q) for q in path])
+    near = np.argmin(np.linalg.norm(eq["q"][None, :, :] - path[:, None, :], axis=2), axis=1)
+    np.testing.assert_array_equal(U1, eq["u"][near])                 # ueq_k=1: the nearest pair's u
+    d1 = np.abs(np.diff(U1, axis=0)).mean()
+    for k, most in ((4, 0.5), (16, 0.2)):
+        ck = _anchored_passive("equilibrium", ueq_k=k).attach(**tabs)
+        Uk = np.array([ck.eq_interp_.predict_one(q) for q in path])
+        assert np.abs(np.diff(Uk, axis=0)).mean() < most * d1, k     # the jumps average out
+        np.testing.assert_allclose(Uk.sum(axis=1), 6 * 0.2 + 3 * 0.6, rtol=1e-12)  # convex mix
+        # an exact hit still returns that equilibrium's own activation
+        np.testing.assert_array_equal(ck.eq_interp_.predict_one(eq["q"][7]), eq["u"][7])
+    with pytest.raises(ValueError, match="ueq_k"):
+        HierarchicalController(ueq_k=0)
+
+
+def test_passive_with_averaged_lookup_chatters_less_on_the_toy(toy_tables):
+    """On the toy (6 muscles, 3 DOF: redundant), the 1-NN lookup along a moving reference jumps
+    between equilibria of random activations; the IDW mean of 30 does not, and the loop's
+    activation change per step falls with it."""
+    from motorlab.tasks import CircleTask
+
+    plant = ToyPlant()
+    eq = toy_tables["equilibria"]
+    tabs = dict(avm_table=toy_tables["avm"], gains_table=toy_tables["gains"], equilibria=eq,
+                bounds=plant.activation_bounds())
+    traj = CircleTask(plane="q1q3", radius_fraction=0.1, period=1.0, hold=0.1,
+                      laps=0.5).trajectory(eq)
+    chat = {}
+    for k in (1, 30):
+        c = _anchored_passive("equilibrium", avm="variable", ueq_k=k).attach(**tabs)
+        chat[k] = rollout(plant, c, traj, equilibria=eq)["metrics"]["smoothness"]
+    assert chat[30] < 0.6 * chat[1], chat              # measured: 0.0104 -> 0.0046
+
+
+def test_schedule_selection_picks_ueq_k_on_the_trial_and_track_applies_it(toy, toy_tables):
+    from motorlab.pipeline.config.presets import controller as controller_preset
+    from motorlab.stages.tracking import select_schedule, track
+    from motorlab.tasks import CircleTask
+
+    kw = dict(plant=toy, avm=toy_tables["avm"], gains=toy_tables["gains"],
+              equilibria=toy_tables["equilibria"])
+    task = CircleTask(plane="q1q3", radius_fraction=0.1, period=1.0, hold=0.1)
+    pa = controller_preset("passive")
+    common = dict(controllers={"passive": pa}, task=task, gains_scale=[0.25, 1.0],
+                  kd_scale=[1.0], trial_laps=0.5, rng=np.random.default_rng(0), **kw)
+    plain = select_schedule(**common)
+    assert "ueq_k" not in plain["choices"]["passive"] and "step" not in plain["table"]
+    sel = select_schedule(**common, ueq_k=[1, 10, 30])
+    tab = sel["table"]
+    grid, step = tab[tab["step"] == "grid"], tab[tab["step"] == "ueq_k"]
+    assert len(grid) == 2 and len(step) == 3 and tab["selected"].sum() == 1
+    assert (grid["ueq_k"] == pa.ueq_k).all()
+    win = step.loc[step["avg_error_cm"].idxmin()]
+    ch = sel["choices"]["passive"]
+    assert ch["ueq_k"] == win["ueq_k"] and bool(win["selected"])
+    # the grid's choice is kept in the ueq_k step (a coordinate step)
+    g = plain["choices"]["passive"]
+    assert (ch["gains_scale"], ch["kd_scale"]) == (g["gains_scale"], g["kd_scale"])
+    out = track(controller=pa, task=task, selected_schedule=sel, mcap=False, figures=False, **kw)
+    assert out["params"]["ueq_k"] == ch["ueq_k"]
+
+
+def test_ch5_configs_select_ueq_k_by_default_and_not_in_the_thesis():
+    import yaml
+
+    from motorlab.pipeline.core.paths import conf_dir
+
+    conf = conf_dir() / "ch5"
+    default = yaml.safe_load((conf / "default.yaml").read_text())
+    thesis = yaml.safe_load((conf / "thesis.yaml").read_text())
+    assert thesis["ueq_k"] is None
+    assert 1 in default["ueq_k"] and max(default["ueq_k"]) > 1
