@@ -140,6 +140,10 @@ class HierarchicalController(BaseEstimator):
         Uncapped, Algorithm 3's kd times the selected kd_scale reached kd·Δt/2 ≈ 2.4
         at hold points where the passive controller chattered bang-bang). The recorded kd is
         the applied one.
+    kd_eff_min : float ≥ 0 or None — floor on the applied kd·Δt/2 (None or 0: none, the thesis;
+        never above the cap). Algorithm 3's NNLS fit puts kd at 0 for many table entries (the
+        kd ≥ 0 corner; about a third of the 2-D table), kd_scale leaves 0 at 0, and where the
+        lookup averages such entries the velocity loop is undamped.
     """
 
     _qp: BoxQP | None = None  # built by attach(); None = no tables yet
@@ -169,6 +173,7 @@ class HierarchicalController(BaseEstimator):
         "model": [StrOptions({"one_step", "carry_over"})],
         "kd_eff_max": [Interval(Real, 0.0, None, closed="neither"), StrOptions({"auto"}), None],
         "ueq_k": [Interval(Integral, 1, 100_000, closed="both")],
+        "kd_eff_min": [Interval(Real, 0.0, None, closed="left"), None],
     }
 
     def __init__(self, *, avm: str = "variable", avm_k: int = 3, gains: str = "fixed",
@@ -178,7 +183,7 @@ class HierarchicalController(BaseEstimator):
                  alpha: float = 1.0, beta: float = 0.0, gamma: float = 0.0,
                  dt: float = 0.003, regulariser: str = "norm", qp_units: str = "si",
                  model: str = "one_step", kd_eff_max: float | str | None = None,
-                 ueq_k: int = 1):
+                 ueq_k: int = 1, kd_eff_min: float | None = None):
         self.avm = avm
         self.avm_k = avm_k
         self.gains = gains
@@ -198,6 +203,7 @@ class HierarchicalController(BaseEstimator):
         self.model = model
         self.kd_eff_max = kd_eff_max
         self.ueq_k = ueq_k
+        self.kd_eff_min = kd_eff_min
         self._validate()
 
     # -- sklearn-style parameter handling ---------------------------------------------------
@@ -424,6 +430,10 @@ class HierarchicalController(BaseEstimator):
         cap = self._kd_cap
         if cap is not None and kdh > cap:
             kdh = float(cap)
+            kd = kdh / h
+        floor = self.kd_eff_min
+        if floor is not None and kdh < floor:
+            kdh = float(floor) if cap is None else min(float(floor), float(cap))
             kd = kdh / h
         if small:  # v_b = kp (q_r − q) + kd·Δt/2 (q̇_r − q̇)
             v_b = np.array([kp * (a - b) + kdh * (c - e)

@@ -183,7 +183,9 @@ def select_smoothing(*, plant, controller, task, avm: dict, gains: dict | None =
 
 
 #: Hyperparameters chosen by :func:`select_schedule` (excluded when matching a controller).
-SCHEDULE_KEYS = ("gains_scale", "kd_scale", "alpha", "beta", "gamma", "ueq_k")
+SCHEDULE_KEYS = ("gains_scale", "kd_scale", "alpha", "beta", "gamma", "ueq_k", "kd_eff_min")
+#: The coordinate steps' axes (after the grid) and their value types (None → 0: no floor).
+_COORD = {"ueq_k": lambda v: int(round(float(v))), "kd_eff_min": float}
 
 
 def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
@@ -195,6 +197,7 @@ def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
                     selected_smoothing: dict | None = None, reselect_weights: bool = True,
                     extend_edges: int = 0, trial_hold=None,
                     ueq_k: Sequence[int] | None = None,
+                    kd_eff_min: Sequence[float] | None = None,
                     rng: np.random.Generator | None = None, progress=null_progress) -> dict:
     """Level and damping of the scheduled gains (and, with ``weights``, the smoothing) of each
     gain-scheduled controller, by the same automatic selection (§5.1.1) on the trial task.
@@ -219,6 +222,11 @@ def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
     its grid choice kept (a coordinate step; with ``extend_edges`` a choice on the list's top
     extends it); the ``table`` rows of that step have ``step`` = ``"ueq_k"``. None: the
     controller's own (the thesis's 1-NN).
+
+    ``kd_eff_min`` (values ≥ 0, or None): then, the same way, a floor on the applied velocity
+    coefficient kd·Δt/2 (``HierarchicalController.kd_eff_min``; 0 = none). Algorithm 3's NNLS
+    puts kd at 0 for many table entries (a corner of kp, kd ≥ 0), and kd_scale leaves 0 at 0:
+    where the lookup averages such entries the velocity loop is undamped.
 
     Returns
     -------
@@ -269,28 +277,32 @@ def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
                 edges[label], extended[label] = ext["edges"], ext["extended"]
             else:
                 edges[label] = grid_edges(cands, best, keys=["gains_scale", "kd_scale"])
-            if ueq_k:
-                df = df.assign(step="grid", ueq_k=int(c.ueq_k))
-                grid_best = dict(best)
-
-                def build(ax, gb=grid_best):
-                    return [{**gb, "ueq_k": int(round(k))} for k in ax["ueq_k"]]
+            steps = [(k, vals) for k, vals in (("ueq_k", ueq_k), ("kd_eff_min", kd_eff_min))
+                     if vals]
+            if steps:  # coordinate steps after the grid, each keeping what came before
+                own = {k: _COORD[k](getattr(c, k) or 0) for k, _ in steps}
+                best = {**best, **own}
+                df = df.assign(step="grid", **own)
 
                 def run_k(cs, c=c):
                     return select_parameters(plant=plant, controller=c, trajectory=traj,
                                              candidates=cs, tables=tabs,
                                              equilibria=equilibria, rng=rng, start=start,
                                              hold_trajectory=htraj)
-                kc = build({"ueq_k": ueq_k})
-                best, dk = run_k(kc)
-                ext = _extend_edges(run_k, {"ueq_k": ueq_k}, build, best, dk,
-                                    max_extend=extend_edges, floors={"ueq_k": 1.0})
-                best = ext["best"]
-                df = df.assign(selected=False)
-                df = pd.concat([df, ext["table"].assign(step="ueq_k")], ignore_index=True)
-                edges[label] = {**edges[label], **ext["edges"]}
-                if ext["extended"]:
-                    extended.setdefault(label, {}).update(ext["extended"])
+                for axis, vals in steps:
+                    def build(ax, gb=dict(best), axis=axis):
+                        return [{**gb, axis: _COORD[axis](v)} for v in ax[axis]]
+
+                    b, dk = run_k(build({axis: vals}))
+                    ext = _extend_edges(run_k, {axis: vals}, build, b, dk,
+                                        max_extend=extend_edges,
+                                        floors={axis: 1.0 if axis == "ueq_k" else 0.0})
+                    best = ext["best"]
+                    df = df.assign(selected=False)
+                    df = pd.concat([df, ext["table"].assign(step=axis)], ignore_index=True)
+                    edges[label] = {**edges[label], **ext["edges"]}
+                    if ext["extended"]:
+                        extended.setdefault(label, {}).update(ext["extended"])
             choices[label] = best
             params[label] = {k: (v.item() if hasattr(v, "item") else v)
                              for k, v in c.get_params().items() if k not in SCHEDULE_KEYS}

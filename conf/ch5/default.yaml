@@ -26,5 +26,9 @@ trial_hold: {_target_: motorlab.tasks.HoldTask, n_points: 3, seed: 1, settle: 0.
 # chatter of 0.165 there, 0.05 with the 2,000 quick-scale pairs); an IDW mean of k of them varies
 # smoothly (k = 30: 0.02 per step). At a still target the lookup does not move (the hold chatter is low).
 ueq_k: [1, 3, 10, 30, 100]
+# then a floor on the applied kd*dt/2 (0 = none), selected the same way (a coordinate step after ueq_k).
+# Why: Algorithm 3's NNLS leaves kd = 0 at about a third of the 2-D gains table (the kd >= 0 corner) and
+# kd_scale keeps 0 at 0, so where the lookup averages such entries the velocity loop has no damping.
+kd_eff_min: [0.0, 0.125, 0.25, 0.5]
 # the weights select_schedule crosses with the gains' level and damping (reselect_weights: true)
 schedule_weights: [[0.95, 0.05, 0.0], [0.8, 0.2, 0.0], [0.5, 0.5, 0.0]]

@@ -14,3 +14,4 @@ trial_hold: null
 schedule_weights: ${params.select.weights}
 kd_eff_max: null
 ueq_k: null        # u_eq by 1-NN (§5.5), not selected
+kd_eff_min: null   # no damping floor, not selected

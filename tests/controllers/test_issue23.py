@@ -308,5 +308,53 @@ def test_ch5_configs_select_ueq_k_by_default_and_not_in_the_thesis():
     conf = conf_dir() / "ch5"
     default = yaml.safe_load((conf / "default.yaml").read_text())
     thesis = yaml.safe_load((conf / "thesis.yaml").read_text())
-    assert thesis["ueq_k"] is None
+    assert thesis["ueq_k"] is None and thesis["kd_eff_min"] is None
     assert 1 in default["ueq_k"] and max(default["ueq_k"]) > 1
+    assert 0.0 in default["kd_eff_min"] and max(default["kd_eff_min"]) > 0
+
+
+def test_kd_floor_damps_where_the_schedule_gives_no_kd_and_stays_under_the_cap():
+    plant = ToyPlant()
+    R = _toy_R(plant)
+    z, vr = np.zeros(3), np.array([0.01, 0.0, 0.0])
+    gt = {"q": np.zeros((2, 3)), "qd": np.array([[0.0, 0, 0], [1.0, 0, 0]]),
+          "kp": np.array([5.0, 5.0]), "kd": np.zeros(2)}              # Algorithm 3's kd = 0 corner
+    base = dict(avm="fixed", gains="scheduled", kd_scale=32.0)
+    tabs = dict(avm_table={"R_init": R}, gains_table=gt)
+    off = HierarchicalController(**base).attach(**tabs).compute(z, z, z, vr)
+    assert off.kd == 0.0                                    # kd_scale cannot lift 0
+    for floor in (None, 0.0):
+        c = HierarchicalController(**base, kd_eff_min=floor).attach(**tabs)
+        np.testing.assert_array_equal(c.compute(z, z, z, vr).v_b, off.v_b)
+    c = HierarchicalController(**base, kd_eff_min=0.25).attach(**tabs)
+    step = c.compute(z, z, z, vr)
+    assert step.kd * c.dt / 2 == pytest.approx(0.25)
+    np.testing.assert_allclose(step.v_b, [0.25 * 0.01, 0, 0])
+    capped = HierarchicalController(**base, kd_eff_min=0.9, kd_eff_max=0.5).attach(**tabs)
+    assert capped.compute(z, z, z, vr).kd * capped.dt / 2 == pytest.approx(0.5)
+    with pytest.raises(ValueError, match="kd_eff_min"):
+        HierarchicalController(kd_eff_min=-0.1)
+
+
+def test_schedule_selection_kd_floor_step_follows_the_ueq_k_step(toy, toy_tables):
+    from motorlab.pipeline.config.presets import controller as controller_preset
+    from motorlab.stages.tracking import select_schedule, track
+    from motorlab.tasks import CircleTask
+
+    kw = dict(plant=toy, avm=toy_tables["avm"], gains=toy_tables["gains"],
+              equilibria=toy_tables["equilibria"])
+    task = CircleTask(plane="q1q3", radius_fraction=0.1, period=1.0, hold=0.1)
+    pa = controller_preset("passive")
+    sel = select_schedule(controllers={"passive": pa}, task=task, gains_scale=[0.25, 1.0],
+                          kd_scale=[1.0], trial_laps=0.5, ueq_k=[1, 10],
+                          kd_eff_min=[0.0, 0.25], rng=np.random.default_rng(0), **kw)
+    tab = sel["table"]
+    assert list(tab["step"].unique()) == ["grid", "ueq_k", "kd_eff_min"]
+    assert (tab.loc[tab["step"] != "kd_eff_min", "kd_eff_min"] == 0.0).all()
+    fl = tab[tab["step"] == "kd_eff_min"]
+    ch = sel["choices"]["passive"]
+    assert (fl["ueq_k"] == ch["ueq_k"]).all()                  # the ueq_k choice is kept
+    assert ch["kd_eff_min"] == fl.loc[fl["avg_error_cm"].idxmin(), "kd_eff_min"]
+    assert tab["selected"].sum() == 1 and bool(fl.loc[fl["selected"]].shape[0] == 1)
+    out = track(controller=pa, task=task, selected_schedule=sel, mcap=False, figures=False, **kw)
+    assert out["params"]["kd_eff_min"] == ch["kd_eff_min"]
