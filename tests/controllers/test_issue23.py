@@ -216,3 +216,145 @@ def test_kd_cap_from_the_identified_carry_over():
     assert free.compute(np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3)).kd == 1e4
     with pytest.raises(ValueError, match="carry-over"):
         HierarchicalController(avm="fixed", kd_eff_max="auto").attach(avm_table={"R_init": R})
+
+
+# -- the equilibrium lookup's neighbours (ueq_k) ----------------------------------------------
+def _redundant_eq(n=200):
+    """Equilibria along a line whose activations alternate between two redundant patterns
+    (neighbouring postures held by very different activations, as on the finger)."""
+    q = np.zeros((n, 3))
+    q[:, 0] = np.linspace(0.0, 0.01, n)
+    ua, ub = np.full(6, 0.2), np.full(6, 0.2)
+    ua[:3], ub[3:] = 0.8, 0.8
+    u = np.where((np.arange(n) % 2 == 0)[:, None], ua, ub)
+    return {"u": u, "q": q, "converged": np.ones(n, bool)}
+
+
+def test_ueq_k_one_is_the_thesis_nearest_neighbour_and_more_vary_smoothly():
+    eq = _redundant_eq()
+    tabs = dict(avm_table={"R_init": _toy_R(ToyPlant())}, equilibria=eq)
+    c1 = _anchored_passive("equilibrium").attach(**tabs)
+    assert HierarchicalController().ueq_k == 1                       # the thesis's 1-NN
+    path = np.zeros((400, 3))
+    path[:, 0] = np.linspace(0.0, 0.01, 400)
+    path[:, 1] = 5e-5                    # beside the line (about one spacing), as a reference is
+    U1 = np.array([c1.eq_interp_.predict_one(q) for q in path])
+    near = np.argmin(np.linalg.norm(eq["q"][None, :, :] - path[:, None, :], axis=2), axis=1)
+    np.testing.assert_array_equal(U1, eq["u"][near])                 # ueq_k=1: the nearest pair's u
+    d1 = np.abs(np.diff(U1, axis=0)).mean()
+    for k, most in ((4, 0.5), (16, 0.2)):
+        ck = _anchored_passive("equilibrium", ueq_k=k).attach(**tabs)
+        Uk = np.array([ck.eq_interp_.predict_one(q) for q in path])
+        assert np.abs(np.diff(Uk, axis=0)).mean() < most * d1, k     # the jumps average out
+        np.testing.assert_allclose(Uk.sum(axis=1), 6 * 0.2 + 3 * 0.6, rtol=1e-12)  # convex mix
+        # an exact hit still returns that equilibrium's own activation
+        np.testing.assert_array_equal(ck.eq_interp_.predict_one(eq["q"][7]), eq["u"][7])
+    with pytest.raises(ValueError, match="ueq_k"):
+        HierarchicalController(ueq_k=0)
+
+
+def test_passive_with_averaged_lookup_chatters_less_on_the_toy(toy_tables):
+    """On the toy (6 muscles, 3 DOF: redundant), the 1-NN lookup along a moving reference jumps
+    between equilibria of random activations; the IDW mean of 30 does not, and the loop's
+    activation change per step falls with it."""
+    from motorlab.tasks import CircleTask
+
+    plant = ToyPlant()
+    eq = toy_tables["equilibria"]
+    tabs = dict(avm_table=toy_tables["avm"], gains_table=toy_tables["gains"], equilibria=eq,
+                bounds=plant.activation_bounds())
+    traj = CircleTask(plane="q1q3", radius_fraction=0.1, period=1.0, hold=0.1,
+                      laps=0.5).trajectory(eq)
+    chat = {}
+    for k in (1, 30):
+        c = _anchored_passive("equilibrium", avm="variable", ueq_k=k).attach(**tabs)
+        chat[k] = rollout(plant, c, traj, equilibria=eq)["metrics"]["smoothness"]
+    assert chat[30] < 0.6 * chat[1], chat              # measured: 0.0104 -> 0.0046
+
+
+def test_schedule_selection_picks_ueq_k_on_the_trial_and_track_applies_it(toy, toy_tables):
+    from motorlab.pipeline.config.presets import controller as controller_preset
+    from motorlab.stages.tracking import select_schedule, track
+    from motorlab.tasks import CircleTask
+
+    kw = dict(plant=toy, avm=toy_tables["avm"], gains=toy_tables["gains"],
+              equilibria=toy_tables["equilibria"])
+    task = CircleTask(plane="q1q3", radius_fraction=0.1, period=1.0, hold=0.1)
+    pa = controller_preset("passive")
+    common = dict(controllers={"passive": pa}, task=task, gains_scale=[0.25, 1.0],
+                  kd_scale=[1.0], trial_laps=0.5, rng=np.random.default_rng(0), **kw)
+    plain = select_schedule(**common)
+    assert "ueq_k" not in plain["choices"]["passive"] and "step" not in plain["table"]
+    sel = select_schedule(**common, ueq_k=[1, 10, 30])
+    tab = sel["table"]
+    grid, step = tab[tab["step"] == "grid"], tab[tab["step"] == "ueq_k"]
+    assert len(grid) == 2 and len(step) == 3 and tab["selected"].sum() == 1
+    assert (grid["ueq_k"] == pa.ueq_k).all()
+    win = step.loc[step["avg_error_cm"].idxmin()]
+    ch = sel["choices"]["passive"]
+    assert ch["ueq_k"] == win["ueq_k"] and bool(win["selected"])
+    # the grid's choice is kept in the ueq_k step (a coordinate step)
+    g = plain["choices"]["passive"]
+    assert (ch["gains_scale"], ch["kd_scale"]) == (g["gains_scale"], g["kd_scale"])
+    out = track(controller=pa, task=task, selected_schedule=sel, mcap=False, figures=False, **kw)
+    assert out["params"]["ueq_k"] == ch["ueq_k"]
+
+
+def test_ch5_configs_select_ueq_k_by_default_and_not_in_the_thesis():
+    import yaml
+
+    from motorlab.pipeline.core.paths import conf_dir
+
+    conf = conf_dir() / "ch5"
+    default = yaml.safe_load((conf / "default.yaml").read_text())
+    thesis = yaml.safe_load((conf / "thesis.yaml").read_text())
+    assert thesis["ueq_k"] is None and thesis["kd_eff_min"] is None
+    assert 1 in default["ueq_k"] and max(default["ueq_k"]) > 1
+    assert 0.0 in default["kd_eff_min"] and max(default["kd_eff_min"]) > 0
+
+
+def test_kd_floor_damps_where_the_schedule_gives_no_kd_and_stays_under_the_cap():
+    plant = ToyPlant()
+    R = _toy_R(plant)
+    z, vr = np.zeros(3), np.array([0.01, 0.0, 0.0])
+    gt = {"q": np.zeros((2, 3)), "qd": np.array([[0.0, 0, 0], [1.0, 0, 0]]),
+          "kp": np.array([5.0, 5.0]), "kd": np.zeros(2)}              # Algorithm 3's kd = 0 corner
+    base = dict(avm="fixed", gains="scheduled", kd_scale=32.0)
+    tabs = dict(avm_table={"R_init": R}, gains_table=gt)
+    off = HierarchicalController(**base).attach(**tabs).compute(z, z, z, vr)
+    assert off.kd == 0.0                                    # kd_scale cannot lift 0
+    for floor in (None, 0.0):
+        c = HierarchicalController(**base, kd_eff_min=floor).attach(**tabs)
+        np.testing.assert_array_equal(c.compute(z, z, z, vr).v_b, off.v_b)
+    c = HierarchicalController(**base, kd_eff_min=0.25).attach(**tabs)
+    step = c.compute(z, z, z, vr)
+    assert step.kd * c.dt / 2 == pytest.approx(0.25)
+    np.testing.assert_allclose(step.v_b, [0.25 * 0.01, 0, 0])
+    capped = HierarchicalController(**base, kd_eff_min=0.9, kd_eff_max=0.5).attach(**tabs)
+    assert capped.compute(z, z, z, vr).kd * capped.dt / 2 == pytest.approx(0.5)
+    with pytest.raises(ValueError, match="kd_eff_min"):
+        HierarchicalController(kd_eff_min=-0.1)
+
+
+def test_schedule_selection_kd_floor_step_follows_the_ueq_k_step(toy, toy_tables):
+    from motorlab.pipeline.config.presets import controller as controller_preset
+    from motorlab.stages.tracking import select_schedule, track
+    from motorlab.tasks import CircleTask
+
+    kw = dict(plant=toy, avm=toy_tables["avm"], gains=toy_tables["gains"],
+              equilibria=toy_tables["equilibria"])
+    task = CircleTask(plane="q1q3", radius_fraction=0.1, period=1.0, hold=0.1)
+    pa = controller_preset("passive")
+    sel = select_schedule(controllers={"passive": pa}, task=task, gains_scale=[0.25, 1.0],
+                          kd_scale=[1.0], trial_laps=0.5, ueq_k=[1, 10],
+                          kd_eff_min=[0.0, 0.25], rng=np.random.default_rng(0), **kw)
+    tab = sel["table"]
+    assert list(tab["step"].unique()) == ["grid", "ueq_k", "kd_eff_min"]
+    assert (tab.loc[tab["step"] != "kd_eff_min", "kd_eff_min"] == 0.0).all()
+    fl = tab[tab["step"] == "kd_eff_min"]
+    ch = sel["choices"]["passive"]
+    assert (fl["ueq_k"] == ch["ueq_k"]).all()                  # the ueq_k choice is kept
+    assert ch["kd_eff_min"] == fl.loc[fl["avg_error_cm"].idxmin(), "kd_eff_min"]
+    assert tab["selected"].sum() == 1 and bool(fl.loc[fl["selected"]].shape[0] == 1)
+    out = track(controller=pa, task=task, selected_schedule=sel, mcap=False, figures=False, **kw)
+    assert out["params"]["kd_eff_min"] == ch["kd_eff_min"]
