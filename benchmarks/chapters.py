@@ -454,8 +454,11 @@ def tracking_rtf_ch5() -> dict[str, Any]:
                                                 rng=np.random.default_rng(0),
                                                 carry_over=True).items() if k in ("A", "A_init")}}
     task = CircleTask(plane="q1q3")
+    # "selected": what the default chapter-5 selection chose for 3-D passive at thesis scale
+    # (ueq_k 30, kd floor 0.5): the lookup averages 30 equilibria instead of one
     variants = {"thesis": dict(regulariser="norm", qp_units="si", model="one_step"),
-                "default": {}, "carry_over": dict(model="carry_over")}
+                "default": {}, "carry_over": dict(model="carry_over"),
+                "selected": dict(ueq_k=30, kd_eff_min=0.5)}
     best = {k: float("inf") for k in variants}
     for _ in range(10):
         for k, over in variants.items():
@@ -469,5 +472,6 @@ def tracking_rtf_ch5() -> dict[str, Any]:
     ratio = best["thesis"] / best["default"]
     return {**res, "default_over_thesis_rtf": ratio,
             "carry_over_over_thesis_rtf": best["thesis"] / best["carry_over"],
+            "selected_over_thesis_rtf": best["thesis"] / best["selected"],
             "target": "default's real-time factor not below the thesis-literal one's (ratio >= 0.95, noise)",
             "ok": ratio >= 0.95}
