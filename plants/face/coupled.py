@@ -36,7 +36,7 @@ from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
 
 from motorlab._sklearn import Interval
 from motorlab.plants.base import ConvergenceError, Equilibria
-from motorlab.plants.face.membrane import element_terms, fibre_law
+from motorlab.plants.face.membrane import fibre_law, skin_terms
 from motorlab.plants.face.mesh import BROW_Y, EYE_A, EYE_B, EYE_X, EYE_Y, MUSCLES, Y_RANGE, FaceMesh
 from motorlab.plants.face.plant import FacePlant
 
@@ -161,11 +161,19 @@ class CoupledFacePlant(FacePlant):
         self.fibre_layers, self.fibre_dirs = mus, fib          # (K, T), (K, T, 2)
         self._layer_has = mus >= 0
         self._layer_m = np.where(mus >= 0, mus, 0)
-        T = len(self.mesh.tris)
-        self._nofib = np.zeros(T, bool)
-        self._zero_dir = np.zeros((T, 2))
-        self._ones = np.ones(T)
         self._gain = self._shorten.copy()                      # s·g per muscle (7,)
+        # per fibre layer, the constants of _terms_b: triangles, directions (and their two
+        # components), muscles, gains s·g of those muscles, areas, a ⊗ a
+        self._layer_data = []
+        for k in range(mus.shape[0]):
+            tk = np.flatnonzero(self._layer_has[k])
+            if len(tk) == 0:
+                continue
+            a = self._layer_dirs_k(k)[tk]
+            m = self._layer_m[k, tk]
+            self._layer_data.append((tk, a, a[:, 0].copy(), a[:, 1].copy(), m, self._gain[m][None],
+                                     self._area[tk][None], a[:, :, None] * a[:, None, :]))
+        self._area_tiles: dict[int, np.ndarray] = {}
 
     def sheet_triangles(self, k: int) -> np.ndarray:
         """Triangles carrying a fibre layer of muscle k."""
@@ -206,29 +214,26 @@ class CoupledFacePlant(FacePlant):
         B, T = len(Z), len(self.mesh.tris)
         F = self._F(Z)
         Ff = F.reshape(B * T, 4)
-        area = np.tile(self._area, B)
-        W, P, C = element_terms(Ff, area, np.tile(self._zero_dir, (B, 1)), np.tile(self._nofib, B),
-                                np.tile(self._ones, B), self.shear_modulus, self.lame_lambda, 0.0,
-                                order, 0.0)
+        # the skin alone (element_terms without fibres: its fibre terms are exact zeros)
+        W, P, C = skin_terms(Ff, self._area_b(B), self.shear_modulus, self.lame_lambda, order)
         sat = self._sat(U)                                      # (B, 7)
         kf, c = self.fibre_stiffness, self.fibre_exponent
-        for k in range(self.fibre_layers.shape[0]):
-            has = self._layer_has[k]
-            tk = np.flatnonzero(has)
-            if len(tk) == 0:
-                continue
-            a = self._layer_dirs_k(k)[tk]                       # (n, 2)
+        Wt = W.reshape(B, T)
+        for tk, a, a0, a1, m, gm, Ar, aa in self._layer_data:
             Fk = F[:, tk]                                       # (B, n, 4)
-            v = np.stack([Fk[..., 0] * a[:, 0] + Fk[..., 1] * a[:, 1],
-                          Fk[..., 2] * a[:, 0] + Fk[..., 3] * a[:, 1]], axis=-1)
+            v = np.stack([Fk[..., 0] * a0 + Fk[..., 1] * a1,
+                          Fk[..., 2] * a0 + Fk[..., 3] * a1], axis=-1)
             lf = np.sqrt((v * v).sum(-1))
-            m = self._layer_m[k, tk]
-            rest = 1.0 - self._gain[m][None] * sat[:, m]
+            rest = 1.0 - gm * sat[:, m]
             e = np.maximum(lf - rest, 0.0)
-            psi, dpsi, d2psi = fibre_law(e, c)
-            Ar = self._area[tk][None]
+            if c == 0.0:
+                psi, dpsi, d2psi = fibre_law(e, c)
+            else:                        # fibre_law's values; exp(c e) only for the tangent
+                ce = c * e
+                em = np.expm1(ce)
+                psi, dpsi = (em - ce) / c ** 2, em / c
+                d2psi = np.exp(ce) if order >= 2 else None
             Wf = kf * psi * Ar
-            Wt = W.reshape(B, T)
             Wt[:, tk] += Wf
             if order >= 1:
                 lfs = np.where(lf > 0, lf, 1.0)
@@ -239,16 +244,23 @@ class CoupledFacePlant(FacePlant):
                 if order >= 2:
                     act = (e > 0).astype(float)
                     proj = (np.eye(2) - n[..., :, None] * n[..., None, :]) / lfs[..., None, None]
-                    aa = a[:, :, None] * a[:, None, :]
                     d2l = (proj[..., :, None, :, None] * aa[None, :, None, :, None, :]).reshape(
                         B, len(tk), 4, 4)
                     Ct = C.reshape(B, T, 4, 4)
                     Ct[:, tk] += (kf * Ar)[..., None, None] * (
                         (act * d2psi)[..., None, None] * dl[..., :, None] * dl[..., None, :]
                         + dpsi[..., None, None] * d2l)
-        Wt = W.reshape(B, T)
         E = Wt.sum(axis=1) + self._tether_b(Z)
         return E, (None if P is None else P.reshape(B, T, 4)), (None if C is None else C.reshape(B, T, 4, 4))
+
+    def _area_b(self, B: int) -> np.ndarray:
+        """The rest areas tiled B times (cached: the batch sizes repeat)."""
+        a = self._area_tiles.get(B)
+        if a is None:
+            if len(self._area_tiles) > 64:
+                self._area_tiles.clear()
+            a = self._area_tiles[B] = np.tile(self._area, B)
+        return a
 
     def _layer_dirs_k(self, k: int) -> np.ndarray:
         return self.fibre_dirs[k]
@@ -317,6 +329,13 @@ class CoupledFacePlant(FacePlant):
     def _solve_b(self, cb, rhs: np.ndarray) -> np.ndarray:
         zp = cho_solve_banded((cb, False), rhs[self._perm], check_finite=False)
         return zp[self._iperm]
+
+    def _solve_many(self, cb, rhs: np.ndarray) -> np.ndarray:
+        """``_solve_b`` for each row of ``rhs`` (k, n_free) with one factor: one LAPACK call
+        (``?pbtrs`` solves its right-hand sides column by column, so each row's solution is
+        the one ``_solve_b`` gives, bit for bit — tested)."""
+        zp = cho_solve_banded((cb, False), rhs[:, self._perm].T, check_finite=False)
+        return zp.T[:, self._iperm]
 
     def _newton_b(self, U: np.ndarray, Z0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Equilibria Z (B, n_free) of activations U (B, 7) from starts Z0: Newton with Armijo
@@ -405,7 +424,7 @@ class CoupledFacePlant(FacePlant):
                 active = active[keep]
                 break
             act, g = active[keep], g[keep]
-            step = np.stack([self._solve_b(cb, gi) for gi in g])
+            step = self._solve_many(cb, g)
             Z[act] -= step
             iters[act] += 1
             active = act
@@ -448,11 +467,11 @@ class CoupledFacePlant(FacePlant):
                 sel = m == mm
                 dPm[mm][:, tk[sel]] += w[:, sel, None] * dl[:, sel]
         S = np.empty((B, self._nf, len(MUSCLES)))
-        for mm in range(len(MUSCLES)):
-            # (evaluated at z_rest so that the tether term, which does not depend on u, vanishes)
-            G = self._grad_b(np.broadcast_to(self._z_rest, Z.shape), dPm[mm])
-            for b in range(B):
-                S[b, :, mm] = -self._solve_b(cbs[b], G[b])
+        # (evaluated at z_rest so that the tether term, which does not depend on u, vanishes)
+        G = np.stack([self._grad_b(np.broadcast_to(self._z_rest, Z.shape), dPm[mm])
+                      for mm in range(len(MUSCLES))], axis=1)          # (B, 7, n_free)
+        for b in range(B):
+            S[b] = -self._solve_many(cbs[b], G[b]).T
         return (S, cbs) if return_factors else S
 
     # -- anchors -------------------------------------------------------------------------------

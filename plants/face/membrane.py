@@ -20,6 +20,7 @@ import numpy as np
 
 # constant Hessian of det F in vec(F) = (a, b, c, d): J = ad − bc
 _HJ = np.array([[0, 0, 0, 1], [0, 0, -1, 0], [0, -1, 0, 0], [1, 0, 0, 0]], float)
+_Z2 = np.zeros(2)
 
 
 def element_operators(nodes: np.ndarray, tris: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -48,6 +49,40 @@ def fibre_law(e: np.ndarray, c: float) -> tuple[np.ndarray, np.ndarray, np.ndarr
         return 0.5 * e * e, e, np.ones_like(e)
     ex = np.exp(c * e)
     return (np.expm1(c * e) - c * e) / c ** 2, np.expm1(c * e) / c, ex
+
+
+def skin_terms(F: np.ndarray, area: np.ndarray, mu: float, lam: float, order: int):
+    """The neo-Hookean part of :func:`element_terms` alone (no fibre term): energy (T,), stress
+    P (T, 4) if order ≥ 1, tangent C (T, 4, 4) if order ≥ 2, all times the rest area.
+
+    The same arithmetic as ``element_terms(F, area, 0, False, 1, mu, lam, 0.0, order)`` (whose
+    fibre terms are then exact zeros), without computing those zeros; the zero additions are
+    kept (``+ 0.0``, ``+ zf``) so that even the signs of zero results are the same."""
+    a, b, c, d = F[:, 0], F[:, 1], F[:, 2], F[:, 3]
+    J = a * d - b * c
+    bad = J <= 0
+    Js = np.where(bad, 1.0, J)
+    L = np.log(Js)
+    I1 = a * a + b * b + c * c + d * d
+    W = 0.5 * mu * (I1 - 2.0) - mu * L + 0.5 * lam * L * L
+    W = W + 0.0
+    W = np.where(bad, np.inf, W) * area
+    if order == 0:
+        return W, None, None
+    gJ = np.stack([d, -c, -b, a], axis=1)
+    coef = (lam * L - mu) / Js
+    P = mu * F + coef[:, None] * gJ
+    # element_terms adds 0·(n ⊗ a) with a = 0, n = F a: zeros signed like F a
+    v = np.stack([a * 0.0 + b * 0.0, c * 0.0 + d * 0.0], axis=1)
+    P = P + 0.0 * (v[:, :, None] * _Z2[None, None, :]).reshape(-1, 4)
+    P = P * area[:, None]
+    if order == 1:
+        return W, P, None
+    C = mu * np.eye(4)[None] + ((lam - lam * L + mu) / Js ** 2)[:, None, None] * (
+        gJ[:, :, None] * gJ[:, None, :]) + coef[:, None, None] * _HJ[None]
+    C = C + 0.0
+    C = C * area[:, None, None]
+    return W, P, C
 
 
 def element_terms(F: np.ndarray, area: np.ndarray, fibre: np.ndarray, has_fibre: np.ndarray,

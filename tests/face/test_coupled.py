@@ -171,3 +171,30 @@ def test_protocol_and_bad_input(plant):
         CoupledFacePlant.check_config(xtol=1e-10)
     with pytest.raises(ConvergenceError, match="did not converge"):
         CoupledFacePlant(max_iter=1, ftol=1e-10, anchor_levels=1).pose(np.ones(7))
+
+
+def test_skin_terms_and_multi_rhs_solves_are_bitwise_the_general_forms(plant):
+    """The speed-ups of the batched solver give the general forms' numbers bit for bit:
+    skin_terms = element_terms without fibres (signs of zeros included), and one LAPACK call
+    for many right-hand sides = one call per right-hand side."""
+    from motorlab.plants.face.membrane import element_terms, skin_terms
+
+    rng = np.random.default_rng(3)
+    U = rng.uniform(size=(9, 7))
+    U[:3] = np.round(U[:3])
+    Z = plant._starts(U) + 1e-3 * rng.standard_normal((9, plant._nf))
+    Z[0] = plant._z_rest                          # exact zeros in F's off-diagonal
+    B, T = len(Z), len(plant.mesh.tris)
+    F = plant._F(Z).reshape(B * T, 4)
+    area = np.tile(plant._area, B)
+    for order in (0, 1, 2):
+        ref = element_terms(F, area, np.zeros((B * T, 2)), np.zeros(B * T, bool), np.ones(B * T),
+                            plant.shear_modulus, plant.lame_lambda, 0.0, order, 0.0)
+        got = skin_terms(F, area, plant.shear_modulus, plant.lame_lambda, order)
+        for r, g in zip(ref, got):
+            assert (r is None and g is None) or r.tobytes() == g.tobytes()
+    _, P, C = plant._terms_b(Z, U, 2)
+    cb = plant._factor_b(plant._hess_b(C[:1]))[0]
+    G = plant._grad_b(Z, P)
+    one = np.stack([plant._solve_b(cb, g) for g in G])
+    assert one.tobytes() == plant._solve_many(cb, G).tobytes()
