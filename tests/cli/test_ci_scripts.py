@@ -1,0 +1,48 @@
+"""The CI scripts themselves. Defect (stop 29): `.ci/run` passed `PYTHON=.ci-venv/bin/python`,
+a relative path, to `.ci/lint`, which runs import-linter and mypy from a temporary directory,
+where that path does not exist — CI failed with exit 127 before any test ran. `.ci/lint` now
+resolves the interpreter to an absolute path first (and `.ci/run` makes its venv path absolute)."""
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _resolved_interpreter(python: str, cwd: Path) -> str:
+    """Run the interpreter-resolution lines of .ci/lint (from `PY=` to the line setting REPO) in
+    bash, in ``cwd``, with ``PYTHON=python``; return the PY they leave."""
+    text = (ROOT / ".ci" / "lint").read_text()
+    m = re.search(r"^PY=.*?(?=^REPO=)", text, re.S | re.M)
+    assert m, ".ci/lint no longer sets PY before REPO"
+    script = m.group(0) + '\necho "$PY"\n'
+    out = subprocess.run(["bash", "-c", script], cwd=cwd, env={**os.environ, "PYTHON": python},
+                         capture_output=True, text=True, check=True)
+    return out.stdout.strip().splitlines()[-1]
+
+
+def test_lint_makes_a_relative_interpreter_absolute(tmp_path):
+    venv_bin = tmp_path / ".ci-venv" / "bin"
+    venv_bin.mkdir(parents=True)
+    (venv_bin / "python").symlink_to(sys.executable)
+    py = _resolved_interpreter(".ci-venv/bin/python", tmp_path)
+    assert os.path.isabs(py), py
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    out = subprocess.run([py, "-c", "print('ok')"], cwd=elsewhere, capture_output=True, text=True)
+    assert out.stdout.strip() == "ok"
+
+
+def test_lint_finds_a_bare_interpreter_name_on_path(tmp_path):
+    py = _resolved_interpreter("python3", tmp_path)
+    assert os.path.isabs(py) and os.access(py, os.X_OK), py
+
+
+def test_ci_run_passes_an_absolute_venv():
+    text = (ROOT / ".ci" / "run").read_text()
+    assert re.search(r'^\[\[ "\$VENV" == /\* \]\] \|\| VENV=\$\(pwd\)/\$VENV', text, re.M), \
+        ".ci/run must make VENV absolute before passing $VENV/bin/python to .ci/lint"
