@@ -5,6 +5,7 @@ import argparse
 import json
 import os
 from pathlib import Path
+from typing import Any
 
 from motorlab.pipeline.cli.common import EXIT_CODES, Verb, _err, _level, _setup_logging, _verbosity, register
 
@@ -159,15 +160,7 @@ def cmd_show(a: argparse.Namespace) -> int:
             return _err(str(e))
         return 0
     if p.is_file():
-        if p.suffix not in (".parquet", ".csv"):
-            return _err(f"{p} is not a table file (expected a .csv or .parquet file, a store key, or --sweep ID)")
-        try:
-            df = pd.read_parquet(p) if p.suffix == ".parquet" else pd.read_csv(p)
-        except Exception as e:
-            first = (str(e).strip().splitlines() or [""])[0][:200]
-            return _err(f"cannot read table {p}: {type(e).__name__}: {first}")
-        print(df.to_string(index=False))
-        return 0
+        return _show_table_file(p)
     if p.exists():
         return _err(f"{p} is not a table file (expected a .csv or .parquet file, a store key, or --sweep ID)")
     matches = [k for k in store.keys() if k.startswith(a.what)]
@@ -177,6 +170,29 @@ def cmd_show(a: argparse.Namespace) -> int:
         v = store.load(matches[0])
     except (CorruptEntry, KeyError) as e:
         return _err(f"cannot show {matches[0][:12]}: {e}")
+    _print_value(v)
+    return 0
+
+
+def _show_table_file(p: Path) -> int:
+    """``show FILE``: print a .csv or .parquet table (one line naming what is wrong otherwise)."""
+    import pandas as pd
+
+    if p.suffix not in (".parquet", ".csv"):
+        return _err(f"{p} is not a table file (expected a .csv or .parquet file, a store key, or --sweep ID)")
+    try:
+        df = pd.read_parquet(p) if p.suffix == ".parquet" else pd.read_csv(p)
+    except Exception as e:
+        first = (str(e).strip().splitlines() or [""])[0][:200]
+        return _err(f"cannot read table {p}: {type(e).__name__}: {first}")
+    print(df.to_string(index=False))
+    return 0
+
+
+def _print_value(v: Any) -> None:
+    """``show KEY``: a stored table whole; a dict's tables whole, its arrays by dtype and shape."""
+    import pandas as pd
+
     if isinstance(v, pd.DataFrame):
         print(v.to_string(index=False))
     elif isinstance(v, dict):
@@ -191,7 +207,6 @@ def cmd_show(a: argparse.Namespace) -> int:
                 print(f"== {k}: {json.dumps(x, default=str)[:500]}")
     else:
         print(v)
-    return 0
 
 
 register(Verb("show", "print a stored table (KEY or FILE), or rebuild a sweep's table (--sweep ID)",

@@ -369,19 +369,10 @@ def _numeric(v: Any) -> Any:
     return v
 
 
-def compare_table(records: list[dict[str, Any]], *, sort: str | None = None,
-                  defaults: Defaults | None = None):
-    """One row per job record: ``run`` (its directory's name, a sweep job as ``<sweep>/<job>``),
-    ``experiment`` (only if it differs), the parameters that differ between the rows (a row
-    without that override gets the experiment's default), ``status`` and every scalar table
-    metric. Columns whose values are all numbers are numeric. ``sort``: a column name (ascending;
-    missing values last)."""
-    import pandas as pd
-
-    if not records:
-        raise RunsError("compare: no runs to compare")
-    if defaults is None:
-        defaults = Defaults()
+def _parameters(records: list[dict[str, Any]], defaults: Defaults) -> tuple[list[str], list[dict[str, Any]]]:
+    """The parameters to compare and each record's values: the composed configs flattened when
+    every record has one (group choices such as ``learner=rf`` first), else the command-line
+    overrides, a missing one filled with the experiment's default."""
     maps = []
     for r in records:
         m = override_map(r.get("overrides", []))
@@ -410,6 +401,34 @@ def compare_table(records: list[dict[str, Any]], *, sort: str | None = None,
         keys = choices + flat_keys
         filled = [{**{k: o.get(k) for k in choices}, **{k: f.get(k) for k in flat_keys}}
                   for o, f in zip(filled, flat)]
+    return keys, filled
+
+
+def _numeric_columns(df):
+    """Columns whose values are all numbers (ignoring missing ones) as numeric dtype."""
+    import pandas as pd
+
+    for c in df.columns:
+        if c in ("run", "experiment", "status"):
+            continue
+        vals = [v for v in df[c] if v is not None and not (isinstance(v, float) and v != v)]
+        if vals and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals):
+            df[c] = pd.to_numeric(df[c])
+    return df
+
+
+def compare_table(records: list[dict[str, Any]], *, sort: str | None = None,
+                  defaults: Defaults | None = None):
+    """One row per job record: ``run`` (its directory's name, a sweep job as ``<sweep>/<job>``),
+    ``experiment`` (only if it differs), the parameters that differ between the rows (a row
+    without that override gets the experiment's default), ``status`` and every scalar table
+    metric. Columns whose values are all numbers are numeric. ``sort``: a column name (ascending;
+    missing values last)."""
+    import pandas as pd
+
+    if not records:
+        raise RunsError("compare: no runs to compare")
+    keys, filled = _parameters(records, defaults if defaults is not None else Defaults())
     differ = [k for k in keys if len({json.dumps(f[k], sort_keys=True, default=str) for f in filled}) > 1]
     exps = {str(r.get("experiment")) for r in records}
     rows = []
@@ -424,13 +443,7 @@ def compare_table(records: list[dict[str, Any]], *, sort: str | None = None,
             if isinstance(v, (int, float, str, bool)) or v is None:
                 row[k] = v
         rows.append(row)
-    df = pd.DataFrame(rows)
-    for c in df.columns:
-        if c in ("run", "experiment", "status"):
-            continue
-        vals = [v for v in df[c] if v is not None and not (isinstance(v, float) and v != v)]
-        if vals and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals):
-            df[c] = pd.to_numeric(df[c])
+    df = _numeric_columns(pd.DataFrame(rows))
     if sort is not None:
         if sort not in df.columns:
             raise RunsError(f"--sort {sort!r}: not a column (columns: {', '.join(map(str, df.columns))})")
