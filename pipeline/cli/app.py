@@ -30,6 +30,7 @@ from motorlab.pipeline.config.compose import (  # noqa: F401 (re-exported)
     with_searchpath,
 )
 from motorlab.pipeline.config.schema import check_overrides, validate
+from motorlab.pipeline.core.memo import Memo
 from motorlab.pipeline.core.paths import default_store
 from motorlab.pipeline.engine.engine import Engine
 from motorlab.pipeline.engine.fingerprint import library_versions
@@ -110,6 +111,32 @@ def _finger_parts_only(plain: dict[str, Any]) -> dict[str, Any]:
     return plain
 
 
+#: builds pre-validation made in this process, for its Hydra job to take (one use each): the
+#: CLI composes and validates every job before Hydra starts; the job's own config is the same
+#: (same command line, same process, same working directory), so it need not be built twice.
+_PREBUILT: dict[str, tuple[Graph, Engine, list[str]]] = {}
+
+
+def _prebuilt_key(plain: dict[str, Any], overrides: list[str] | None) -> str:
+    return json.dumps([plain, list(overrides or []), os.getcwd()], sort_keys=True, default=repr)
+
+
+def prebuild(plain: dict[str, Any], overrides: list[str] | None = None,
+             source: "Source | None" = None) -> tuple[Graph, Engine, list[str]]:
+    """:func:`build`, kept for this process's Hydra job of the same config (:func:`run_job`)."""
+    key = _prebuilt_key(plain, overrides)   # before build: validation fills in derived keys
+    built = build(plain, overrides, source)
+    _PREBUILT[key] = built
+    return built
+
+
+def _build_job(plain: dict[str, Any], overrides: list[str], source: "Source") -> tuple[Graph, Engine, list[str]]:
+    """The job's graph and engine: pre-validation's build of the same config when this process
+    made one (taken once, so two jobs never share an engine), else a new build."""
+    built = _PREBUILT.pop(_prebuilt_key(plain, overrides), None)
+    return built if built is not None else build(plain, overrides, source)
+
+
 def build(plain: dict[str, Any], overrides: list[str] | None = None,
           source: "Source | None" = None) -> tuple[Graph, Engine, list[str]]:
     """Validate a composed config and build its graph and engine.
@@ -176,11 +203,10 @@ def check_diagnostics(engine: Engine, graph: Graph, targets: list[str], plain: d
             and all(u in needed for ups in node.inputs.values() for u in ups)]
     if not diag:
         return []
-    values = engine.run(diag, load=True)
+    texts = _diagnose_warnings(engine, diag)
     by_text: dict[str, list[str]] = {}
     for n in diag:
-        v = values.get(n)
-        text = v.get("warning") if isinstance(v, dict) else ""
+        text = texts.get(n)
         if text:
             by_text.setdefault(str(text), []).append(n.rpartition("/")[0] or n)
     lines = [f"{text} ({', '.join(names)})" if any("/" in n for n in diag) else text
@@ -193,6 +219,40 @@ def check_diagnostics(engine: Engine, graph: Graph, targets: list[str], plain: d
     for line in lines:
         log.warning("%s", line)
     return lines
+
+
+_WARNINGS = Memo("diagnose-warnings")   # {stage key: [digest of its manifest, warning]}
+
+
+def _manifest_digest(engine: Engine, key: str) -> str | None:
+    import hashlib
+
+    try:
+        return hashlib.sha256(engine.store.manifest_path(key).read_bytes()).hexdigest()
+    except (OSError, ValueError):
+        return None
+
+
+def _diagnose_warnings(engine: Engine, diag: list[str]) -> dict[str, str]:
+    """{diagnose stage: its warning text ("" for none)}. A committed entry's warning is
+    memoised per user against the digest of the entry's manifest (one per commit: a recomputed
+    entry has another), so a cached run need not load the entry (and import what decodes it)."""
+    out: dict[str, str] = {}
+    for n in diag:
+        ident = _manifest_digest(engine, engine.key(n))
+        hit = _WARNINGS.get(engine.key(n), ident) if ident else None
+        if isinstance(hit, str):
+            out[n] = hit
+    rest = [n for n in diag if n not in out]
+    if rest:
+        values = engine.run(rest, load=True)
+        for n in rest:
+            v = values.get(n)
+            out[n] = str(v.get("warning") or "") if isinstance(v, dict) else ""
+            ident = _manifest_digest(engine, engine.key(n))
+            if ident:
+                _WARNINGS.put(engine.key(n), ident, out[n])
+    return out
 
 
 def experiment_name(plain: dict[str, Any]) -> str:
@@ -242,7 +302,7 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
     from motorlab.pipeline.results.provenance import provenance  # what a tracker records
     record["provenance"] = provenance(plain)
     try:
-        graph, engine, targets = build(plain, overrides, Source.of_job())
+        graph, engine, targets = _build_job(plain, overrides, Source.of_job())
         store = engine.store
         t0 = time.perf_counter()
         strict = bool((plain.get("diagnostics") or {}).get("strict", False))

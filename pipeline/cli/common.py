@@ -349,45 +349,60 @@ def build_jobs(a: argparse.Namespace) -> list[tuple[list[str], tuple]]:
 def prevalidate(overrides: list[str], multirun: bool, source=None) -> int:
     """Compose and validate every job's config; returns the number of jobs (0: the sweeper
     decides). Raises on error."""
-    from motorlab.pipeline.cli.app import Source, build, compose, to_plain
+    from motorlab.pipeline.cli.app import Source, compose, prebuild, to_plain
+    from motorlab.pipeline.config.compose import job_config
 
     source = source or Source()
     try:
         jobs, complete = expand_jobs(overrides, multirun, source)
         for i, job in enumerate(jobs):
             user = [o for o in job if not o.lstrip("+~").startswith("hydra")]
-            build(to_plain(compose(job, source)), user, source)
-            if i == 0:
-                _check_output_dir(job, multirun, source, jobs if complete else [job, job])
+            full = compose(job, source, with_hydra=True)   # once: the hydra node, then the job
+            out_dir = _output_dir_check(full, multirun, jobs if complete else [job, job]) if i == 0 else None
+            prebuild(to_plain(job_config(full)), user, source)
+            if out_dir is not None:
+                out_dir()
     except UnicodeDecodeError as e:
         raise _not_text(e, overrides, source) from None
     return len(jobs) if complete else 0
 
 
-def _check_output_dir(job: list[str], multirun: bool, source, jobs: list[list[str]] | None = None) -> None:
+def _output_dir_check(full, multirun: bool, jobs: list[list[str]]):
     """``hydra.run.dir`` (``hydra.sweep.dir`` for -m) must be a directory that can be created,
     before anything runs (else Hydra fails with a raw traceback once the job starts); with -m,
-    ``hydra.sweep.subdir`` must differ between jobs (config/precheck.py)."""
+    ``hydra.sweep.subdir`` must differ between jobs (config/precheck.py). Read from a config
+    composed ``with_hydra`` before the job's config is taken out of it; returns the check, to
+    run after validation (a bad config is named before a bad output directory), or None."""
     from omegaconf import OmegaConf
 
-    from motorlab.pipeline.config.compose import compose
     from motorlab.pipeline.config.precheck import check_sweep_subdir
     from motorlab.pipeline.core.errors import ConfigError
     from motorlab.pipeline.core.safepath import check_creatable_dir
 
     key = "sweep.dir" if multirun else "run.dir"
     try:
-        hcfg = compose(job, source, with_hydra=True).hydra
+        hcfg = full.hydra
         if multirun:
             sweep = cast(dict[str, Any], OmegaConf.to_container(hcfg.sweep, resolve=False))
-            check_sweep_subdir(sweep.get("subdir"), jobs or [job, job])
-        d = OmegaConf.select(hcfg, key, throw_on_missing=True)
+            subdir, d = sweep.get("subdir"), OmegaConf.select(hcfg, key, throw_on_missing=True)
+        else:
+            subdir, d = None, OmegaConf.select(hcfg, key, throw_on_missing=True)
     except ConfigError:
         raise
     except Exception:   # not resolvable outside a run (a custom resolver): Hydra will say
-        return
-    if d:
-        check_creatable_dir(str(d), f"hydra.{key}")
+        return None
+
+    def check() -> None:
+        try:
+            if multirun:
+                check_sweep_subdir(subdir, jobs)
+        except ConfigError:
+            raise
+        except Exception:
+            return
+        if d:
+            check_creatable_dir(str(d), f"hydra.{key}")
+    return check
 
 
 def _not_text(e: UnicodeDecodeError, overrides: list[str], source) -> Exception:

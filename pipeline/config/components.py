@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import importlib
+import os
 import re
 from functools import lru_cache
+from pathlib import Path
 from typing import Any, cast
 
 from motorlab.pipeline.core.errors import ConfigError, code_error
+from motorlab.pipeline.core.memo import Memo, identity, settled
+from motorlab.pipeline.engine.fingerprint import code_stamp
 
 
 def _import_target(path: str, where: str):
@@ -74,11 +78,122 @@ def _check_key(e: BaseException, params: dict) -> str:
     return ""
 
 
+_FACTS = Memo("components")   # what plan learnt from a component's class, across processes
+
+
+def _file_identities(files: list[str]) -> dict[str, Any] | None:
+    """{file: identity} of model files and every MJCF file they include or name, or None when
+    one changed too recently to be trusted later."""
+    from motorlab.pipeline.engine.fingerprint import _mjcf_refs
+
+    out: dict[str, Any] = {}
+    todo = [Path(f) for f in files]
+    while todo:
+        f = todo.pop()
+        key = str(f)
+        if key in out:
+            continue
+        try:
+            st = f.stat()
+        except OSError:
+            out[key] = None
+            continue
+        if not settled(st):
+            return None
+        out[key] = identity(st)
+        if f.suffix.lower() in (".xml", ".mjcf") and f.is_file():
+            todo.extend(_mjcf_refs(f))
+    return out
+
+
+def _files_unchanged(idents: Any) -> bool:
+    if not isinstance(idents, dict):
+        return False
+    for f, ident in idents.items():
+        try:
+            now: Any = identity(Path(f).stat())
+        except OSError:
+            now = None
+        if now != ident:
+            return False
+    return True
+
+
+def class_facts(target: str, where: str = "plant") -> dict[str, bool]:
+    """``{"plant": …, "check_at_plan": …}`` of a ``_target_``'s class, from the per-user memo
+    while its code is unchanged, else by importing it (raises ConfigError when it cannot)."""
+    stamp = code_stamp(target)
+    hit = _FACTS.get(f"class|{target}", stamp)
+    if isinstance(hit, dict):
+        return hit
+    cls = _import_target(target, where)
+    facts = {"plant": isinstance(cls, type) and all(hasattr(cls, a) for a in ("settle", "activation_bounds", "model_files")),
+             "check_at_plan": bool(getattr(cls, "_check_at_plan_", False))}
+    _FACTS.put(f"class|{target}", stamp, facts)
+    return facts
+
+
+def _named_files(node: Any) -> list[str]:
+    """Files a config subtree names (strings with a model-file suffix that resolve to a file)."""
+    from motorlab.pipeline.engine.fingerprint import MODEL_SUFFIXES, resolve_model_file
+
+    out: list[str] = []
+
+    def walk(v: Any) -> None:
+        if isinstance(v, dict):
+            for x in v.values():
+                walk(x)
+        elif isinstance(v, list):
+            for x in v:
+                walk(x)
+        elif isinstance(v, str) and len(v) < 4096 and Path(v).suffix.lower() in MODEL_SUFFIXES:
+            f = resolve_model_file(v)
+            if f is not None:
+                out.append(str(f.resolve()))
+
+    walk(node)
+    return out
+
+
+def built_memo_key(where: str, node: dict[str, Any]) -> tuple[str, str]:
+    """(memo key, code stamp) of building a component config at plan time."""
+    import json
+
+    return (f"built|{where}|{json.dumps(node, sort_keys=True, default=str)}",
+            code_stamp(str(node["_target_"])))
+
+
+def passed_before(key: str, stamp: str) -> bool:
+    """A check that passed for this config and code, with every file it names unchanged."""
+    hit = _FACTS.get(key, stamp)
+    return isinstance(hit, dict) and _files_unchanged(hit.get("idents"))
+
+
+def remember_pass(key: str, stamp: str, node: Any) -> None:
+    idents = _file_identities(_named_files(node))
+    if idents is not None:
+        _FACTS.put(key, stamp, {"idents": idents})
+
+
 @lru_cache(maxsize=16)
 def _plant_info(target: str, params_json: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """(actuator names, model files) of a plant config, by the plant's ``check_config``
     classmethod if it has one (see :class:`motorlab.plants.base.Plant`), else by building it (for MJCF
-    plants that compiles the model: no simulation)."""
+    plants that compiles the model: no simulation). Memoised per user while the plant's code and
+    every model file it names (MJCF includes too) are unchanged."""
+    stamp = code_stamp(target)
+    key = f"plant|{target}|{params_json}"
+    hit = _FACTS.get(key, stamp)
+    if isinstance(hit, dict) and _files_unchanged(hit.get("idents")):
+        return tuple(hit["names"]), tuple(hit["files"])
+    names, files = _plant_info_built(target, params_json)
+    idents = _file_identities(list(files))
+    if idents is not None:
+        _FACTS.put(key, stamp, {"names": list(names), "files": list(files), "idents": idents})
+    return names, files
+
+
+def _plant_info_built(target: str, params_json: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
     import json
 
     cls = _import_target(target, "plant")
@@ -115,10 +230,9 @@ def plant_actuators(where: str, node: dict[str, Any]) -> tuple[str, ...]:
 
 def is_plant(node: dict[str, Any]) -> bool:
     try:
-        cls = _import_target(str(node.get("_target_")), "plant")
+        return class_facts(str(node.get("_target_")))["plant"]
     except ConfigError:
         return False
-    return isinstance(cls, type) and all(hasattr(cls, a) for a in ("settle", "activation_bounds", "model_files"))
 
 
 def _resolve_actuators(node: Any) -> int:

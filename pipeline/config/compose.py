@@ -109,15 +109,28 @@ def compose(overrides: list[str], source: Source | None = None, *, with_hydra: b
             cfg = hcompose(config_name=source.name, overrides=ov, return_hydra_config=True)
             if with_hydra:
                 return cfg
-            HydraConfig.instance().set_config(cfg)
-            with open_dict(cfg):
-                del cfg["hydra"]
-            if resolve:
-                OmegaConf.resolve(cfg)
-            return cfg
+            return job_config(cfg, resolve=resolve)
     finally:
         if saved is not None:
             GlobalHydra.instance().initialize(saved)
+        HydraConfig.instance().cfg = saved_hc
+
+
+def job_config(cfg: DictConfig, *, resolve: bool = True) -> DictConfig:
+    """The job's config from a config composed ``with_hydra`` (in place: its ``hydra`` node is
+    dropped, interpolations resolved as in :func:`compose`), so that a caller that needs both
+    the ``hydra`` node and the job's config composes once."""
+    from hydra.core.hydra_config import HydraConfig
+
+    saved_hc = HydraConfig.instance().cfg
+    try:
+        HydraConfig.instance().set_config(cfg)
+        with open_dict(cfg):
+            del cfg["hydra"]
+        if resolve:
+            OmegaConf.resolve(cfg)
+        return cfg
+    finally:
         HydraConfig.instance().cfg = saved_hc
 
 

@@ -26,6 +26,10 @@ from typing import Any, cast
 
 from motorlab.pipeline.config.components import (  # noqa: F401 (re-exported)
     _check_key,
+    built_memo_key,
+    class_facts,
+    passed_before,
+    remember_pass,
     _import_target,
     _named,
     _one_line,
@@ -292,8 +296,10 @@ def _check_design_range(cfg: dict[str, Any]) -> None:
 # -- plan-time checks that need the component itself (no simulation) ---------------------------
 def _check_built(where: str, node: dict[str, Any]) -> None:
     """Components whose constructor checks its inputs (a task reading a waypoint CSV): build it."""
-    cls = _import_target(node["_target_"], where)
-    if not getattr(cls, "_check_at_plan_", False):
+    if not class_facts(node["_target_"], where)["check_at_plan"]:
+        return
+    key, stamp = built_memo_key(where, node)
+    if passed_before(key, stamp):   # same config, code and files: it built before
         return
     from hydra.utils import instantiate
 
@@ -302,6 +308,7 @@ def _check_built(where: str, node: dict[str, Any]) -> None:
         instantiate(strip_meta(node), _convert_="all")
     except Exception as e:
         raise _named(where, e, params) from None
+    remember_pass(key, stamp, node)
 
 
 def derive(cfg: dict[str, Any]) -> None:

@@ -16,14 +16,32 @@ import importlib
 from functools import lru_cache
 from typing import Any
 
+from motorlab.pipeline.core.memo import Memo
+from motorlab.pipeline.engine.fingerprint import code_stamp
+
 #: execution-only parameters of third-party targets, by module prefix
 THIRD_PARTY: dict[str, tuple[str, ...]] = {"sklearn.": ("verbose",)}
+
+
+_DECLARED = Memo("execution-only")   # {target: [code stamp, declared names]} across processes
 
 
 @lru_cache(maxsize=256)
 def execution_only(target: str) -> frozenset[str]:
     """The execution-only parameter names of a ``_target_`` (empty when it cannot be imported:
-    then everything stays in the key)."""
+    then everything stays in the key). What a class declares is memoised per user while its
+    code is unchanged (pipeline/core/memo.py), so a cached run need not import it."""
+    stamp = code_stamp(target)
+    hit = _DECLARED.get(target, stamp)
+    if isinstance(hit, list):
+        return frozenset(str(n) for n in hit)
+    names, imported = _execution_only(target)
+    if imported:   # a target that cannot be imported is asked again next time
+        _DECLARED.put(target, stamp, sorted(names))
+    return frozenset(names)
+
+
+def _execution_only(target: str) -> tuple[set[str], bool]:
     names: set[str] = set()
     for prefix, params in THIRD_PARTY.items():
         if target.startswith(prefix):
@@ -32,11 +50,11 @@ def execution_only(target: str) -> frozenset[str]:
     try:
         obj = getattr(importlib.import_module(mod), attr)
     except Exception:
-        return frozenset(names)
+        return names, False
     declared = getattr(obj, "execution_only", ())
     if isinstance(declared, (tuple, list, frozenset, set)):
         names.update(str(n) for n in declared)
-    return frozenset(names)
+    return names, True
 
 
 def keyed(v: Any) -> Any:

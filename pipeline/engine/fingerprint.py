@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any, Iterable
 
 from motorlab.pipeline.core.canonical import file_digest, model_digest
+from motorlab.pipeline.core.memo import Memo, identity, settled
 from motorlab.pipeline.core.paths import project_root
 
 #: Libraries named in provenance (reports, manifests); keys use the distributions each stage reaches.
@@ -74,6 +75,10 @@ class _Index:
 
     def __init__(self) -> None:
         self.path = tuple(sys.path)
+        # distribution facts from the per-user memo while no sys.path directory changed (an
+        # install, upgrade or removal changes its directory's identity)
+        self._env_key, self._env_ident = "|".join(self.path), _path_identity(self.path)
+        self._env: dict[str, Any] = _ENV.get(self._env_key, self._env_ident) or {}
         self.tops: dict[str, Any] = {}
         self.located: dict[str, Located] = {}
         self._owners: dict[str, list[str]] | None = None
@@ -87,8 +92,16 @@ class _Index:
     def owners(self, top: str) -> list[str]:
         """Distributions that claim top-level import name ``top``."""
         if self._owners is None:
-            self._owners = _top_level_map()
+            memo = self._env.get("top_level")
+            self._owners = memo if isinstance(memo, dict) else _top_level_map()
+            if memo is None:
+                self._remember("top_level", self._owners)
         return self._owners.get(top, [])
+
+    def _remember(self, what: str, value: Any) -> None:
+        if self._env_ident is not None:
+            self._env[what] = value
+            _ENV.put(self._env_key, self._env_ident, self._env)
 
     def dist(self, name: str) -> md.Distribution | None:
         key = _canon(name)
@@ -121,6 +134,9 @@ class _Index:
     def closure(self, name: str) -> dict[str, str]:
         """{distribution: version} for ``name`` and everything it requires, transitively."""
         key = _canon(name)
+        memo = self._env.setdefault("closure", {})
+        if key not in self._closure and isinstance(memo.get(key), dict):
+            self._closure[key] = memo[key]
         if key not in self._closure:
             out: dict[str, str] = {}
             todo = [name]
@@ -134,6 +150,8 @@ class _Index:
                 out[_canon(n)] = m[0]
                 todo.extend(m[1])
             self._closure[key] = out
+            memo[key] = out
+            self._remember("closure", memo)
         return self._closure[key]
 
     # modules ------------------------------------------------------------------------------------
@@ -409,9 +427,39 @@ def _module_info(path: Path, module: str, mtime_ns: int, size: int) -> tuple[str
     return digest, tuple(sorted(set(i for i in imports if i)))
 
 
+_ENV = Memo("environment")   # {sys.path: [identity of its directories, distribution facts]}
+
+
+def _path_identity(path: tuple[str, ...]) -> list[Any] | None:
+    """Identity of every ``sys.path`` directory (None when one changed too recently to trust)."""
+    out: list[Any] = []
+    for p in path:
+        try:
+            st = os.stat(p or ".")
+        except OSError:
+            out.append(None)
+            continue
+        if not settled(st):
+            return None
+        out.append(identity(st))
+    return out
+
+
+_MODULES = Memo("modules")   # {file|module: [identity, [digest, imports]]} across processes
+
+
 def _info(path: Path, module: str) -> tuple[str, tuple[str, ...]]:
+    """:func:`_module_info`, from the per-user memo while the file's identity is unchanged
+    (as git's index trusts stat data; pipeline/core/memo.py)."""
     st = path.stat()
-    return _module_info(path, module, st.st_mtime_ns, st.st_size)
+    key, ident = f"{path}|{module}", identity(st)
+    hit = _MODULES.get(key, ident)
+    if isinstance(hit, list) and len(hit) == 2:
+        return str(hit[0]), tuple(hit[1])
+    info = _module_info(path, module, st.st_mtime_ns, st.st_size)
+    if settled(st):
+        _MODULES.put(key, ident, [info[0], list(info[1])])
+    return info
 
 
 # -- what a stage reaches ------------------------------------------------------------------------
@@ -454,6 +502,17 @@ def reach(modules: Iterable[str]) -> tuple[dict[str, str], dict[str, str]]:
 def code_fingerprint(modules: Iterable[str]) -> dict[str, str]:
     """{path relative to its import root: AST digest} of every non-distribution module reached."""
     return reach(modules)[0]
+
+
+def code_stamp(target: str) -> str:
+    """Digest of the code a ``_target_`` runs (its module and everything it reaches, by AST;
+    the libraries it reaches, by version) and of where relative paths resolve from: what a fact
+    learnt by importing the target (pipeline/core/memo.py) depends on."""
+    from motorlab.pipeline.core import canonical
+
+    mod = target.rpartition(".")[0]
+    return canonical.digest({"code": code_fingerprint([mod]), "libs": library_versions([mod]),
+                             "cwd": os.getcwd(), "project": os.environ.get("MOTORLAB_PROJECT_ROOT", "")})
 
 
 def _python() -> dict[str, str]:

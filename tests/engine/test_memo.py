@@ -1,0 +1,151 @@
+"""The per-user memo (pipeline/core/memo.py): facts learnt by importing code or reading files are
+reused across processes only while what they were learnt from is unchanged, and a fully cached
+run imports none of the libraries its stages use."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from motorlab.pipeline.config import components
+from motorlab.pipeline.core import memo
+from motorlab.pipeline.engine import execution_only as eo
+from motorlab.pipeline.engine import fingerprint
+from tests.helpers import ROOT, env_for, motorlab
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    d = tmp_path / "cache"
+    monkeypatch.setenv("MOTORLAB_CACHE", str(d))
+    monkeypatch.setattr(memo, "RACY_S", 0.0)   # files written by the test count as settled
+    return d
+
+
+def test_entry_used_only_while_identity_unchanged(cache, tmp_path):
+    f = tmp_path / "a.txt"
+    f.write_text("one")
+    m = memo.Memo("t-identity")
+    ident = memo.identity(f.stat())
+    m.put("k", ident, {"v": 1})
+    m.flush()
+    again = memo.Memo("t-identity")            # another process: read from disk
+    assert again.get("k", memo.identity(f.stat())) == {"v": 1}
+    time.sleep(0.01)
+    f.write_text("two")
+    assert again.get("k", memo.identity(f.stat())) is None
+    assert json.loads((cache / "t-identity.json").read_text())["v"] == 1
+
+
+def test_recent_file_is_not_settled(tmp_path, monkeypatch):
+    f = tmp_path / "new.txt"
+    f.write_text("x")
+    monkeypatch.setattr(memo, "RACY_S", 2.0)
+    assert not memo.settled(f.stat())
+    old = time.time() - 10
+    os.utime(f, (old, old))
+    assert not memo.settled(f.stat()), "ctime is now: a back-dated mtime must not make it settled"
+
+
+def test_off_writes_nothing(tmp_path, monkeypatch):
+    monkeypatch.setenv("MOTORLAB_CACHE", "off")
+    m = memo.Memo("t-off")
+    m.put("k", [1], 2)
+    m.flush()
+    assert m.get("k", [1]) is None
+    assert memo.cache_dir() is None
+
+
+def _plant_module(dirpath: Path, body: str) -> None:
+    (dirpath / "memo_plant_mod.py").write_text(textwrap.dedent(body))
+
+
+PLANT = '''
+from pathlib import Path
+
+class P:
+    def settle(self): ...
+    def activation_bounds(self): ...
+    def model_files(self): ...
+
+    @classmethod
+    def check_config(cls, model):
+        names = Path(model).read_text().split()
+        return names, [str(Path(model).resolve())]
+'''
+
+
+def test_plant_info_follows_model_file_and_code(cache, tmp_path, monkeypatch):
+    pkg = tmp_path / "code"
+    pkg.mkdir()
+    _plant_module(pkg, PLANT)
+    monkeypatch.syspath_prepend(str(pkg))
+    fingerprint.clear_caches()
+    model = tmp_path / "arm.txt"
+    model.write_text("m1 m2")
+    params = json.dumps({"model": str(model)})
+    components._plant_info.cache_clear()
+    assert components._plant_info("memo_plant_mod.P", params)[0] == ("m1", "m2")
+    assert (cache / "components.json").exists() or components._FACTS._dirty
+    # the model file changes: the memo must not answer
+    time.sleep(0.01)
+    model.write_text("m1 m2 m3")
+    components._plant_info.cache_clear()
+    assert components._plant_info("memo_plant_mod.P", params)[0] == ("m1", "m2", "m3")
+    # the code changes (another answer for the same file): the memo must not answer
+    _plant_module(pkg, PLANT.replace("split()", "split()[:1]"))
+    sys.modules.pop("memo_plant_mod", None)
+    fingerprint.clear_caches()
+    components._plant_info.cache_clear()
+    assert components._plant_info("memo_plant_mod.P", params)[0] == ("m1",)
+
+
+def test_class_facts_and_execution_only_follow_code(cache, tmp_path, monkeypatch):
+    pkg = tmp_path / "code2"
+    pkg.mkdir()
+    (pkg / "memo_comp_mod.py").write_text("class C:\n    execution_only = ('a',)\n")
+    monkeypatch.syspath_prepend(str(pkg))
+    fingerprint.clear_caches()
+    eo.execution_only.cache_clear()
+    assert eo.execution_only("memo_comp_mod.C") == {"a"}
+    assert components.class_facts("memo_comp_mod.C") == {"plant": False, "check_at_plan": False}
+    (pkg / "memo_comp_mod.py").write_text("class C:\n    execution_only = ('b',)\n    _check_at_plan_ = True\n")
+    sys.modules.pop("memo_comp_mod", None)
+    fingerprint.clear_caches()
+    eo.execution_only.cache_clear()
+    assert eo.execution_only("memo_comp_mod.C") == {"b"}
+    assert components.class_facts("memo_comp_mod.C")["check_at_plan"] is True
+
+
+def _imported(stderr: str) -> set[str]:
+    out = set()
+    for line in stderr.splitlines():
+        if line.startswith("import time:") and "|" in line:
+            out.add(line.rsplit("|", 1)[1].strip().split(".")[0])
+    return out
+
+
+def test_cached_rerun_imports_no_stage_library(tmp_path):
+    """A fully cached run answers from the store and the memo: scikit-learn, SciPy, pandas and
+    MuJoCo (what the stages import) are not imported, and every stage is reported cached."""
+    env = env_for(tmp_path / "store", MOTORLAB_CACHE=str(tmp_path / "cache"))
+    motorlab("run", "experiment=bench10", env=env, cwd=tmp_path)
+    time.sleep(memo.RACY_S + 0.1)   # the store's files written above settle (git's racy rule)
+    motorlab("run", "experiment=bench10", env=env, cwd=tmp_path)   # fills the memo
+    env2 = dict(env, PYTHONPATH=str(ROOT) + os.pathsep + env.get("PYTHONPATH", ""))
+    p = subprocess.run([sys.executable, "-X", "importtime", "-m", "motorlab.pipeline", "run",
+                        "experiment=bench10"], cwd=tmp_path, env=env2, capture_output=True, text=True,
+                       timeout=600)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert "report:" in p.stdout
+    imported = _imported(p.stderr)
+    assert "hydra" in imported   # the check sees imports at all
+    assert not imported & {"sklearn", "scipy", "pandas", "mujoco", "matplotlib"}, imported
+    assert ": running (key" not in p.stderr and "computed here" not in p.stderr
+    assert p.stderr.count(": cached ") >= 13
