@@ -126,6 +126,97 @@ def store_io() -> dict[str, Any]:
             "target": "ratio >= 0.5", "ok": ratio >= 0.5}
 
 
+# -- a cached rerun against DVC's no-op -------------------------------------------------------
+#: bench10's 13 stages and their inputs (conf/experiment/bench10.yaml, pipeline reaching_sweep)
+BENCH10_DAG = {
+    "train_design": [], "design_range": ["train_design"], "train_data": ["design_range"],
+    "diagnose": ["train_data"], "test_targets": [],
+    **{f"predictor_k{k}": ["train_data"] for k in (1, 3, 5)},
+    **{f"reaching_k{k}": [f"predictor_k{k}", "test_targets"] for k in (1, 3, 5)},
+    "figures": [f"reaching_k{k}" for k in (1, 3, 5)],
+    "report": [f"reaching_k{k}" for k in (1, 3, 5)] + ["figures", "diagnose"],
+}
+
+
+def _dvc() -> str | None:
+    import shutil
+
+    return os.environ.get("DVC") or shutil.which("dvc") or (
+        str(Path(sys.executable).with_name("dvc")) if Path(sys.executable).with_name("dvc").exists() else None)
+
+
+def _dvc_project(d: Path, dvc: str) -> None:
+    """bench10's stage graph as a DVC pipeline: one ``dvc.yaml`` stage per Motorlab stage, each
+    a Python step that reads its inputs' outputs and writes its own (a small array file)."""
+    d.mkdir(parents=True)
+    (d / "step.py").write_text(
+        "import hashlib, sys\nfrom pathlib import Path\n"
+        "h = hashlib.sha256(sys.argv[1].encode())\n"
+        "for f in sys.argv[3:]:\n    h.update(Path(f).read_bytes())\n"
+        "Path(sys.argv[2]).write_bytes(h.digest() * 4096)\n")
+    lines = ["stages:"]
+    for name, ups in BENCH10_DAG.items():
+        deps = ["step.py"] + [f"out/{u}.bin" for u in ups]
+        lines += [f"  {name}:",
+                  f"    cmd: {sys.executable} step.py {name} out/{name}.bin " + " ".join(f"out/{u}.bin" for u in ups),
+                  "    deps:"] + [f"      - {x}" for x in deps] + ["    outs:", f"      - out/{name}.bin"]
+    (d / "dvc.yaml").write_text("\n".join(lines) + "\n")
+    (d / "out").mkdir()
+    subprocess.run([dvc, "init", "--no-scm", "-q"], cwd=d, check=True, capture_output=True)
+    subprocess.run([dvc, "config", "core.analytics", "false"], cwd=d, check=True, capture_output=True)
+    subprocess.run([dvc, "repro", "-q"], cwd=d, check=True, capture_output=True)
+
+
+def _load() -> str:
+    try:
+        return " / ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        return "?"
+
+
+@bench
+def cached_vs_dvc() -> dict[str, Any]:
+    """A fully cached bench10 rerun vs DVC's no-op `dvc repro` (and plan vs `dvc status`), interleaved."""
+    dvc = _dvc()
+    if dvc is None:
+        return {"skipped": "dvc not installed (pip install dvc, or DVC=/path/to/dvc)", "ok": True}
+    reps = int(os.environ.get("BENCH_REPEAT", "7"))
+    with tempfile.TemporaryDirectory() as d:
+        d = Path(d)
+        env = _env(d / "store")
+        env["MOTORLAB_CACHE"] = str(d / "cache")
+        ours = {"run": [sys.executable, "-m", "motorlab.pipeline", "run", "experiment=bench10"],
+                "plan": [sys.executable, "-m", "motorlab.pipeline", "plan", "experiment=bench10"]}
+        theirs = {"run": [dvc, "repro"], "plan": [dvc, "status"]}
+        subprocess.run(ours["run"], env=env, cwd=d, check=True, capture_output=True)
+        _dvc_project(d / "dvc", dvc)
+        time.sleep(2.5)   # files written above settle (the memo's racy-file rule)
+        for v in ("run", "plan"):   # warm both: the memo and DVC's state database
+            subprocess.run(ours[v], env=env, cwd=d, check=True, capture_output=True)
+            subprocess.run(theirs[v], cwd=d / "dvc", check=True, capture_output=True)
+        check = subprocess.run([sys.executable, "-m", "motorlab.pipeline", "plan", "--json", "experiment=bench10"],
+                               env=env, cwd=d, check=True, capture_output=True, text=True)
+        stages = json.loads(check.stdout)["stages"]
+        assert len(stages) == len(BENCH10_DAG) and all(s["status"] == "cached" for s in stages), stages
+        out: dict[str, Any] = {"stages": len(stages), "repeat": reps, "load_before": _load()}
+        for v in ("run", "plan"):
+            a, b = [], []
+            for _ in range(reps):   # interleaved: the machine's load hits both alike
+                t0 = time.perf_counter()
+                subprocess.run(ours[v], env=env, cwd=d, check=True, capture_output=True)
+                a.append(time.perf_counter() - t0)
+                t0 = time.perf_counter()
+                r = subprocess.run(theirs[v], cwd=d / "dvc", check=True, capture_output=True, text=True)
+                b.append(time.perf_counter() - t0)
+            assert v != "run" or "didn't change" in r.stdout + r.stderr or "up to date" in r.stdout + r.stderr, r.stdout
+            out[f"{v}_s"], out[f"dvc_{v}_s"] = float(np.median(a)), float(np.median(b))
+            out[f"{v}_ratio"] = out[f"{v}_s"] / out[f"dvc_{v}_s"]
+        out["load_after"] = _load()
+    out["target"] = "run_ratio <= 0.5 (median of interleaved runs)"
+    out["ok"] = out["run_ratio"] <= 0.5
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("names", nargs="*")

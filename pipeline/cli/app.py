@@ -29,6 +29,7 @@ from motorlab.pipeline.config.compose import (  # noqa: F401 (re-exported)
     user_searchpath,
     with_searchpath,
 )
+from motorlab.pipeline.config.compose_memo import compose_plain
 from motorlab.pipeline.config.schema import check_overrides, validate
 from motorlab.pipeline.core.memo import Memo
 from motorlab.pipeline.core.paths import default_store
@@ -163,9 +164,9 @@ def build(plain: dict[str, Any], overrides: list[str] | None = None,
         for entry in pipe["parts"]:
             part, exp, extra = part_spec(entry)
             sub_ov = _part_overrides(overrides or [], exp, (plain.get("scale") or {}).get("name")) + extra
-            sub = to_plain(compose(sub_ov, source))
+            sub = compose_plain(sub_ov, source)   # from the memo while nothing changed
             if _finger_parts_only(sub) is not sub:  # compose it without muscles=
-                sub = to_plain(compose([o for o in sub_ov if o.lstrip("+~").split("=")[0] != "muscles"], source))
+                sub = compose_plain([o for o in sub_ov if o.lstrip("+~").split("=")[0] != "muscles"], source)
             g, _, _ = build(sub, source=source)
             parts[part] = g
         pipe = {k: v for k, v in pipe.items() if k != "parts"}

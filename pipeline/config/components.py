@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import importlib
-import os
 import re
+from contextlib import contextmanager
 from functools import lru_cache
 from pathlib import Path
 from typing import Any, cast
@@ -235,6 +235,21 @@ def is_plant(node: dict[str, Any]) -> bool:
         return False
 
 
+_recording: list[list[Any]] = []
+
+
+@contextmanager
+def recording_actuators():
+    """Within: every ``${motorlab_actuators:…}`` resolved is appended to the yielded list as
+    ``[target, params JSON, actuator names]`` (None for one that did not resolve)."""
+    got: list[Any] = []
+    _recording.append(got)
+    try:
+        yield got
+    finally:
+        _recording.remove(got)
+
+
 def _resolve_actuators(node: Any) -> int:
     """Resolver ``${motorlab_actuators:${plant}}``: the plant's actuator count (0 when the plant
     config is not valid yet: :func:`validate` then names what is wrong)."""
@@ -242,6 +257,16 @@ def _resolve_actuators(node: Any) -> int:
 
     try:
         cfg = cast(dict[str, Any], OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else node)
-        return len(plant_actuators("plant", cfg))
+        names = plant_actuators("plant", cfg)
     except Exception:
+        for got in _recording:
+            got.append(None)
         return 0
+    if _recording:
+        import json
+
+        params = {k: v for k, v in strip_meta(cfg).items() if k != "_target_"}
+        entry = [cfg["_target_"], json.dumps(params, sort_keys=True, default=str), list(names)]
+        for got in _recording:
+            got.append(entry)
+    return len(names)

@@ -12,13 +12,20 @@ any run directory exists:
 """
 from __future__ import annotations
 
-import ast
 import json
 import math
 from functools import lru_cache
 from typing import Any
 
-from motorlab.pipeline.config.components import _named, _plant_instance, strip_meta
+from motorlab.pipeline.config.components import (
+    _named,
+    _plant_info_checked,
+    _plant_instance,
+    built_memo_key,
+    passed_before,
+    remember_pass,
+    strip_meta,
+)
 from motorlab.pipeline.core.errors import ConfigError
 
 _INT = {"int", "int | None", "Optional[int]"}
@@ -42,20 +49,15 @@ def check_finite(v: Any, where: str = "") -> None:
 def annotations_of(path: str) -> dict[str, str]:
     """{argument: annotation source} of a first-party stage function (``module.function``),
     from its source; {} when it cannot be read (then the stage checks at run time)."""
-    from motorlab.pipeline.engine.fingerprint import module_file
+    from motorlab.pipeline.engine.fingerprint import function_facts, module_file
 
     mod_name, _, fn_name = path.rpartition(".")
     try:
         f = module_file(mod_name) if mod_name else None
-        tree = ast.parse(f.read_text(encoding="utf-8")) if f is not None else None
+        facts = function_facts(f, fn_name) if f is not None else None
     except (OSError, SyntaxError, ValueError, UnicodeDecodeError):
         return {}
-    for node in tree.body if tree is not None else []:
-        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.name == fn_name:
-            a = node.args
-            return {x.arg: ast.unparse(x.annotation) for x in a.posonlyargs + a.args + a.kwonlyargs
-                    if x.annotation is not None}
-    return {}
+    return dict(facts["annotations"]) if facts is not None else {}
 
 
 def _merged_with(spec: Any) -> dict[str, Any]:
@@ -105,17 +107,20 @@ def _check_step(plant: dict[str, Any], dt: float, what: str) -> None:
     if isinstance(dt, bool) or not isinstance(plant.get("_target_"), str):
         return
     params = {k: v for k, v in strip_meta(plant).items() if k != "_target_"}
+    key, stamp = built_memo_key(f"step|{float(dt)!r}|{what}", plant)
+    if passed_before(key, stamp):   # same plant config, code and model files: it passed before
+        return
     try:
         built = _plant_instance(plant["_target_"], json.dumps(params, sort_keys=True, default=str))
     except Exception as e:
         raise _named("plant", e, params) from None
     check = getattr(built, "check_control_step", None)   # the plant's own check (plants/base.py)
-    if check is None:
-        return
-    try:
-        check(float(dt), what)
-    except ValueError as e:
-        raise ConfigError(str(e)) from None
+    if check is not None:
+        try:
+            check(float(dt), what)
+        except ValueError as e:
+            raise ConfigError(str(e)) from None
+    remember_pass(key, stamp, [plant, list(_plant_files(plant))])
 
 
 def check_sweep_subdir(subdir: Any, jobs: list[list[str]]) -> None:
@@ -131,3 +136,11 @@ def check_sweep_subdir(subdir: Any, jobs: list[list[str]]) -> None:
     raise ConfigError(f"hydra.sweep.subdir: {subdir!r} resolves to one path for every job of the sweep "
                       "(the jobs would overwrite each other's output); include ${hydra.job.num}, "
                       "e.g. hydra.sweep.subdir='${hydra.job.num}'")
+
+
+def _plant_files(plant: dict[str, Any]) -> tuple[str, ...]:
+    """The model files a plant config reads (for the memo of a passed check), () if unknown."""
+    try:
+        return _plant_info_checked("plant", plant)[1]
+    except Exception:
+        return ()

@@ -26,10 +26,6 @@ from typing import Any, cast
 
 from motorlab.pipeline.config.components import (  # noqa: F401 (re-exported)
     _check_key,
-    built_memo_key,
-    class_facts,
-    passed_before,
-    remember_pass,
     _import_target,
     _named,
     _one_line,
@@ -37,8 +33,12 @@ from motorlab.pipeline.config.components import (  # noqa: F401 (re-exported)
     _plant_info_checked,
     _plant_instance,
     _resolve_actuators,
+    built_memo_key,
+    class_facts,
     is_plant,
+    passed_before,
     plant_actuators,
+    remember_pass,
     strip_meta,
 )
 from motorlab.pipeline.config.hints import did_you_mean, nearest

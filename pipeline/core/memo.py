@@ -28,13 +28,20 @@ MAX_ENTRIES = 20_000
 _VERSION = 1
 
 
+_dirs: dict[tuple[str | None, ...], Path | None] = {}
+
+
 def cache_dir() -> Path | None:
     """The memo directory, or None when memos are off."""
     env = os.environ.get("MOTORLAB_CACHE")
-    if env is not None:
-        return None if env.strip().lower() in ("off", "0", "false", "no", "") else Path(env)
     xdg = os.environ.get("XDG_CACHE_HOME")
-    return Path(xdg) / "motorlab" if xdg else Path.home() / ".cache" / "motorlab"
+    where = (env, xdg, os.environ.get("HOME"))
+    if where not in _dirs:
+        if env is not None:
+            _dirs[where] = None if env.strip().lower() in ("off", "0", "false", "no", "") else Path(env)
+        else:
+            _dirs[where] = Path(xdg) / "motorlab" if xdg else Path.home() / ".cache" / "motorlab"
+    return _dirs[where]
 
 
 def identity(st: os.stat_result) -> list[int]:

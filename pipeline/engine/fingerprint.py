@@ -81,6 +81,8 @@ class _Index:
         self._env: dict[str, Any] = _ENV.get(self._env_key, self._env_ident) or {}
         self.tops: dict[str, Any] = {}
         self.located: dict[str, Located] = {}
+        #: reach() results: {modules: ([(file, identity)], code, libs)}, checked by re-stat
+        self.reached: dict[tuple[str, ...], tuple[list[tuple[Path, Any]], dict[str, str], dict[str, str]]] = {}
         self._owners: dict[str, list[str]] | None = None
         self._dists: dict[str, md.Distribution | None] = {}
         self._records: dict[str, frozenset[str]] = {}
@@ -445,6 +447,59 @@ def _path_identity(path: tuple[str, ...]) -> list[Any] | None:
     return out
 
 
+_MODELS = Memo("model-files")   # {file: [identity, canonical digest]} across processes
+
+
+def _model_facts(p: Path) -> tuple[str, list[Path]]:
+    """(:func:`model_digest`, the files an MJCF includes or names) of a model file, from the
+    per-user memo while the file's identity is unchanged."""
+    st = p.stat()
+    ident = identity(st)
+    hit = _MODELS.get(str(p), ident)
+    if isinstance(hit, list) and len(hit) == 2:
+        return str(hit[0]), [Path(x) for x in hit[1]]
+    d = model_digest(p)
+    refs = _mjcf_refs(p) if p.suffix.lower() in (".xml", ".mjcf") else []
+    if settled(st):
+        _MODELS.put(str(p), ident, [d, [str(r) for r in refs]])
+    return d, refs
+
+
+_FUNCTIONS = Memo("functions")   # {file|function: [identity, its parameters]} across processes
+
+
+def function_facts(path: Path, name: str) -> dict[str, Any] | None:
+    """A top-level function's parameters read from its module's source (no import):
+    ``{"params": [[name, kind], …], "annotations": {name: source}}`` with kind ``keyword``,
+    ``var_positional`` or ``var_keyword``; None if the module has no such function. Memoised per
+    user while the file's identity is unchanged. Raises SyntaxError (and OSError) as ``ast``."""
+    import ast
+
+    st = path.stat()
+    ident = identity(st)
+    key = f"{path}|{name}"
+    hit = _FUNCTIONS.get(key, ident)
+    if isinstance(hit, dict) or (hit == "none"):
+        return hit if isinstance(hit, dict) else None
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    out: dict[str, Any] | None = None
+    for node in tree.body:
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.name == name:
+            a = node.args
+            args = a.posonlyargs + a.args + a.kwonlyargs
+            params = [[x.arg, "keyword"] for x in args]
+            if a.vararg:
+                params.append([a.vararg.arg, "var_positional"])
+            if a.kwarg:
+                params.append([a.kwarg.arg, "var_keyword"])
+            out = {"params": params,
+                   "annotations": {x.arg: ast.unparse(x.annotation) for x in args if x.annotation is not None}}
+            break
+    if settled(st):
+        _FUNCTIONS.put(key, ident, out if out is not None else "none")
+    return out
+
+
 _MODULES = Memo("modules")   # {file|module: [identity, [digest, imports]]} across processes
 
 
@@ -471,6 +526,12 @@ def reach(modules: Iterable[str]) -> tuple[dict[str, str], dict[str, str]]:
     global _last
     mods = tuple(modules)
     idx = _idx()
+    seen_before = idx.reached.get(mods)
+    if seen_before is not None and all(_same(f, ident) for f, ident in seen_before[0]):
+        code, libs = dict(seen_before[1]), dict(seen_before[2])
+        _last = (mods, idx.path, code, libs)
+        return code, libs
+    read: list[tuple[Path, Any]] = []
     code: dict[str, str] = {}
     dists: set[str] = set()
     todo = list(mods)
@@ -487,6 +548,7 @@ def reach(modules: Iterable[str]) -> tuple[dict[str, str], dict[str, str]]:
         if loc.kind == "dist":
             dists.update(loc.dists)
         elif loc.kind == "source" and loc.rel not in code:
+            read.append((loc.file, _stat_identity(loc.file)))  # type: ignore[arg-type]  (before reading)
             d, imports = _info(loc.file, loc.module)  # type: ignore[arg-type]
             code[loc.rel] = d
             todo.extend(imports)
@@ -496,7 +558,19 @@ def reach(modules: Iterable[str]) -> tuple[dict[str, str], dict[str, str]]:
     code = dict(sorted(code.items()))
     libs = dict(sorted(libs.items()))
     _last = (mods, idx.path, code, libs)
+    idx.reached[mods] = (read, dict(code), dict(libs))   # reused while no file read changed
     return code, libs
+
+
+def _stat_identity(f: Path) -> Any:
+    try:
+        return identity(f.stat())
+    except OSError:
+        return None
+
+
+def _same(f: Path, ident: Any) -> bool:
+    return ident is not None and _stat_identity(f) == ident
 
 
 def code_fingerprint(modules: Iterable[str]) -> dict[str, str]:
@@ -609,7 +683,6 @@ def file_hashes(config: Any) -> dict[str, str]:
             rel = "external:" + p.name
         if rel in out or not p.is_file():
             continue
-        out[rel] = model_digest(p)   # XML in canonical form: comments do not count
-        if p.suffix.lower() in (".xml", ".mjcf"):
-            todo.extend(_mjcf_refs(p))
+        out[rel], refs = _model_facts(p)   # XML in canonical form: comments do not count
+        todo.extend(refs)
     return dict(sorted(out.items()))

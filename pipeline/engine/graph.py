@@ -73,28 +73,19 @@ class Param:
 
 def _ast_signature(path: str, stage: str) -> list[Param] | None:
     """Parameter list of a first-party function read from its source (no import: fast plans)."""
-    import ast
-
-    from motorlab.pipeline.engine.fingerprint import module_file
+    from motorlab.pipeline.engine.fingerprint import function_facts, module_file
 
     mod_name, _, fn_name = path.rpartition(".")
     f = module_file(mod_name) if mod_name else None
     if f is None:
         return None
     try:
-        tree = ast.parse(f.read_text(encoding="utf-8"), filename=str(f))
+        facts = function_facts(f, fn_name)
     except SyntaxError as e:
         raise GraphError(f"stage {stage!r}: cannot read {path!r}: {code_error(e)}") from None
-    for node in tree.body:
-        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.name == fn_name:
-            a = node.args
-            ps = [Param(x.arg, "keyword") for x in a.posonlyargs + a.args + a.kwonlyargs]
-            if a.vararg:
-                ps.append(Param(a.vararg.arg, "var_positional"))
-            if a.kwarg:
-                ps.append(Param(a.kwarg.arg, "var_keyword"))
-            return ps
-    raise GraphError(f"stage {stage!r}: unknown function {path!r}")
+    if facts is None:
+        raise GraphError(f"stage {stage!r}: unknown function {path!r}")
+    return [Param(str(n), str(k)) for n, k in facts["params"]]
 
 
 def signature_of(path: str, stage: str) -> list[Param]:

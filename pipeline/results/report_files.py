@@ -79,6 +79,11 @@ def write_files(directory: Path, files: dict[str, bytes]) -> None:
         if root not in p.parents:
             raise ValueError(f"report file {rel!r} escapes the report directory")
         p.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            if p.is_file() and p.stat().st_size == len(data) and p.read_bytes() == data:
+                continue   # unchanged: not rewritten (a watcher, rsync or make sees no change)
+        except OSError:
+            pass
         p.write_bytes(data)
 
 

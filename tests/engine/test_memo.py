@@ -134,8 +134,11 @@ def _imported(stderr: str) -> set[str]:
 def test_cached_rerun_imports_no_stage_library(tmp_path):
     """A fully cached run answers from the store and the memo: scikit-learn, SciPy, pandas and
     MuJoCo (what the stages import) are not imported, and every stage is reported cached."""
-    env = env_for(tmp_path / "store", MOTORLAB_CACHE=str(tmp_path / "cache"))
+    counter = tmp_path / "counter"
+    env = env_for(tmp_path / "store", counter, MOTORLAB_CACHE=str(tmp_path / "cache"))
     motorlab("run", "experiment=bench10", env=env, cwd=tmp_path)
+    ran = (counter / "executions.log").read_text().splitlines()
+    assert len(ran) >= 13, ran   # the check below sees executions at all
     time.sleep(memo.RACY_S + 0.1)   # the store's files written above settle (git's racy rule)
     motorlab("run", "experiment=bench10", env=env, cwd=tmp_path)   # fills the memo
     env2 = dict(env, PYTHONPATH=str(ROOT) + os.pathsep + env.get("PYTHONPATH", ""))
@@ -147,5 +150,68 @@ def test_cached_rerun_imports_no_stage_library(tmp_path):
     imported = _imported(p.stderr)
     assert "hydra" in imported   # the check sees imports at all
     assert not imported & {"sklearn", "scipy", "pandas", "mujoco", "matplotlib"}, imported
-    assert ": running (key" not in p.stderr and "computed here" not in p.stderr
-    assert p.stderr.count(": cached ") >= 13
+    assert (counter / "executions.log").read_text().splitlines() == ran, "a stage ran again"
+
+
+def test_rerun_rewrites_no_unchanged_report_file(tmp_path):
+    """Into the same run directory, a cached rerun leaves every report file whose bytes are
+    unchanged untouched (its mtime too); files with new content (provenance's wall time) are
+    rewritten."""
+    env = env_for(tmp_path / "store", MOTORLAB_CACHE=str(tmp_path / "cache"))
+    out = tmp_path / "run"
+    motorlab("run", "experiment=bench10", f"hydra.run.dir={out}", env=env, cwd=tmp_path)
+    files = {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in (out / "report").rglob("*") if p.is_file()}
+    csvs = [p for p in files if p.suffix == ".csv"]
+    assert csvs
+    time.sleep(0.05)
+    motorlab("run", "experiment=bench10", f"hydra.run.dir={out}", env=env, cwd=tmp_path)
+    for p, (mtime, data) in files.items():
+        if p.read_bytes() == data:
+            assert p.stat().st_mtime_ns == mtime, f"{p.name} rewritten with the same bytes"
+    assert all(p.stat().st_mtime_ns == files[p][0] for p in csvs)
+    assert (out / "report" / "provenance.json").read_bytes() != files[out / "report" / "provenance.json"][1]
+
+
+def _conf(d: Path, value: str, extra: str = "") -> None:
+    d.mkdir(parents=True, exist_ok=True)
+    (d / "config.yaml").write_text(f"a: {value}\nb: ${{a}}\n{extra}")
+
+
+def test_composed_config_follows_its_files(cache, tmp_path, monkeypatch):
+    from motorlab.pipeline.config import compose_memo
+    from motorlab.pipeline.config.compose import Source
+
+    conf = tmp_path / "conf"
+    _conf(conf, "1")
+    src = Source(primary=str(conf))
+    calls = []
+    real = compose_memo.compose
+    monkeypatch.setattr(compose_memo, "compose", lambda *a, **k: calls.append(a) or real(*a, **k))
+    assert compose_memo.compose_plain([], src)["b"] == 1
+    assert compose_memo.compose_plain([], src)["b"] == 1
+    assert len(calls) == 1, "the second compose came from the memo"
+    assert compose_memo.compose_plain(["a=2"], src)["b"] == 2   # other overrides: composed
+    assert len(calls) == 2
+    time.sleep(0.01)
+    _conf(conf, "3")                                             # a changed file: composed
+    assert compose_memo.compose_plain([], src)["b"] == 3
+    (conf / "group").mkdir()
+    (conf / "group" / "x.yaml").write_text("c: 1\n")             # an added file: composed
+    n = len(calls)
+    compose_memo.compose_plain([], src)
+    assert len(calls) == n + 1
+
+
+def test_time_dependent_config_is_not_memoised(cache, tmp_path, monkeypatch):
+    from motorlab.pipeline.config import compose_memo
+    from motorlab.pipeline.config.compose import Source
+
+    conf = tmp_path / "conf"
+    _conf(conf, "1", "when: ${now:%H-%M-%S-%f}\n")
+    src = Source(primary=str(conf))
+    calls = []
+    real = compose_memo.compose
+    monkeypatch.setattr(compose_memo, "compose", lambda *a, **k: calls.append(a) or real(*a, **k))
+    compose_memo.compose_plain([], src)
+    compose_memo.compose_plain([], src)
+    assert len(calls) == 2
