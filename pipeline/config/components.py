@@ -7,7 +7,7 @@ import re
 from contextlib import contextmanager
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, cast
+from typing import Any, Iterator, cast
 
 from motorlab.pipeline.core.errors import ConfigError, code_error
 from motorlab.pipeline.core.memo import Memo, identity, settled
@@ -239,7 +239,7 @@ _recording: list[list[Any]] = []
 
 
 @contextmanager
-def recording_actuators():
+def recording_actuators() -> Iterator[list[Any]]:
     """Within: every ``${motorlab_actuators:…}`` resolved is appended to the yielded list as
     ``[target, params JSON, actuator names]`` (None for one that did not resolve)."""
     got: list[Any] = []

@@ -528,9 +528,8 @@ def reach(modules: Iterable[str]) -> tuple[dict[str, str], dict[str, str]]:
     idx = _idx()
     seen_before = idx.reached.get(mods)
     if seen_before is not None and all(_same(f, ident) for f, ident in seen_before[0]):
-        code, libs = dict(seen_before[1]), dict(seen_before[2])
-        _last = (mods, idx.path, code, libs)
-        return code, libs
+        _last = (mods, idx.path, dict(seen_before[1]), dict(seen_before[2]))
+        return dict(seen_before[1]), dict(seen_before[2])
     read: list[tuple[Path, Any]] = []
     code: dict[str, str] = {}
     dists: set[str] = set()
@@ -547,9 +546,9 @@ def reach(modules: Iterable[str]) -> tuple[dict[str, str], dict[str, str]]:
         loc = idx.locate(name)
         if loc.kind == "dist":
             dists.update(loc.dists)
-        elif loc.kind == "source" and loc.rel not in code:
-            read.append((loc.file, _stat_identity(loc.file)))  # type: ignore[arg-type]  (before reading)
-            d, imports = _info(loc.file, loc.module)  # type: ignore[arg-type]
+        elif loc.kind == "source" and loc.file is not None and loc.rel not in code:
+            read.append((loc.file, _stat_identity(loc.file)))   # before reading: a later change is seen
+            d, imports = _info(loc.file, loc.module)
             code[loc.rel] = d
             todo.extend(imports)
     libs: dict[str, str] = {}
