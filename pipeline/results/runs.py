@@ -226,38 +226,8 @@ def list_runs(store_root: Path, *, experiment: str | None = None, status: str | 
             sweeps.setdefault(str(r["sweep"]), []).append(r)
         else:
             singles.append(r)
-    out = []
-    for r in singles:
-        rd = r.get("run_dir") or ""
-        out.append({"kind": "run", "id": r.get("_record", ""), "started": r.get("started"),
-                    "time": _when(r.get("started")), "experiment": r.get("experiment", "?"),
-                    "overrides": differing_overrides(r.get("overrides", []), defaults),
-                    "status": r.get("status", "?"), "jobs": 1, "failed": int(r.get("status") != "ok"),
-                    "wall_s": r.get("wall_s"), "dir": rd, "objective": r.get("objective"),
-                    "metrics": scalar_metrics(r),
-                    "report": os.path.join(rd, "report") if rd else "", "error": r.get("error")})
-    for sid, jobs in sweeps.items():
-        jobs.sort(key=lambda r: r.get("job", 0))
-        raw = [{k: v for k, v in override_map(j.get("overrides", [])).items()
-                if k != "experiment" and not k.startswith("hydra")} for j in jobs]
-        differ = {k for j in jobs for k in override_map(differing_overrides(j.get("overrides", []), defaults))}
-        keys = list(dict.fromkeys(k for m in raw for k in m))
-        ov = []
-        for k in keys:  # swept keys show every value; fixed ones only when not the default
-            vals = list(dict.fromkeys(m.get(k, "(default)") for m in raw))
-            if len(vals) > 1 or k in differ:
-                ov.append(f"{k}={','.join(vals)}")
-        n_bad = sum(j.get("status") != "ok" for j in jobs)
-        st = "ok" if n_bad == 0 else "failed" if n_bad == len(jobs) else "partial"
-        rd = jobs[0].get("run_dir") or ""
-        sd = str(Path(rd).parent) if rd else ""
-        walls = [float(j["wall_s"]) for j in jobs if isinstance(j.get("wall_s"), (int, float))]
-        out.append({"kind": "sweep", "id": sid, "started": min(float(j.get("started") or 0) for j in jobs),
-                    "time": _when(min(float(j.get("started") or 0) for j in jobs)),
-                    "experiment": jobs[0].get("experiment", "?"), "overrides": ov, "status": st,
-                    "jobs": len(jobs), "failed": n_bad, "wall_s": sum(walls) if walls else None,
-                    "objective": _best_objective(jobs), "metrics": {},
-                    "dir": sd, "report": str(Path(sd) / "report") if sd else "", "error": None})
+    out = [_run_entry(r, defaults) for r in singles]
+    out += [_sweep_entry(sid, jobs, defaults) for sid, jobs in sweeps.items()]
     out.sort(key=lambda e: -float(e.get("started") or 0))
     if own:
         defaults.save()
@@ -266,6 +236,44 @@ def list_runs(store_root: Path, *, experiment: str | None = None, status: str | 
     if status is not None:
         out = [e for e in out if e["status"] == status]
     return out
+
+
+def _run_entry(r: dict[str, Any], defaults: Defaults) -> dict[str, Any]:
+    """:func:`list_runs`'s entry for a single run's record."""
+    rd = r.get("run_dir") or ""
+    return {"kind": "run", "id": r.get("_record", ""), "started": r.get("started"),
+            "time": _when(r.get("started")), "experiment": r.get("experiment", "?"),
+            "overrides": differing_overrides(r.get("overrides", []), defaults),
+            "status": r.get("status", "?"), "jobs": 1, "failed": int(r.get("status") != "ok"),
+            "wall_s": r.get("wall_s"), "dir": rd, "objective": r.get("objective"),
+            "metrics": scalar_metrics(r),
+            "report": os.path.join(rd, "report") if rd else "", "error": r.get("error")}
+
+
+def _sweep_entry(sid: str, jobs: list[dict[str, Any]], defaults: Defaults) -> dict[str, Any]:
+    """:func:`list_runs`'s entry for a sweep's job records: swept keys show every value, fixed
+    ones only when not the default."""
+    jobs.sort(key=lambda r: r.get("job", 0))
+    raw = [{k: v for k, v in override_map(j.get("overrides", [])).items()
+            if k != "experiment" and not k.startswith("hydra")} for j in jobs]
+    differ = {k for j in jobs for k in override_map(differing_overrides(j.get("overrides", []), defaults))}
+    keys = list(dict.fromkeys(k for m in raw for k in m))
+    ov = []
+    for k in keys:
+        vals = list(dict.fromkeys(m.get(k, "(default)") for m in raw))
+        if len(vals) > 1 or k in differ:
+            ov.append(f"{k}={','.join(vals)}")
+    n_bad = sum(j.get("status") != "ok" for j in jobs)
+    st = "ok" if n_bad == 0 else "failed" if n_bad == len(jobs) else "partial"
+    rd = jobs[0].get("run_dir") or ""
+    sd = str(Path(rd).parent) if rd else ""
+    walls = [float(j["wall_s"]) for j in jobs if isinstance(j.get("wall_s"), (int, float))]
+    return {"kind": "sweep", "id": sid, "started": min(float(j.get("started") or 0) for j in jobs),
+            "time": _when(min(float(j.get("started") or 0) for j in jobs)),
+            "experiment": jobs[0].get("experiment", "?"), "overrides": ov, "status": st,
+            "jobs": len(jobs), "failed": n_bad, "wall_s": sum(walls) if walls else None,
+            "objective": _best_objective(jobs), "metrics": {},
+            "dir": sd, "report": str(Path(sd) / "report") if sd else "", "error": None}
 
 
 def scalar_metrics(r: dict[str, Any]) -> dict[str, Any]:

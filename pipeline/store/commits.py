@@ -88,20 +88,7 @@ class _Commits(_Reads, _Listing):
         tmp = None
         try:
             tmp = self._tmpdir(key)
-            outputs = []
-            staged = []
-            for p in parts:
-                if not NAME.match(p.name) or p.format not in FORMATS:
-                    raise StoreError(f"stage {stage}: bad output name/format {p.name!r}/{p.format!r}")
-                d = hashlib.sha256(p.data).hexdigest()
-                f = tmp / d
-                if not f.exists():
-                    _write_file(f, p.data)
-                    staged.append((d, f))
-                outputs.append({"name": p.name, "format": p.format, "digest": d, "size": len(p.data)})
-            _fsync_dir(tmp)
-            for d, f in staged:
-                self._place_object(d, f)
+            outputs = self._stage_objects(tmp, parts, stage)
             manifest = {"schema": SCHEMA, "key": key, "kind": kind, "outputs": outputs, **meta}
             mtmp = tmp / "manifest.json"
             _write_file(mtmp, json.dumps(manifest, sort_keys=True, indent=1).encode())
@@ -141,6 +128,25 @@ class _Commits(_Reads, _Listing):
         finally:
             if tmp is not None:
                 shutil.rmtree(tmp, ignore_errors=True)
+
+    def _stage_objects(self, tmp: Path, parts: list[Part], stage: str) -> list[dict[str, Any]]:
+        """Write each part to ``tmp`` (fsynced), place it as a content-addressed object, and
+        return the manifest's ``outputs`` list."""
+        outputs = []
+        staged = []
+        for p in parts:
+            if not NAME.match(p.name) or p.format not in FORMATS:
+                raise StoreError(f"stage {stage}: bad output name/format {p.name!r}/{p.format!r}")
+            d = hashlib.sha256(p.data).hexdigest()
+            f = tmp / d
+            if not f.exists():
+                _write_file(f, p.data)
+                staged.append((d, f))
+            outputs.append({"name": p.name, "format": p.format, "digest": d, "size": len(p.data)})
+        _fsync_dir(tmp)
+        for d, f in staged:
+            self._place_object(d, f)
+        return outputs
 
     def _adopt_winner(self, key: str, mine: dict[str, Any]) -> dict[str, Any] | None:
         """Another writer committed ``key`` first: verify and use its entry; None if it was bad
