@@ -340,6 +340,20 @@ def _check_closure(store: Store, manifests: dict[str, tuple[dict, bytes]],
         raise PackError(f"pack object {extra[0][:12]} is not referenced by any manifest in the pack")
 
 
+def _read_manifest_member(tar, m, meta: dict[str, Any], base: str) -> tuple[str, dict, bytes]:
+    """(key, parsed manifest, bytes) of a ``manifests/<key>.json`` member, checked against the
+    pack's index digest and the manifest schema."""
+    data = _read_member(tar, m, MAX_MANIFEST)
+    if hashlib.sha256(data).hexdigest() != meta["sha256"]:
+        raise PackError(f"pack member {m.name} does not match its recorded digest")
+    key = base[:-5]
+    try:
+        man = manifest_schema.parse(key, data, "pack manifest")
+    except CorruptEntry as e:
+        raise PackError(f"manifest {key[:12]} in the pack is invalid: {e.reason}") from None
+    return key, man, data
+
+
 def _receive(store: Store, path: Path, staging: Path, limit: int, require_signature: bool):
     """Read and check the whole pack, staging objects and manifests in ``staging``."""
     manifests: dict[str, tuple[dict, bytes]] = {}
@@ -370,14 +384,7 @@ def _receive(store: Store, path: Path, staging: Path, limit: int, require_signat
                 meta = _check_member(m, listed, seen)
                 base = m.name.rsplit("/", 1)[1]
                 if m.name.startswith("manifests/"):
-                    data = _read_member(tar, m, MAX_MANIFEST)
-                    if hashlib.sha256(data).hexdigest() != meta["sha256"]:
-                        raise PackError(f"pack member {m.name} does not match its recorded digest")
-                    key = base[:-5]
-                    try:
-                        man = manifest_schema.parse(key, data, "pack manifest")
-                    except CorruptEntry as e:
-                        raise PackError(f"manifest {key[:12]} in the pack is invalid: {e.reason}") from None
+                    key, man, data = _read_manifest_member(tar, m, meta, base)
                     manifests[key] = (man, data)
                     referenced.update(o["digest"] for o in man["outputs"])
                 else:
