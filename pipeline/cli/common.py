@@ -349,10 +349,11 @@ def build_jobs(a: argparse.Namespace) -> list[tuple[list[str], tuple]]:
 def prevalidate(overrides: list[str], multirun: bool, source=None) -> int:
     """Compose and validate every job's config; returns the number of jobs (0: the sweeper
     decides). Raises on error."""
-    from motorlab.pipeline.cli.app import Source, compose, prebuild, to_plain
+    from motorlab.pipeline.cli.app import _PREBUILT, Source, compose, prebuild, to_plain
     from motorlab.pipeline.config.compose import job_config
 
     source = source or Source()
+    _PREBUILT.clear()   # only this command line's builds (a process may run several)
     try:
         jobs, complete = expand_jobs(overrides, multirun, source)
         for i, job in enumerate(jobs):
