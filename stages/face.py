@@ -12,7 +12,6 @@ import time
 from typing import Literal
 
 import numpy as np
-import pandas as pd
 from sklearn.base import clone
 
 from motorlab.plants.face.metrics import activation_error, moving_mask, point_range, pose_errors
@@ -108,6 +107,8 @@ def evaluate_forward(*, model, test: dict, pose_range: dict, method: str = "") -
     errors are means over the test poses) and ``per_case`` (avg/max error per test pose) and
     ``predicted`` (n_test, 326).
     """
+    import pandas as pd
+
     est = model["model"] if isinstance(model, dict) else model
     t0 = time.perf_counter()
     P_hat = np.asarray(est.predict(np.asarray(test["U"])))
@@ -156,6 +157,8 @@ def evaluate_inverse(*, inverse_model: dict, plant, targets: dict, pose_range: d
     predict_time_s, n_test — means over targets), ``per_case`` (per target, with u_hat_* columns)
     and ``u_hat`` (n, 7).
     """
+    import pandas as pd
+
     t0 = time.perf_counter()
     u_hat = predict_inverse(inverse_model, targets["poses"])
     dt = time.perf_counter() - t0
@@ -195,6 +198,8 @@ def local_search(*, plant, targets: dict, pose_range: dict, rng: np.random.Gener
     iterations, evaluations, wall_s, n_exact, n_cases) and ``histories`` (dict of per-case lists:
     value, activation_error per iteration — thesis Fig. 3.6).
     """
+    import pandas as pd
+
     from motorlab.stages.face_search import KohlStoneLocalSearch
 
     ctrl = controller if controller is not None else KohlStoneLocalSearch()
@@ -262,6 +267,8 @@ def local_search(*, plant, targets: dict, pose_range: dict, rng: np.random.Gener
 # -- local search, one case per chunk -------------------------------------------------
 #: stopped_by codes of local_search_cases (arrays only cross the shard boundary)
 STOP_CODES = ("max_fails", "max_iter")
+#: start codes of the ``start`` column of ``all_search_cases`` (one sharded stage for both starts)
+START_CODES = ("random", "kriging")
 
 
 def search_cases(*, targets: dict, rng: np.random.Generator,
@@ -288,16 +295,40 @@ def search_cases(*, targets: dict, rng: np.random.Generator,
     return np.column_stack([np.arange(n, dtype=float), seeds, U0])
 
 
+def all_search_cases(*, random: np.ndarray, kriging: np.ndarray) -> np.ndarray:
+    """Both starts' ``search_cases`` arrays as one (n_r + n_k, 3 + n_muscles) array for one
+    sharded ``local_search_cases`` stage: per row the start code (``START_CODES``: 0 random,
+    1 kriging), then the row of its ``search_cases`` array. Rows alternate between the two starts
+    (kriging, random, kriging, …), so a pool of workers gets a mix of long and short searches.
+
+    One stage for both starts costs one worker pool (its start-up: interpreter, imports, the
+    plant's anchor lattice per worker) where two stages cost two; every row is still its own
+    cached chunk with its own seed, so the results are those of the two separate stages."""
+    R = np.atleast_2d(np.asarray(random, dtype=float))
+    K = np.atleast_2d(np.asarray(kriging, dtype=float))
+    if R.size and K.size and R.shape[1] != K.shape[1]:
+        raise ValueError(f"random and kriging cases differ in width: {R.shape} vs {K.shape}")
+    rows = []
+    for i in range(max(len(R), len(K))):
+        for code, A in ((1, K), (0, R)):
+            if i < len(A):
+                rows.append(np.concatenate([[float(code)], A[i]]))
+    width = (R if R.size else K).shape[1] + 1
+    return np.array(rows, dtype=float).reshape(-1, width)
+
+
 def local_search_cases(*, plant, cases: np.ndarray, targets: dict, pose_range: dict,
                        controller=None, exact_tol: float = 1e-2, progress=null_progress) -> dict:
-    """Algorithm 1 on each row of ``cases`` (a ``search_cases`` array); a shardable stage.
+    """Algorithm 1 on each row of ``cases`` (a ``search_cases`` array, or an
+    ``all_search_cases`` array whose first column is the start code); a shardable stage.
 
     Each case resets the plant and seeds its own generator from its row, so a case's result does
     not depend on which other cases ran before it in the same process. Plants with
     ``pose_batch_near`` (the coupled face) evaluate the perturbations and the candidate
     warm-started from the current policy (``KohlStoneLocalSearch.run(pose_near_fn=…)``).
 
-    Returns arrays, one row per case: ``index``, ``u0`` (n, d), ``u`` (n, d), ``value``,
+    Returns arrays, one row per case: ``index``, ``start`` (the start code, −1 for a
+    ``search_cases`` array without one), ``u0`` (n, d), ``u`` (n, d), ``value``,
     ``avg_pose_error``, ``max_pose_error``, ``activation_error``, ``iterations``,
     ``evaluations``, ``wall_s``, ``exact``, ``stopped_by`` (index into STOP_CODES) and the
     per-iteration histories ``value_history`` (n, max_iter + 1) and ``u_history``
@@ -310,12 +341,17 @@ def local_search_cases(*, plant, cases: np.ndarray, targets: dict, pose_range: d
     U_true = np.asarray(targets["U"], dtype=float)
     P_true = np.asarray(targets["poses"], dtype=float)
     d = U_true.shape[1]
-    if cases.shape[1] != 2 + d:
-        raise ValueError(f"cases must have shape (n, {2 + d}) (index, seed, u0), got {cases.shape}")
+    if cases.shape[1] == 3 + d:                      # an all_search_cases array: start code first
+        start, cases = cases[:, 0].astype(np.int64), cases[:, 1:]
+    elif cases.shape[1] == 2 + d:
+        start = np.full(len(cases), -1, np.int64)
+    else:
+        raise ValueError(f"cases must have shape (n, {2 + d}) (index, seed, u0) or (n, {3 + d}) "
+                         f"(start, index, seed, u0), got {cases.shape}")
     r, moving = pose_range["range"], pose_range["moving"]
     labels = list(targets.get("labels", [str(k) for k in range(len(U_true))]))
     n, H = len(cases), int(ctrl.max_iter) + 1
-    out = {"index": cases[:, 0].astype(np.int64), "u0": cases[:, 2:].copy(), "u": np.empty((n, d)),
+    out = {"index": cases[:, 0].astype(np.int64), "start": start, "u0": cases[:, 2:].copy(), "u": np.empty((n, d)),
            "value": np.empty(n), "avg_pose_error": np.empty(n), "max_pose_error": np.empty(n),
            "activation_error": np.empty(n), "iterations": np.empty(n, np.int64),
            "evaluations": np.empty(n, np.int64), "wall_s": np.empty(n), "exact": np.empty(n, bool),
@@ -374,10 +410,16 @@ def local_search_cases(*, plant, cases: np.ndarray, targets: dict, pose_range: d
 
 def local_search_summary(*, runs: dict, targets: dict, plant, starts: str = "random") -> dict:
     """The ``local_search`` output (``table``, ``summary``, ``histories``) from the merged
-    ``local_search_cases`` arrays (rows in case order)."""
+    ``local_search_cases`` arrays (rows in case order). Runs of an ``all_search_cases`` array
+    (a ``start`` code per row) are narrowed to the rows of ``starts``."""
+    import pandas as pd
+
     labels = list(targets.get("labels", [str(i) for i in range(len(targets["U"]))]))
     U_true = np.asarray(targets["U"], dtype=float)
-    order = np.argsort(np.asarray(runs["index"]), kind="stable")
+    code = np.asarray(runs.get("start", np.full(len(runs["index"]), -1)))
+    rows_of = np.flatnonzero(code == START_CODES.index(starts)) if (code >= 0).any() \
+        else np.arange(len(code))
+    order = rows_of[np.argsort(np.asarray(runs["index"])[rows_of], kind="stable")]
     rows, hv, ha, names = [], [], [], []
     for c in order:
         i = int(runs["index"][c])

@@ -1,6 +1,7 @@
 # Chapter 3, table 3.2: inverse kriging pose -> u on the 28 boundary poses, Algorithm 1 local
 # search from random starts, and regression + local search. Shares train/test/range with table 3.1.
-# The local searches run one case per chunk; the earlier serial form: face_inverse_serial.
+# The local searches (both starts) run one case per chunk in one sharded stage; the earlier
+# serial form: face_inverse_serial.
 name: face_inverse
 report: report
 stages:
@@ -38,34 +39,32 @@ stages:
     with: {plant: "${plant}", method: random test poses}
   # Algorithm 1, one case per chunk: each case is its own cached entry and runs on the executor's
   # workers (a killed run resumes per case); its row carries its own seed, so the table does not
-  # depend on the sharding (tests/face/test_stages.py).
+  # depend on the sharding (tests/face/test_stages.py). Both starts' cases run in one sharded
+  # stage (search_runs): one worker pool for the two rows of table 3.2, not one per row.
   search_random_cases:
     run: motorlab.stages.face.search_cases
     inputs: {targets: boundary}
     with: {starts: random, max_cases: "${scale.face_cases}"}
-  search_random_runs:
+  search_kriging_cases:
+    run: motorlab.stages.face.search_cases
+    inputs: {targets: boundary, inverse_model: inverse}
+    with: {starts: kriging, max_cases: "${scale.face_cases}"}
+  search_all_cases:
+    run: motorlab.stages.face.all_search_cases
+    inputs: {random: search_random_cases, kriging: search_kriging_cases}
+  search_runs:
     run: motorlab.stages.face.local_search_cases
-    inputs: {cases: search_random_cases, targets: boundary, pose_range: pose_range}
+    inputs: {cases: search_all_cases, targets: boundary, pose_range: pose_range}
     shard: {input: cases, size: 1}
     allow_nonfinite: true
     with: {plant: "${plant}", controller: "${params.local_search}", exact_tol: 0.01}
   search_random:
     run: motorlab.stages.face.local_search_summary
-    inputs: {runs: search_random_runs, targets: boundary}
+    inputs: {runs: search_runs, targets: boundary}
     with: {plant: "${plant}", starts: random}
-  search_kriging_cases:
-    run: motorlab.stages.face.search_cases
-    inputs: {targets: boundary, inverse_model: inverse}
-    with: {starts: kriging, max_cases: "${scale.face_cases}"}
-  search_kriging_runs:
-    run: motorlab.stages.face.local_search_cases
-    inputs: {cases: search_kriging_cases, targets: boundary, pose_range: pose_range}
-    shard: {input: cases, size: 1}
-    allow_nonfinite: true
-    with: {plant: "${plant}", controller: "${params.local_search}", exact_tol: 0.01}
   search_kriging:
     run: motorlab.stages.face.local_search_summary
-    inputs: {runs: search_kriging_runs, targets: boundary}
+    inputs: {runs: search_runs, targets: boundary}
     with: {plant: "${plant}", starts: kriging}
   report:
     run: motorlab.stages.report.face_search_report

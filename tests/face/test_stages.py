@@ -112,3 +112,39 @@ def test_sharded_local_search_equals_unsharded():
         S.local_search_cases(plant=plant, cases=cases[:, :5], targets=bnd, pose_range=pr)
     with pytest.raises(ValueError, match="inverse_model"):
         S.search_cases(targets=bnd, rng=np.random.default_rng(0), starts="kriging")
+
+
+def test_both_starts_in_one_sharded_stage_equal_two_stages():
+    """all_search_cases + one local_search_cases stage sharded per row (the face_inverse
+    pipeline's search_runs) gives each start's summary exactly as its own stage does."""
+    from motorlab.plants.face.coupled import CoupledFacePlant
+
+    plant = CoupledFacePlant(anchor_levels=1)
+    pr = S.pose_range(plant=plant, n_samples=40, rng=np.random.default_rng(0))
+    bnd = S.boundary_poses(plant=plant)
+    ctrl = KohlStoneLocalSearch(max_iter=4)
+    rnd = S.search_cases(targets=bnd, rng=np.random.default_rng(4), starts="random", max_cases=2)
+    # a stand-in for the kriging starts: other rows of other targets (the stage only sees rows)
+    krg = S.search_cases(targets=bnd, rng=np.random.default_rng(5), starts="random", max_cases=3)
+    both = S.all_search_cases(random=rnd, kriging=krg)
+    assert both.shape == (5, 10)
+    assert list(both[:, 0]) == [1, 0, 1, 0, 1]                # interleaved, kriging first
+    np.testing.assert_array_equal(both[both[:, 0] == 0, 1:], rnd)
+    np.testing.assert_array_equal(both[both[:, 0] == 1, 1:], krg)
+    parts = [S.local_search_cases(plant=plant, cases=both[i:i + 1], targets=bnd, pose_range=pr,
+                                  controller=ctrl) for i in (4, 1, 0, 3, 2)]   # any order
+    merged = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    for starts, cases in (("random", rnd), ("kriging", krg)):
+        alone = S.local_search_cases(plant=plant, cases=cases, targets=bnd, pose_range=pr,
+                                     controller=ctrl)
+        assert (alone["start"] == -1).all()
+        a = S.local_search_summary(runs=alone, targets=bnd, plant=plant, starts=starts)
+        b = S.local_search_summary(runs=merged, targets=bnd, plant=plant, starts=starts)
+        assert len(b["table"]) == len(cases)
+        pd.testing.assert_frame_equal(a["table"].drop(columns="wall_s"),
+                                      b["table"].drop(columns="wall_s"))
+        pd.testing.assert_frame_equal(a["summary"].drop(columns="wall_s"),
+                                      b["summary"].drop(columns="wall_s"))
+        assert a["histories"] == b["histories"]
+    with pytest.raises(ValueError, match="differ in width"):
+        S.all_search_cases(random=rnd, kriging=krg[:, :-1])
