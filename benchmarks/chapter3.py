@@ -1,18 +1,24 @@
 """Chapter 3 (tables 3.1 + 3.2) cold, this code against a reference implementation, same run.
 
+    python benchmarks/chapter3.py --scale quick --reference-rev main
     python benchmarks/chapter3.py --scale quick --reference /path/to/main/venv/bin/motorlab
 
 runs ``motorlab run experiment=table_3_1`` then ``experiment=table_3_2`` (sharing one fresh store,
-as ``experiment=thesis`` does) first with the reference executable (default: this checkout with
-today's chapter 3: ``plant=face pipeline=face_inverse_serial``), then with this checkout's
-defaults (``plant=face_coupled``, local search one case per chunk), and prints both wall times,
-their ratio, the machine's load average and the two report tables. The two runs are sequential,
-so they see similar load; repeat and compare ratios, not absolute seconds, on a shared machine.
+as ``experiment=thesis`` does) first with the reference, then with this checkout's defaults, and
+prints both wall times, their ratio, the stage times of both (from the runs' logs), the machine's
+load average, and whether the report tables agree in every result column (timing columns
+excluded). The reference is one of: ``--reference-rev REV`` (that commit of this repository,
+unpacked with ``git archive`` into a temporary directory and run with this interpreter and
+``PYTHONPATH`` pointing at it — the same venv, so only the code differs); ``--reference EXE``
+(another installation's ``motorlab``); or, by default, this checkout with today's membrane
+(``plant=face pipeline=face_inverse_serial``). The two runs are sequential, so they see similar
+load; repeat and compare ratios, not absolute seconds, on a shared machine.
 """
 from __future__ import annotations
 
 import argparse
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -21,26 +27,73 @@ import time
 from pathlib import Path
 
 
-def _run(cmd: list[str], store: Path, out: Path, extra: list[str]) -> float:
-    env = dict(os.environ, MOTORLAB_STORE=str(store))
+def _run(cmd: list[str], store: Path, out: Path, extra: list[str],
+         env_extra: dict[str, str] | None = None) -> tuple[float, dict[str, float]]:
+    """Wall seconds of both tables and the stage times ``{"table_3_x/stage": s}`` the runs logged
+    (stages computed here; chunks of sharded stages are part of their stage)."""
+    env = dict(os.environ, MOTORLAB_STORE=str(store), **(env_extra or {}))
+    env.setdefault("OMP_NUM_THREADS", "1")
     t0 = time.perf_counter()
+    stages: dict[str, float] = {}
     for exp in ("table_3_1", "table_3_2"):
         args = cmd + ["run", f"experiment={exp}", *extra, f"hydra.run.dir={out / exp}"]
         r = subprocess.run(args, env=env, capture_output=True, text=True)
         if r.returncode != 0:
             sys.stderr.write(r.stdout[-3000:] + r.stderr[-3000:])
             raise SystemExit(f"{' '.join(args)} failed ({r.returncode})")
-    return time.perf_counter() - t0
+        for name, sec in _STAGE_RE.findall(r.stdout + r.stderr):
+            stages[f"{exp}/{name}"] = float(sec)
+    return time.perf_counter() - t0, stages
+
+
+_STAGE_RE = re.compile(r"- (\S+): computed here in ([0-9.]+) s")
+
+
+def _report_csvs(out: Path) -> dict[str, Path]:
+    return {f"{exp}/{f.name}": f for exp in ("table_3_1", "table_3_2")
+            for f in sorted((out / exp / "report").glob("*.csv"))}
+
+
+def compare_reports(a: Path, b: Path) -> list[str]:
+    """Differences between two runs' report CSVs in every column that is not a timing
+    (``*wall*``, ``*time*``); an empty list means identical tables."""
+    import pandas as pd
+
+    fa, fb = _report_csvs(a), _report_csvs(b)
+    diffs = [f"{k}: only in one run" for k in sorted(set(fa) ^ set(fb))]
+    for k in sorted(set(fa) & set(fb)):
+        da, db = pd.read_csv(fa[k]), pd.read_csv(fb[k])
+        timing = [c for c in da.columns if "wall" in c or "time" in c]
+        da, db = da.drop(columns=timing), db.drop(columns=timing, errors="ignore")
+        # tables of (quantity, value) rows: drop the rows that are timings too
+        first = da.columns[0] if len(da.columns) else None
+        if first is not None and da[first].dtype == object:
+            da = da[~da[first].astype(str).str.contains("time", case=False)].reset_index(drop=True)
+            db = db[~db[first].astype(str).str.contains("time", case=False)].reset_index(drop=True)
+        if list(da.columns) != list(db.columns) or da.shape != db.shape:
+            diffs.append(f"{k}: columns or shape differ")
+            continue
+        for c in da.columns:
+            if not da[c].equals(db[c]):
+                diffs.append(f"{k}: column {c!r} differs")
+    return diffs
 
 
 def _tables(out: Path) -> str:
     txt = []
-    for exp in ("table_3_1", "table_3_2"):
-        for f in sorted((out / exp).rglob("*.csv")):
-            if f.name in ("table.csv", f"{exp}.csv") or f.parent.name == "report":
-                txt.append(f"--- {f.relative_to(out)}\n{f.read_text()[:1500]}")
-                break
+    for k, f in _report_csvs(out).items():
+        if not f.name.startswith("search_details"):
+            txt.append(f"--- {k}\n{f.read_text()[:1500]}")
     return "\n".join(txt)
+
+
+def _unpack(rev: str, dest: Path) -> Path:
+    """The tree of commit ``rev`` of this repository, unpacked into ``dest`` (git archive)."""
+    repo = Path(__file__).resolve().parents[1]
+    dest.mkdir(parents=True, exist_ok=True)
+    arch = subprocess.run(["git", "-C", str(repo), "archive", rev], capture_output=True, check=True)
+    subprocess.run(["tar", "-x", "-C", str(dest)], input=arch.stdout, check=True)
+    return dest
 
 
 def micro(n_solves: int = 100, iterations: int = 15) -> dict:
@@ -90,6 +143,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--reference", default=None,
                     help="motorlab executable of the reference implementation (e.g. today's main); "
                          "default: this checkout with plant=face pipeline=face_inverse_serial")
+    ap.add_argument("--reference-rev", default=None,
+                    help="a commit of this repository as the reference (git archive into a "
+                         "temporary directory, run with this venv), e.g. main")
     ap.add_argument("--only", choices=["new", "reference"], default=None)
     ap.add_argument("--workdir", default=None)
     ap.add_argument("--micro", action="store_true",
@@ -100,24 +156,41 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     me = [str(Path(sys.executable).with_name("motorlab"))]
     work = Path(a.workdir or tempfile.mkdtemp(prefix="ch3bench-"))
-    res = {}
+    res: dict[str, float] = {}
+    stages: dict[str, dict[str, float]] = {}
     plan = []
     if a.only in (None, "reference"):
-        ref = [a.reference] if a.reference else me
-        ref_extra = [] if a.reference else ["plant=face", "pipeline=face_inverse_serial"]
-        plan.append(("reference", ref, ref_extra + ["plant=face"] if a.reference else ref_extra))
+        if a.reference_rev:
+            src = _unpack(a.reference_rev, work / "reference-src")
+            plan.append(("reference", [sys.executable, "-m", "motorlab"], [],
+                         {"PYTHONPATH": str(src)}, f"{a.reference_rev} ({src})"))
+        elif a.reference:
+            plan.append(("reference", [a.reference], ["plant=face"], {}, a.reference))
+        else:
+            plan.append(("reference", me, ["plant=face", "pipeline=face_inverse_serial"], {},
+                         "this checkout, plant=face pipeline=face_inverse_serial"))
     if a.only in (None, "new"):
-        plan.append(("new", me, []))
-    for name, cmd, extra in plan:
+        plan.append(("new", me, [], {}, "this checkout"))
+    for name, cmd, extra, env_extra, what in plan:
         store = work / f"store-{name}"
         shutil.rmtree(store, ignore_errors=True)
         load0 = os.getloadavg()[0]
-        res[name] = _run(cmd, store, work / f"runs-{name}", [f"scale={a.scale}", *extra])
-        print(f"{name:9s}: chapter 3 cold at scale={a.scale}: {res[name]:7.1f} s "
-              f"(load average {load0:.1f} → {os.getloadavg()[0]:.1f}; {' '.join(cmd + extra)})",
-              flush=True)
+        res[name], stages[name] = _run(cmd, store, work / f"runs-{name}", [f"scale={a.scale}", *extra],
+                                       env_extra)
+        print(f"{name:9s}: chapter 3 cold at scale={a.scale}: {res[name]:7.1f} s wall, "
+              f"{sum(stages[name].values()):7.1f} s in stages (load average {load0:.1f} → "
+              f"{os.getloadavg()[0]:.1f}; {what})", flush=True)
     if len(res) == 2:
-        print(f"ratio reference / new = {res['reference'] / res['new']:.2f}×")
+        print(f"ratio reference / new = {res['reference'] / res['new']:.2f}× wall, "
+              f"{sum(stages['reference'].values()) / sum(stages['new'].values()):.2f}× in stages")
+        names = list(dict.fromkeys([*stages["reference"], *stages["new"]]))
+        print(f"{'stage':45s} {'reference':>10s} {'new':>10s}")
+        for n in names:
+            r, w = stages["reference"].get(n), stages["new"].get(n)
+            print(f"{n:45s} {'' if r is None else f'{r:10.2f}':>10s} {'' if w is None else f'{w:10.2f}':>10s}")
+        diffs = compare_reports(work / "runs-reference", work / "runs-new")
+        print("report tables: identical in every result column" if not diffs
+              else "report tables differ:\n  " + "\n  ".join(diffs))
     for name in res:
         print(f"=== {name}\n{_tables(work / f'runs-{name}')}")
     return 0

@@ -36,7 +36,7 @@ from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
 
 from motorlab._sklearn import Interval
 from motorlab.plants.base import ConvergenceError, Equilibria
-from motorlab.plants.face.membrane import fibre_law, skin_terms
+from motorlab.plants.face.membrane import fibre_law, skin_tangent, skin_terms
 from motorlab.plants.face.mesh import BROW_Y, EYE_A, EYE_B, EYE_X, EYE_Y, MUSCLES, Y_RANGE, FaceMesh
 from motorlab.plants.face.plant import FacePlant
 
@@ -174,6 +174,7 @@ class CoupledFacePlant(FacePlant):
             self._layer_data.append((tk, a, a[:, 0].copy(), a[:, 1].copy(), m, self._gain[m][None],
                                      self._area[tk][None], a[:, :, None] * a[:, None, :]))
         self._area_tiles: dict[int, np.ndarray] = {}
+        self._scatter_cache: dict[tuple[str, int], tuple[np.ndarray, np.ndarray]] = {}
 
     def sheet_triangles(self, k: int) -> np.ndarray:
         """Triangles carrying a fibre layer of muscle k."""
@@ -209,16 +210,25 @@ class CoupledFacePlant(FacePlant):
         xe = X[:, self._edof]                                   # (B, T, 6)
         return (self._G[None] @ xe[..., None])[..., 0]          # (B, T, 4)
 
-    def _terms_b(self, Z: np.ndarray, U: np.ndarray, order: int):
-        """Per-sample energies (B,), stresses P (B, T, 4), tangents C (B, T, 4, 4)."""
+    def _terms_b(self, Z: np.ndarray, U: np.ndarray, order: int, tangent_only: bool = False):
+        """Per-sample energies (B,), stresses P (B, T, 4), tangents C (B, T, 4, 4).
+
+        ``tangent_only`` (with order 2): C alone, ``(None, None, C)`` — the same arithmetic for
+        C (bit for bit: every C entry is computed from the same values by the same operations
+        in the same order), without the energies and stresses; Newton needs the tangent only
+        where it takes another step."""
         B, T = len(Z), len(self.mesh.tris)
         F = self._F(Z)
         Ff = F.reshape(B * T, 4)
         # the skin alone (element_terms without fibres: its fibre terms are exact zeros)
-        W, P, C = skin_terms(Ff, self._area_b(B), self.shear_modulus, self.lame_lambda, order)
+        if tangent_only:
+            W, P, C = None, None, skin_tangent(Ff, self._area_b(B), self.shear_modulus,
+                                               self.lame_lambda)
+        else:
+            W, P, C = skin_terms(Ff, self._area_b(B), self.shear_modulus, self.lame_lambda, order)
         sat = self._sat(U)                                      # (B, 7)
         kf, c = self.fibre_stiffness, self.fibre_exponent
-        Wt = W.reshape(B, T)
+        Wt = None if W is None else W.reshape(B, T)
         for tk, a, a0, a1, m, gm, Ar, aa in self._layer_data:
             Fk = F[:, tk]                                       # (B, n, 4)
             v = np.stack([Fk[..., 0] * a0 + Fk[..., 1] * a1,
@@ -231,16 +241,19 @@ class CoupledFacePlant(FacePlant):
             else:                        # fibre_law's values; exp(c e) only for the tangent
                 ce = c * e
                 em = np.expm1(ce)
-                psi, dpsi = (em - ce) / c ** 2, em / c
+                psi = None if tangent_only else (em - ce) / c ** 2
+                dpsi = em / c
                 d2psi = np.exp(ce) if order >= 2 else None
-            Wf = kf * psi * Ar
-            Wt[:, tk] += Wf
+            if not tangent_only:
+                Wf = kf * psi * Ar
+                Wt[:, tk] += Wf
             if order >= 1:
                 lfs = np.where(lf > 0, lf, 1.0)
                 n = v / lfs[..., None]
                 dl = (n[..., :, None] * a[None, :, None, :]).reshape(B, len(tk), 4)
-                Pt = P.reshape(B, T, 4)
-                Pt[:, tk] += (kf * dpsi * Ar)[..., None] * dl
+                if not tangent_only:
+                    Pt = P.reshape(B, T, 4)
+                    Pt[:, tk] += (kf * dpsi * Ar)[..., None] * dl
                 if order >= 2:
                     act = (e > 0).astype(float)
                     proj = (np.eye(2) - n[..., :, None] * n[..., None, :]) / lfs[..., None, None]
@@ -250,8 +263,15 @@ class CoupledFacePlant(FacePlant):
                     Ct[:, tk] += (kf * Ar)[..., None, None] * (
                         (act * d2psi)[..., None, None] * dl[..., :, None] * dl[..., None, :]
                         + dpsi[..., None, None] * d2l)
+        if tangent_only:
+            return None, None, C.reshape(B, T, 4, 4)
         E = Wt.sum(axis=1) + self._tether_b(Z)
         return E, (None if P is None else P.reshape(B, T, 4)), (None if C is None else C.reshape(B, T, 4, 4))
+
+    def _tangent_b(self, Z: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """Tangents C (B, T, 4, 4): ``_terms_b(Z, U, 2)[2]`` bit for bit, at about two thirds
+        of its cost."""
+        return self._terms_b(Z, U, 2, tangent_only=True)[2]
 
     def _area_b(self, B: int) -> np.ndarray:
         """The rest areas tiled B times (cached: the batch sizes repeat)."""
@@ -271,9 +291,49 @@ class CoupledFacePlant(FacePlant):
         d = Z[:, self._tether_dofs] - self._z_rest[self._tether_dofs]
         return 0.5 * self.lid_tether * (d * d).sum(axis=1)
 
+    def _scatter(self, B: int, kind: str) -> tuple[np.ndarray, np.ndarray]:
+        """Flat gather and bin indices for a batch of B: the kept entries of the element
+        gradients (``kind="g"``, (B, T·6) → (B, n_free)) or Hessians (``"h"``, (B, T·36) →
+        (B, nnz)). The gather is ``X[:, keep].ravel()`` as one flat ``take`` (a boolean mask
+        on axis 1 gives a transposed copy that ``ravel`` copies again): the same values in the
+        same order, so ``np.bincount`` sums them in the same order (bit-identical; cached, the
+        batch sizes repeat)."""
+        key = (kind, B)
+        hit = self._scatter_cache.get(key)
+        if hit is None:
+            keep, inv, width = ((self._g_keep, self._g_idx, self._nf) if kind == "g"
+                                else (self._h_keep, self._h_inv, self._nnz))
+            pos = np.flatnonzero(keep)
+            gather = (pos[None] + len(keep) * np.arange(B)[:, None]).ravel()
+            bins = (inv[None] + width * np.arange(B)[:, None]).ravel()
+            if len(self._scatter_cache) > 128:
+                self._scatter_cache.clear()
+            hit = self._scatter_cache[key] = (gather, bins)
+        return hit
+
     def _grad_b(self, Z: np.ndarray, P: np.ndarray) -> np.ndarray:
         B, nf = len(Z), self._nf
-        ge = (self._GT[None] @ P[..., None])[..., 0].reshape(B, -1)      # (B, T*6)
+        ge = (self._GT[None] @ P[..., None])[..., 0].reshape(-1)         # (B·T·6,)
+        gather, bins = self._scatter(B, "g")
+        g = np.bincount(bins, weights=ge[gather], minlength=B * nf).reshape(B, nf)
+        if self.lid_tether != 0.0:
+            t = self._tether_dofs
+            g[:, t] += self.lid_tether * (Z[:, t] - self._z_rest[t])
+        return g
+
+    def _hess_b(self, C: np.ndarray) -> np.ndarray:
+        B = len(C)
+        He = (self._GT[None] @ C @ self._G[None]).reshape(-1)           # (B·T·36,)
+        gather, bins = self._scatter(B, "h")
+        data = np.bincount(bins, weights=He[gather], minlength=B * self._nnz).reshape(B, self._nnz)
+        if self.lid_tether != 0.0:
+            data[:, self._diag_pos[self._tether_dofs]] += self.lid_tether
+        return data
+
+    def _grad_b_reference(self, Z: np.ndarray, P: np.ndarray) -> np.ndarray:
+        """:meth:`_grad_b` in its plain form (boolean-mask gather), held equal by a test."""
+        B, nf = len(Z), self._nf
+        ge = (self._GT[None] @ P[..., None])[..., 0].reshape(B, -1)
         idx = (self._g_idx[None] + nf * np.arange(B)[:, None]).ravel()
         g = np.bincount(idx, weights=ge[:, self._g_keep].ravel(), minlength=B * nf).reshape(B, nf)
         if self.lid_tether != 0.0:
@@ -281,7 +341,8 @@ class CoupledFacePlant(FacePlant):
             g[:, t] += self.lid_tether * (Z[:, t] - self._z_rest[t])
         return g
 
-    def _hess_b(self, C: np.ndarray) -> np.ndarray:
+    def _hess_b_reference(self, C: np.ndarray) -> np.ndarray:
+        """:meth:`_hess_b` in its plain form (boolean-mask gather), held equal by a test."""
         B = len(C)
         He = (self._GT[None] @ C @ self._G[None]).reshape(B, -1)
         idx = (self._h_inv[None] + self._nnz * np.arange(B)[:, None]).ravel()
@@ -358,7 +419,7 @@ class CoupledFacePlant(FacePlant):
             if len(active) == 0:
                 break
             Za, Ua, ga = Z[active], U[active], g[active]
-            Ca = self._terms_b(Za, Ua, 2)[2] if C is None else C
+            Ca = self._tangent_b(Za, Ua) if C is None else C
             cbs = self._factor_b(self._hess_b(Ca))
             p = -np.stack([self._solve_b(cb, gi) for cb, gi in zip(cbs, ga)])
             slope = (ga * p).sum(axis=1)
@@ -367,9 +428,10 @@ class CoupledFacePlant(FacePlant):
             todo = np.arange(len(active))
             Zn = Za.copy()
             En = np.full(len(active), np.inf)
-            # the full step, with stress and tangent (usually accepted: no second evaluation)
+            # the full step, with stress (usually accepted: no second evaluation); the tangent
+            # below, only where another step follows (the last step's would be thrown away)
             Zt = Za + p
-            Et, Pn, Cn = self._terms_b(Zt, Ua, 2)
+            Et, Pn, _ = self._terms_b(Zt, Ua, 1)
             ok = Et <= Ea + 1e-4 * slope + 1e-15 * np.abs(Ea)
             Zn[ok], En[ok] = Zt[ok], Et[ok]
             todo = np.flatnonzero(~ok)
@@ -388,14 +450,14 @@ class CoupledFacePlant(FacePlant):
                 if len(todo):
                     u_bad = np.round(Ua[todo[0]], 6).tolist()
                     raise ConvergenceError(f"face Newton line search failed for u={u_bad}")
-                _, Pb, Cb = self._terms_b(Zn[back], Ua[back], 2)
-                Pn[back], Cn[back] = Pb, Cb
+                Pn[back] = self._terms_b(Zn[back], Ua[back], 1)[1]
             gn = self._grad_b(Zn, Pn)
             Z[active], E[active], g[active] = Zn, En, gn
             iters[active] += 1
             res[active] = np.abs(gn).max(axis=1)
             keep = res[active] > self.ftol
-            active, C = active[keep], Cn[keep]
+            active = active[keep]
+            C = self._tangent_b(Zn[keep], Ua[keep]) if len(active) else None
         if len(active):
             u_bad = np.round(U[active[0]], 6).tolist()
             raise ConvergenceError(
@@ -438,7 +500,7 @@ class CoupledFacePlant(FacePlant):
     def _sensitivity_b(self, Z: np.ndarray, U: np.ndarray, return_factors: bool = False):
         """dz/du (B, n_free, 7) at equilibria Z (implicit function theorem)."""
         B, T = len(Z), len(self.mesh.tris)
-        _, P, C = self._terms_b(Z, U, 2)
+        C = self._tangent_b(Z, U)
         cbs = self._factor_b(self._hess_b(C))
         F = self._F(Z)
         dsat = self._dsat(U)

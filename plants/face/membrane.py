@@ -85,6 +85,22 @@ def skin_terms(F: np.ndarray, area: np.ndarray, mu: float, lam: float, order: in
     return W, P, C
 
 
+def skin_tangent(F: np.ndarray, area: np.ndarray, mu: float, lam: float) -> np.ndarray:
+    """The tangent C (T, 4, 4) of :func:`skin_terms` alone: ``skin_terms(F, area, mu, lam, 2)[2]``
+    bit for bit (the same operations on the same values), without the energy and stress."""
+    a, b, c, d = F[:, 0], F[:, 1], F[:, 2], F[:, 3]
+    J = a * d - b * c
+    bad = J <= 0
+    Js = np.where(bad, 1.0, J)
+    L = np.log(Js)
+    gJ = np.stack([d, -c, -b, a], axis=1)
+    coef = (lam * L - mu) / Js
+    C = mu * np.eye(4)[None] + ((lam - lam * L + mu) / Js ** 2)[:, None, None] * (
+        gJ[:, :, None] * gJ[:, None, :]) + coef[:, None, None] * _HJ[None]
+    C = C + 0.0
+    return C * area[:, None, None]
+
+
 def element_terms(F: np.ndarray, area: np.ndarray, fibre: np.ndarray, has_fibre: np.ndarray,
                   rest_len: np.ndarray, mu: float, lam: float, k_f: float, order: int,
                   fibre_exponent: float = 0.0):
