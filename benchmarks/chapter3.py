@@ -67,7 +67,7 @@ def compare_reports(a: Path, b: Path) -> list[str]:
         da, db = da.drop(columns=timing), db.drop(columns=timing, errors="ignore")
         # tables of (quantity, value) rows: drop the rows that are timings too
         first = da.columns[0] if len(da.columns) else None
-        if first is not None and da[first].dtype == object:
+        if first is not None and not pd.api.types.is_numeric_dtype(da[first]):
             da = da[~da[first].astype(str).str.contains("time", case=False)].reset_index(drop=True)
             db = db[~db[first].astype(str).str.contains("time", case=False)].reset_index(drop=True)
         if list(da.columns) != list(db.columns) or da.shape != db.shape:
