@@ -35,9 +35,12 @@ def _run(cmd: list[str], store: Path, out: Path, extra: list[str],
     env.setdefault("OMP_NUM_THREADS", "1")
     t0 = time.perf_counter()
     stages: dict[str, float] = {}
+    out.mkdir(parents=True, exist_ok=True)
     for exp in ("table_3_1", "table_3_2"):
         args = cmd + ["run", f"experiment={exp}", *extra, f"hydra.run.dir={out / exp}"]
-        r = subprocess.run(args, env=env, capture_output=True, text=True)
+        # cwd outside any checkout: ``python -m motorlab`` puts the cwd first on sys.path, which
+        # would shadow a --reference-rev tree on PYTHONPATH with the checkout one stands in
+        r = subprocess.run(args, env=env, capture_output=True, text=True, cwd=str(out.parent))
         if r.returncode != 0:
             sys.stderr.write(r.stdout[-3000:] + r.stderr[-3000:])
             raise SystemExit(f"{' '.join(args)} failed ({r.returncode})")

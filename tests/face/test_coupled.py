@@ -198,3 +198,98 @@ def test_skin_terms_and_multi_rhs_solves_are_bitwise_the_general_forms(plant):
     G = plant._grad_b(Z, P)
     one = np.stack([plant._solve_b(cb, g) for g in G])
     assert one.tobytes() == plant._solve_many(cb, G).tobytes()
+
+
+def test_tangent_only_and_flat_scatter_are_bitwise_the_general_forms(plant):
+    """The Newton speed-ups give the general forms' numbers bit for bit: the tangent computed
+    alone (``_tangent_b``, ``skin_tangent``) = the tangent of the full evaluation; order 1's
+    energies and stresses = order 2's; the flat-gather scatters = the boolean-mask ones."""
+    from motorlab.plants.face.membrane import skin_tangent, skin_terms
+
+    rng = np.random.default_rng(11)
+    for B in (1, 6, 31):
+        U = rng.uniform(size=(B, 7))
+        U[: B // 2] = np.round(U[: B // 2])
+        Z = plant._starts(U) + 1e-3 * rng.standard_normal((B, plant._nf))
+        E, P, C = plant._terms_b(Z, U, 2)
+        E1, P1, C1 = plant._terms_b(Z, U, 1)
+        assert C1 is None and E.tobytes() == E1.tobytes() and P.tobytes() == P1.tobytes()
+        assert plant._tangent_b(Z, U).tobytes() == C.tobytes()
+        assert plant._hess_b(C).tobytes() == plant._hess_b_reference(C).tobytes()
+        assert plant._grad_b(Z, P).tobytes() == plant._grad_b_reference(Z, P).tobytes()
+        F = plant._F(Z).reshape(-1, 4)
+        area = np.tile(plant._area, B)
+        assert skin_tangent(F, area, 1.0, 2.0).tobytes() == skin_terms(F, area, 1.0, 2.0, 2)[2].tobytes()
+
+
+def _newton_reference(p: CoupledFacePlant, U: np.ndarray, Z0: np.ndarray):
+    """``CoupledFacePlant._newton_b`` as it was before the tangent-only evaluations: every full
+    step evaluated with its tangent (order 2), the first tangent from an order-2 evaluation."""
+    Z = np.array(Z0, float, copy=True)
+    B = len(Z)
+    E, P, _ = p._terms_b(Z, U, 1)
+    bad = ~np.isfinite(E)
+    if bad.any():
+        Z[bad] = p._z_rest
+        E, P, _ = p._terms_b(Z, U, 1)
+    g = p._grad_b_reference(Z, P)
+    res = np.abs(g).max(axis=1)
+    iters = np.zeros(B, np.int64)
+    active = np.flatnonzero(res > p.ftol)
+    C = None
+    for _ in range(p.max_iter):
+        if len(active) == 0:
+            break
+        Za, Ua, ga = Z[active], U[active], g[active]
+        Ca = p._terms_b(Za, Ua, 2)[2] if C is None else C
+        cbs = p._factor_b(p._hess_b_reference(Ca))
+        step = -np.stack([p._solve_b(cb, gi) for cb, gi in zip(cbs, ga)])
+        slope = (ga * step).sum(axis=1)
+        Ea = E[active]
+        alpha = np.ones(len(active))
+        Zn, En = Za.copy(), np.full(len(active), np.inf)
+        Zt = Za + step
+        Et, Pn, Cn = p._terms_b(Zt, Ua, 2)
+        ok = Et <= Ea + 1e-4 * slope + 1e-15 * np.abs(Ea)
+        Zn[ok], En[ok] = Zt[ok], Et[ok]
+        todo = np.flatnonzero(~ok)
+        if len(todo):
+            back = todo.copy()
+            for _ls in range(40):
+                alpha[todo] *= 0.5
+                Zt = Za[todo] + alpha[todo, None] * step[todo]
+                Et = p._terms_b(Zt, Ua[todo], 0)[0]
+                ok = Et <= Ea[todo] + 1e-4 * alpha[todo] * slope[todo] + 1e-15 * np.abs(Ea[todo])
+                Zn[todo[ok]], En[todo[ok]] = Zt[ok], Et[ok]
+                todo = todo[~ok]
+                if len(todo) == 0:
+                    break
+            assert len(todo) == 0
+            _, Pb, Cb = p._terms_b(Zn[back], Ua[back], 2)
+            Pn[back], Cn[back] = Pb, Cb
+        gn = p._grad_b_reference(Zn, Pn)
+        Z[active], E[active], g[active] = Zn, En, gn
+        iters[active] += 1
+        res[active] = np.abs(gn).max(axis=1)
+        keep = res[active] > p.ftol
+        active, C = active[keep], Cn[keep]
+    return Z, iters, res
+
+
+def test_newton_is_bitwise_the_reference_newton(plant):
+    """The batched Newton with tangents only where another step follows = the earlier Newton
+    (every full step with its tangent), bit for bit: from the lattice starts, from the rest
+    pose (many steps, line searches) and from perturbed starts (an inverted first step)."""
+    rng = np.random.default_rng(12)
+    U = rng.uniform(size=(12, 7))
+    U[:4] = np.round(U[:4])
+    starts = [plant._starts(U), np.broadcast_to(plant._z_rest, (12, plant._nf)).copy(),
+              plant._starts(U) + 0.02 * rng.standard_normal((12, plant._nf))]
+    n_back = 0
+    for Z0 in starts:
+        got = plant._newton_b(U, Z0)
+        ref = _newton_reference(plant, U, Z0)
+        for a, b in zip(got, ref):
+            assert a.tobytes() == b.tobytes()
+        n_back += int(got[1].sum())
+    assert n_back > 3 * 12          # the starts take several Newton steps, not one each
