@@ -33,6 +33,7 @@ and floats (skops-serialisable; no callables, no SMT objects).
 """
 from __future__ import annotations
 
+import os
 from numbers import Integral, Real
 from typing import Literal
 
@@ -56,6 +57,32 @@ def _one_thread():
 
         _TPC = ThreadpoolController()
     return _TPC.limit(limits=1)
+
+
+#: threads for the shared-θ power sums (None: min(2, the CPUs this process may use)); a thread
+#: count, not a hyperparameter — results do not depend on it
+POWER_SUM_THREADS: int | None = None
+_POOLS: dict = {}
+
+
+def _threads() -> int:
+    if POWER_SUM_THREADS is not None:
+        return max(1, int(POWER_SUM_THREADS))
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:          # not on Linux
+        cpus = os.cpu_count() or 1
+    return max(1, min(2, cpus))
+
+
+def _pool(k: int):
+    """A process-wide pool of k threads (kept: a fit evaluates the sums dozens of times)."""
+    pool = _POOLS.get(k)
+    if pool is None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        pool = _POOLS[k] = ThreadPoolExecutor(max_workers=k, thread_name_prefix="kriging-sums")
+    return pool
 
 
 def _trend_matrix(X: np.ndarray, trend: str) -> np.ndarray:
@@ -89,7 +116,11 @@ class _PairData:
     def power_sums(self, rho: float, with_log: bool) -> tuple[np.ndarray, np.ndarray | None]:
         """Σ_j |D_j|^ρ and (with_log) Σ_j |D_j|^ρ log|D_j| per pair (n_pairs,), computed in
         cache-sized row blocks without the (n_pairs, d) temporaries of :meth:`powers` — the
-        shared-θ likelihood needs only these sums (0^ρ = 0, 0·log 0 = 0)."""
+        shared-θ likelihood needs only these sums (0^ρ = 0, 0·log 0 = 0).
+
+        The blocks are split between ``_threads()`` threads (numpy releases the GIL in its
+        loops): each pair's sums are computed by the same operations whichever thread or block
+        holds its row, so the result does not depend on the thread count (tested)."""
         cache = self.__dict__.setdefault("_sums", {})
         hit = cache.get(float(rho))
         if hit is not None and (hit[1] is not None or not with_log):
@@ -97,24 +128,35 @@ class _PairData:
         if not hasattr(self, "_logD_z"):
             # zeros → a log so negative that exp(ρ·log) underflows to exactly 0 for ρ ≥ 1e-3
             self._logD_z = np.where(self.zero, -1e6, self.logD)
-        L = self._logD_z
-        n = len(L)
+        n = len(self._logD_z)
         sp = np.empty(n)
         sl = np.empty(n) if with_log else None
-        buf = np.empty((min(self._BLOCK, n), L.shape[1]))
-        for i in range(0, n, self._BLOCK):
+        starts = list(range(0, n, self._BLOCK))
+        k = min(_threads(), len(starts))
+        if k <= 1:
+            self._block_sums(rho, starts, sp, sl)
+        else:
+            parts = [starts[i::k] for i in range(k)]
+            list(_pool(k).map(lambda part: self._block_sums(rho, part, sp, sl), parts))
+        if len(cache) >= 16:
+            cache.pop(next(iter(cache)))
+        cache[float(rho)] = (sp, sl)
+        return sp, sl
+
+    def _block_sums(self, rho: float, starts: list[int], sp: np.ndarray,
+                    sl: np.ndarray | None) -> None:
+        """:meth:`power_sums` of the row blocks beginning at ``starts``, into sp / sl."""
+        L = self._logD_z
+        buf = np.empty((min(self._BLOCK, len(L)), L.shape[1]))
+        for i in starts:
             blk = L[i:i + self._BLOCK]
             b = buf[:len(blk)]
             np.multiply(blk, rho, out=b)
             np.exp(b, out=b)
             sp[i:i + len(blk)] = b.sum(axis=1)
-            if with_log:
+            if sl is not None:
                 np.multiply(b, self.logD[i:i + len(blk)], out=b)
                 sl[i:i + len(blk)] = b.sum(axis=1)
-        if len(cache) >= 16:
-            cache.pop(next(iter(cache)))
-        cache[float(rho)] = (sp, sl)
-        return sp, sl
 
     def full(self, v: np.ndarray, diag: float) -> np.ndarray:
         M = np.empty((self.n, self.n))

@@ -180,3 +180,23 @@ def test_shared_theta_likelihood_equals_dense_formula_at_fixed_parameters():
         assert out["f"] == pytest.approx(ref["f"], rel=1e-12)
         assert out["grad"][0] == pytest.approx(ref["grad"][:-1].sum(), rel=1e-9)
         assert out["grad"][-1] == pytest.approx(ref["grad"][-1], rel=1e-9)
+
+
+def test_power_sums_do_not_depend_on_the_thread_count(monkeypatch):
+    """The shared-θ power sums split their row blocks between threads; every pair's sums are
+    the same bit for bit with one thread or three (and equal the dense formula)."""
+    import motorlab.learners.kriging as K
+
+    X = np.random.default_rng(7).uniform(size=(120, 9))
+    X[5] = X[6]                                   # a zero difference (0^ρ = 0, 0·log 0 = 0)
+    monkeypatch.setattr(K._PairData, "_BLOCK", 512)   # 7140 pairs: several blocks per thread
+    out = {}
+    for k in (1, 3):
+        monkeypatch.setattr(K, "POWER_SUM_THREADS", k)
+        out[k] = _PairData(X).power_sums(1.37, True)
+    for a, b in zip(out[1], out[3]):
+        assert a.tobytes() == b.tobytes()
+    pairs = _PairData(X)
+    Dp = pairs.powers(1.37)
+    np.testing.assert_allclose(out[1][0], Dp.sum(axis=1), rtol=1e-13)
+    np.testing.assert_allclose(out[1][1], (Dp * pairs.logD).sum(axis=1), rtol=1e-12, atol=1e-15)
