@@ -5,8 +5,8 @@
 
 runs ``motorlab run experiment=table_3_1`` then ``experiment=table_3_2`` (sharing one fresh store,
 as ``experiment=thesis`` does) first with the reference, then with this checkout's defaults, and
-prints both wall times, their ratio, the stage times of both (from the runs' logs), the machine's
-load average, and whether the report tables agree in every result column (timing columns
+prints both wall times and CPU seconds (runs and workers), their ratios, the stage times of both
+(from the runs' logs), the machine's load average, and whether the report tables agree in every result column (timing columns
 excluded). The reference is one of: ``--reference-rev REV`` (that commit of this repository,
 unpacked with ``git archive`` into a temporary directory and run with this interpreter and
 ``PYTHONPATH`` pointing at it — the same venv, so only the code differs); ``--reference EXE``
@@ -27,15 +27,36 @@ import time
 from pathlib import Path
 
 
+def _cpu_children() -> float:
+    """CPU seconds (user + system) of this process's finished children so far (the runs and
+    their worker processes): on a shared machine far less sensitive to the load than wall time."""
+    import resource
+
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
+def _code_of(cmd: list[str], env: dict[str, str], cwd: Path) -> str:
+    """The file ``motorlab.stages.face`` is imported from by ``cmd``'s interpreter (a check that
+    a --reference-rev run runs the unpacked tree, not this checkout)."""
+    py = cmd[0] if cmd[1:2] == ["-m"] else sys.executable
+    r = subprocess.run([py, "-c", "import motorlab.stages.face as f; print(f.__file__)"], env=env,
+                       capture_output=True, text=True, cwd=str(cwd))
+    return r.stdout.strip() or r.stderr.strip()[-200:]
+
+
 def _run(cmd: list[str], store: Path, out: Path, extra: list[str],
          env_extra: dict[str, str] | None = None) -> tuple[float, dict[str, float]]:
     """Wall seconds of both tables and the stage times ``{"table_3_x/stage": s}`` the runs logged
-    (stages computed here; chunks of sharded stages are part of their stage)."""
+    (stages computed here; chunks of sharded stages are part of their stage), plus
+    ``"cpu_s"``: CPU seconds of the runs and their workers."""
     env = dict(os.environ, MOTORLAB_STORE=str(store), **(env_extra or {}))
     env.setdefault("OMP_NUM_THREADS", "1")
+    out.mkdir(parents=True, exist_ok=True)
+    print(f"  code: {_code_of(cmd, env, out.parent)}", flush=True)
+    cpu0 = _cpu_children()
     t0 = time.perf_counter()
     stages: dict[str, float] = {}
-    out.mkdir(parents=True, exist_ok=True)
     for exp in ("table_3_1", "table_3_2"):
         args = cmd + ["run", f"experiment={exp}", *extra, f"hydra.run.dir={out / exp}"]
         # cwd outside any checkout: ``python -m motorlab`` puts the cwd first on sys.path, which
@@ -46,7 +67,9 @@ def _run(cmd: list[str], store: Path, out: Path, extra: list[str],
             raise SystemExit(f"{' '.join(args)} failed ({r.returncode})")
         for name, sec in _STAGE_RE.findall(r.stdout + r.stderr):
             stages[f"{exp}/{name}"] = float(sec)
-    return time.perf_counter() - t0, stages
+    wall = time.perf_counter() - t0
+    stages["cpu_s"] = _cpu_children() - cpu0
+    return wall, stages
 
 
 _STAGE_RE = re.compile(r"- (\S+): computed here in ([0-9.]+) s")
@@ -161,6 +184,7 @@ def main(argv: list[str] | None = None) -> int:
     work = Path(a.workdir or tempfile.mkdtemp(prefix="ch3bench-"))
     res: dict[str, float] = {}
     stages: dict[str, dict[str, float]] = {}
+    cpus: dict[str, float] = {}
     plan = []
     if a.only in (None, "reference"):
         if a.reference_rev:
@@ -180,12 +204,15 @@ def main(argv: list[str] | None = None) -> int:
         load0 = os.getloadavg()[0]
         res[name], stages[name] = _run(cmd, store, work / f"runs-{name}", [f"scale={a.scale}", *extra],
                                        env_extra)
+        cpu = stages[name].pop("cpu_s")
+        cpus[name] = cpu
         print(f"{name:9s}: chapter 3 cold at scale={a.scale}: {res[name]:7.1f} s wall, "
-              f"{sum(stages[name].values()):7.1f} s in stages (load average {load0:.1f} → "
+              f"{sum(stages[name].values()):7.1f} s in stages, {cpu:7.1f} CPU s (load average {load0:.1f} → "
               f"{os.getloadavg()[0]:.1f}; {what})", flush=True)
     if len(res) == 2:
         print(f"ratio reference / new = {res['reference'] / res['new']:.2f}× wall, "
-              f"{sum(stages['reference'].values()) / sum(stages['new'].values()):.2f}× in stages")
+              f"{sum(stages['reference'].values()) / sum(stages['new'].values()):.2f}× in stages, "
+              f"{cpus['reference'] / cpus['new']:.2f}× in CPU seconds")
         names = list(dict.fromkeys([*stages["reference"], *stages["new"]]))
         print(f"{'stage':45s} {'reference':>10s} {'new':>10s}")
         for n in names:
