@@ -285,11 +285,23 @@ def test_newton_is_bitwise_the_reference_newton(plant):
     U[:4] = np.round(U[:4])
     starts = [plant._starts(U), np.broadcast_to(plant._z_rest, (12, plant._nf)).copy(),
               plant._starts(U) + 0.02 * rng.standard_normal((12, plant._nf))]
-    n_back = 0
+    calls = {"line search": 0}
+    terms = plant._terms_b
+
+    def counting(Z, U, order, tangent_only=False):
+        calls["line search"] += order == 0          # only the backtracking evaluates order 0
+        return terms(Z, U, order, tangent_only)
+
+    n_steps = 0
     for Z0 in starts:
-        got = plant._newton_b(U, Z0)
+        plant._terms_b = counting
+        try:
+            got = plant._newton_b(U, Z0)
+        finally:
+            del plant._terms_b
         ref = _newton_reference(plant, U, Z0)
         for a, b in zip(got, ref):
             assert a.tobytes() == b.tobytes()
-        n_back += int(got[1].sum())
-    assert n_back > 3 * 12          # the starts take several Newton steps, not one each
+        n_steps += int(got[1].sum())
+    assert n_steps > 3 * 12           # the starts take several Newton steps, not one each
+    assert calls["line search"] > 0   # and some of them backtrack
