@@ -62,6 +62,39 @@ def pose_range(*, plant, n_samples: int, rng: np.random.Generator, threshold: fl
             "n_samples": int(n_samples), "wall_s": time.perf_counter() - t0}
 
 
+def range_activations(*, n_samples: int, rng: np.random.Generator, n_muscles: int = 7) -> np.ndarray:
+    """The random activations (n_samples, n_muscles) of the per-point range, drawn exactly as
+    :func:`pose_range` draws them (so a stage of the same name draws the same ones)."""
+    return uniform_activations(n_samples=n_samples, rng=rng, n_muscles=n_muscles)
+
+
+def pose_extremes(*, plant, activations: np.ndarray, progress=null_progress) -> dict:
+    """Per-coordinate extremes of the poses of a chunk of activations (n, 7); a shardable
+    stage (one row of each array per chunk).
+
+    Returns ``low`` and ``high`` (1, 326) atlas units (min and max over the chunk's poses),
+    ``n_samples`` (1,) and ``wall_s`` (1,). Minima and maxima are exact, so the extremes of
+    the chunks' extremes are those of all poses, whatever the chunking."""
+    t0 = time.perf_counter()
+    P, _ = _poses(plant, np.asarray(activations, dtype=float), progress, "pose range")
+    return {"low": P.min(axis=0)[None], "high": P.max(axis=0)[None],
+            "n_samples": np.array([len(P)], np.int64), "wall_s": np.array([time.perf_counter() - t0])}
+
+
+def range_from_extremes(*, extremes: dict, threshold: float = 0.05) -> dict:
+    """The :func:`pose_range` output from the merged ``pose_extremes`` arrays (one row per
+    chunk): ``range`` (163,), ``moving``, ``n_moving``, ``threshold``, ``n_samples``, ``wall_s``
+    (the chunks' compute seconds) — bit for bit :func:`pose_range`'s numbers for the same
+    activations (``metrics.point_range`` of the per-point bounding boxes)."""
+    lo = np.asarray(extremes["low"]).min(axis=0).reshape(-1, 2)
+    hi = np.asarray(extremes["high"]).max(axis=0).reshape(-1, 2)
+    r = np.linalg.norm(hi - lo, axis=-1)
+    mask = moving_mask(r, threshold)
+    return {"range": r, "moving": mask, "n_moving": int(mask.sum()), "threshold": float(threshold),
+            "n_samples": int(np.sum(extremes["n_samples"])),
+            "wall_s": float(np.sum(extremes["wall_s"]))}
+
+
 def forward_data(*, plant, design: np.ndarray, progress=null_progress) -> dict:
     """Poses of a design (n, 7) in [0, 1]: ``U`` (n, 7), ``poses`` (n, 326), ``newton_iters`` (n,),
     ``wall_s``."""

@@ -16,9 +16,21 @@ stages:
     run: motorlab.stages.face.forward_data
     inputs: {design: test_design}
     with: {plant: "${plant}"}
+  # The per-point range r(p_i) in three stages: draw the activations (this stage's name fixes
+  # its random draws: the same as the one-stage form, stages.face.pose_range), their poses'
+  # extremes sharded over the executor (one chunk at quick scale: no worker pool), the range.
   pose_range:
-    run: motorlab.stages.face.pose_range
-    with: {plant: "${plant}", n_samples: "${scale.face_n_range}", threshold: 0.05}
+    run: motorlab.stages.face.range_activations
+    with: {n_samples: "${scale.face_n_range}", n_muscles: "${motorlab_actuators:${plant}}"}
+  pose_extremes:
+    run: motorlab.stages.face.pose_extremes
+    inputs: {activations: pose_range}
+    shard: {input: activations, size: "${scale.face_range_chunk}"}
+    with: {plant: "${plant}"}
+  point_range:
+    run: motorlab.stages.face.range_from_extremes
+    inputs: {extremes: pose_extremes}
+    with: {threshold: 0.05}
   forward:
     run: motorlab.stages.face.fit_forward
     inputs: {train: train}
@@ -26,10 +38,10 @@ stages:
     foreach: {param: learner.optimizer, values: [manual, mle], labels: [manual, MLE], label: method}
   evaluation:
     run: motorlab.stages.face.evaluate_forward
-    inputs: {model: forward, test: test, pose_range: pose_range}
+    inputs: {model: forward, test: test, pose_range: point_range}
   figures:
     run: motorlab.stages.report.face_forward_figures
-    inputs: {test: test, evaluations: evaluation, pose_range: pose_range}
+    inputs: {test: test, evaluations: evaluation, pose_range: point_range}
     gather: true
     with: {plant: "${plant}"}
   report:

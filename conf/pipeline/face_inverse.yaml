@@ -19,23 +19,35 @@ stages:
     run: motorlab.stages.face.forward_data
     inputs: {design: test_design}
     with: {plant: "${plant}"}
+  # The per-point range r(p_i) in three stages: draw the activations (this stage's name fixes
+  # its random draws: the same as the one-stage form, stages.face.pose_range), their poses'
+  # extremes sharded over the executor (one chunk at quick scale: no worker pool), the range.
   pose_range:
-    run: motorlab.stages.face.pose_range
-    with: {plant: "${plant}", n_samples: "${scale.face_n_range}", threshold: 0.05}
+    run: motorlab.stages.face.range_activations
+    with: {n_samples: "${scale.face_n_range}", n_muscles: "${motorlab_actuators:${plant}}"}
+  pose_extremes:
+    run: motorlab.stages.face.pose_extremes
+    inputs: {activations: pose_range}
+    shard: {input: activations, size: "${scale.face_range_chunk}"}
+    with: {plant: "${plant}"}
+  point_range:
+    run: motorlab.stages.face.range_from_extremes
+    inputs: {extremes: pose_extremes}
+    with: {threshold: 0.05}
   inverse:
     run: motorlab.stages.face.fit_inverse
-    inputs: {train: train, pose_range: pose_range}
+    inputs: {train: train, pose_range: point_range}
     with: {learner: "${learner}"}
   boundary:
     run: motorlab.stages.face.boundary_poses
     with: {plant: "${plant}"}
   regression:
     run: motorlab.stages.face.evaluate_inverse
-    inputs: {inverse_model: inverse, targets: boundary, pose_range: pose_range}
+    inputs: {inverse_model: inverse, targets: boundary, pose_range: point_range}
     with: {plant: "${plant}", method: regression only}
   random_inverse:
     run: motorlab.stages.face.evaluate_inverse
-    inputs: {inverse_model: inverse, targets: test, pose_range: pose_range}
+    inputs: {inverse_model: inverse, targets: test, pose_range: point_range}
     with: {plant: "${plant}", method: random test poses}
   # Algorithm 1, one case per chunk: each case is its own cached entry and runs on the executor's
   # workers (a killed run resumes per case); its row carries its own seed, so the table does not
@@ -54,7 +66,7 @@ stages:
     inputs: {random: search_random_cases, kriging: search_kriging_cases}
   search_runs:
     run: motorlab.stages.face.local_search_cases
-    inputs: {cases: search_all_cases, targets: boundary, pose_range: pose_range}
+    inputs: {cases: search_all_cases, targets: boundary, pose_range: point_range}
     shard: {input: cases, size: 1}
     allow_nonfinite: true
     with: {plant: "${plant}", controller: "${params.local_search}", exact_tol: 0.01}

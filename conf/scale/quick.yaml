@@ -10,6 +10,7 @@ mlp_max_iter: 200   # L-BFGS iterations for the chapter-4 nets
 face_n_train: 350     # chapter 3 maximin-LHD training points (thesis: 350)
 face_n_test: 50       # chapter 3 random test points (thesis: 50)
 face_n_range: 600     # random activations for the per-point range r(p_i) (thesis: 500,000)
+face_range_chunk: 5000  # range activations per cached chunk (600 < 5000: one chunk, solved in-process)
 face_cases: 2         # boundary cases searched (thesis: 28)
 face_max_iter: 120    # local-search iteration cap (thesis: 300); see below
 # Chapter 3 at quick scale: 2 cases with a 120-iteration cap (2 × 2 searches, one worker each)

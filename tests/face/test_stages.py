@@ -148,3 +148,19 @@ def test_both_starts_in_one_sharded_stage_equal_two_stages():
         assert a["histories"] == b["histories"]
     with pytest.raises(ValueError, match="differ in width"):
         S.all_search_cases(random=rnd, kriging=krg[:, :-1])
+
+
+def test_sharded_pose_range_equals_pose_range(setup):
+    """range_activations → pose_extremes per chunk → range_from_extremes (the face pipelines'
+    pose_range, pose_extremes, point_range) = pose_range's numbers bit for bit, whatever the
+    chunking."""
+    plant, pr, _, _ = setup                     # pr: pose_range(n_samples=60, rng(0))
+    U = S.range_activations(n_samples=60, rng=np.random.default_rng(0), n_muscles=7)
+    for cuts in ((0, 60), (0, 7, 31, 60), (0, 59, 60)):
+        parts = [S.pose_extremes(plant=plant, activations=U[a:b]) for a, b in zip(cuts, cuts[1:])]
+        merged = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+        assert merged["low"].shape == (len(cuts) - 1, 326)
+        got = S.range_from_extremes(extremes=merged, threshold=pr["threshold"])
+        assert got["range"].tobytes() == pr["range"].tobytes()
+        np.testing.assert_array_equal(got["moving"], pr["moving"])
+        assert (got["n_moving"], got["n_samples"]) == (pr["n_moving"], 60)
