@@ -33,12 +33,9 @@ gain presets), ``select_smoothing`` (α, β, γ of ``smoothed``) and ``select_sc
 """
 from __future__ import annotations
 
-import inspect
 import math
 from dataclasses import dataclass
 from numbers import Integral, Real
-from typing import Any
-
 import numpy as np
 from sklearn.base import BaseEstimator
 
@@ -147,12 +144,12 @@ class HierarchicalController(BaseEstimator):
     """
 
     _qp: BoxQP | None = None  # built by attach(); None = no tables yet
-    #: motorlab plan builds it (cheap: parameters only), so alpha + beta + gamma = 1 is checked
-    #: before anything runs, as the tracking stages would check it (issue 25)
+    #: motorlab plan builds it (cheap: parameters only) and calls check_params(), so
+    #: alpha + beta + gamma = 1 is checked before anything runs, as attach() would check it
     _check_at_plan_ = True
 
-    # scikit-learn's constraint system: checked by BaseEstimator._validate_params here and by
-    # pipeline.schema at compose time (the same code).
+    # scikit-learn's constraint system: checked by BaseEstimator._validate_params in
+    # check_params() and by pipeline.schema at compose time (the same code).
     _parameter_constraints = {
         "avm": [StrOptions({"fixed", "variable"})],
         "avm_k": [Interval(Integral, 1, 10_000, closed="both")],
@@ -204,46 +201,16 @@ class HierarchicalController(BaseEstimator):
         self.kd_eff_max = kd_eff_max
         self.ueq_k = ueq_k
         self.kd_eff_min = kd_eff_min
-        self._validate()
 
-    # -- sklearn-style parameter handling ---------------------------------------------------
-    @classmethod
-    def _param_names(cls) -> list[str]:
-        sig = inspect.signature(cls.__init__)
-        return [p for p in sig.parameters if p != "self"]
-
-    def get_params(self, deep: bool = False) -> dict[str, Any]:
-        return {k: getattr(self, k) for k in self._param_names()}
-
-    def set_params(self, **params) -> "HierarchicalController":
-        unknown = set(params) - set(self._param_names())
-        if unknown:
-            raise ValueError(f"HierarchicalController: unknown parameter(s) {sorted(unknown)}; "
-                             f"valid: {self._param_names()}")
-        old = self.get_params()
-        for k, v in params.items():
-            setattr(self, k, v)
-        try:
-            self._validate()
-        except ValueError:
-            for k, v in old.items():
-                setattr(self, k, v)
-            raise
-        self._build_lookups()
-        return self
-
-    def clone(self) -> "HierarchicalController":
-        """Same hyperparameters and attached tables, independent object."""
-        new = type(self)(**self.get_params())
-        if getattr(self, "tables_", None) is not None:
-            new.attach(**self.tables_)
-        return new
-
-    def __repr__(self) -> str:
-        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
-        return f"HierarchicalController({args})"
-
-    def _validate(self) -> None:
+    # -- parameters: scikit-learn's contract ------------------------------------------------
+    # __init__ only stores; get_params / set_params / __repr__ are BaseEstimator's and
+    # sklearn.base.clone gives an unattached copy (the tables are fitted state: for a copy with
+    # the same tables, ``clone(c).attach(**c.tables_)``). set_params does not rebuild the
+    # tables' lookups: call attach() again, as one refits a scikit-learn estimator.
+    def check_params(self) -> "HierarchicalController":
+        """Check the parameters: each against ``_parameter_constraints`` and
+        α + β + γ = 1 (±1e-6) with α > 0; raises ValueError naming the parameter. Called by
+        :meth:`attach` and at plan time (``_check_at_plan_``); returns self."""
         self._validate_params()
         s = self.alpha + self.beta + self.gamma
         if abs(s - 1.0) > 1e-6:
@@ -253,6 +220,7 @@ class HierarchicalController(BaseEstimator):
         if self.alpha <= 0:
             raise ValueError("HierarchicalController: alpha must be > 0 (with alpha=0 the "
                              "activation ignores the velocity command)")
+        return self
 
     # -- tables -----------------------------------------------------------------------------
     def attach(self, *, avm_table: dict, gains_table: dict | None = None,
@@ -271,6 +239,7 @@ class HierarchicalController(BaseEstimator):
             required when passive=True.
         bounds : (lo, hi) activation bounds (m,); default [0, 1]^m.
         """
+        self.check_params()
         if avm_table is None:
             raise ValueError("HierarchicalController.attach: avm_table is required")
         self.tables_ = dict(avm_table=avm_table, gains_table=gains_table,

@@ -291,7 +291,9 @@ def _check_design_range(cfg: dict[str, Any]) -> None:
 
 # -- plan-time checks that need the component itself (no simulation) ---------------------------
 def _check_built(where: str, node: dict[str, Any]) -> None:
-    """Components whose constructor checks its inputs (a task reading a waypoint CSV): build it."""
+    """Components that check their inputs once built (``_check_at_plan_``): build it (a task
+    reading a waypoint CSV checks in its constructor) and call its ``check_params()`` if it has
+    one (a controller's rules between parameters, e.g. alpha + beta + gamma = 1)."""
     cls = _import_target(node["_target_"], where)
     if not getattr(cls, "_check_at_plan_", False):
         return
@@ -299,7 +301,10 @@ def _check_built(where: str, node: dict[str, Any]) -> None:
 
     params = {k: v for k, v in strip_meta(node).items() if k != "_target_"}
     try:
-        instantiate(strip_meta(node), _convert_="all")
+        built = instantiate(strip_meta(node), _convert_="all")
+        check = getattr(built, "check_params", None)
+        if callable(check):
+            check()
     except Exception as e:
         raise _named(where, e, params) from None
 

@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from sklearn.base import BaseEstimator, clone
 
 from motorlab.controllers.hierarchical import HierarchicalController
 from motorlab.controllers.rollout import rollout
@@ -58,11 +59,49 @@ def test_passive_term(toy, toy_tables):
 
 
 def test_get_set_params_and_clone(toy_tables):
+    """scikit-learn's contract: BaseEstimator's get_params / set_params / repr, and
+    sklearn.base.clone an unattached copy (the tables are fitted state)."""
     c = controller_preset("smoothed")
     assert HierarchicalController(**c.get_params()).get_params() == c.get_params()
+    assert type(c).get_params is BaseEstimator.get_params
+    assert type(c).set_params is BaseEstimator.set_params
+    assert type(c).__repr__ is BaseEstimator.__repr__
+    assert "clone" not in vars(HierarchicalController)
+    assert repr(HierarchicalController(kp=3.0)) == "HierarchicalController(kp=3.0)"
     c.attach(avm_table=toy_tables["avm"], equilibria=toy_tables["equilibria"])
-    c2 = c.clone().set_params(kp=3.0)
-    assert c2.kp == 3.0 and c.kp == 1.9 and hasattr(c2, "avm_interp_")
+    c2 = clone(c).set_params(kp=3.0)
+    assert c2.kp == 3.0 and c.kp == 1.9
+    assert not hasattr(c2, "tables_") and not hasattr(c2, "avm_interp_")
+    with pytest.raises(RuntimeError, match="attach"):
+        c2.act(np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3))
+    c2.attach(**c.tables_)  # the same tables, the new parameters
+    q, qr = np.array([0.01, 0.0, 0.0]), np.array([0.012, 0.0, 0.0])
+    assert np.allclose(c2.compute(q, np.zeros(3), qr, np.zeros(3)).v_b, 3.0 * (qr - q))
+    assert np.allclose(c.compute(q, np.zeros(3), qr, np.zeros(3)).v_b, 1.9 * (qr - q))
+
+
+def test_init_only_stores_and_validation_happens_at_attach(toy_tables):
+    bad = HierarchicalController(alpha=0.5, gains="nope")  # no error: __init__ only stores
+    assert bad.get_params()["alpha"] == 0.5 and bad.gains == "nope"
+    with pytest.raises(ValueError, match="gains"):
+        bad.attach(avm_table=toy_tables["avm"])
+    with pytest.raises(ValueError, match="alpha \\+ beta \\+ gamma"):
+        HierarchicalController(alpha=0.5).attach(avm_table=toy_tables["avm"])
+    assert not hasattr(bad, "tables_")
+
+
+def test_plan_time_check_builds_the_controller_and_names_the_sum():
+    """_check_at_plan_: the planner builds the controller and calls check_params, so a bad
+    alpha + beta + gamma is rejected before any stage runs, naming the config node."""
+    from motorlab.pipeline.config.schema import _check_built
+
+    node = {"_target_": "motorlab.controllers.hierarchical.HierarchicalController",
+            "alpha": 0.9, "beta": 0.0, "gamma": 0.0}
+    with pytest.raises(Exception) as e:
+        _check_built("params.controllers.smoothed", node)
+    assert "alpha + beta + gamma must equal 1" in str(e.value), str(e.value)
+    assert "params.controllers.smoothed" in str(e.value), str(e.value)
+    _check_built("params.controllers.smoothed", {**node, "beta": 0.1})  # sums to 1: passes
 
 
 @pytest.mark.parametrize("kwargs, words", [
@@ -77,18 +116,18 @@ def test_get_set_params_and_clone(toy_tables):
 ])
 def test_bad_parameters_raise_clear_errors(kwargs, words):
     with pytest.raises(ValueError) as e:
-        HierarchicalController(**kwargs)
+        HierarchicalController(**kwargs).check_params()
     for w in words:
         assert w in str(e.value), str(e.value)
 
 
-def test_set_params_validates_and_rolls_back():
+def test_set_params_rejects_unknown_and_attach_rejects_invalid(toy_tables):
     c = HierarchicalController()
+    with pytest.raises(ValueError, match="kq"):
+        c.set_params(kq=1.0)  # BaseEstimator: an unknown parameter is named
+    c.set_params(gains="nope")  # stored, as scikit-learn does; rejected at first use
     with pytest.raises(ValueError, match="gains"):
-        c.set_params(gains="nope")
-    assert c.gains == "fixed"
-    with pytest.raises(ValueError, match="unknown parameter"):
-        c.set_params(kq=1.0)
+        c.attach(avm_table=toy_tables["avm"])
 
 
 def test_missing_tables_raise(toy_tables):

@@ -105,7 +105,7 @@ def test_anchor_needs_equilibria_and_bad_options_are_named():
     for kw, word in ((dict(regulariser="l1"), "regulariser"), (dict(qp_units="mm"), "qp_units"),
                      (dict(model="two_step"), "model")):
         with pytest.raises(ValueError, match=word):
-            HierarchicalController(**kw)
+            HierarchicalController(**kw).check_params()
 
 
 # -- the carry-over one-step model -------------------------------------------------------------
@@ -250,7 +250,7 @@ def test_ueq_k_one_is_the_thesis_nearest_neighbour_and_more_vary_smoothly():
         # an exact hit still returns that equilibrium's own activation
         np.testing.assert_array_equal(ck.eq_interp_.predict_one(eq["q"][7]), eq["u"][7])
     with pytest.raises(ValueError, match="ueq_k"):
-        HierarchicalController(ueq_k=0)
+        HierarchicalController(ueq_k=0).check_params()
 
 
 def test_passive_with_averaged_lookup_chatters_less_on_the_toy(toy_tables):
@@ -333,7 +333,7 @@ def test_kd_floor_damps_where_the_schedule_gives_no_kd_and_stays_under_the_cap()
     capped = HierarchicalController(**base, kd_eff_min=0.9, kd_eff_max=0.5).attach(**tabs)
     assert capped.compute(z, z, z, vr).kd * capped.dt / 2 == pytest.approx(0.5)
     with pytest.raises(ValueError, match="kd_eff_min"):
-        HierarchicalController(kd_eff_min=-0.1)
+        HierarchicalController(kd_eff_min=-0.1).check_params()
 
 
 def test_schedule_selection_kd_floor_step_follows_the_ueq_k_step(toy, toy_tables):
