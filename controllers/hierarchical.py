@@ -326,6 +326,8 @@ class HierarchicalController(BaseEstimator):
             A = np.asarray(A, dtype=float).reshape(-1, *np.shape(A)[-2:])
             a_bar = float(np.mean(np.trace(A, axis1=1, axis2=2))) / A.shape[-1]
             self._kd_cap = min(1.0, 1.0 / a_bar) if a_bar > 0 else 1.0
+        #: the applied cap on kd·Δt/2 ("auto" resolved; None: no cap)
+        self.kd_eff_cap_ = None if self._kd_cap is None else float(self._kd_cap)
         self._half_dt = self.dt / 2.0
         self._zeros_m = np.zeros(self.n_muscles_)
         self._lo_l, self._hi_l = self.lo_.tolist(), self.hi_.tolist()

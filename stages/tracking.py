@@ -183,9 +183,22 @@ def select_smoothing(*, plant, controller, task, avm: dict, gains: dict | None =
 
 
 #: Hyperparameters chosen by :func:`select_schedule` (excluded when matching a controller).
-SCHEDULE_KEYS = ("gains_scale", "kd_scale", "alpha", "beta", "gamma", "ueq_k", "kd_eff_min")
-#: The coordinate steps' axes (after the grid) and their value types (None → 0: no floor).
-_COORD = {"ueq_k": lambda v: int(round(float(v))), "kd_eff_min": float}
+SCHEDULE_KEYS = ("gains_scale", "kd_scale", "alpha", "beta", "gamma", "ueq_k", "kd_eff_min",
+                 "kd_eff_max")
+#: The coordinate steps' axes (after the grid, in this order) and their value types.
+_COORD = {"ueq_k": lambda v: int(round(float(v))), "kd_eff_min": float, "kd_eff_max": float}
+
+
+def _own_value(c, axis: str, tabs: dict):
+    """The controller's own value of a coordinate axis, as the grid's rows ran it: the floor
+    None → 0 (none); the cap "auto" → the number it resolves to on these tables
+    (``kd_eff_cap_``), None → None (no cap)."""
+    v = getattr(c, axis)
+    if axis == "kd_eff_max":
+        if v == "auto":
+            v = type(c)(**c.get_params()).attach(**tabs).kd_eff_cap_
+        return None if v is None else float(v)
+    return _COORD[axis](v or 0)
 
 
 def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
@@ -198,6 +211,7 @@ def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
                     extend_edges: int = 0, trial_hold=None,
                     ueq_k: Sequence[int] | None = None,
                     kd_eff_min: Sequence[float] | None = None,
+                    kd_eff_max: Sequence[float] | None = None,
                     rng: np.random.Generator | None = None, progress=null_progress) -> dict:
     """Level and damping of the scheduled gains (and, with ``weights``, the smoothing) of each
     gain-scheduled controller, by the same automatic selection (§5.1.1) on the trial task.
@@ -227,6 +241,15 @@ def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
     coefficient kd·Δt/2 (``HierarchicalController.kd_eff_min``; 0 = none). Algorithm 3's NNLS
     puts kd at 0 for many table entries (a corner of kp, kd ≥ 0), and kd_scale leaves 0 at 0:
     where the lookup averages such entries the velocity loop is undamped.
+
+    ``kd_eff_max`` (values > 0, or None): last, the same way, the cap on the applied kd·Δt/2
+    (``HierarchicalController.kd_eff_max``; the floor is never above it). Why: the cap the
+    controller derives from the carry-over ("auto", min(1, 1/ā)) is where the one-step model says
+    the velocity loop would still settle; the muscles' activation lag is not in that model, and
+    on the 2-D finger at thesis scale the passive controller, its kd·Δt/2 switching between the
+    floor 0.5 and the auto cap 0.75 as the gains lookup follows its own velocity, locked into a
+    5-step limit cycle (±7 cm/s) at one evaluation hold point. The earlier rows of the table carry
+    the cap the controller ran with (``auto`` resolved to its number).
 
     Returns
     -------
@@ -277,10 +300,10 @@ def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
                 edges[label], extended[label] = ext["edges"], ext["extended"]
             else:
                 edges[label] = grid_edges(cands, best, keys=["gains_scale", "kd_scale"])
-            steps = [(k, vals) for k, vals in (("ueq_k", ueq_k), ("kd_eff_min", kd_eff_min))
-                     if vals]
+            steps = [(k, vals) for k, vals in (("ueq_k", ueq_k), ("kd_eff_min", kd_eff_min),
+                                               ("kd_eff_max", kd_eff_max)) if vals]
             if steps:  # coordinate steps after the grid, each keeping what came before
-                own = {k: _COORD[k](getattr(c, k) or 0) for k, _ in steps}
+                own = {k: _own_value(c, k, tabs) for k, _ in steps}
                 best = {**best, **own}
                 df = df.assign(step="grid", **own)
 

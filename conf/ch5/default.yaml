@@ -30,5 +30,11 @@ ueq_k: [1, 3, 10, 30, 100]
 # Why: Algorithm 3's NNLS leaves kd = 0 at about a third of the 2-D gains table (the kd >= 0 corner) and
 # kd_scale keeps 0 at 0, so where the lookup averages such entries the velocity loop has no damping.
 kd_eff_min: [0.0, 0.125, 0.25, 0.5]
+# last, the cap on the applied kd*dt/2, selected the same way (a coordinate step after kd_eff_min;
+# the floor is never above it). Why: the auto cap (kd_eff_max above, from the carry-over) ignores the
+# muscles' activation lag; on the 2-D finger at thesis scale the passive controller's kd*dt/2 switched
+# between the floor 0.5 and the auto cap 0.75 as the gains lookup followed its own velocity, and one
+# hold point locked into a 5-step limit cycle (hold chatter 0.099 per step).
+kd_eff_max_candidates: [1.0, 0.75, 0.5, 0.35, 0.25]
 # the weights select_schedule crosses with the gains' level and damping (reselect_weights: true)
 schedule_weights: [[0.95, 0.05, 0.0], [0.8, 0.2, 0.0], [0.5, 0.5, 0.0]]

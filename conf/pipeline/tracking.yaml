@@ -60,6 +60,7 @@ stages:
            reselect_weights: "${oc.select:params.ch5.reselect_weights,true}",
            ueq_k: "${oc.select:params.ch5.ueq_k,null}",
            kd_eff_min: "${oc.select:params.ch5.kd_eff_min,null}",
+           kd_eff_max: "${oc.select:params.ch5.kd_eff_max_candidates,null}",
            extend_edges: "${oc.select:params.ch5.extend_edges,0}"}
   track:
     run: motorlab.stages.tracking.track

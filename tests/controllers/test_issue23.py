@@ -358,3 +358,71 @@ def test_schedule_selection_kd_floor_step_follows_the_ueq_k_step(toy, toy_tables
     assert tab["selected"].sum() == 1 and bool(fl.loc[fl["selected"]].shape[0] == 1)
     out = track(controller=pa, task=task, selected_schedule=sel, mcap=False, figures=False, **kw)
     assert out["params"]["kd_eff_min"] == ch["kd_eff_min"]
+
+
+def test_schedule_selection_kd_cap_step_is_last_and_resolves_auto(toy, toy_tables):
+    """The cap on kd·Δt/2 is a coordinate step after the floor, chosen on the trial: its rows
+    keep the earlier choices, the earlier rows carry the cap they ran with ("auto" resolved),
+    and track applies the choice."""
+    from motorlab.pipeline.config.presets import controller as controller_preset
+    from motorlab.stages.tracking import select_schedule, track
+    from motorlab.tasks import CircleTask
+
+    kw = dict(plant=toy, avm=toy_tables["avm"], gains=toy_tables["gains"],
+              equilibria=toy_tables["equilibria"])
+    task = CircleTask(plane="q1q3", radius_fraction=0.1, period=1.0, hold=0.1)
+    pa = controller_preset("passive", kd_eff_max=0.8)
+    sel = select_schedule(controllers={"passive": pa}, task=task, gains_scale=[0.25, 1.0],
+                          kd_scale=[1.0], trial_laps=0.5, kd_eff_min=[0.0, 0.25],
+                          kd_eff_max=[0.8, 0.3, 0.05], rng=np.random.default_rng(0), **kw)
+    tab = sel["table"]
+    assert list(tab["step"].unique()) == ["grid", "kd_eff_min", "kd_eff_max"]
+    assert (tab.loc[tab["step"] != "kd_eff_max", "kd_eff_max"] == 0.8).all()
+    cap = tab[tab["step"] == "kd_eff_max"]
+    ch = sel["choices"]["passive"]
+    assert sorted(cap["kd_eff_max"]) == [0.05, 0.3, 0.8]
+    assert (cap["kd_eff_min"] == ch["kd_eff_min"]).all()        # the floor's choice is kept
+    assert ch["kd_eff_max"] == cap.loc[cap["avg_error_cm"].idxmin(), "kd_eff_max"]
+    # the 0.8 row of the cap step reruns the floor step's choice: the same trial numbers
+    same = cap[cap["kd_eff_max"] == 0.8]["avg_error_cm"].iloc[0]
+    fl = tab[tab["step"] == "kd_eff_min"]
+    assert same == fl.loc[fl["kd_eff_min"] == ch["kd_eff_min"], "avg_error_cm"].iloc[0]
+    out = track(controller=pa, task=task, selected_schedule=sel, mcap=False, figures=False, **kw)
+    assert out["params"]["kd_eff_max"] == ch["kd_eff_max"]
+    kdh = np.asarray(out["kd"]) * pa.dt / 2
+    assert kdh.max() <= ch["kd_eff_max"] + 1e-12                # the cap is what was applied
+
+
+def test_kd_cap_auto_resolves_to_a_number_the_selection_can_record():
+    from motorlab.stages.tracking import _own_value
+
+    plant = ToyPlant()
+    R = _toy_R(plant)
+    A = np.stack([2.0 * np.eye(3), 2.0 * np.eye(3)])
+    at = {"q": np.zeros((2, 3)) + [[0, 0, 0], [0.01, 0, 0]], "R": np.stack([R, R]), "A": A,
+          "R_init": R, "A_init": A[0]}
+    tabs = dict(avm_table=at)
+    c = HierarchicalController(avm="fixed", kd_eff_max="auto")
+    assert c.attach(**tabs).kd_eff_cap_ == pytest.approx(0.5)          # min(1, 1/ā), ā = 2
+    assert _own_value(HierarchicalController(avm="fixed", kd_eff_max="auto"), "kd_eff_max",
+                      tabs) == pytest.approx(0.5)
+    assert _own_value(HierarchicalController(avm="fixed"), "kd_eff_max", tabs) is None
+    assert _own_value(HierarchicalController(avm="fixed", kd_eff_max=0.3), "kd_eff_max",
+                      tabs) == 0.3
+    assert _own_value(HierarchicalController(avm="fixed"), "kd_eff_min", tabs) == 0.0
+
+
+def test_ch5_configs_select_the_kd_cap_by_default_and_not_in_the_thesis():
+    import yaml
+
+    from motorlab.pipeline.core.paths import conf_dir
+
+    conf = conf_dir() / "ch5"
+    default = yaml.safe_load((conf / "default.yaml").read_text())
+    thesis = yaml.safe_load((conf / "thesis.yaml").read_text())
+    assert thesis["kd_eff_max_candidates"] is None and thesis["kd_eff_max"] is None
+    cands = default["kd_eff_max_candidates"]
+    assert default["kd_eff_max"] == "auto" and min(cands) < 0.5 < max(cands)
+    for pipe in ("tracking", "tracking_single", "tracking_disturbance"):
+        text = (conf_dir() / "pipeline" / f"{pipe}.yaml").read_text()
+        assert "kd_eff_max: \"${oc.select:params.ch5.kd_eff_max_candidates,null}\"" in text, pipe
