@@ -248,8 +248,12 @@ def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
     the velocity loop would still settle; the muscles' activation lag is not in that model, and
     on the 2-D finger at thesis scale the passive controller, its kd·Δt/2 switching between the
     floor 0.5 and the auto cap 0.75 as the gains lookup follows its own velocity, locked into a
-    5-step limit cycle (±7 cm/s) at one evaluation hold point. The earlier rows of the table carry
-    the cap the controller ran with (``auto`` resolved to its number).
+    5-step limit cycle (±7 cm/s) at one evaluation hold point. The step searches only at and
+    below the controller's own cap (``auto`` resolved to its number: the carry-over model's bound
+    for the velocity loop; the lag it leaves out only lowers that bound), so the candidates are
+    that cap and the given values under it, and the grid never extends above it (a choice there
+    is reported in ``edges``). The earlier rows of the table carry the cap the controller ran
+    with.
 
     Returns
     -------
@@ -313,8 +317,14 @@ def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
                                              equilibria=equilibria, rng=rng, start=start,
                                              hold_trajectory=htraj)
                 for axis, vals in steps:
-                    def build(ax, gb=dict(best), axis=axis):
-                        return [{**gb, axis: _COORD[axis](v)} for v in ax[axis]]
+                    top = own[axis] if axis == "kd_eff_max" else None
+                    if top is not None:  # the cap only goes down from the controller's own
+                        vals = sorted({float(top), *(float(v) for v in vals if v < top)},
+                                      reverse=True)
+
+                    def build(ax, gb=dict(best), axis=axis, top=top):
+                        return [{**gb, axis: _COORD[axis](v)} for v in ax[axis]
+                                if top is None or v <= top]
 
                     b, dk = run_k(build({axis: vals}))
                     ext = _extend_edges(run_k, {axis: vals}, build, b, dk,

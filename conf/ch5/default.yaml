@@ -34,7 +34,8 @@ kd_eff_min: [0.0, 0.125, 0.25, 0.5]
 # the floor is never above it). Why: the auto cap (kd_eff_max above, from the carry-over) ignores the
 # muscles' activation lag; on the 2-D finger at thesis scale the passive controller's kd*dt/2 switched
 # between the floor 0.5 and the auto cap 0.75 as the gains lookup followed its own velocity, and one
-# hold point locked into a 5-step limit cycle (hold chatter 0.099 per step).
+# hold point locked into a 5-step limit cycle (hold chatter 0.099 per step). Only the auto cap itself
+# and the values below it are tried (the carry-over bound; the lag it leaves out only lowers it).
 kd_eff_max_candidates: [1.0, 0.75, 0.5, 0.35, 0.25]
 # the weights select_schedule crosses with the gains' level and damping (reselect_weights: true)
 schedule_weights: [[0.95, 0.05, 0.0], [0.8, 0.2, 0.0], [0.5, 0.5, 0.0]]

@@ -374,19 +374,21 @@ def test_schedule_selection_kd_cap_step_is_last_and_resolves_auto(toy, toy_table
     pa = controller_preset("passive", kd_eff_max=0.8)
     sel = select_schedule(controllers={"passive": pa}, task=task, gains_scale=[0.25, 1.0],
                           kd_scale=[1.0], trial_laps=0.5, kd_eff_min=[0.0, 0.25],
-                          kd_eff_max=[0.8, 0.3, 0.05], rng=np.random.default_rng(0), **kw)
+                          kd_eff_max=[0.9, 0.3, 0.05], rng=np.random.default_rng(0),
+                          extend_edges=1, **kw)
     tab = sel["table"]
     assert list(tab["step"].unique()) == ["grid", "kd_eff_min", "kd_eff_max"]
     assert (tab.loc[tab["step"] != "kd_eff_max", "kd_eff_max"] == 0.8).all()
     cap = tab[tab["step"] == "kd_eff_max"]
     ch = sel["choices"]["passive"]
-    assert sorted(cap["kd_eff_max"]) == [0.05, 0.3, 0.8]
+    assert sorted(cap["kd_eff_max"]) == [0.05, 0.3, 0.8]        # 0.9 is above the own cap
     assert (cap["kd_eff_min"] == ch["kd_eff_min"]).all()        # the floor's choice is kept
     assert ch["kd_eff_max"] == cap.loc[cap["avg_error_cm"].idxmin(), "kd_eff_max"]
     # the 0.8 row of the cap step reruns the floor step's choice: the same trial numbers
     same = cap[cap["kd_eff_max"] == 0.8]["avg_error_cm"].iloc[0]
     fl = tab[tab["step"] == "kd_eff_min"]
     assert same == fl.loc[fl["kd_eff_min"] == ch["kd_eff_min"], "avg_error_cm"].iloc[0]
+    assert tab["kd_eff_max"].max() <= 0.8          # never extended above the own cap
     out = track(controller=pa, task=task, selected_schedule=sel, mcap=False, figures=False, **kw)
     assert out["params"]["kd_eff_max"] == ch["kd_eff_max"]
     kdh = np.asarray(out["kd"]) * pa.dt / 2
