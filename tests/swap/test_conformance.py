@@ -82,9 +82,12 @@ def test_bad_value_of_each_parameter_is_rejected_naming_it(group, name):
             continue
         with pytest.raises(ConfigError, match=rf"^{group}\.{k}: .*'{k}'"):
             check_target(group, {**node, k: bad})
-        if group != "learner":  # scikit-learn estimators check in fit; ours when built
+        if group != "learner":  # scikit-learn estimators check in fit; ours when built, or
+            # (a controller, whose __init__ only stores) by check_params(), which attach() and
+            # the planner call
             with pytest.raises((ValueError, TypeError), match=k):
-                _build({**node, k: bad})
+                built = _build({**node, k: bad})
+                getattr(built, "check_params", lambda: None)()
         checked += 1
     assert checked, "no parameter could be given a bad value"
 
