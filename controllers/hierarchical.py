@@ -36,6 +36,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from numbers import Integral, Real
+
 import numpy as np
 from sklearn.base import BaseEstimator
 
