@@ -1,4 +1,5 @@
-"""Shared test helpers: run the real CLI in a subprocess against a temporary store."""
+"""Shared test helpers: run the real CLI in a subprocess against a temporary store (forked from a
+warm interpreter where that is equivalent, tests/forkrun.py)."""
 from __future__ import annotations
 
 import json
@@ -7,6 +8,8 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+
+from tests import forkrun
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -27,8 +30,8 @@ def motorlab(*args: str, env: dict[str, str], cwd: Path, root: Path = ROOT, time
              check: bool = True) -> subprocess.CompletedProcess:
     env = dict(env)
     env["PYTHONPATH"] = str(root) + os.pathsep + env.get("PYTHONPATH", "")
-    p = subprocess.run([sys.executable, "-m", "motorlab.pipeline", *args], cwd=cwd, env=env,
-                       capture_output=True, text=True, timeout=timeout)
+    p = forkrun.run([sys.executable, "-m", "motorlab.pipeline", *args], cwd=cwd, env=env,
+                    capture_output=True, text=True, timeout=timeout)
     if check and p.returncode != 0:
         raise AssertionError(f"motorlab {' '.join(args)} exited {p.returncode}\nSTDOUT:\n{p.stdout}\nSTDERR:\n{p.stderr}")
     return p

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from tests import forkrun
 from tests.helpers import ROOT, env_for
 
 BIN = Path(sys.executable).parent / "motorlab"
@@ -27,5 +28,5 @@ def ws(tmp_path):
 
 
 def ml(*args: str, env, cwd, timeout: float = 600, input: str | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([str(BIN), *args], cwd=cwd, env=env, capture_output=True, text=True,
-                          timeout=timeout, input=input)
+    return forkrun.run([str(BIN), *args], cwd=cwd, env=env, capture_output=True, text=True,
+                       timeout=timeout, input=input)

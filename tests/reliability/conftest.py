@@ -2,12 +2,12 @@
 from __future__ import annotations
 
 import shutil
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+from tests import forkrun
 from tests.helpers import copy_checkout, env_for
 from tests.reliability.harness import complete_conf
 
@@ -45,7 +45,7 @@ class WS:
         e["PYTHONPATH"] = str(root) + os.pathsep + e.get("PYTHONPATH", "")
         cmd = [sys.executable, "-m", "motorlab.pipeline", *args] if inject is None else \
             [sys.executable, str(Path(__file__).with_name("_inject.py")), inject, *args]
-        p = subprocess.run(cmd, cwd=cwd or self.cwd, env=e, capture_output=True, text=True, timeout=timeout)
+        p = forkrun.run(cmd, cwd=cwd or self.cwd, env=e, capture_output=True, text=True, timeout=timeout)
         if check and p.returncode != 0:
             raise AssertionError(f"motorlab {' '.join(args)} exited {p.returncode}\n{p.stdout}\n{p.stderr}")
         return p
