@@ -260,9 +260,16 @@ def _child(req: dict, base_path: list[str], ok: int) -> None:
         os._exit(1)
     os.write(ok, b"1")   # set up: from here on the exit status is the command's
     os.close(ok)
-    pythonpath = [p for p in req["env"].get("PYTHONPATH", "").split(os.pathsep) if p]
-    first = os.getcwd() if req["kind"] == "module" else os.path.dirname(req["target"])
-    sys.path[:] = [first] + pythonpath + base_path
+    # as the interpreter builds sys.path: PYTHONPATH's entries made absolute (an empty one is the
+    # working directory), duplicates dropped, then the script's (resolved) folder or, for -m, the
+    # working directory in front
+    raw = req["env"].get("PYTHONPATH")
+    rest: list[str] = []
+    for p in ([os.path.abspath(p) for p in raw.split(os.pathsep)] if raw else []) + base_path:
+        if p not in rest:
+            rest.append(p)
+    first = os.getcwd() if req["kind"] == "module" else os.path.dirname(os.path.realpath(req["target"]))
+    sys.path[:] = [first] + rest
     sys.argv = list(req["argv"])
     sys.orig_argv = [req["executable"]] + (["-m"] if req["kind"] == "module" else []) + list(req["argv"])
     sys.executable = req["executable"]
@@ -299,9 +306,11 @@ def _child(req: dict, base_path: list[str], ok: int) -> None:
         threading._shutdown()   # type: ignore[attr-defined]  # as the interpreter does before exit
         atexit._run_exitfuncs()
         for stream in (sys.stdout, sys.stderr):
+            if stream is None or stream.closed:   # closed by the program: nothing to flush
+                continue
             try:
                 stream.flush()
-            except Exception:
+            except Exception:   # as the interpreter: a failed flush at exit makes the status 120
                 code = 120 if code == 0 else code
     finally:
         os._exit(code)

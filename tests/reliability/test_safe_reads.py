@@ -296,9 +296,9 @@ def test_planted_pickle_through_the_engine(primed, tmp_path):
 def test_gc_and_verify_do_not_act_through_a_symlinked_manifest_dir(env, tmp_path):
     """`motorlab gc --yes` must not delete an (old, unreachable-looking) manifest that lives
     outside the store behind a planted symlink; `verify --repair` must not move it either."""
-    import subprocess
     import sys
 
+    from tests import forkrun
     from tests.helpers import ROOT
 
     store, outside, marker = env
@@ -312,8 +312,8 @@ def test_gc_and_verify_do_not_act_through_a_symlinked_manifest_dir(env, tmp_path
     before = tree_snapshot(outside)
     env_ = dict(os.environ, PYTHONPATH=str(ROOT))
     for cmd in (["gc", "--yes", "--keep-days", "0"], ["verify", "--repair"]):
-        p = subprocess.run([sys.executable, "-m", "motorlab.pipeline", *cmd, "--store", str(store.root)],
-                           capture_output=True, text=True, env=env_, cwd=tmp_path)
+        p = forkrun.run([sys.executable, "-m", "motorlab.pipeline", *cmd, "--store", str(store.root)],
+                        capture_output=True, text=True, env=env_, cwd=tmp_path)
         assert p.returncode == 0, p.stderr
         assert "symlink" in p.stderr, p.stderr      # reported loudly
     assert tree_snapshot(outside) == before
