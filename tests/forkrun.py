@@ -99,9 +99,14 @@ class _Zygote:
         self.env = _startup_env(env)
         self.proc = subprocess.Popen([sys.executable, "-c", _BOOT, __file__, self.path],
                                      env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
-        line = self.proc.stdout.readline()   # "ready" once the libraries are imported
-        if line.strip() != b"ready":
+        line = self.proc.stdout.readline()   # "ready {environment}" once the libraries are imported
+        if not line.startswith(b"ready "):
             raise RuntimeError("the fork server did not start")
+        after = _startup_env(json.loads(line[6:]))
+        #: variables the preloaded libraries set for themselves (scikit-learn's KMP_* setdefaults):
+        #: a command may leave them unset, as a fresh interpreter would set them the same way
+        self.own = {k: v for k, v in after.items() if k not in self.env}
+        self.env = {k: v for k, v in after.items() if k not in self.own}
         self.pid = os.getpid()
 
     def close(self) -> None:
@@ -180,6 +185,13 @@ def _decode(data: bytes) -> str:
     return text.replace("\r\n", "\n").replace("\r", "\n")
 
 
+def _differs(env: dict[str, str], z: _Zygote) -> list[str]:
+    """The start-up variables in which ``env`` and the zygote's environment disagree."""
+    mine = _startup_env(env)
+    return sorted(k for k in (mine.keys() | z.env.keys() | z.own.keys())
+                  if mine.get(k) != z.env.get(k, z.own.get(k)) and not (k in z.own and k not in mine))
+
+
 def _note(cmd, why: str) -> None:
     """``MOTORLAB_TEST_FORK_LOG=FILE``: one line per command that was not forked, and why."""
     log = os.environ.get("MOTORLAB_TEST_FORK_LOG")
@@ -195,10 +207,10 @@ def run(cmd, *, cwd=None, env=None, timeout=None, input=None, capture_output=Tru
     env = dict(os.environ if env is None else env)
     plan = _plan(list(cmd)) if capture_output and text and not kw else None
     z = _get() if plan is not None else None
-    if z is None or _startup_env(env) != z.env:
+    differs = _differs(env, z) if z is not None else []
+    if z is None or differs:
         _note(cmd, "not a command of this Python" if plan is None else "no zygote" if z is None else
-              "environment differs in " + ", ".join(
-            sorted(k for k in _startup_env(env).keys() | z.env.keys() if _startup_env(env).get(k) != z.env.get(k))))
+              "environment differs in " + ", ".join(differs))
         return subprocess.run(cmd, cwd=cwd, env=env, timeout=timeout, input=input, capture_output=capture_output,
                               text=text, check=check, **kw)
     with tempfile.TemporaryDirectory(prefix="mlfork-") as d:
@@ -348,7 +360,7 @@ def serve(path: str) -> None:
     srv = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     srv.bind(path)
     srv.listen(64)
-    sys.stdout.write("ready\n")
+    sys.stdout.write("ready " + json.dumps(dict(os.environ)) + "\n")
     sys.stdout.flush()
     devnull = os.open(os.devnull, os.O_WRONLY)
     os.dup2(devnull, 1)
