@@ -584,7 +584,11 @@ def code_stamp(target: str) -> str:
     from motorlab.pipeline.core import canonical
 
     mod = target.rpartition(".")[0]
+    # where the code lives counts too: keys are the same for two checkouts of the same code, but
+    # what the code reports (a plant's model files, as absolute paths) is not
+    where = module_file(mod) or module_file(mod.rpartition(".")[0])
     return canonical.digest({"code": code_fingerprint([mod]), "libs": library_versions([mod]),
+                             "where": str(where or ""), "path": list(sys.path),
                              "cwd": os.getcwd(), "project": os.environ.get("MOTORLAB_PROJECT_ROOT", "")})
 
 

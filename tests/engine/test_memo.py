@@ -215,3 +215,37 @@ def test_time_dependent_config_is_not_memoised(cache, tmp_path, monkeypatch):
     compose_memo.compose_plain([], src)
     compose_memo.compose_plain([], src)
     assert len(calls) == 2
+
+
+LOCATED = '''
+from pathlib import Path
+
+class P:
+    def settle(self): ...
+    def activation_bounds(self): ...
+    def model_files(self): ...
+
+    @classmethod
+    def check_config(cls):
+        here = Path(__file__).resolve().parent
+        return ["a"], [str(here / "model.xml")]
+'''
+
+
+def test_memo_answers_for_the_checkout_it_was_learnt_in(cache, tmp_path, monkeypatch):
+    """Two copies of the same plant code (two checkouts: the same keys by design) report their
+    own model files: a fact memoised in one must not answer for the other (regression: a memoised
+    plant's absolute model-file paths came from another checkout and changed its keys)."""
+    for d in ("one", "two"):
+        (tmp_path / d).mkdir()
+        (tmp_path / d / "memo_located_mod.py").write_text(LOCATED)
+        (tmp_path / d / "model.xml").write_text("<mujoco/>")
+    got = []
+    for d in ("one", "two"):
+        monkeypatch.syspath_prepend(str(tmp_path / d))
+        sys.modules.pop("memo_located_mod", None)
+        fingerprint.clear_caches()
+        components._plant_info.cache_clear()
+        got.append(components._plant_info("memo_located_mod.P", "{}")[1])
+    assert got[0] == (str(tmp_path / "one" / "model.xml"),)
+    assert got[1] == (str(tmp_path / "two" / "model.xml"),)
