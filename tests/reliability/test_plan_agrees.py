@@ -83,7 +83,8 @@ def _stage_rejects(node: dict) -> bool:
     plain = {k: v for k, v in node.items() if not k.startswith("_") or k == "_target_"}
     try:
         obj = instantiate(plain, _convert_="all")
-        validate = getattr(obj, "_validate_params", None)
+        check = getattr(obj, "check_params", None)   # a controller: what attach() does first
+        validate = check if callable(check) else getattr(obj, "_validate_params", None)
         if validate is not None:
             validate()           # what an estimator's fit() does first
     except Exception:
