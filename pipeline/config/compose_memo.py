@@ -120,10 +120,11 @@ def compose_plain(overrides: list[str], source: Source | None = None) -> dict[st
     if pure and None not in plants:   # None: a plant config that did not resolve
         tree = _tree(dirs)
         try:
-            text = json.dumps(plain, sort_keys=True, allow_nan=False) if tree is not None else None
+            # key order kept: it is the order of stages, controllers and table rows
+            text = json.dumps(plain, allow_nan=False) if tree is not None else None
         except (TypeError, ValueError):
             text = None
-        if text is not None and json.loads(text) == plain:   # JSON keeps every value as it was
+        if text is not None and _same_ordered(json.loads(text), plain):   # every value and order kept
             _COMPOSED.put(str(key), ident, {"plain": text, "dirs": dirs, "tree": tree, "plants": plants})
     return plain
 
@@ -142,3 +143,12 @@ def _still(hit: dict[str, Any]) -> bool:
         except Exception:
             return False
     return True
+
+
+def _same_ordered(a: Any, b: Any) -> bool:
+    """Equal, with every mapping's keys in the same order (``==`` on dicts ignores order)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return list(a) == list(b) and all(_same_ordered(a[k], b[k]) for k in a)
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(_same_ordered(x, y) for x, y in zip(a, b))
+    return type(a) is type(b) and a == b

@@ -249,3 +249,21 @@ def test_memo_answers_for_the_checkout_it_was_learnt_in(cache, tmp_path, monkeyp
         got.append(components._plant_info("memo_located_mod.P", "{}")[1])
     assert got[0] == (str(tmp_path / "one" / "model.xml"),)
     assert got[1] == (str(tmp_path / "two" / "model.xml"),)
+
+
+def test_composed_config_from_the_memo_keeps_key_order(cache, tmp_path):
+    """Mapping order is the order of stages, controllers and table rows: a memoised config has
+    it as composed (regression: the memo sorted keys, and a composite's stage order changed
+    between two builds of one process)."""
+    from motorlab.pipeline.config import compose_memo
+    from motorlab.pipeline.config.compose import Source
+
+    conf = tmp_path / "conf"
+    conf.mkdir()
+    (conf / "config.yaml").write_text("zeta: 1\nalpha: {passive: 1, baseline: 2}\nmid: 3\n")
+    src = Source(primary=str(conf))
+    first = compose_memo.compose_plain([], src)
+    again = compose_memo.compose_plain([], src)
+    assert list(first) == list(again) == ["zeta", "alpha", "mid"]
+    assert list(again["alpha"]) == ["passive", "baseline"]
+    assert compose_memo._COMPOSED.get(compose_memo._key([], src), compose_memo._path_ident()) is not None
