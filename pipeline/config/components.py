@@ -134,25 +134,10 @@ def class_facts(target: str, where: str = "plant") -> dict[str, bool]:
 
 
 def _named_files(node: Any) -> list[str]:
-    """Files a config subtree names (strings with a model-file suffix that resolve to a file)."""
-    from motorlab.pipeline.engine.fingerprint import MODEL_SUFFIXES, resolve_model_file
+    """Files a config subtree names, resolved (:func:`~motorlab.pipeline.engine.fingerprint.named_model_files`)."""
+    from motorlab.pipeline.engine.fingerprint import named_model_files
 
-    out: list[str] = []
-
-    def walk(v: Any) -> None:
-        if isinstance(v, dict):
-            for x in v.values():
-                walk(x)
-        elif isinstance(v, list):
-            for x in v:
-                walk(x)
-        elif isinstance(v, str) and len(v) < 4096 and Path(v).suffix.lower() in MODEL_SUFFIXES:
-            f = resolve_model_file(v)
-            if f is not None:
-                out.append(str(f.resolve()))
-
-    walk(node)
-    return out
+    return [str(f.resolve()) for f in named_model_files(node)]
 
 
 def built_memo_key(where: str, node: dict[str, Any]) -> tuple[str, str]:

@@ -659,8 +659,9 @@ def resolve_model_file(v: str) -> Path | None:
     return next((c for c in model_file_candidates(v) if c.is_file()), None)
 
 
-def file_hashes(config: Any) -> dict[str, str]:
-    """Digests of the model files named in a config subtree (and their MJCF includes)."""
+def named_model_files(config: Any) -> list[Path]:
+    """Model files a config subtree names: strings with a model-file suffix that resolve to a
+    file (:func:`resolve_model_file`), in the order they appear."""
     found: list[Path] = []
 
     def walk(v: Any) -> None:
@@ -676,6 +677,12 @@ def file_hashes(config: Any) -> dict[str, str]:
                 found.append(p)
 
     walk(config)
+    return found
+
+
+def file_hashes(config: Any) -> dict[str, str]:
+    """Digests of the model files named in a config subtree (and their MJCF includes)."""
+    found = named_model_files(config)
     out: dict[str, str] = {}
     todo = list(found)
     while todo:
