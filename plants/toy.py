@@ -20,6 +20,7 @@ from scipy.linalg import expm
 from scipy.optimize import lsq_linear
 from sklearn.base import BaseEstimator
 
+from motorlab._component import BuiltOnFirstUse
 from motorlab._sklearn import Interval
 from motorlab.plants.base import Equilibria, UnstableSimulation
 
@@ -34,7 +35,7 @@ def _default_B(dim: int, n_muscles: int) -> np.ndarray:
     return B
 
 
-class ToyPlant(BaseEstimator):
+class ToyPlant(BuiltOnFirstUse, BaseEstimator):
     """Linear mass-spring-damper plant (see module docstring).
 
     Parameters
@@ -76,12 +77,16 @@ class ToyPlant(BaseEstimator):
         self.settle_tol = settle_tol
         self.max_time = max_time
         self.nan_above = nan_above
+
+    def _build(self) -> None:
+        """Check the parameters and set up the model (on first use; see :mod:`motorlab._component`)."""
         self._validate_params()
+        dim, n_muscles, gain = self.dim, self.n_muscles, self.gain
         self.muscles = tuple(f"m{i}" for i in range(n_muscles))
         self.config_names = ("x", "y", "z", "w", "v", "s")[:dim]
         self.B = gain * _default_B(dim, n_muscles)
-        self.K = stiffness * np.eye(dim)
-        self.D = damping * np.eye(dim)
+        self.K = self.stiffness * np.eye(dim)
+        self.D = self.damping * np.eye(dim)
         self.q0 = np.zeros(dim)
         self._disc: dict[float, tuple[np.ndarray, np.ndarray]] = {}
         self.reset()

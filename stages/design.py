@@ -277,17 +277,43 @@ class Design(BaseEstimator):
         self.high = high
         self.auto_target = auto_target
         self.auto_pilot = auto_pilot
+
+    def check_params(self) -> "Design":
+        """The constraints, the range values and the kind/option rule (on use, and at plan time:
+        ``_check_at_plan_``); returns self."""
+        if self.kind not in KINDS:
+            raise ValueError(f"unknown design kind {self.kind!r}; allowed kinds: {list(KINDS)}")
         self._validate_params()
-        _range_values(low, high)   # numbers (or "auto" for high); the plant checks the rest
+        _range_values(self.low, self.high)   # numbers (or "auto" for high); the plant checks the rest
         given = {k for k, v in self.get_params().items()
                  if k != "kind" and v is not None and k not in _RANGE_OPTIONS}
-        unused = sorted(given - _OPTIONS_OF[kind])
+        unused = sorted(given - _OPTIONS_OF[self.kind])
         if unused:
-            raise ValueError(f"design kind {kind!r} does not take option(s) {unused}; it takes "
-                             f"{sorted(_OPTIONS_OF[kind]) or 'none'}")
+            raise ValueError(f"design kind {self.kind!r} does not take option(s) {unused}; it takes "
+                             f"{sorted(_OPTIONS_OF[self.kind]) or 'none'}")
+        return self
 
     def sample(self, *, n: int, dim: int, rng: np.random.Generator, lower=0.0, upper=1.0) -> np.ndarray:
-        return sample(**self.get_params(), n=n, dim=dim, rng=rng, lower=lower, upper=upper)
+        """An ``(n, dim)`` design in ``[lower, upper]`` (:func:`sample`)."""
+        self.check_params()
+        n = _check_int("n", n, 1)
+        dim = _check_int("dim", dim, 1)
+        rng = _check_rng(rng)
+        lo, hi = _check_bounds(lower, upper, dim)
+        kind, levels, centered = self.kind, self.levels, self.centered
+        if kind == "grid":
+            U = _grid(n, dim, levels, "even" if self.subset is None else self.subset)
+        elif kind == "uniform":
+            U = rng.random((n, dim))
+        elif kind == "stratified":
+            U = _stratified(n, dim, rng, levels)
+        elif kind == "lhs":
+            U = _lhs(n, dim, rng, bool(centered))
+        else:
+            U = _maximin_lhs(n, dim, rng, bool(centered),
+                             _check_int("n_starts", 5 if self.n_starts is None else self.n_starts, 1),
+                             _check_int("n_iter", 20 * n if self.n_iter is None else self.n_iter, 0))
+        return np.clip(lo + (hi - lo) * U, lo, hi)
 
 
 def sample(*, kind: Kind, n: int, dim: int, rng: np.random.Generator,
@@ -332,29 +358,9 @@ def sample(*, kind: Kind, n: int, dim: int, rng: np.random.Generator,
         kind does not read, a grid smaller than ``n``.
     TypeError -- non-integer counts, ``rng`` not a Generator.
     """
-    if kind not in KINDS:
-        raise ValueError(f"unknown design kind {kind!r}; allowed kinds: {list(KINDS)}")
-    Design(kind=kind, levels=levels, subset=subset, centered=centered, n_starts=n_starts,
-           n_iter=n_iter, low=low, high=high, auto_target=auto_target,
-           auto_pilot=auto_pilot)   # the group's constraints, the same check as at compose time
-    n = _check_int("n", n, 1)
-    dim = _check_int("dim", dim, 1)
-    rng = _check_rng(rng)
-    lo, hi = _check_bounds(lower, upper, dim)
-
-    if kind == "grid":
-        U = _grid(n, dim, levels, "even" if subset is None else subset)
-    elif kind == "uniform":
-        U = rng.random((n, dim))
-    elif kind == "stratified":
-        U = _stratified(n, dim, rng, levels)
-    elif kind == "lhs":
-        U = _lhs(n, dim, rng, bool(centered))
-    else:
-        U = _maximin_lhs(n, dim, rng, bool(centered),
-                         _check_int("n_starts", 5 if n_starts is None else n_starts, 1),
-                         _check_int("n_iter", 20 * n if n_iter is None else n_iter, 0))
-    return np.clip(lo + (hi - lo) * U, lo, hi)
+    return Design(kind=kind, levels=levels, subset=subset, centered=centered, n_starts=n_starts,
+                  n_iter=n_iter, low=low, high=high, auto_target=auto_target,
+                  auto_pilot=auto_pilot).sample(n=n, dim=dim, rng=rng, lower=lower, upper=upper)
 
 
 # -- design ranges ----------------------------------------------------------------------
@@ -460,23 +466,36 @@ def auto_high(*, plant, low, target: float = AUTO_TARGET, n_pilot: int = AUTO_PI
     if f <= target:
         return {"high": chi.copy(), "target": float(target), "pilot": int(n_pilot),
                 "evaluations": evals, "at_limit": f, "reached": True}
+    a, fa, reached = _common_scale(frac, lo, chi, target, scale_steps)
+    h, f_best = _grow_each_axis(frac, lo + a * (chi - lo), fa, chi, target, axis_steps if reached else 0)
+    return {"high": h, "target": float(target), "pilot": int(n_pilot), "evaluations": evals,
+            "at_limit": float(f_best), "reached": bool(reached)}
+
+
+def _common_scale(frac, lo: np.ndarray, chi: np.ndarray, target: float, steps: int
+                  ) -> tuple[float, float, bool]:
+    """Step 2 of :func:`auto_high`: bisection on one scale ``s`` of ``[lo, chi]``; (the largest
+    passing scale — the smallest tried when none passed —, its fraction, whether one passed)."""
     a, b, fa = 0.0, 1.0, None    # largest passing / smallest failing scale
-    for _ in range(scale_steps):
+    for _ in range(steps):
         s = 0.5 * (a + b)
         fs = frac(lo + s * (chi - lo))
         if fs <= target:
             a, fa = s, fs
         else:
             b = s
-    reached = fa is not None
-    if not reached:   # nothing passed: the smallest scale tried
-        a = b
-        fa = frac(lo + a * (chi - lo))
-    h = lo + a * (chi - lo)
-    f_best = fa
-    for j in range(m):
+    if fa is None:   # nothing passed: the smallest scale tried
+        return b, frac(lo + b * (chi - lo)), False
+    return a, fa, True
+
+
+def _grow_each_axis(frac, h: np.ndarray, f_best: float, chi: np.ndarray, target: float,
+                    steps: int) -> tuple[np.ndarray, float]:
+    """Step 3 of :func:`auto_high`: per actuator in order, bisection of its bound between ``h``
+    and its ctrlrange end, the others fixed; (the bounds, the last passing fraction)."""
+    for j in range(len(h)):
         ok, bad = h[j], chi[j]
-        for _ in range(axis_steps if reached else 0):
+        for _ in range(steps):
             trial = h.copy()
             trial[j] = 0.5 * (ok + bad)
             ft = frac(trial)
@@ -485,8 +504,7 @@ def auto_high(*, plant, low, target: float = AUTO_TARGET, n_pilot: int = AUTO_PI
             else:
                 bad = trial[j]
         h[j] = ok
-    return {"high": h, "target": float(target), "pilot": int(n_pilot), "evaluations": evals,
-            "at_limit": float(f_best), "reached": bool(reached)}
+    return h, f_best
 
 
 def test_targets(*, q, n: int, rng: np.random.Generator, window: int = 4,

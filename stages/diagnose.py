@@ -128,43 +128,36 @@ def workspace(*, data: dict, bounds: dict | None = None, max_at_limit: float = 0
     if has_limit and n_ok and at_limit > max_at_limit:
         problems.append(f"{100 * at_limit:.0f} % of the {n_ok} settled samples rest on a joint limit "
                         f"(> {100 * max_at_limit:.0f} %)")
-        free = ok & ~lim
-        hi = np.asarray((bounds or {}).get("high", u.max(axis=0)), dtype=float)
-        lo = np.asarray((bounds or {}).get("low", u.min(axis=0)), dtype=float)
-        # a smaller box to try: per actuator, the largest activation among the free settled
-        # samples (half the range where none is free)
-        sugg = np.where(free.any(), u[free].max(axis=0) if free.any() else hi, lo + 0.5 * (hi - lo))
-        sugg = np.where(sugg > lo, sugg, lo + 0.5 * (hi - lo))
-        info = (bounds or {}).get("info", {})
-        if info.get("auto") and not info.get("reached", True):
-            # auto already ran and no upper bound reached its target: a smaller box will not help
-            fixes.append("raising design.low (co-contraction) or a model whose joints do not rest on "
-                         "their limits (joint stiffness, wider ranges) — no upper bound keeps the pilot "
-                         f"under design.auto_target={info.get('target')} on this model (auto stopped at "
-                         f"{_fmt_list(hi)}, pilot {100 * float(info.get('at_limit', 1.0)):.0f} % at a limit)")
-        elif info.get("auto"):
-            # the pilot passed but the full design does not: a stricter target or a larger pilot
-            fixes.append(f"a lower design.auto_target (now {info.get('target')}) or a larger "
-                         f"design.auto_pilot (now {info.get('pilot')}), or design.high={_fmt_list(sugg)}")
-        else:
-            fixes.append(f"design.high=auto or design.high={_fmt_list(sugg)}")
+        fixes.append(_at_limit_fix(u, ok & ~lim, bounds))
     if n and settled < min_settled:
         why = ", ".join(f"{counts[r]} {r}" for r in ("moving", "oscillating") if counts[r])
         problems.append(f"only {100 * settled:.0f} % of {n} samples settle (< {100 * min_settled:.0f} %; "
                         f"unsettled: {why or 'none'})")
-        if counts["moving"] >= counts["oscillating"]:
-            fixes.append("a longer settling cap (plant.max_time=...)")
-        else:
-            # a lightly damped limb swings for seconds before it settles (MyoElbow: 4-6 s)
-            fixes.append("a longer settling cap (plant.max_time=...) if the swing decays, else more "
-                         "damping in the model or a looser plant.speed_tol")
+        fixes.append(_unsettled_fix(counts))
     degenerate = bool(problems)
     warning = ("degenerate design: " + "; ".join(problems) + "; try " + " and ".join(fixes)
                if degenerate else "")
 
+    summary, rows = _summary_rows(n, n_ok, settled, at_limit if has_limit else None, counts, widths,
+                                  span, extent, names, exc, dead, degenerate)
+    if bounds is not None:
+        rows += _range_rows(bounds, summary)
+    rows.append(("degenerate", "yes" if degenerate else "no"))
+    table = pd.DataFrame(rows, columns=["quantity", "value"])
+    notes = _notes(settled, at_limit if has_limit else None, extent, summary["thickness_cm"], dead,
+                   bounds, warning)
+    return {"summary": summary, "table": table, "excursion_cm": 100 * exc,
+            "degenerate": degenerate, "warning": warning, "notes": notes}
+
+
+def _summary_rows(n: int, n_ok: int, settled: float, at_limit: float | None, counts: dict[str, int],
+                  widths: np.ndarray, span: np.ndarray, extent: float, names: list[str],
+                  exc: np.ndarray, dead: list[str], degenerate: bool
+                  ) -> tuple[dict[str, Any], list[tuple[str, str]]]:
+    """The summary (JSON) and the report table's rows, before the design range's."""
     summary: dict[str, Any] = {
         "samples": n, "settled": n_ok, "fraction_settled": settled,
-        "fraction_at_limit": at_limit if has_limit else None,
+        "fraction_at_limit": at_limit,
         "unsettled": {r: counts[r] for r in SETTLE_REASONS[1:]},
         "extent_cm": 100 * extent, "thickness_cm": 100 * float(widths[-1]) if widths.size else 0.0,
         "principal_widths_cm": (100 * widths).tolist(), "range_cm": (100 * span).tolist(),
@@ -174,34 +167,74 @@ def workspace(*, data: dict, bounds: dict | None = None, max_at_limit: float = 0
     rows = [("samples", f"{n}"), ("fraction settled", f"{settled:.4g}"),
             ("unsettled: still moving at the cap", f"{counts['moving']}"),
             ("unsettled: oscillating at the cap", f"{counts['oscillating']}"),
-            ("fraction of settled at a joint limit", f"{at_limit:.4g}" if has_limit else "n/a (plant does not tell)"),
+            ("fraction of settled at a joint limit",
+             f"{at_limit:.4g}" if at_limit is not None else "n/a (plant does not tell)"),
             ("workspace extent (cm, 5-95 % along the main axis)", f"{100 * extent:.4g}"),
             ("workspace thickness (cm, 5-95 % along the thinnest axis)", f"{summary['thickness_cm']:.4g}"),
             ("range per axis (cm)", _fmt_list(100 * span))]
     rows += [(f"site excursion over {nm} (cm)", f"{100 * e:.4g}") for nm, e in zip(names, exc)]
     rows.append(("actuators with no effect", ", ".join(dead) or "none"))
-    if bounds is not None:
-        info = bounds.get("info", {})
-        rows.append(("design range low", _fmt_list(bounds["low"])))
-        rows.append(("design range high" + (" (auto)" if info.get("auto") else ""), _fmt_list(bounds["high"])))
-        if info.get("auto"):
-            rows.append(("auto: pilot at-limit fraction / target",
-                         f"{info.get('at_limit', float('nan')):.3g} / {info.get('target')}"
-                         + ("" if info.get("reached", True) else " (target not reached)")))
-            rows.append(("auto: pilot settles (samples each)", f"{info.get('evaluations')} ({info.get('pilot')})"))
-        summary["design_low"] = np.asarray(bounds["low"], dtype=float).tolist()
-        summary["design_high"] = np.asarray(bounds["high"], dtype=float).tolist()
-        summary["design_auto"] = {k: v for k, v in info.items() if k != "actuators"} if info.get("auto") else None
-    rows.append(("degenerate", "yes" if degenerate else "no"))
-    table = pd.DataFrame(rows, columns=["quantity", "value"])
+    return summary, rows
+
+
+def _notes(settled: float, at_limit: float | None, extent: float, thickness_cm: float,
+           dead: list[str], bounds: dict | None, warning: str) -> list[str]:
+    """The report's notes: one line of numbers, and the warning when the design is degenerate."""
     notes = [f"Workspace diagnostics: {100 * settled:.1f} % settled"
-             + (f", {100 * at_limit:.1f} % of them at a joint limit" if has_limit else "")
-             + f"; extent {100 * extent:.3g} cm, thickness {summary['thickness_cm']:.3g} cm"
+             + (f", {100 * at_limit:.1f} % of them at a joint limit" if at_limit is not None else "")
+             + f"; extent {100 * extent:.3g} cm, thickness {thickness_cm:.3g} cm"
              + (f"; no effect: {', '.join(dead)}" if dead else "")
              + (f"; design range high {_fmt_list(bounds['high'])}"
                 + (" (auto)" if bounds.get('info', {}).get('auto') else "") if bounds is not None else "")
              + "."]
     if warning:
         notes.append("Warning: " + warning + ".")
-    return {"summary": summary, "table": table, "excursion_cm": 100 * exc,
-            "degenerate": degenerate, "warning": warning, "notes": notes}
+    return notes
+
+
+def _at_limit_fix(u: np.ndarray, free: np.ndarray, bounds: dict | None) -> str:
+    """What to try when too many settled samples rest on a joint limit (``free``: settled and
+    not at a limit): a smaller box, or what ``design.high=auto`` could not do."""
+    hi = np.asarray((bounds or {}).get("high", u.max(axis=0)), dtype=float)
+    lo = np.asarray((bounds or {}).get("low", u.min(axis=0)), dtype=float)
+    # a smaller box to try: per actuator, the largest activation among the free settled
+    # samples (half the range where none is free)
+    sugg = np.where(free.any(), u[free].max(axis=0) if free.any() else hi, lo + 0.5 * (hi - lo))
+    sugg = np.where(sugg > lo, sugg, lo + 0.5 * (hi - lo))
+    info = (bounds or {}).get("info", {})
+    if info.get("auto") and not info.get("reached", True):
+        # auto already ran and no upper bound reached its target: a smaller box will not help
+        return ("raising design.low (co-contraction) or a model whose joints do not rest on "
+                "their limits (joint stiffness, wider ranges) — no upper bound keeps the pilot "
+                f"under design.auto_target={info.get('target')} on this model (auto stopped at "
+                f"{_fmt_list(hi)}, pilot {100 * float(info.get('at_limit', 1.0)):.0f} % at a limit)")
+    if info.get("auto"):
+        # the pilot passed but the full design does not: a stricter target or a larger pilot
+        return (f"a lower design.auto_target (now {info.get('target')}) or a larger "
+                f"design.auto_pilot (now {info.get('pilot')}), or design.high={_fmt_list(sugg)}")
+    return f"design.high=auto or design.high={_fmt_list(sugg)}"
+
+
+def _unsettled_fix(counts: dict[str, int]) -> str:
+    """What to try when too few samples settle: by whether they were moving or swinging."""
+    if counts["moving"] >= counts["oscillating"]:
+        return "a longer settling cap (plant.max_time=...)"
+    # a lightly damped limb swings for seconds before it settles (MyoElbow: 4-6 s)
+    return ("a longer settling cap (plant.max_time=...) if the swing decays, else more "
+            "damping in the model or a looser plant.speed_tol")
+
+
+def _range_rows(bounds: dict, summary: dict[str, Any]) -> list[tuple[str, str]]:
+    """The design range's table rows (and its entries in ``summary``, added in place)."""
+    info = bounds.get("info", {})
+    rows = [("design range low", _fmt_list(bounds["low"])),
+            ("design range high" + (" (auto)" if info.get("auto") else ""), _fmt_list(bounds["high"]))]
+    if info.get("auto"):
+        rows.append(("auto: pilot at-limit fraction / target",
+                     f"{info.get('at_limit', float('nan')):.3g} / {info.get('target')}"
+                     + ("" if info.get("reached", True) else " (target not reached)")))
+        rows.append(("auto: pilot settles (samples each)", f"{info.get('evaluations')} ({info.get('pilot')})"))
+    summary["design_low"] = np.asarray(bounds["low"], dtype=float).tolist()
+    summary["design_high"] = np.asarray(bounds["high"], dtype=float).tolist()
+    summary["design_auto"] = {k: v for k, v in info.items() if k != "actuators"} if info.get("auto") else None
+    return rows

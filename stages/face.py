@@ -241,14 +241,7 @@ def local_search(*, plant, targets: dict, pose_range: dict, rng: np.random.Gener
     n = len(U_true) if max_cases is None else min(int(max_cases), len(U_true))
     labels = list(targets.get("labels", [str(i) for i in range(len(U_true))]))
     r, moving = pose_range["range"], pose_range["moving"]
-    if starts == "kriging":
-        if inverse_model is None:
-            raise ValueError("starts='kriging' needs inverse_model (a fit_inverse output)")
-        U0 = predict_inverse(inverse_model, P_true[:n])
-    elif starts == "random":
-        U0 = rng.uniform(0.0, 1.0, size=(n, U_true.shape[1]))
-    else:
-        raise ValueError(f"starts must be 'random' or 'kriging', got {starts!r}")
+    U0 = _start_policies(starts, inverse_model, P_true[:n], U_true.shape[1], rng)
     rows, hv, ha = [], [], []
 
     def pose_fn(u):
@@ -284,17 +277,33 @@ def local_search(*, plant, targets: dict, pose_range: dict, rng: np.random.Gener
             ha.append(activation_error(res.u_history, U_true[i][None]).tolist())
             bar.update(1)
     table = pd.DataFrame(rows)
-    summary = pd.DataFrame([{
-        "method": f"local search ({starts} starts)",
-        "activation_error": float(table["activation_error"].mean()),
-        "avg_pose_error": float(table["avg_pose_error"].mean()),
-        "max_pose_error": float(table["max_pose_error"].mean()),
-        "iterations": float(table["iterations"].mean()),
-        "evaluations": float(table["evaluations"].mean()),
-        "wall_s": float(table["wall_s"].mean()),
-        "n_exact": int(table["exact"].sum()), "n_cases": int(n)}])
+    summary = pd.DataFrame([_means_row(table, f"local search ({starts} starts)", n)])
     return {"table": table, "summary": summary,
             "histories": {"value": hv, "activation_error": ha, "case": labels[:n]}}
+
+
+def _start_policies(starts: str, inverse_model: dict | None, poses: np.ndarray, d: int,
+                    rng: np.random.Generator) -> np.ndarray:
+    """u0 (n, d) per target: uniform from ``rng``, or the clamped kriging inverse's prediction."""
+    if starts == "kriging":
+        if inverse_model is None:
+            raise ValueError("starts='kriging' needs inverse_model (a fit_inverse output)")
+        return predict_inverse(inverse_model, poses)
+    if starts == "random":
+        return rng.uniform(0.0, 1.0, size=(len(poses), d))
+    raise ValueError(f"starts must be 'random' or 'kriging', got {starts!r}")
+
+
+def _means_row(table, method: str, n: int) -> dict:
+    """One summary row: the per-case means of a local search's table."""
+    return {"method": method,
+            "activation_error": float(table["activation_error"].mean()),
+            "avg_pose_error": float(table["avg_pose_error"].mean()),
+            "max_pose_error": float(table["max_pose_error"].mean()),
+            "iterations": float(table["iterations"].mean()),
+            "evaluations": float(table["evaluations"].mean()),
+            "wall_s": float(table["wall_s"].mean()),
+            "n_exact": int(table["exact"].sum()), "n_cases": int(n)}
 
 
 # -- local search, one case per chunk -------------------------------------------------
@@ -370,18 +379,10 @@ def local_search_cases(*, plant, cases: np.ndarray, targets: dict, pose_range: d
     from motorlab.stages.face_search import KohlStoneLocalSearch
 
     ctrl = controller if controller is not None else KohlStoneLocalSearch()
-    cases = np.atleast_2d(np.asarray(cases, dtype=float))
     U_true = np.asarray(targets["U"], dtype=float)
     P_true = np.asarray(targets["poses"], dtype=float)
     d = U_true.shape[1]
-    if cases.shape[1] == 3 + d:                      # an all_search_cases array: start code first
-        start, cases = cases[:, 0].astype(np.int64), cases[:, 1:]
-    elif cases.shape[1] == 2 + d:
-        start = np.full(len(cases), -1, np.int64)
-    else:
-        raise ValueError(f"cases must have shape (n, {2 + d}) (index, seed, u0) or (n, {3 + d}) "
-                         f"(start, index, seed, u0), got {cases.shape}")
-    r, moving = pose_range["range"], pose_range["moving"]
+    start, cases = _split_cases(cases, d)
     labels = list(targets.get("labels", [str(k) for k in range(len(U_true))]))
     n, H = len(cases), int(ctrl.max_iter) + 1
     out = {"index": cases[:, 0].astype(np.int64), "start": start, "u0": cases[:, 2:].copy(), "u": np.empty((n, d)),
@@ -390,38 +391,11 @@ def local_search_cases(*, plant, cases: np.ndarray, targets: dict, pose_range: d
            "evaluations": np.empty(n, np.int64), "wall_s": np.empty(n), "exact": np.empty(n, bool),
            "stopped_by": np.empty(n, np.int64), "value_history": np.full((n, H), np.nan),
            "u_history": np.full((n, H, d), np.nan)}
-    near = getattr(plant, "pose_batch_near", None)
     t_start = time.perf_counter()
     with progress(total=n, desc="local search cases") as bar:
         for c, row in enumerate(cases):
             i = int(row[0])
-            target = P_true[i]
-
-            def error_fn(pose, target=target):
-                a, m = pose_errors(pose, target, r, moving)
-                return float(a), float(m)
-
-            plant.reset()
-            rng = np.random.default_rng(int(row[1]))
-            t_case, last = time.perf_counter(), [time.perf_counter()]
-
-            def tick(k, v, i=i, t_case=t_case, last=last):
-                now = time.perf_counter()
-                if now - last[0] >= 10.0:        # a line every 10 s: iteration, value, ETA
-                    last[0] = now
-                    left = (now - t_case) / k * (ctrl.max_iter - k)
-                    _log.info("local search case %d (%s): iteration %d/%d, V = %.3g, ETA ≤ %.0f s",
-                              i, labels[i], k, ctrl.max_iter, v, left)
-
-            res = ctrl.run(row[2:], pose_fn=plant.pose, error_fn=error_fn, rng=rng,
-                           pose_batch_fn=plant.pose_batch,
-                           pose_near_fn=(lambda W, U: near(W, U)) if near is not None else None,
-                           progress=tick)
-            # the reported errors: of the pose the search itself got for its final policy (with a
-            # warm-started plant that pose carries the solver's tolerance, as the thesis's
-            # simulator did; re-solving u from the lattice would hit a lattice-point target bit
-            # for bit and report exactly 0)
-            a, m = res.extra["errors"] if near is not None else error_fn(plant.pose(res.u))
+            res, a, m = _search_case(ctrl, plant, row, P_true[i], pose_range, labels[i])
             out["u"][c] = res.u
             out["value"][c] = res.value
             out["avg_pose_error"][c], out["max_pose_error"][c] = a, m
@@ -439,6 +413,52 @@ def local_search_cases(*, plant, cases: np.ndarray, targets: dict, pose_range: d
                       (time.perf_counter() - t_start) / done * (n - done))
             bar.update(1)
     return out
+
+
+def _split_cases(cases: np.ndarray, d: int) -> tuple[np.ndarray, np.ndarray]:
+    """(start codes, rows ``index, seed, u0``) of a ``search_cases`` array (start −1) or an
+    ``all_search_cases`` one (start code first)."""
+    cases = np.atleast_2d(np.asarray(cases, dtype=float))
+    if cases.shape[1] == 3 + d:
+        return cases[:, 0].astype(np.int64), cases[:, 1:]
+    if cases.shape[1] == 2 + d:
+        return np.full(len(cases), -1, np.int64), cases
+    raise ValueError(f"cases must have shape (n, {2 + d}) (index, seed, u0) or (n, {3 + d}) "
+                     f"(start, index, seed, u0), got {cases.shape}")
+
+
+def _search_case(ctrl, plant, row: np.ndarray, target: np.ndarray, pose_range: dict, label: str):
+    """One case of :func:`local_search_cases`: (the search's result, avg and max pose error)."""
+    r, moving = pose_range["range"], pose_range["moving"]
+    i = int(row[0])
+    near = getattr(plant, "pose_batch_near", None)
+
+    def error_fn(pose):
+        a, m = pose_errors(pose, target, r, moving)
+        return float(a), float(m)
+
+    plant.reset()
+    rng = np.random.default_rng(int(row[1]))
+    t_case, last = time.perf_counter(), [time.perf_counter()]
+
+    def tick(k, v):
+        now = time.perf_counter()
+        if now - last[0] >= 10.0:        # a line every 10 s: iteration, value, ETA
+            last[0] = now
+            left = (now - t_case) / k * (ctrl.max_iter - k)
+            _log.info("local search case %d (%s): iteration %d/%d, V = %.3g, ETA ≤ %.0f s",
+                      i, label, k, ctrl.max_iter, v, left)
+
+    res = ctrl.run(row[2:], pose_fn=plant.pose, error_fn=error_fn, rng=rng,
+                   pose_batch_fn=plant.pose_batch,
+                   pose_near_fn=(lambda W, U: near(W, U)) if near is not None else None,
+                   progress=tick)
+    # the reported errors: of the pose the search itself got for its final policy (with a
+    # warm-started plant that pose carries the solver's tolerance, as the thesis's
+    # simulator did; re-solving u from the lattice would hit a lattice-point target bit
+    # for bit and report exactly 0)
+    a, m = res.extra["errors"] if near is not None else error_fn(plant.pose(res.u))
+    return res, a, m
 
 
 def local_search_summary(*, runs: dict, targets: dict, plant, starts: str = "random") -> dict:
@@ -473,15 +493,7 @@ def local_search_summary(*, runs: dict, targets: dict, plant, starts: str = "ran
         ha.append(activation_error(np.asarray(runs["u_history"][c, :k]), U_true[i][None]).tolist())
         names.append(labels[i])
     table = pd.DataFrame(rows)
-    summary = pd.DataFrame([{
-        "method": f"local search ({starts} starts)",
-        "activation_error": float(table["activation_error"].mean()),
-        "avg_pose_error": float(table["avg_pose_error"].mean()),
-        "max_pose_error": float(table["max_pose_error"].mean()),
-        "iterations": float(table["iterations"].mean()),
-        "evaluations": float(table["evaluations"].mean()),
-        "wall_s": float(table["wall_s"].mean()),
-        "n_exact": int(table["exact"].sum()), "n_cases": int(len(table))}])
+    summary = pd.DataFrame([_means_row(table, f"local search ({starts} starts)", len(table))])
     return {"table": table, "summary": summary,
             "histories": {"value": hv, "activation_error": ha, "case": names}}
 

@@ -89,10 +89,6 @@ class KohlStoneLocalSearch(BaseEstimator):
         self.max_fails = max_fails
         self.max_iter = max_iter
         self.accept_ties = accept_ties
-        self._validate_params()
-
-    def get_params(self, deep: bool = True) -> dict:
-        return {k: getattr(self, k) for k in self._parameter_constraints}
 
     # -- pieces (public for tests) --------------------------------------------------------------
     def perturbations(self, u: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -134,6 +130,7 @@ class KohlStoneLocalSearch(BaseEstimator):
         current state; poses then carry the solver's tolerance as noise). ``progress(iteration,
         value)`` is called after every iteration.
         """
+        self._validate_params()   # on use, as scikit-learn's fit (the config was checked at compose)
         t0 = time.perf_counter()
 
         def value(pose) -> float:

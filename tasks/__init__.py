@@ -180,10 +180,16 @@ class CircleTask(BaseEstimator):
         self.sensory_noise_cm = sensory_noise_cm
         self.sensory_delay_ms = sensory_delay_ms
         self.motor_noise = motor_noise
+
+    def check_params(self) -> "CircleTask":
+        """The parameters against their constraints (on use, as scikit-learn's ``fit``; the
+        config was checked at compose time already); returns self."""
         self._validate_params()
+        return self
 
     def geometry(self, equilibria: dict | None = None, dim: int | None = None):
         """(centre (d,), radius, axes) — resolved against the workspace when not given."""
+        self.check_params()
         a, b = PLANES[self.plane]
         if self.centre is not None and self.radius is not None:
             return np.asarray(self.centre, float), float(self.radius), (a, b)
@@ -271,8 +277,13 @@ class WaypointTask(BaseEstimator):
         self.sensory_noise_cm = sensory_noise_cm
         self.sensory_delay_ms = sensory_delay_ms
         self.motor_noise = motor_noise
+
+    def check_params(self) -> "WaypointTask":
+        """The parameters and the CSV (read and checked: file, line, reason), on use and at
+        plan time (``_check_at_plan_``); returns self."""
         self._validate_params()
         self._table()
+        return self
 
     def _source(self) -> tuple[str, str]:
         """(text, name for messages) of the CSV."""
@@ -341,6 +352,7 @@ class WaypointTask(BaseEstimator):
     def trajectory(self, equilibria: dict | None = None) -> Trajectory:
         from scipy.interpolate import PchipInterpolator
 
+        self._validate_params()
         arr = self._table()
         tw, P = arr[:, 0] - arr[0, 0], arr[:, 1:]
         d = P.shape[1]
@@ -421,6 +433,7 @@ class HoldTask(BaseEstimator):
         "plane": [StrOptions(set(PLANES))],
         **_COMMON_CONSTRAINTS,
     }
+    _check_at_plan_ = True   # pipeline.schema checks the points at plan time (check_params)
 
     def __init__(self, *, points: list[list[float]] | None = None, n_points: int = 3,
                  seed: int = 0, settle: float = 0.3, duration: float = 0.6,
@@ -438,17 +451,23 @@ class HoldTask(BaseEstimator):
         self.sensory_noise_cm = sensory_noise_cm
         self.sensory_delay_ms = sensory_delay_ms
         self.motor_noise = motor_noise
+
+    def check_params(self) -> "HoldTask":
+        """The parameters and ``points`` (a non-empty list of finite d-vectors), on use and at
+        plan time (``_check_at_plan_``); returns self."""
         self._validate_params()
-        if points is not None:
-            P = np.asarray(points, dtype=float)
+        if self.points is not None:
+            P = np.asarray(self.points, dtype=float)
             if P.ndim == 1:
                 P = P[None, :]
             if P.ndim != 2 or len(P) == 0 or not np.all(np.isfinite(P)):
                 raise ValueError(f"HoldTask: points must be a non-empty list of finite "
-                                 f"d-vectors (m), got {points!r}")
+                                 f"d-vectors (m), got {self.points!r}")
+        return self
 
     def targets(self, equilibria: dict | None = None) -> np.ndarray:
         """The still targets (n, d), m."""
+        self.check_params()
         if self.points is not None:
             P = np.asarray(self.points, dtype=float)
             return P[None, :] if P.ndim == 1 else P

@@ -299,6 +299,7 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
     if is_multi:
         total = _sweep_size(hc)
         log.info("job %d%s: %s", job_num + 1, f"/{total}" if total else "", " ".join(overrides))
+    log.info("%s", _scale_line(name, plain))
     store: Store | None = None
     from motorlab.pipeline.results.provenance import provenance  # what a tracker records
     record["provenance"] = provenance(plain)
@@ -336,6 +337,16 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
         raise
     finally:
         _record_job(record, run_dir, Path(hc.sweep.dir) if is_multi else None, store, plain)
+
+
+def _scale_line(name: str, plain: dict[str, Any]) -> str:
+    """The run's first line: the experiment and its scale (the default, quick, is easy to miss)."""
+    scale = plain.get("scale")
+    sname = scale.get("name") if isinstance(scale, dict) else None
+    if not sname:
+        return f"experiment {name}"
+    hint = "" if sname == "thesis" else " (indicative sizes; scale=thesis runs the thesis's)"
+    return f"experiment {name} at scale={sname}{hint}"
 
 
 def _write_report(engine: Engine, graph: Graph, targets: list[str], plain: dict[str, Any],

@@ -37,13 +37,9 @@ from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
 from motorlab._sklearn import Interval
 from motorlab.plants.base import ConvergenceError, Equilibria
 from motorlab.plants.face.membrane import fibre_law, skin_tangent, skin_terms
-from motorlab.plants.face.mesh import BROW_Y, EYE_A, EYE_B, EYE_X, EYE_Y, MUSCLES, Y_RANGE, FaceMesh
+from motorlab.plants.face.mesh import MUSCLES
 from motorlab.plants.face.plant import FacePlant
-
-#: documented overlaps (muscle pairs whose sheets share triangles)
-OVERLAPS: tuple[tuple[str, str], ...] = (
-    ("frontalis_r", "corrugator"), ("frontalis_l", "corrugator"),
-    ("lps_r", "oom_lower_r"), ("lps_l", "oom_lower_l"))
+from motorlab.plants.face.sheets import OVERLAPS, coupled_layout  # noqa: F401 (part of this module's API)
 
 _DEFAULTS = dict(shear_modulus=1.0, lame_lambda=2.0, fibre_stiffness=20.0, fibre_exponent=8.0,
                  max_shortening=0.4, muscle_gains=(0.8, 0.8, 1.5, 1.5, 1.5, 1.5, 1.5),
@@ -66,52 +62,6 @@ def _one_thread():
 
         _TPC = ThreadpoolController()
     return _TPC.limit(limits=1)
-
-
-def coupled_layout(mesh: FaceMesh) -> tuple[np.ndarray, np.ndarray]:
-    """Fibre layers of the coupled face: muscle index (K, T) (−1 = none) and unit fibre
-    direction (K, T, 2) of every triangle, K = the largest number of sheets on one triangle.
-
-    frontalis_*: vertical, 0.04 < ±x, y from BROW_Y − 0.05 (over the brow) to the hairline − 0.02;
-    corrugator: horizontal, |x| < 0.2, BROW_Y − 0.07 < y < BROW_Y + 0.08;
-    lps_*: vertical, upper lid (above the fissure, below the brow line, |x − x_eye| < EYE_A);
-    oom_lower_*: circumferential around the eye (sphincter), inside 2.6× the fissure ellipse
-    below the fissure and inside 2.2× above it (the orbicularis ring over the upper lid).
-    """
-    c = mesh.nodes[mesh.tris].mean(axis=1)
-    x, y = c[:, 0], c[:, 1]
-    T = len(c)
-    idx = {name: i for i, name in enumerate(MUSCLES)}
-    members: list[list[tuple[int, tuple[float, float]]]] = [[] for _ in range(T)]
-
-    def add(sel, m, dirs):
-        for t in np.flatnonzero(sel):
-            d = dirs[t] if isinstance(dirs, np.ndarray) else dirs
-            members[t].append((m, (float(d[0]), float(d[1]))))
-
-    for side, sgn in (("r", -1.0), ("l", 1.0)):
-        cx = sgn * EYE_X
-        sx = sgn * x
-        dx, dy = x - cx, y - EYE_Y
-        rho = np.sqrt((dx / EYE_A) ** 2 + (dy / EYE_B) ** 2)
-        add((sx > 0.04) & (y > BROW_Y - 0.05) & (y < Y_RANGE[1] - 0.02), idx[f"frontalis_{side}"],
-            (0.0, 1.0))
-        add((dy > 0) & (y < BROW_Y) & (np.abs(dx) < EYE_A), idx[f"lps_{side}"], (0.0, 1.0))
-        t = np.c_[-dy / EYE_B ** 2, dx / EYE_A ** 2]
-        t /= np.linalg.norm(t, axis=1, keepdims=True) + 1e-300
-        ring = np.where(dy < 0, rho < 2.6, rho < 2.2) & (np.abs(dx) < EYE_A * 1.25)
-        add(ring, idx[f"oom_lower_{side}"], t)
-    add((np.abs(x) < 0.2) & (y > BROW_Y - 0.07) & (y < BROW_Y + 0.08), idx["corrugator"], (1.0, 0.0))
-    K = max(1, max(len(m) for m in members))
-    mus = -np.ones((K, T), int)
-    fib = np.zeros((K, T, 2))
-    for t, mem in enumerate(members):
-        for k, (m, d) in enumerate(sorted(mem)):
-            mus[k, t] = m
-            fib[k, t] = d
-    flip = (fib[..., 0] < 0) | ((fib[..., 0] == 0) & (fib[..., 1] < 0))
-    fib[flip] *= -1
-    return mus, fib
 
 
 class CoupledFacePlant(FacePlant):
@@ -140,19 +90,25 @@ class CoupledFacePlant(FacePlant):
                  muscle_gains: tuple[float, ...] | None = (0.8, 0.8, 1.5, 1.5, 1.5, 1.5, 1.5),
                  lid_tether: float = 0.3, saturation: float = 10.0, onset: float = 0.35,
                  ftol: float = 1e-3, anchor_levels: int = 2, max_iter: int = 60):
+        self.shear_modulus = shear_modulus
+        self.lame_lambda = lame_lambda
+        self.fibre_stiffness = fibre_stiffness
+        self.fibre_exponent = fibre_exponent
+        self.max_shortening = max_shortening
+        self.muscle_gains = muscle_gains
+        self.lid_tether = lid_tether
         self.saturation = saturation
         self.onset = onset
         self.ftol = ftol
-        self.xtol = 0.0          # unused (FacePlant's step tolerance); kept out of get_params
-        super().__init__(shear_modulus=shear_modulus, lame_lambda=lame_lambda,
-                         fibre_stiffness=fibre_stiffness, fibre_exponent=fibre_exponent,
-                         max_shortening=max_shortening, muscle_gains=muscle_gains,
-                         lid_tether=lid_tether, anchor_levels=anchor_levels, max_iter=max_iter,
-                         xtol=1e-10)
-        self.last_residual = float("nan")
+        self.anchor_levels = anchor_levels
+        self.max_iter = max_iter
 
-    def _validate_params(self):
-        super()._validate_params()
+    #: FacePlant's Newton step tolerance: not a parameter here (``ftol`` decides convergence)
+    xtol = 1e-10
+
+    def _build(self) -> None:
+        super()._build()
+        self.last_residual = float("nan")
 
     # -- set-up ------------------------------------------------------------------------------
     def _setup(self) -> None:
@@ -326,28 +282,6 @@ class CoupledFacePlant(FacePlant):
         He = (self._GT[None] @ C @ self._G[None]).reshape(-1)           # (B·T·36,)
         gather, bins = self._scatter(B, "h")
         data = np.bincount(bins, weights=He[gather], minlength=B * self._nnz).reshape(B, self._nnz)
-        if self.lid_tether != 0.0:
-            data[:, self._diag_pos[self._tether_dofs]] += self.lid_tether
-        return data
-
-    def _grad_b_reference(self, Z: np.ndarray, P: np.ndarray) -> np.ndarray:
-        """:meth:`_grad_b` in its plain form (boolean-mask gather), held equal by a test."""
-        B, nf = len(Z), self._nf
-        ge = (self._GT[None] @ P[..., None])[..., 0].reshape(B, -1)
-        idx = (self._g_idx[None] + nf * np.arange(B)[:, None]).ravel()
-        g = np.bincount(idx, weights=ge[:, self._g_keep].ravel(), minlength=B * nf).reshape(B, nf)
-        if self.lid_tether != 0.0:
-            t = self._tether_dofs
-            g[:, t] += self.lid_tether * (Z[:, t] - self._z_rest[t])
-        return g
-
-    def _hess_b_reference(self, C: np.ndarray) -> np.ndarray:
-        """:meth:`_hess_b` in its plain form (boolean-mask gather), held equal by a test."""
-        B = len(C)
-        He = (self._GT[None] @ C @ self._G[None]).reshape(B, -1)
-        idx = (self._h_inv[None] + self._nnz * np.arange(B)[:, None]).ravel()
-        data = np.bincount(idx, weights=He[:, self._h_keep].ravel(),
-                           minlength=B * self._nnz).reshape(B, self._nnz)
         if self.lid_tether != 0.0:
             data[:, self._diag_pos[self._tether_dofs]] += self.lid_tether
         return data

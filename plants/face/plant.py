@@ -24,6 +24,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 from sklearn.base import BaseEstimator
 
+from motorlab._component import BuiltOnFirstUse
 from motorlab._sklearn import Interval
 from motorlab.plants.base import ConvergenceError, Equilibria
 from motorlab.plants.face.membrane import element_operators, element_terms, fibre_law
@@ -44,7 +45,7 @@ def _shared_anchors(params: dict) -> dict[tuple[int, ...], tuple[np.ndarray, np.
     return _ANCHOR_CACHE[key]
 
 
-class FacePlant(BaseEstimator):
+class FacePlant(BuiltOnFirstUse, BaseEstimator):
     """Quasistatic hyperelastic mid-face membrane, 163 nodes, 7 muscles (no dynamics).
 
     Parameters
@@ -95,8 +96,12 @@ class FacePlant(BaseEstimator):
         self.anchor_levels = anchor_levels
         self.max_iter = max_iter
         self.xtol = xtol
-        self._validate_params()   # _parameter_constraints (raises naming the parameter)
 
+    def _build(self) -> None:
+        """Check the parameters, build the mesh and its operators (on first use; see
+        :mod:`motorlab._component`)."""
+        self._validate_params()   # _parameter_constraints (raises naming the parameter)
+        muscle_gains, max_shortening = self.muscle_gains, self.max_shortening
         self.mesh: FaceMesh = build_face_mesh()
         self.muscles: tuple[str, ...] = MUSCLES
         n = len(self.mesh.nodes)
@@ -417,5 +422,3 @@ class FacePlant(BaseEstimator):
             raise ValueError(f"muscle_gains must have {len(MUSCLES)} entries, got {len(gains)}")
         return MUSCLES, [Path(__file__).with_name("mesh.py"), Path(__file__).with_name("membrane.py")]
 
-    def get_params(self, deep: bool = True) -> dict:
-        return {k: getattr(self, k) for k in self._parameter_constraints}

@@ -79,16 +79,33 @@ class Finger(MjcfPlant):
                  extra_gain_activations: list[dict[str, float]] = [  # noqa: B006 (never mutated)
                      {"EDC": 1.0}, {"EDC": 1.0, "LU": 1.0}],
                  design_low=None, design_high=None):
-        if variant not in VARIANTS:
-            raise ValueError(f"Finger: variant={variant!r} is not one of {sorted(VARIANTS)}")
-        if muscle_model not in MUSCLE_MODELS:
-            raise ValueError(f"Finger: muscle_model={muscle_model!r} is not one of "
-                             f"{sorted(MUSCLE_MODELS)}")
         self.variant = variant
         self.muscle_model = muscle_model
-        super().__init__(model=MODEL_FILES[variant, muscle_model], site="fingertip", actuators=list(MUSCLES),
-                         keyframe="home", speed_tol=speed_tol, act_tol=act_tol,
-                         hold_time=hold_time, min_time=min_time, max_time=max_time,
-                         chunk_time=chunk_time, limit_margin=limit_margin, n_threads=n_threads,
-                         extra_gain_activations=extra_gain_activations,
-                         design_low=design_low, design_high=design_high)
+        self.speed_tol = speed_tol
+        self.act_tol = act_tol
+        self.hold_time = hold_time
+        self.min_time = min_time
+        self.max_time = max_time
+        self.chunk_time = chunk_time
+        self.limit_margin = limit_margin
+        self.n_threads = n_threads
+        self.extra_gain_activations = extra_gain_activations
+        self.design_low = design_low
+        self.design_high = design_high
+
+    # MjcfPlant's parameters that the finger fixes
+    site = "fingertip"
+    actuators = MUSCLES
+    keyframe = "home"
+
+    @property
+    def model(self) -> str:
+        return MODEL_FILES[self.variant, self.muscle_model]
+
+    def _build(self) -> None:
+        if self.variant not in VARIANTS:
+            raise ValueError(f"Finger: variant={self.variant!r} is not one of {sorted(VARIANTS)}")
+        if self.muscle_model not in MUSCLE_MODELS:
+            raise ValueError(f"Finger: muscle_model={self.muscle_model!r} is not one of "
+                             f"{sorted(MUSCLE_MODELS)}")
+        super()._build()

@@ -71,7 +71,7 @@ def test_hold_task_trajectory():
         np.testing.assert_array_equal(tr.q[k * 300 + 100:(k + 1) * 300], np.tile(p, (200, 1)))
     np.testing.assert_array_equal(task.targets(eq), HoldTask(n_points=3).targets(eq))  # fixed
     with pytest.raises(ValueError, match="points"):
-        HoldTask(points=[[np.nan, 0, 0]])
+        HoldTask(points=[[np.nan, 0, 0]]).check_params()
     with pytest.raises(ValueError, match="dimension"):
         HoldTask(points=[[0.0, 0.0]]).trajectory(eq)
 

@@ -12,6 +12,30 @@ from motorlab.plants.face.coupled import OVERLAPS, CoupledFacePlant
 MIRROR = np.array([[-1.0, 1.0]])
 
 
+def _grad_b_reference(self: CoupledFacePlant, Z: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """CoupledFacePlant._grad_b in its plain form (boolean-mask gather): the reference it is held equal to."""
+    B, nf = len(Z), self._nf
+    ge = (self._GT[None] @ P[..., None])[..., 0].reshape(B, -1)
+    idx = (self._g_idx[None] + nf * np.arange(B)[:, None]).ravel()
+    g = np.bincount(idx, weights=ge[:, self._g_keep].ravel(), minlength=B * nf).reshape(B, nf)
+    if self.lid_tether != 0.0:
+        t = self._tether_dofs
+        g[:, t] += self.lid_tether * (Z[:, t] - self._z_rest[t])
+    return g
+
+
+def _hess_b_reference(self: CoupledFacePlant, C: np.ndarray) -> np.ndarray:
+    """CoupledFacePlant._hess_b in its plain form (boolean-mask gather): the reference it is held equal to."""
+    B = len(C)
+    He = (self._GT[None] @ C @ self._G[None]).reshape(B, -1)
+    idx = (self._h_inv[None] + self._nnz * np.arange(B)[:, None]).ravel()
+    data = np.bincount(idx, weights=He[:, self._h_keep].ravel(),
+                       minlength=B * self._nnz).reshape(B, self._nnz)
+    if self.lid_tether != 0.0:
+        data[:, self._diag_pos[self._tether_dofs]] += self.lid_tether
+    return data
+
+
 @pytest.fixture(scope="module")
 def plant() -> CoupledFacePlant:
     return CoupledFacePlant()
@@ -162,9 +186,9 @@ def test_protocol_and_bad_input(plant):
     with pytest.raises(ValueError, match="shape"):
         plant.pose(np.zeros(6))
     with pytest.raises(ValueError, match="saturation"):
-        CoupledFacePlant(saturation=-1.0)
+        CoupledFacePlant(saturation=-1.0).check_params()
     with pytest.raises(ValueError, match="ftol"):
-        CoupledFacePlant(ftol=0.5)
+        CoupledFacePlant(ftol=0.5).check_params()
     with pytest.raises(ValueError, match="saturation"):
         CoupledFacePlant.check_config(saturation="high")
     with pytest.raises(TypeError):
@@ -215,8 +239,8 @@ def test_tangent_only_and_flat_scatter_are_bitwise_the_general_forms(plant):
         E1, P1, C1 = plant._terms_b(Z, U, 1)
         assert C1 is None and E.tobytes() == E1.tobytes() and P.tobytes() == P1.tobytes()
         assert plant._tangent_b(Z, U).tobytes() == C.tobytes()
-        assert plant._hess_b(C).tobytes() == plant._hess_b_reference(C).tobytes()
-        assert plant._grad_b(Z, P).tobytes() == plant._grad_b_reference(Z, P).tobytes()
+        assert plant._hess_b(C).tobytes() == _hess_b_reference(plant, C).tobytes()
+        assert plant._grad_b(Z, P).tobytes() == _grad_b_reference(plant, Z, P).tobytes()
         F = plant._F(Z).reshape(-1, 4)
         area = np.tile(plant._area, B)
         assert skin_tangent(F, area, 1.0, 2.0).tobytes() == skin_terms(F, area, 1.0, 2.0, 2)[2].tobytes()
@@ -232,7 +256,7 @@ def _newton_reference(p: CoupledFacePlant, U: np.ndarray, Z0: np.ndarray):
     if bad.any():
         Z[bad] = p._z_rest
         E, P, _ = p._terms_b(Z, U, 1)
-    g = p._grad_b_reference(Z, P)
+    g = _grad_b_reference(p, Z, P)
     res = np.abs(g).max(axis=1)
     iters = np.zeros(B, np.int64)
     active = np.flatnonzero(res > p.ftol)
@@ -242,7 +266,7 @@ def _newton_reference(p: CoupledFacePlant, U: np.ndarray, Z0: np.ndarray):
             break
         Za, Ua, ga = Z[active], U[active], g[active]
         Ca = p._terms_b(Za, Ua, 2)[2] if C is None else C
-        cbs = p._factor_b(p._hess_b_reference(Ca))
+        cbs = p._factor_b(_hess_b_reference(p, Ca))
         step = -np.stack([p._solve_b(cb, gi) for cb, gi in zip(cbs, ga)])
         slope = (ga * step).sum(axis=1)
         Ea = E[active]
@@ -267,7 +291,7 @@ def _newton_reference(p: CoupledFacePlant, U: np.ndarray, Z0: np.ndarray):
             assert len(todo) == 0
             _, Pb, Cb = p._terms_b(Zn[back], Ua[back], 2)
             Pn[back], Cn[back] = Pb, Cb
-        gn = p._grad_b_reference(Zn, Pn)
+        gn = _grad_b_reference(p, Zn, Pn)
         Z[active], E[active], g[active] = Zn, En, gn
         iters[active] += 1
         res[active] = np.abs(gn).max(axis=1)

@@ -133,9 +133,9 @@ def test_params_and_extra_activations(free, muscle_model):
     assert A.shape == (2, 6)
     assert A[0, MUSCLES.index("EDC")] == 1 and A[1, MUSCLES.index("LU")] == 1
     with pytest.raises(ValueError, match=r"variant='plane' is not one of \['free', 'tablet'\]"):
-        Finger(variant="plane")
+        Finger(variant="plane").check_params()
     with pytest.raises(ValueError, match=r"muscle_model='hill' is not one of \['mujoco', 'thesis'\]"):
-        Finger(muscle_model="hill")
+        Finger(muscle_model="hill").check_params()
 
 
 def test_model_files(free, tablet, muscle_model):

@@ -176,19 +176,19 @@ def test_pickle_and_params_roundtrip():
 # -- bad input: clear errors naming what is wrong and what is allowed -----------------------
 def test_unknown_site():
     with pytest.raises(ValueError, match=r"unknown site 'tip'.*fingertip"):
-        MjcfPlant(model="plants/finger/finger.xml", site="tip")
+        MjcfPlant(model="plants/finger/finger.xml", site="tip").check_params()
 
 
 def test_unknown_actuator():
     with pytest.raises(ValueError, match=r"unknown actuator.*'FDX'.*'FDP'"):
-        MjcfPlant(model="plants/finger/finger.xml", site="fingertip", actuators=["FDP", "FDX"])
+        MjcfPlant(model="plants/finger/finger.xml", site="fingertip", actuators=["FDP", "FDX"]).check_params()
 
 
 def test_unknown_keyframe_and_missing_model():
     with pytest.raises(ValueError, match=r"unknown keyframe 'rest'.*'home'"):
-        MjcfPlant(model="plants/finger/finger.xml", site="fingertip", keyframe="rest")
+        MjcfPlant(model="plants/finger/finger.xml", site="fingertip", keyframe="rest").check_params()
     with pytest.raises(FileNotFoundError, match="nope.xml"):
-        MjcfPlant(model="nope.xml", site="fingertip")
+        MjcfPlant(model="nope.xml", site="fingertip").check_params()
 
 
 def test_wrong_activation_length():
@@ -203,12 +203,12 @@ def test_wrong_activation_length():
 
 def test_bad_parameters():
     with pytest.raises(ValueError, match=r"'n_threads' parameter of MjcfPlant must be an int in the range \[1, 256\]. Got 0"):
-        MjcfPlant(**MODELS["chain3"], n_threads=0)
+        MjcfPlant(**MODELS["chain3"], n_threads=0).check_params()
     with pytest.raises(TypeError, match="'speed_tol' parameter of MjcfPlant must be a float"):
-        MjcfPlant(**MODELS["chain3"], speed_tol="fast")
+        MjcfPlant(**MODELS["chain3"], speed_tol="fast").check_params()
     with pytest.raises(ValueError, match=r"extra_gain_activations\[0\].*'EDX'"):
         MjcfPlant(model="plants/finger/finger.xml", site="fingertip",
-                  extra_gain_activations=[{"EDX": 1.0}])
+                  extra_gain_activations=[{"EDX": 1.0}]).check_params()
 
 
 UNSTABLE = """<mujoco><option timestep="0.01"/>

@@ -113,3 +113,38 @@ def test_plants_step_warning_free_and_deterministic(name):
     q2, ok2, _ = plant.settle(u)
     assert ok1 and np.all(np.isfinite(q1))
     np.testing.assert_array_equal(q1, q2)
+
+
+@pytest.mark.parametrize("group,name", CASES, ids=[f"{g}={o}" for g, o in CASES])
+def test_init_only_stores_its_parameters(group, name):
+    """scikit-learn's rule for every kind: ``__init__`` stores its arguments and nothing else —
+    no check, no file read, no model compiled (plants and tasks build on first use or
+    ``check_params()``); a bad value is accepted by the constructor and refused on use."""
+    node = _config(group, name)
+    cls = _import_target(node["_target_"], group)
+    if not isinstance(cls, type):
+        pytest.skip(f"{node['_target_']} is a factory function")
+    if not cls.__module__.startswith("motorlab."):
+        pytest.skip(f"{cls.__module__}.{cls.__name__} is scikit-learn's (its own tests hold it)")
+    obj = _build(_instantiated(node))
+    assert set(vars(obj)) == set(obj.get_params(deep=False)), \
+        f"{cls.__name__}.__init__ sets {sorted(set(vars(obj)) - set(obj.get_params(deep=False)))}"
+    constraints = getattr(cls, "_parameter_constraints", {})
+    for k, cons in constraints.items():
+        bad = _invalid(cons)
+        if bad is not None and k in obj.get_params(deep=False):
+            _build({**node, k: bad})     # stored, not checked: no exception here
+            break
+
+
+def test_set_params_drops_what_was_built():
+    from motorlab.plants.toy import ToyPlant
+
+    plant = ToyPlant(dim=2, n_muscles=4)
+    assert len(plant.muscles) == 4          # first use builds
+    plant.set_params(n_muscles=3)
+    assert len(plant.muscles) == 3 and plant.B.shape == (2, 3)   # rebuilt from the new value
+    plant.set_params(n_muscles=0)
+    with pytest.raises(ValueError, match="n_muscles"):
+        plant.muscles
+    assert set(vars(plant)) == set(plant.get_params())   # a failed build leaves nothing behind

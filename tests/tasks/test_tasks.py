@@ -58,11 +58,11 @@ def test_reachable_placement_keeps_the_circle_in_the_workspace():
 
 def test_circle_bad_params():
     with pytest.raises(ValueError, match="plane"):
-        CircleTask(plane="xy")
+        CircleTask(plane="xy").check_params()
     with pytest.raises(ValueError, match="radius"):
-        CircleTask(radius=-1.0)
+        CircleTask(radius=-1.0).check_params()
     with pytest.raises(ValueError, match="placement.*reachable"):
-        CircleTask(placement="centre")
+        CircleTask(placement="centre").check_params()
 
 
 def test_waypoints_csv(tmp_path):
