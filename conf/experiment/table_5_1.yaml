@@ -2,6 +2,7 @@
 # Thesis table 5.1: tracing a circle with the fingertip held on a tablet (2-D), five controllers.
 defaults:
   - /ch5: default          # ch5=thesis for the thesis-literal controllers and selections
+  - /gains_plant: task     # gains_plant=free: Algorithm 3 on the finger without the tablet, as the thesis did
   - /controller@params.controllers.baseline: baseline
   - /controller@params.controllers.variable_avm: variable_avm
   - /controller@params.controllers.smoothed: smoothed
