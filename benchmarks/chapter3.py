@@ -36,28 +36,32 @@ def _cpu_children() -> float:
     return ru.ru_utime + ru.ru_stime
 
 
-def _code_of(cmd: list[str], env: dict[str, str], cwd: Path) -> str:
-    """The file ``motorlab.stages.face`` is imported from by ``cmd``'s interpreter (a check that
+def _code_of(cmd: list[str], env: dict[str, str], cwd: Path, module: str = "motorlab.stages.face") -> str:
+    """The file ``module`` is imported from by ``cmd``'s interpreter (a check that
     a --reference-rev run runs the unpacked tree, not this checkout)."""
     py = cmd[0] if cmd[1:2] == ["-m"] else sys.executable
-    r = subprocess.run([py, "-c", "import motorlab.stages.face as f; print(f.__file__)"], env=env,
+    r = subprocess.run([py, "-c", f"import {module} as f; print(f.__file__)"], env=env,
                        capture_output=True, text=True, cwd=str(cwd))
     return r.stdout.strip() or r.stderr.strip()[-200:]
 
 
+CHAPTER3 = ("table_3_1", "table_3_2")
+
+
 def _run(cmd: list[str], store: Path, out: Path, extra: list[str],
-         env_extra: dict[str, str] | None = None) -> tuple[float, dict[str, float]]:
-    """Wall seconds of both tables and the stage times ``{"table_3_x/stage": s}`` the runs logged
-    (stages computed here; chunks of sharded stages are part of their stage), plus
-    ``"cpu_s"``: CPU seconds of the runs and their workers."""
+         env_extra: dict[str, str] | None = None, experiments: tuple[str, ...] = CHAPTER3,
+         module: str = "motorlab.stages.face") -> tuple[float, dict[str, float]]:
+    """Wall seconds of the ``experiments`` (run one after the other on one store) and the stage
+    times ``{"table_x_y/stage": s}`` the runs logged (stages computed here; chunks of sharded
+    stages are part of their stage), plus ``"cpu_s"``: CPU seconds of the runs and their workers."""
     env = dict(os.environ, MOTORLAB_STORE=str(store), **(env_extra or {}))
     env.setdefault("OMP_NUM_THREADS", "1")
     out.mkdir(parents=True, exist_ok=True)
-    print(f"  code: {_code_of(cmd, env, out.parent)}", flush=True)
+    print(f"  code: {_code_of(cmd, env, out.parent, module)}", flush=True)
     cpu0 = _cpu_children()
     t0 = time.perf_counter()
     stages: dict[str, float] = {}
-    for exp in ("table_3_1", "table_3_2"):
+    for exp in experiments:
         args = cmd + ["run", f"experiment={exp}", *extra, f"hydra.run.dir={out / exp}"]
         # cwd outside any checkout: ``python -m motorlab`` puts the cwd first on sys.path, which
         # would shadow a --reference-rev tree on PYTHONPATH with the checkout one stands in
@@ -75,17 +79,17 @@ def _run(cmd: list[str], store: Path, out: Path, extra: list[str],
 _STAGE_RE = re.compile(r"- (\S+): computed here in ([0-9.]+) s")
 
 
-def _report_csvs(out: Path) -> dict[str, Path]:
-    return {f"{exp}/{f.name}": f for exp in ("table_3_1", "table_3_2")
+def _report_csvs(out: Path, experiments: tuple[str, ...] = CHAPTER3) -> dict[str, Path]:
+    return {f"{exp}/{f.name}": f for exp in experiments
             for f in sorted((out / exp / "report").glob("*.csv"))}
 
 
-def compare_reports(a: Path, b: Path) -> list[str]:
+def compare_reports(a: Path, b: Path, experiments: tuple[str, ...] = CHAPTER3) -> list[str]:
     """Differences between two runs' report CSVs in every column that is not a timing
     (``*wall*``, ``*time*``); an empty list means identical tables."""
     import pandas as pd
 
-    fa, fb = _report_csvs(a), _report_csvs(b)
+    fa, fb = _report_csvs(a, experiments), _report_csvs(b, experiments)
     diffs = [f"{k}: only in one run" for k in sorted(set(fa) ^ set(fb))]
     for k in sorted(set(fa) & set(fb)):
         da, db = pd.read_csv(fa[k]), pd.read_csv(fb[k])
@@ -105,9 +109,9 @@ def compare_reports(a: Path, b: Path) -> list[str]:
     return diffs
 
 
-def _tables(out: Path) -> str:
+def _tables(out: Path, experiments: tuple[str, ...] = CHAPTER3) -> str:
     txt = []
-    for k, f in _report_csvs(out).items():
+    for k, f in _report_csvs(out, experiments).items():
         if not f.name.startswith("search_details"):
             txt.append(f"--- {k}\n{f.read_text()[:1500]}")
     return "\n".join(txt)
