@@ -76,7 +76,7 @@ def _run(cmd: list[str], store: Path, out: Path, extra: list[str],
     return wall, stages
 
 
-_STAGE_RE = re.compile(r"- (\S+): computed here in ([0-9.]+) s")
+_STAGE_RE = re.compile(r"- (\S+): (?:computed here|done) in ([0-9.]+) s")  # "done": older revisions
 
 
 def _report_csvs(out: Path, experiments: tuple[str, ...] = CHAPTER3) -> dict[str, Path]:

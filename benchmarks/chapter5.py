@@ -70,8 +70,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name:9s}: chapter 5 cold at scale={a.scale}: {wall[name]:7.1f} s wall, "
               f"{sum(stages[name].values()):7.1f} s in stages, {cpus[name]:7.1f} CPU s (load "
               f"average {load0:.1f} -> {os.getloadavg()[0]:.1f}; {what})", flush=True)
-    print(f"ratio new / reference = {wall['new'] / wall['reference']:.2f}x wall, "
-          f"{sum(stages['new'].values()) / sum(stages['reference'].values()):.2f}x in stages, "
+    in_stages = {k: sum(v.values()) for k, v in stages.items()}
+    # an older revision may not log its stage times in the lines _run reads: then no stage ratio
+    st = (f"{in_stages['new'] / in_stages['reference']:.2f}x in stages" if in_stages["reference"]
+          else "no stage times logged by the reference")
+    print(f"ratio new / reference = {wall['new'] / wall['reference']:.2f}x wall, {st}, "
           f"{cpus['new'] / cpus['reference']:.2f}x in CPU seconds")
     names = list(dict.fromkeys([*stages["reference"], *stages["new"]]))
     print(f"{'stage':50s} {'reference':>10s} {'new':>10s}")

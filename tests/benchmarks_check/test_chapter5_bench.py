@@ -37,3 +37,13 @@ def test_a_reference_is_required(capsys):
     with pytest.raises(SystemExit) as e:
         _bench().main(["--scale", "quick"])
     assert e.value.code == 2 and "--reference" in capsys.readouterr().err
+
+
+def test_stage_times_are_read_from_both_log_formats():
+    """This code logs "computed here in", older revisions (a --reference-rev) "done in"."""
+    log = ("[t][motorlab][INFO] - avm: done in 0.83 s (key 02f5)\n"
+           "[t][motorlab][INFO] - gains: computed here in 8.49 s (key a9b2)\n"
+           "[t][motorlab][INFO] - train_data: cached 71a3\n")
+    from benchmarks.chapter3 import _STAGE_RE
+
+    assert _STAGE_RE.findall(log) == [("avm", "0.83"), ("gains", "8.49")]
