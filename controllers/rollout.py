@@ -56,7 +56,7 @@ def initial_state(plant, trajectory, *, start: str = "equilibrium",
 
 def rollout(plant, controller, trajectory, *, rng: np.random.Generator | None = None,
             start: str = "equilibrium", equilibria: dict | None = None,
-            settle_time: float = 2.0) -> dict:
+            settle_time: float = 2.0, compiled: bool = True) -> dict:
     """Run ``controller`` on ``plant`` along ``trajectory`` (see module docstring).
 
     Parameters
@@ -66,6 +66,9 @@ def rollout(plant, controller, trajectory, *, rng: np.random.Generator | None = 
     trajectory : :class:`motorlab.tasks.Trajectory`.
     rng : Generator for the disturbances (required only if any is active).
     start, equilibria, settle_time : see :func:`initial_state`.
+    compiled : run the controller's compiled control step where it has one
+        (:meth:`HierarchicalController.compiled_loop`: the same values bit for bit); False: its
+        Python ``compute`` at every step (the reference the tests compare against).
 
     Returns
     -------
@@ -112,8 +115,17 @@ def rollout(plant, controller, trajectory, *, rng: np.random.Generator | None = 
     nb = int(mj_d.xpos.shape[0]) - 1 if mj_d is not None else 0
     body_pos, body_quat = np.full((T, nb, 3), np.nan), np.full((T, nb, 4), np.nan)
     compute, step_plant, clock = controller.compute, plant.step, time.perf_counter
+    loop = None
+    if compiled and hasattr(controller, "compiled_loop"):
+        loop = controller.compiled_loop(tq, tqd, u_prev)
     wall0 = clock()
-    for k in range(T):
+    if loop is not None:
+        n_done, diverged, t_ctrl, t_plant = _compiled_rollout(
+            loop, plant, T, d, m, dt, delay, sigma, motor, rng, lo, hi, r_tip, r_vel, r_obs,
+            r_act, nb, mj_d, body_pos, body_quat)
+        for key, col in loop.cols.items():
+            rec[key] = np.ascontiguousarray(col)
+    for k in range(T if loop is None else 0):
         q = np.array(plant.config(), dtype=float)
         qd = np.array(plant.config_velocity(), dtype=float)
         r_tip[k] = q
@@ -173,6 +185,52 @@ def rollout(plant, controller, trajectory, *, rng: np.random.Generator | None = 
                      "controller_us_per_step": 1e6 * t_ctrl / max(n_done, 1)}
     out["metrics"] = metrics(out)
     return out
+
+
+def _compiled_rollout(loop, plant, T, d, m, dt, delay, sigma, motor, rng, lo, hi, r_tip, r_vel,
+                      r_obs, r_act, nb, mj_d, body_pos, body_quat):
+    """The loop of :func:`rollout` with the controller's compiled step (``loop``, a
+    :class:`~motorlab.controllers.hierarchical.CompiledLoop`): the same observations, noise
+    draws, plant steps and records, in the same order; the controller's rows (command, velocity
+    and passive commands, gains) are written by ``loop`` into its own record. Returns
+    (steps done, diverged, controller s, plant s)."""
+    buf: deque = deque(maxlen=delay + 1)
+    step_ctrl, step_plant, clock = loop.step, plant.step, time.perf_counter
+    config, config_velocity = plant.config, plant.config_velocity
+    t_ctrl = t_plant = 0.0
+    n_done = 0
+    plain = delay == 0 and sigma <= 0  # the observation is the state just read
+    for k in range(T):
+        q = np.array(config(), dtype=float)
+        qd = np.array(config_velocity(), dtype=float)
+        r_tip[k] = q
+        r_vel[k] = qd
+        if nb:
+            body_pos[k] = mj_d.xpos[1:]
+            body_quat[k] = mj_d.xquat[1:]
+        if plain:
+            qo, qdo = q, qd
+        else:
+            buf.append((q, qd))
+            qo, qdo = buf[0]
+            if sigma > 0:
+                qo = qo + rng.normal(0.0, sigma, size=d)
+        r_obs[k] = qo
+        c0 = clock()
+        u = step_ctrl(k, qo, qdo)
+        c1 = clock()
+        ua = u
+        if motor > 0:
+            ua = np.clip(u + rng.normal(0.0, motor, size=m), lo, hi)
+        r_act[k] = ua
+        try:
+            step_plant(ua, dt)
+        except PlantError:
+            return k + 1, True, t_ctrl, t_plant
+        t_plant += clock() - c1
+        t_ctrl += c1 - c0
+        n_done = k + 1
+    return n_done, False, t_ctrl, t_plant
 
 
 def metrics(record: dict) -> dict:

@@ -23,6 +23,7 @@ scored (the plant starts at rest at the start point's 1-NN equilibrium, see
 """
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, field
 from numbers import Integral, Real
 from pathlib import Path
@@ -98,20 +99,59 @@ def reachable_centre(q: np.ndarray, near: np.ndarray, radius: float, axes: tuple
     """The centre for a circle of ``radius`` in the ``axes`` plane that stays in the sampled
     workspace ``q`` (n, d): among the ``n_candidates`` samples nearest ``near``, the one
     minimising the largest 1-NN distance (to ``q``) over ``n_ring`` points of its circle
-    (ties: the candidate nearer ``near``). Exact k-d tree queries; deterministic."""
+    (ties: the candidate nearer ``near``). Exact k-d tree queries; deterministic.
+
+    Computed by bounds, with the same answer as evaluating every candidate's whole ring: the
+    largest distance over every 8th ring point is a lower bound of a candidate's worst; the
+    candidates are evaluated in full in the order of that bound until the bound exceeds the
+    best worst found (every candidate left out is then worse). Each ring point and its 1-NN
+    distance are the same floating-point values either way (the same additions, the same
+    exact queries), so the same candidate wins. Memoised per process on the arguments."""
+    q = np.ascontiguousarray(q, dtype=float)
+    near = np.ascontiguousarray(near, dtype=float)
+    key = (hashlib.sha1(q.tobytes()).hexdigest(), q.shape, near.tobytes(), float(radius),
+           tuple(int(a) for a in axes), int(n_candidates), int(n_ring))
+    hit = _CENTRES.get(key)
+    if hit is None:
+        hit = _reachable_centre(q, near, float(radius), axes, int(n_candidates), int(n_ring))
+        if len(_CENTRES) >= 64:
+            _CENTRES.clear()
+        _CENTRES[key] = hit
+    return hit.copy()
+
+
+_CENTRES: dict[tuple, np.ndarray] = {}
+
+
+def _reachable_centre(q, near, radius, axes, n_candidates, n_ring, stride: int = 8,
+                      batch: int = 32) -> np.ndarray:
     from scipy.spatial import cKDTree
 
-    q = np.asarray(q, float)
     tree = cKDTree(q)
     k = min(int(n_candidates), len(q))
-    _, idx = tree.query(np.asarray(near, float), k=k)
+    _, idx = tree.query(near, k=k)
     cand = q[np.atleast_1d(idx)]
     th = np.linspace(0.0, 2.0 * np.pi, n_ring, endpoint=False)
     ring = np.zeros((n_ring, q.shape[1]))
     ring[:, axes[0]] = radius * np.cos(th)
     ring[:, axes[1]] = radius * np.sin(th)
-    d, _ = tree.query((cand[:, None, :] + ring[None]).reshape(-1, q.shape[1]))
-    worst = d.reshape(len(cand), n_ring).max(axis=1)
+    nc, dim = len(cand), q.shape[1]
+
+    def worst_of(ci: np.ndarray, r: np.ndarray) -> np.ndarray:
+        d, _ = tree.query((cand[ci][:, None, :] + r[None]).reshape(-1, dim))
+        return d.reshape(len(ci), len(r)).max(axis=1)
+
+    lb = worst_of(np.arange(nc), ring[::stride])
+    order = np.argsort(lb, kind="stable")
+    worst = np.full(nc, np.inf)
+    best = np.inf
+    for s in range(0, nc, batch):
+        ci = order[s:s + batch]
+        ci = ci[lb[ci] <= best]  # a bound above the best worst: that candidate cannot win
+        if ci.size == 0:
+            break
+        worst[ci] = worst_of(ci, ring)
+        best = min(best, float(worst[ci].min()))
     return cand[int(np.argmin(worst))].copy()
 
 

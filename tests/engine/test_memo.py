@@ -149,7 +149,7 @@ def test_cached_rerun_imports_no_stage_library(tmp_path):
     assert "report:" in p.stdout
     imported = _imported(p.stderr)
     assert "hydra" in imported   # the check sees imports at all
-    assert not imported & {"sklearn", "scipy", "pandas", "mujoco", "matplotlib"}, imported
+    assert not imported & {"sklearn", "scipy", "pandas", "mujoco", "matplotlib", "numba"}, imported
     assert (counter / "executions.log").read_text().splitlines() == ran, "a stage ran again"
 
 
