@@ -232,8 +232,13 @@ def tracking_rtf() -> dict[str, Any]:
 def tracking_rtf_muscles() -> dict[str, Any]:
     """Closed-loop real-time factor of the passive controller (3-D circle, q1q3, Δt = 3 ms, the
     benchmark's tables) on both finger muscle models — ``mujoco`` and ``thesis`` (issue 19) —
-    in one run, interleaved, best of 10 each; plus each one's ratio to the ceiling of its raw
-    MuJoCo steps (3 × mj_step) and the thesis/mujoco ratio of the per-step cost."""
+    in one run, interleaved, best of 10 each; each one's ratio to the ceiling of its raw MuJoCo
+    steps (3 × mj_step, measured beside it) with the compiled control step (``fraction_of_ceiling``,
+    issue 28's goal ≥ 0.5) and with the Python ``compute`` at every step (``MOTORLAB_COMPILED=0``:
+    the same values, ``python_fraction_of_ceiling``), and the thesis/mujoco ratio of the
+    per-step cost. ``benchmarks/run.py --reference-rev REV`` runs it from another commit too."""
+    import os
+
     import mujoco
 
     from motorlab.pipeline.config.presets import controller as controller_preset  # issue 12: presets are the YAML files
@@ -241,44 +246,68 @@ def tracking_rtf_muscles() -> dict[str, Any]:
     from motorlab.tasks import CircleTask
 
     models = ("mujoco", "thesis")
+    paths = ("compiled", "python")
     setups = {mm: _finger_tracking_setup(scale="bench", muscle_model=mm) for mm in models}
     task = CircleTask(plane="q1q3")
     dt = task.dt
-    best = {mm: (float("inf"), 0.0, 0.0) for mm in models}
+    best = {(mm, p): (float("inf"), 0.0, 0.0) for mm in models for p in paths}
     ceiling = {mm: float("inf") for mm in models}
-    err = {}
-    for _ in range(10):  # shared machines are noisy: interleave, keep the best of each
-        for mm, (plant, avm, gains, eq) in setups.items():
-            out = track(plant=plant, controller=controller_preset("passive"),
-                        task=task, avm=avm, gains=gains, equilibria=eq, mcap=False,
-                        figures=False, rng=np.random.default_rng(0))
-            n, t = len(out["t"]), out["timing"]
-            ctrl, ps = t["controller_s"] / n, t["plant_s"] / n
-            if ctrl + ps < best[mm][0]:
-                best[mm] = (ctrl + ps, ctrl, ps)
-            err[mm] = out["metrics"]["avg_error_cm"]
-            n_sub = max(1, int(round(dt / plant.timestep)))
-            m, d = plant.mj_model, plant.mj_data
-            plant.reset()
-            d.ctrl[:] = 0.3
-            t1 = time.perf_counter()
-            for _ in range(n):
-                for _ in range(n_sub):
-                    mujoco.mj_step(m, d)
-            ceiling[mm] = min(ceiling[mm], (time.perf_counter() - t1) / n)
-            plant.reset()
-    res: dict[str, Any] = {"control_steps": n}
+    err: dict[tuple[str, str], float] = {}
+    compiled_steps: dict[str, int] = {}
+    load_before = os.getloadavg()
+    before = os.environ.get("MOTORLAB_COMPILED")
+    try:
+        for _ in range(10):  # shared machines are noisy: interleave, keep the best of each
+            for mm, (plant, avm, gains, eq) in setups.items():
+                for p in paths:
+                    os.environ["MOTORLAB_COMPILED"] = "1" if p == "compiled" else "0"
+                    out = track(plant=plant, controller=controller_preset("passive"),
+                                task=task, avm=avm, gains=gains, equilibria=eq, mcap=False,
+                                figures=False, rng=np.random.default_rng(0))
+                    n, t = len(out["t"]), out["timing"]
+                    ctrl, ps = t["controller_s"] / n, t["plant_s"] / n
+                    if ctrl + ps < best[mm, p][0]:
+                        best[mm, p] = (ctrl + ps, ctrl, ps)
+                    err[mm, p] = out["metrics"]["avg_error_cm"]
+                    if p == "compiled":
+                        compiled_steps[mm] = int(t.get("compiled_steps", 0))
+                n_sub = max(1, int(round(dt / plant.timestep)))
+                m, d = plant.mj_model, plant.mj_data
+                plant.reset()
+                d.ctrl[:] = 0.3
+                t1 = time.perf_counter()
+                for _ in range(n):
+                    for _ in range(n_sub):
+                        mujoco.mj_step(m, d)
+                ceiling[mm] = min(ceiling[mm], (time.perf_counter() - t1) / n)
+                plant.reset()
+    finally:
+        if before is None:
+            os.environ.pop("MOTORLAB_COMPILED", None)
+        else:
+            os.environ["MOTORLAB_COMPILED"] = before
+    res: dict[str, Any] = {"control_steps": n,
+                           "load_before": " / ".join(f"{x:.2f}" for x in load_before)}
     for mm in models:
-        total, ctrl, ps = best[mm]
-        res.update({f"{mm}_controller_us_per_step": ctrl * 1e6,
-                    f"{mm}_plant_step_us_per_step": ps * 1e6,
-                    f"{mm}_real_time_factor": dt / total,
-                    f"{mm}_mujoco_ceiling_rtf": dt / ceiling[mm],
-                    f"{mm}_fraction_of_ceiling": ceiling[mm] / total,
-                    f"{mm}_avg_error_cm": err[mm]})
-    res["thesis_over_mujoco_cost"] = best["thesis"][0] / best["mujoco"][0]
-    ok = all(res[f"{mm}_real_time_factor"] >= 25 for mm in models)
-    return {**res, "target": "real_time_factor >= 25 on each muscle model", "ok": ok}
+        for p in paths:
+            total, ctrl, ps = best[mm, p]
+            pre = f"{mm}_" if p == "compiled" else f"{mm}_python_"
+            res.update({f"{pre}controller_us_per_step": ctrl * 1e6,
+                        f"{pre}plant_step_us_per_step": ps * 1e6,
+                        f"{pre}real_time_factor": dt / total,
+                        f"{pre}fraction_of_ceiling": ceiling[mm] / total})
+        res[f"{mm}_mujoco_us_per_step"] = ceiling[mm] * 1e6
+        res[f"{mm}_mujoco_ceiling_rtf"] = dt / ceiling[mm]
+        res[f"{mm}_compiled_steps"] = compiled_steps.get(mm, 0)
+        res[f"{mm}_speedup_over_python"] = best[mm, "python"][0] / best[mm, "compiled"][0]
+        res[f"{mm}_avg_error_cm"] = err[mm, "compiled"]
+        res[f"{mm}_same_error_as_python"] = err[mm, "compiled"] == err[mm, "python"]
+    res["thesis_over_mujoco_cost"] = best["thesis", "compiled"][0] / best["mujoco", "compiled"][0]
+    res["load_after"] = " / ".join(f"{x:.2f}" for x in os.getloadavg())
+    ok = all(res[f"{mm}_fraction_of_ceiling"] >= 0.5 for mm in models)
+    return {**res, "target": "fraction_of_ceiling >= 0.5 on each muscle model (issue 28: the "
+            "control loop at half of MuJoCo's ceiling; controller + plant.step <= 2 x mj_step)",
+            "ok": ok}
 
 
 def _qp_loop_problems(n: int = 600, seed: int = 0):

@@ -217,10 +217,35 @@ def cached_vs_dvc() -> dict[str, Any]:
     return out
 
 
+def _reference_run(rev: str, name: str) -> dict[str, Any]:
+    """Benchmark ``name`` as commit ``rev`` of this repository runs it (its own benchmarks/run.py
+    and code, unpacked with git archive; this interpreter), with the load average around it."""
+    with tempfile.TemporaryDirectory() as d:
+        src = Path(d) / "src"
+        src.mkdir()
+        arch = subprocess.run(["git", "-C", str(ROOT), "archive", rev], capture_output=True, check=True)
+        subprocess.run(["tar", "-x", "-C", str(src)], input=arch.stdout, check=True)
+        env = dict(os.environ, PYTHONPATH=str(src))
+        load0 = _load()
+        r = subprocess.run([sys.executable, str(src / "benchmarks" / "run.py"), name], env=env,
+                           cwd=str(src), capture_output=True, text=True)
+        res_file = src / "benchmarks" / "results" / f"{name}.json"
+        if not res_file.exists():
+            sys.stderr.write(r.stdout[-3000:] + r.stderr[-3000:])
+            raise SystemExit(f"{name} at {rev} failed ({r.returncode})")
+        out = json.loads(res_file.read_text())
+    return {"rev": rev, **out, "load_before_ref": load0, "load_after_ref": _load()}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("names", nargs="*")
     ap.add_argument("--list", action="store_true")
+    ap.add_argument("--reference-rev", default=None, metavar="REV",
+                    help="also run each named benchmark from commit REV of this repository "
+                         "(git archive into a temporary directory, this interpreter, PYTHONPATH "
+                         "pointing at it), right before this checkout's run; both are printed "
+                         "and written (<name>@<REV>.json)")
     a = ap.parse_args()
     extra = ROOT / "benchmarks" / "chapters.py"
     if extra.exists():
@@ -240,6 +265,11 @@ def main() -> int:
     out_dir.mkdir(exist_ok=True)
     failed = 0
     for n in names:
+        if a.reference_rev:
+            ref = _reference_run(a.reference_rev, n)
+            (out_dir / f"{n}@{a.reference_rev}.json").write_text(json.dumps(ref, indent=1, default=str))
+            print(f"{n}@{a.reference_rev}: " + ", ".join(
+                f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in ref.items()), flush=True)
         t0 = time.perf_counter()
         r = BENCHES[n]()
         r["bench_wall_s"] = time.perf_counter() - t0

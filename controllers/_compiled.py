@@ -521,6 +521,18 @@ def control_step(F, I, rec, q, qd, k):
     return OK
 
 
+#: the one signature the rollout calls control_step with (F, I, rec, q, qd, k)
+SIGNATURE = "int64(float64[::1], int64[::1], float64[:, ::1], float64[::1], float64[::1], int64)"
+
+
+def loaded_control_step():
+    """:func:`control_step` compiled for :data:`SIGNATURE` (loaded from numba's cache after the
+    first build on a machine), so that the rollout's timed loop does not include loading it."""
+    if not control_step.signatures:
+        control_step.compile(SIGNATURE)
+    return control_step
+
+
 def formula_agrees(X: np.ndarray, mode: int, probes: np.ndarray) -> bool:
     """Whether :func:`sq_dists` reproduces, on table X at the probe points, the squared
     distances the Python lookup computes (mode 0: ``einsum("ij,ij->i")`` of X − x; mode 1: the

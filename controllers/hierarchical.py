@@ -612,7 +612,7 @@ class CompiledLoop:
         self.cols = {"command": self.rec[:, :m], "velocity_command": self.rec[:, m:m + d],
                      "passive_command": self.rec[:, m + d:m + 2 * d],
                      "kp": self.rec[:, m + 2 * d], "kd": self.rec[:, m + 2 * d + 1]}
-        self.kernel = K.control_step
+        self.kernel = K.loaded_control_step()
         self.tq, self.tqd = q_refs, qd_refs
         self.d, self.m = d, m
         self.n_fallback = 0

@@ -182,7 +182,9 @@ def rollout(plant, controller, trajectory, *, rng: np.random.Generator | None = 
     out["timing"] = {"wall_s": wall, "sim_s": sim, "controller_s": t_ctrl, "plant_s": t_plant,
                      "real_time_factor": sim / wall if wall > 0 else None,
                      "plant_real_time_factor": sim / t_plant if t_plant > 0 else None,
-                     "controller_us_per_step": 1e6 * t_ctrl / max(n_done, 1)}
+                     "controller_us_per_step": 1e6 * t_ctrl / max(n_done, 1),
+                     # steps the compiled control step computed (the rest: compute())
+                     "compiled_steps": 0 if loop is None else n_done - loop.n_fallback}
     out["metrics"] = metrics(out)
     return out
 
