@@ -457,17 +457,18 @@ class HierarchicalController(BaseEstimator):
             self._ueq_cache = {q.tobytes(): u for q, u in zip(q_refs, U)}
         return self
 
-    def compiled_loop(self, q_refs: np.ndarray, qd_refs: np.ndarray,
-                      u_prev: np.ndarray) -> "CompiledLoop | None":
+    def compiled_loop(self, q_refs: np.ndarray, qd_refs: np.ndarray, u_prev: np.ndarray,
+                      compiled: bool | None = None) -> "CompiledLoop | None":
         """The compiled per-step path for a rollout along (q_refs, qd_refs) (T, d) starting from
         activation ``u_prev``: a :class:`CompiledLoop` whose :meth:`CompiledLoop.step` computes
         what :meth:`compute` computes, bit for bit (``controllers/_compiled.py``), or None where
         it does not apply — numba missing or disabled (``MOTORLAB_COMPILED=0``), a QP without
         its strictly convex pivoting (β + γ = 0, lo ≥ hi somewhere), a lookup whose neighbour
         order numpy does not give sorted here, or distance formulas that do not reproduce
-        numpy's on these tables. Call after :meth:`prepare` (the u_eq rows are read from its
-        cache)."""
-        return CompiledLoop.build(self, q_refs, qd_refs, u_prev)
+        numpy's on these tables. ``compiled``: True always, False never, None by
+        ``MOTORLAB_COMPILED`` (default: automatic, :data:`CompiledLoop.AUTO_AFTER_STEPS`). Call
+        after :meth:`prepare` (the u_eq rows are read from its cache)."""
+        return CompiledLoop.build(self, q_refs, qd_refs, u_prev, compiled)
 
     def act(self, q, qd, q_ref, qd_ref, u_prev=None) -> np.ndarray:
         """Activation u_t (m,) for state (q, q̇), reference (q_r, q̇_r) and previous u."""
@@ -487,22 +488,46 @@ class CompiledLoop:
     __slots__ = ("ctrl", "F", "I", "rec", "u_prev", "kernel", "tq", "tqd", "d", "m",
                  "n_fallback", "cols")
 
+    #: Python control steps a process runs before it loads the compiled step when the choice
+    #: is automatic: loading costs about a second (numba's import and its cached machine
+    #: code) and each compiled step saves about 50 µs, so a process pays for the load only
+    #: once it has spent about as long in Python steps (a selection stage's many rollouts, a
+    #: thesis-scale run) — never more than twice the better choice's time
+    AUTO_AFTER_STEPS = 20_000
+    _python_steps = 0  # Python control steps run in this process so far (auto mode)
+
     @staticmethod
-    def available() -> bool:
+    def mode(compiled: bool | None = None) -> str:
+        """"off", "on" or "auto": ``compiled`` False / True, else ``MOTORLAB_COMPILED``
+        (0 / 1; unset or "auto": automatic, see :data:`AUTO_AFTER_STEPS`); "off" without
+        numba."""
         import os
 
-        if os.environ.get("MOTORLAB_COMPILED", "1").strip().lower() in ("0", "false", "no", "off"):
-            return False
+        if compiled is None:
+            env = os.environ.get("MOTORLAB_COMPILED", "auto").strip().lower()
+            want = ("off" if env in ("0", "false", "no", "off") else
+                    "on" if env in ("1", "true", "yes", "on") else "auto")
+        else:
+            want = "on" if compiled else "off"
+        if want == "off":
+            return want
         try:
             import numba  # noqa: F401  (motorlab: optional speed-up, results identical)
         except ImportError:
-            return False
-        return True
+            return "off"
+        return want
 
     @classmethod
-    def build(cls, ctrl: HierarchicalController, q_refs, qd_refs, u_prev):
+    def build(cls, ctrl: HierarchicalController, q_refs, qd_refs, u_prev,
+              compiled: bool | None = None):
         qp = ctrl._qp
-        if qp is None or not cls.available():
+        if qp is None:
+            return None
+        mode = cls.mode(compiled)
+        if mode == "off":
+            return None
+        if mode == "auto" and CompiledLoop._python_steps < cls.AUTO_AFTER_STEPS:
+            CompiledLoop._python_steps += len(q_refs)
             return None
         if not (qp._box_ok and qp._c > 0):
             return None  # every step would take the general path

@@ -56,7 +56,7 @@ def initial_state(plant, trajectory, *, start: str = "equilibrium",
 
 def rollout(plant, controller, trajectory, *, rng: np.random.Generator | None = None,
             start: str = "equilibrium", equilibria: dict | None = None,
-            settle_time: float = 2.0, compiled: bool = True) -> dict:
+            settle_time: float = 2.0, compiled: bool | None = None) -> dict:
     """Run ``controller`` on ``plant`` along ``trajectory`` (see module docstring).
 
     Parameters
@@ -66,9 +66,11 @@ def rollout(plant, controller, trajectory, *, rng: np.random.Generator | None = 
     trajectory : :class:`motorlab.tasks.Trajectory`.
     rng : Generator for the disturbances (required only if any is active).
     start, equilibria, settle_time : see :func:`initial_state`.
-    compiled : run the controller's compiled control step where it has one
+    compiled : True: run the controller's compiled control step where it has one
         (:meth:`HierarchicalController.compiled_loop`: the same values bit for bit); False: its
-        Python ``compute`` at every step (the reference the tests compare against).
+        Python ``compute`` at every step (the reference the tests compare against); None
+        (default): ``MOTORLAB_COMPILED`` decides (0 off, 1 on; unset: on once the process has
+        run enough Python steps to pay for loading it, ``CompiledLoop.AUTO_AFTER_STEPS``).
 
     Returns
     -------
@@ -116,8 +118,8 @@ def rollout(plant, controller, trajectory, *, rng: np.random.Generator | None = 
     body_pos, body_quat = np.full((T, nb, 3), np.nan), np.full((T, nb, 4), np.nan)
     compute, step_plant, clock = controller.compute, plant.step, time.perf_counter
     loop = None
-    if compiled and hasattr(controller, "compiled_loop"):
-        loop = controller.compiled_loop(tq, tqd, u_prev)
+    if compiled is not False and hasattr(controller, "compiled_loop"):
+        loop = controller.compiled_loop(tq, tqd, u_prev, compiled)
     wall0 = clock()
     if loop is not None:
         n_done, diverged, t_ctrl, t_plant = _compiled_rollout(

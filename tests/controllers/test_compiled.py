@@ -112,13 +112,24 @@ def test_toy_disturbances_and_hold_identical(toy_setup):
     _assert_same(*_both(plant, tables, eq, hold, "gain_scheduled"), "hold")
 
 
-def test_compiled_can_be_switched_off(toy_setup, monkeypatch):
+def test_compiled_can_be_switched_off_and_on(toy_setup, monkeypatch):
+    from motorlab.controllers.hierarchical import CompiledLoop
+
     plant, tables, eq = toy_setup
     traj = CircleTask(plane="q1q2", period=0.3).trajectory(eq)
-    monkeypatch.setenv("MOTORLAB_COMPILED", "0")
     c = controller_preset("passive").attach(**tables)
-    rec = rollout(plant, c, traj, equilibria=eq)
-    assert rec["timing"]["compiled_steps"] == 0
+    monkeypatch.setenv("MOTORLAB_COMPILED", "0")
+    assert rollout(plant, c, traj, equilibria=eq)["timing"]["compiled_steps"] == 0
+    monkeypatch.setenv("MOTORLAB_COMPILED", "1")
+    assert rollout(plant, c, traj, equilibria=eq)["timing"]["compiled_steps"] > 0
+    # automatic: Python until the process has run AUTO_AFTER_STEPS Python steps, then compiled
+    monkeypatch.delenv("MOTORLAB_COMPILED")
+    monkeypatch.setattr(CompiledLoop, "_python_steps", 0)
+    monkeypatch.setattr(CompiledLoop, "AUTO_AFTER_STEPS", len(traj) + 1)
+    runs = [rollout(plant, c, traj, equilibria=eq) for _ in range(3)]
+    assert [r["timing"]["compiled_steps"] > 0 for r in runs] == [False, False, True]
+    for r in runs[1:]:
+        _assert_same(runs[0], r, "auto")
 
 
 # -- the MuJoCo finger -----------------------------------------------------------------------
