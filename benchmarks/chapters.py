@@ -241,6 +241,7 @@ def tracking_rtf_muscles() -> dict[str, Any]:
 
     import mujoco
 
+    from motorlab.controllers.rollout import initial_state
     from motorlab.pipeline.config.presets import controller as controller_preset  # issue 12: presets are the YAML files
     from motorlab.stages.tracking import track
     from motorlab.tasks import CircleTask
@@ -254,6 +255,9 @@ def tracking_rtf_muscles() -> dict[str, Any]:
     ceiling = {mm: float("inf") for mm in models}
     err: dict[tuple[str, str], float] = {}
     compiled_steps: dict[str, int] = {}
+    acts: dict[str, np.ndarray] = {}
+    replay = {mm: float("inf") for mm in models}
+    trajs = {mm: task.trajectory(setups[mm][3]) for mm in models}
     load_before = os.getloadavg()
     before = os.environ.get("MOTORLAB_COMPILED")
     try:
@@ -271,6 +275,7 @@ def tracking_rtf_muscles() -> dict[str, Any]:
                     err[mm, p] = out["metrics"]["avg_error_cm"]
                     if p == "compiled":
                         compiled_steps[mm] = int(t.get("compiled_steps", 0))
+                        acts[mm] = np.asarray(out["activation"])
                 n_sub = max(1, int(round(dt / plant.timestep)))
                 m, d = plant.mj_model, plant.mj_data
                 plant.reset()
@@ -280,6 +285,18 @@ def tracking_rtf_muscles() -> dict[str, Any]:
                     for _ in range(n_sub):
                         mujoco.mj_step(m, d)
                 ceiling[mm] = min(ceiling[mm], (time.perf_counter() - t1) / n)
+                # the same states as the loop's: from the loop's start state, the recorded
+                # activations applied with raw mj_step calls (what the loop's plant.step does,
+                # without its checks and kinematics)
+                initial_state(plant, trajs[mm], equilibria=eq)
+                ids = plant._act_ids
+                ctrl = d.ctrl
+                t1 = time.perf_counter()
+                for u in acts[mm]:
+                    ctrl[ids] = u
+                    for _ in range(n_sub):
+                        mujoco.mj_step(m, d)
+                replay[mm] = min(replay[mm], (time.perf_counter() - t1) / len(acts[mm]))
                 plant.reset()
     finally:
         if before is None:
@@ -298,6 +315,10 @@ def tracking_rtf_muscles() -> dict[str, Any]:
                         f"{pre}fraction_of_ceiling": ceiling[mm] / total})
         res[f"{mm}_mujoco_us_per_step"] = ceiling[mm] * 1e6
         res[f"{mm}_mujoco_ceiling_rtf"] = dt / ceiling[mm]
+        # the ceiling on the loop's own states (replayed activations): MuJoCo's cost along the
+        # circle, where muscles and limits work harder than at the reset pose's constant 0.3
+        res[f"{mm}_replay_mujoco_us_per_step"] = replay[mm] * 1e6
+        res[f"{mm}_fraction_of_replay_ceiling"] = replay[mm] / best[mm, "compiled"][0]
         res[f"{mm}_compiled_steps"] = compiled_steps.get(mm, 0)
         res[f"{mm}_speedup_over_python"] = best[mm, "python"][0] / best[mm, "compiled"][0]
         res[f"{mm}_avg_error_cm"] = err[mm, "compiled"]
