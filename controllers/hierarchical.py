@@ -36,6 +36,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from numbers import Integral, Real
+from typing import TYPE_CHECKING
 
 import numpy as np
 from sklearn.base import BaseEstimator
@@ -43,6 +44,9 @@ from sklearn.base import BaseEstimator
 from motorlab._sklearn import Interval, StrOptions
 from motorlab.controllers.interp import IDWInterpolator
 from motorlab.controllers.qp import BoxQP
+
+if TYPE_CHECKING:
+    from motorlab.controllers.compiled_loop import CompiledLoop
 
 __all__ = ["HierarchicalController", "ControlStep"]
 
@@ -468,195 +472,11 @@ class HierarchicalController(BaseEstimator):
         numpy's on these tables. ``compiled``: True always, False never, None by
         ``MOTORLAB_COMPILED`` (default: automatic, :data:`CompiledLoop.AUTO_AFTER_STEPS`). Call
         after :meth:`prepare` (the u_eq rows are read from its cache)."""
+        from motorlab.controllers.compiled_loop import CompiledLoop
+
         return CompiledLoop.build(self, q_refs, qd_refs, u_prev, compiled)
 
     def act(self, q, qd, q_ref, qd_ref, u_prev=None) -> np.ndarray:
         """Activation u_t (m,) for state (q, q̇), reference (q_r, q̇_r) and previous u."""
         return self.compute(q, qd, q_ref, qd_ref, u_prev).u
 
-
-class CompiledLoop:
-    """The compiled control step of one rollout (see :meth:`HierarchicalController.compiled_loop`).
-
-    ``step(k, q, qd)`` runs the kernel for step k of the prepared trajectory from the observed
-    (q, q̇): it writes ``rec[k]`` = [u (m), v (d), v_p (d), kp, kd] and keeps u as the next
-    step's u_prev; where the kernel hands over (ties in a lookup, the QP's general path) the
-    controller's own :meth:`~HierarchicalController.compute` runs that step instead and its
-    values are written the same way. Returns u (a view of rec[k, :m]). ``n_fallback`` counts
-    the steps the Python path ran."""
-
-    __slots__ = ("ctrl", "F", "I", "rec", "u_prev", "kernel", "tq", "tqd", "d", "m",
-                 "n_fallback", "cols")
-
-    #: Python control steps a process runs before it loads the compiled step when the choice
-    #: is automatic: loading costs about a second (numba's import and its cached machine
-    #: code) and each compiled step saves about 50 µs, so a process pays for the load only
-    #: once it has spent about as long in Python steps (a selection stage's many rollouts, a
-    #: thesis-scale run) — never more than twice the better choice's time
-    AUTO_AFTER_STEPS = 20_000
-    _python_steps = 0  # Python control steps run in this process so far (auto mode)
-
-    @staticmethod
-    def mode(compiled: bool | None = None) -> str:
-        """"off", "on" or "auto": ``compiled`` False / True, else ``MOTORLAB_COMPILED``
-        (0 / 1; unset or "auto": automatic, see :data:`AUTO_AFTER_STEPS`); "off" without
-        numba."""
-        import os
-
-        if compiled is None:
-            env = os.environ.get("MOTORLAB_COMPILED", "auto").strip().lower()
-            want = ("off" if env in ("0", "false", "no", "off") else
-                    "on" if env in ("1", "true", "yes", "on") else "auto")
-        else:
-            want = "on" if compiled else "off"
-        if want == "off":
-            return want
-        try:
-            import numba  # noqa: F401  (motorlab: optional speed-up, results identical)
-        except ImportError:
-            return "off"
-        return want
-
-    @classmethod
-    def build(cls, ctrl: HierarchicalController, q_refs, qd_refs, u_prev,
-              compiled: bool | None = None):
-        qp = ctrl._qp
-        if qp is None:
-            return None
-        mode = cls.mode(compiled)
-        if mode == "off":
-            return None
-        if mode == "auto" and CompiledLoop._python_steps < cls.AUTO_AFTER_STEPS:
-            CompiledLoop._python_steps += len(q_refs)
-            return None
-        if not (qp._box_ok and qp._c > 0):
-            return None  # every step would take the general path
-        q_refs = np.ascontiguousarray(q_refs, dtype=float)
-        qd_refs = np.ascontiguousarray(qd_refs, dtype=float)
-        T, d = q_refs.shape
-        m = ctrl.n_muscles_
-        if d < 2 or m < 2:  # numpy's np.dot picks other BLAS calls for vectors of one entry
-            return None
-        from motorlab.controllers import _compiled as K
-
-        lookups = []  # (I slot, interpolator, value width)
-        if ctrl.avm_interp_ is not None:
-            lookups.append((K.I_LK_AVM, ctrl.avm_interp_))
-        if ctrl.gains_interp_ is not None:
-            lookups.append((K.I_LK_GAINS, ctrl.gains_interp_))
-        if ctrl.a_interp_ is not None:
-            lookups.append((K.I_LK_A, ctrl.a_interp_))
-        segs: list[np.ndarray] = []
-        off = [0]
-
-        def put(a) -> int:
-            a = np.ascontiguousarray(a, dtype=float).ravel()
-            o = off[0]
-            segs.append(a)
-            off[0] += a.size
-            return o
-
-        I = np.zeros(K.I_LEN, dtype=np.int64)
-        I[K.I_LK_A + 6] = -1
-        for slot, it in lookups:
-            n, p = it.X_.shape
-            k = it.k_
-            mode = K.MODE_TREE if it._use_tree else K.MODE_BRUTE
-            if k > K.MAX_K:
-                return None
-            if mode == K.MODE_BRUTE and 1 < k < n and not K.argpartition_sorts(n, k):
-                return None
-            if it._yshape != it.Y_.shape[1:] or it._Yflat.shape[0] != n:
-                return None
-            probes = it._probes()
-            if not K.formula_agrees(it.X_, mode, probes):
-                return None
-            I[slot:slot + K.LK_LEN] = (put(it.X_), put(it._Yflat), n, p, it._Yflat.shape[1],
-                                       k, mode)
-        if ctrl.avm_interp_ is None:
-            R = ctrl.R_fixed_
-            if not (R.dtype == np.float64 and R.flags.c_contiguous and R.shape == (d, m)):
-                return None
-            I[K.I_OFF_RFIX] = put(R)
-        if ctrl.model == "carry_over" and ctrl.a_interp_ is None:
-            A = ctrl.A_fixed_
-            if not (A.dtype == np.float64 and A.shape == (d, d)):
-                return None
-            I[K.I_OFF_AFIX] = put(A)
-        I[K.I_OFF_LO] = put(qp.lo)
-        I[K.I_OFF_HI] = put(qp.hi)
-        I[K.I_OFF_TQ] = put(q_refs)
-        I[K.I_OFF_TQD] = put(qd_refs)
-        if ctrl.eq_interp_ is not None:
-            cache = ctrl._ueq_cache
-            rows = [cache.get(x.tobytes()) for x in q_refs]
-            if any(r is None for r in rows):
-                return None
-            I[K.I_OFF_UEQ] = put(np.asarray(rows, dtype=float).reshape(T, m))
-        else:
-            I[K.I_OFF_UEQ] = put(np.zeros((T, m)))
-        up = np.minimum(np.maximum(np.asarray(u_prev, float), ctrl.lo_), ctrl.hi_) \
-            if u_prev is not None else np.zeros(m)
-        # u_prev as given (compute() clips a copy; the kernel does the same with its slot)
-        I[K.I_OFF_UPREV] = put(np.asarray(u_prev, float) if u_prev is not None else up)
-        cap, floor = ctrl._kd_cap, ctrl.kd_eff_min
-        su = ctrl._units
-        P = np.zeros(K.P_LEN)
-        P[[K.P_ALPHA, K.P_BETA, K.P_GAMMA, K.P_C]] = qp.alpha, qp.beta, qp.gamma, qp._c
-        P[K.P_KP], P[K.P_KD] = float(ctrl.kp), float(ctrl.kd)
-        P[K.P_GSCALE], P[K.P_KDSCALE] = ctrl.gains_scale, ctrl.kd_scale
-        P[K.P_FEATH] = getattr(ctrl, "_feat_h", 0.0)
-        P[K.P_HALFDT] = ctrl._half_dt
-        P[K.P_CAP] = 0.0 if cap is None else float(cap)
-        P[K.P_FLOOR] = 0.0 if floor is None else float(floor)
-        P[K.P_UNITS] = 1.0 if su is None else float(su)
-        for slot, tol_slot in ((K.I_LK_AVM, K.P_TOL_AVM), (K.I_LK_GAINS, K.P_TOL_GAINS),
-                               (K.I_LK_A, K.P_TOL_A)):
-            it = {K.I_LK_AVM: ctrl.avm_interp_, K.I_LK_GAINS: ctrl.gains_interp_,
-                  K.I_LK_A: ctrl.a_interp_}[slot]
-            P[tol_slot] = 0.0 if it is None else float(it.exact_tol)
-        P[K.P_SPAN], P[K.P_TOLU] = qp._span, qp._tol_u
-        I[K.I_OFF_P] = put(P)
-        I[K.I_D], I[K.I_M] = d, m
-        I[K.I_AVM_VAR] = ctrl.avm_interp_ is not None
-        I[K.I_GAINS_SCHED] = ctrl.gains_interp_ is not None
-        I[K.I_PASSIVE] = bool(ctrl.passive)
-        I[K.I_ANCHORED] = bool(ctrl._anchored)
-        I[K.I_CARRY] = ctrl.model == "carry_over"
-        I[K.I_UNITS] = su is None
-        I[K.I_HAS_CAP] = cap is not None
-        I[K.I_HAS_FLOOR] = floor is not None
-        I[K.I_HAS_UEQ] = ctrl.eq_interp_ is not None
-        self = cls()
-        self.ctrl = ctrl
-        self.F = np.concatenate(segs) if segs else np.zeros(1)
-        self.I = I
-        o = int(I[K.I_OFF_UPREV])
-        self.u_prev = self.F[o:o + m]  # a view: the kernel's u_prev slot
-        self.rec = np.full((T, m + 2 * d + 2), np.nan)
-        self.cols = {"command": self.rec[:, :m], "velocity_command": self.rec[:, m:m + d],
-                     "passive_command": self.rec[:, m + d:m + 2 * d],
-                     "kp": self.rec[:, m + 2 * d], "kd": self.rec[:, m + 2 * d + 1]}
-        self.kernel = K.loaded_control_step()
-        self.tq, self.tqd = q_refs, qd_refs
-        self.d, self.m = d, m
-        self.n_fallback = 0
-        return self
-
-    def step(self, k: int, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        if self.kernel(self.F, self.I, self.rec, q, qd, k):
-            self._fallback(k, q, qd)
-        return self.rec[k, :self.m]
-
-    def _fallback(self, k: int, q: np.ndarray, qd: np.ndarray) -> None:
-        """Step k by the controller's Python compute(), written as the kernel writes it."""
-        self.n_fallback += 1
-        s = self.ctrl.compute(q, qd, self.tq[k], self.tqd[k], self.u_prev.copy())
-        m, d = self.m, self.d
-        row = self.rec[k]
-        row[:m] = s.u
-        row[m:m + d] = s.v
-        row[m + d:m + 2 * d] = s.v_p
-        row[m + 2 * d] = s.kp
-        row[m + 2 * d + 1] = s.kd
-        self.u_prev[:] = s.u

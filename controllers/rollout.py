@@ -194,7 +194,7 @@ def rollout(plant, controller, trajectory, *, rng: np.random.Generator | None = 
 def _compiled_rollout(loop, plant, T, d, m, dt, delay, sigma, motor, rng, lo, hi, r_tip, r_vel,
                       r_obs, r_act, nb, mj_d, body_pos, body_quat):
     """The loop of :func:`rollout` with the controller's compiled step (``loop``, a
-    :class:`~motorlab.controllers.hierarchical.CompiledLoop`): the same observations, noise
+    :class:`~motorlab.controllers.compiled_loop.CompiledLoop`): the same observations, noise
     draws, plant steps and records, in the same order; the controller's rows (command, velocity
     and passive commands, gains) are written by ``loop`` into its own record. Returns
     (steps done, diverged, controller s, plant s)."""

@@ -40,12 +40,12 @@ stages:
     run: motorlab.stages.face.evaluate_forward
     inputs: {model: forward, test: test, pose_range: point_range}
   figures:
-    run: motorlab.stages.report.face_forward_figures
+    run: motorlab.stages.report_face.face_forward_figures
     inputs: {test: test, evaluations: evaluation, pose_range: point_range}
     gather: true
     with: {plant: "${plant}"}
   report:
-    run: motorlab.stages.report.face_forward_table
+    run: motorlab.stages.report_face.face_forward_table
     inputs: {results: evaluation, figures: figures}
     gather: true
     allow_nonfinite: true

@@ -79,7 +79,7 @@ stages:
     inputs: {runs: search_runs, targets: boundary}
     with: {plant: "${plant}", starts: kriging}
   report:
-    run: motorlab.stages.report.face_search_report
+    run: motorlab.stages.report_face.face_search_report
     inputs: {targets: boundary, regression: regression, random_search: search_random,
              kriging_search: search_kriging, random_inverse: random_inverse, inverse_model: inverse}
     allow_nonfinite: true

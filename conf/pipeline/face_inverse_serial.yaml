@@ -46,7 +46,7 @@ stages:
     with: {plant: "${plant}", starts: kriging, controller: "${params.local_search}",
            exact_tol: 0.01, max_cases: "${scale.face_cases}"}
   report:
-    run: motorlab.stages.report.face_search_report
+    run: motorlab.stages.report_face.face_search_report
     inputs: {targets: boundary, regression: regression, random_search: search_random,
              kriging_search: search_kriging, random_inverse: random_inverse, inverse_model: inverse}
     allow_nonfinite: true

@@ -113,7 +113,7 @@ def test_toy_disturbances_and_hold_identical(toy_setup):
 
 
 def test_compiled_can_be_switched_off_and_on(toy_setup, monkeypatch):
-    from motorlab.controllers.hierarchical import CompiledLoop
+    from motorlab.controllers.compiled_loop import CompiledLoop
 
     plant, tables, eq = toy_setup
     traj = CircleTask(plane="q1q2", period=0.3).trajectory(eq)
