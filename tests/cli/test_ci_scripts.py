@@ -46,3 +46,17 @@ def test_ci_run_passes_an_absolute_venv():
     text = (ROOT / ".ci" / "run").read_text()
     assert re.search(r'^\[\[ "\$VENV" == /\* \]\] \|\| VENV=\$\(pwd\)/\$VENV', text, re.M), \
         ".ci/run must make VENV absolute before passing $VENV/bin/python to .ci/lint"
+
+
+def test_ci_run_runs_the_slow_tests_in_a_time_boxed_second_step():
+    """Tests marked `slow` leave the default run (pyproject's addopts), not CI: `.ci/run` runs the
+    README's test command, then the slow tests (but the wall-clock `timing` ones) under `timeout`."""
+    lines = [ln.strip() for ln in (ROOT / ".ci" / "run").read_text().splitlines() if not ln.lstrip().startswith("#")]
+    default = lines.index('"$VENV/bin/python" -m pytest -q')
+    slow = [i for i, ln in enumerate(lines) if ln.startswith("timeout ") and ln.endswith("-m pytest -q -m 'slow and not timing'")]
+    assert slow and slow[0] > default, lines
+    import tomllib
+
+    opts = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["pytest"]["ini_options"]
+    assert "-m 'not slow'" in opts["addopts"]
+    assert any(m.startswith("slow:") for m in opts["markers"])

@@ -13,7 +13,11 @@ from tests.helpers import executions
 SWEEP = ["-m", "experiment=toy", "learner=knn,rf"]
 
 
-def test_plan_key_export_cover_every_job_of_a_sweep(ws, tmp_path):
+@pytest.mark.parametrize("full", [
+    pytest.param(False, id="quick"),   # plan and key of the sweep (no stage runs)
+    pytest.param(True, id="full", marks=pytest.mark.slow),   # and run, export, import, plan of the pack
+])
+def test_plan_key_export_cover_every_job_of_a_sweep(ws, tmp_path, full):
     store, counter, cwd, env = ws
     p = ml("plan", "--json", *SWEEP, env=env, cwd=cwd)
     assert p.returncode == 0, p.stderr
@@ -30,6 +34,8 @@ def test_plan_key_export_cover_every_job_of_a_sweep(ws, tmp_path):
     k2 = ml("key", "-m", "experiment=toy", "learner=knn,rf", "seed=0", env=env, cwd=cwd).stdout.strip()
     k3 = ml("key", "-m", "experiment=toy", "learner=knn,mlp", env=env, cwd=cwd).stdout.strip()
     assert len(k1) == 64 and k1 != single and k1 == k2 and k1 != k3
+    if not full:
+        return
     p = ml("run", *SWEEP, env=env, cwd=cwd)
     assert p.returncode == 0, p.stderr
     pack = tmp_path / "sweep.tgz"
@@ -59,30 +65,32 @@ def test_sweep_table_columns_are_numeric():
 
 optuna = pytest.mark.skipif(importlib.util.find_spec("hydra_plugins.hydra_optuna_sweeper") is None,
                             reason="needs the [optuna] extra (hydra-optuna-sweeper)")
-STUDY = ["-m", "experiment=toy", "hydra/sweeper=optuna", "hydra.sweeper.n_trials=6",
-         "hydra.sweeper.n_jobs=2", "hydra.sweeper.sampler.seed=7", "objective=error_cm",
-         "learner.n_neighbors=int(interval(1,12))", "learner.weights=choice(uniform,distance)"]
+STUDY = ["-m", "experiment=toy", "hydra/sweeper=optuna", "hydra.sweeper.n_jobs=2", "hydra.sweeper.sampler.seed=7",
+         "objective=error_cm", "learner.n_neighbors=int(interval(1,12))", "learner.weights=choice(uniform,distance)"]
 
 
 @optuna
-def test_optuna_study_is_cached_and_tabled(ws):
+@pytest.mark.parametrize("trials", [pytest.param(3, id="quick"),   # one batch of two trials and one of one
+                                    pytest.param(6, id="full", marks=pytest.mark.slow)])
+def test_optuna_study_is_cached_and_tabled(ws, trials):
     store, counter, cwd, env = ws
-    p = ml("run", *STUDY, env=env, cwd=cwd)
+    study = [*STUDY, f"hydra.sweeper.n_trials={trials}"]
+    p = ml("run", *study, env=env, cwd=cwd)
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr
     ran = executions(counter)
     assert [n for n, _ in ran].count("train_data") == 1      # trials share upstream artifacts
     assert p.stdout.strip().splitlines()[-1].startswith("sweep table: ")
-    assert "Best value" in p.stdout and "job 6/6" in p.stdout
+    assert "Best value" in p.stdout and f"job {trials}/{trials}" in p.stdout
     tables = sorted(cwd.glob("multirun/[0-9]*/*/report/toy.csv"))
     assert len(tables) == 1
     df = pd.read_csv(tables[0])
-    assert len(df) == 6 and (df["status"] == "ok").all()
+    assert len(df) == trials and (df["status"] == "ok").all()
     assert df["learner.n_neighbors"].dtype.kind == "i" and df["learner.n_neighbors"].between(1, 12).all()
     assert set(df["learner.weights"]) <= {"uniform", "distance"}
     assert df["error_cm"].dtype.kind == "f"
     # the same study with the same seed: every trial is a cache hit, nothing is computed
     n = len(ran)
-    p = ml("run", *STUDY, env=env, cwd=cwd)
+    p = ml("run", *study, env=env, cwd=cwd)
     assert p.returncode == 0, p.stderr
     assert len(executions(counter)) == n
     tables = sorted(cwd.glob("multirun/[0-9]*/*/report/toy.csv"))

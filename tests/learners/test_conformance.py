@@ -35,9 +35,10 @@ def reaching_data(n: int = 300, n_query: int = 40, seed: int = 0):
     return q[:n], u[:n], q[n:]
 
 
-def check_learner(make: Callable[[], object]) -> None:
-    """The conformance contract of a learner built by ``make()`` (a fresh instance per call)."""
-    X, y, Xq = reaching_data()
+def check_learner(make: Callable[[], object], n: int = 300) -> None:
+    """The conformance contract of a learner built by ``make()`` (a fresh instance per call), on
+    ``n`` training samples."""
+    X, y, Xq = reaching_data(n)
     est = make()
     assert is_regressor(est), f"{type(est).__name__} is not a scikit-learn regressor"
     with pytest.raises(NotFittedError):
@@ -83,10 +84,23 @@ def _from_yaml(path: Path) -> Callable[[], object]:
     return make
 
 
+#: options whose fits dominate the check (four fits of 300 samples: the kriging MLE, six forests;
+#: 10-30 s): the default run checks the same contract on 120 samples (``-quick``); the 300-sample
+#: check is marked ``slow`` (CI's second step, ``.ci/run``)
+HEAVY = {"kriging", "kriging_inverse", "rf_per_output"}
+
+
+def _learner_cases():
+    for path in LEARNER_FILES:
+        yield pytest.param(path, 300, id=path.stem, marks=[pytest.mark.slow] if path.stem in HEAVY else [])
+        if path.stem in HEAVY:
+            yield pytest.param(path, 120, id=f"{path.stem}-quick")
+
+
 @pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")
-@pytest.mark.parametrize("path", LEARNER_FILES, ids=lambda p: p.stem)
-def test_learner_option(path: Path) -> None:
-    check_learner(_from_yaml(path))
+@pytest.mark.parametrize("path, n", list(_learner_cases()))
+def test_learner_option(path: Path, n: int) -> None:
+    check_learner(_from_yaml(path), n)
 
 
 @pytest.mark.parametrize("path", LEARNER_FILES, ids=lambda p: p.stem)

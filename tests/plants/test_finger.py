@@ -160,6 +160,7 @@ def test_workspace_figure_is_png():
 
 
 @pytest.mark.slow
+@pytest.mark.timing
 def test_throughput_2000_samples():
     """2,000 uniform samples: 2 threads vs a single-thread Python loop of settle()."""
     U = np.random.default_rng(0).random((2000, 6))

@@ -11,7 +11,11 @@ import pytest
 from tests.helpers import ROOT, env_for, motorlab
 
 
-def test_new_writes_a_project_whose_experiment_and_tests_pass(tmp_path):
+@pytest.mark.parametrize("full", [
+    pytest.param(False, id="quick"),   # the project's own tests but its experiment run (4 of 5)
+    pytest.param(True, id="full", marks=pytest.mark.slow),   # all 5: the experiment runs and caches
+])
+def test_new_writes_a_project_whose_experiment_and_tests_pass(tmp_path, full):
     env = env_for(tmp_path / "store")
     p = motorlab("new", str(tmp_path / "Arm-Lab"), env=env, cwd=tmp_path)
     assert "experiment=arm_lab" in p.stdout
@@ -29,11 +33,12 @@ def test_new_writes_a_project_whose_experiment_and_tests_pass(tmp_path):
     assert "pip install -e .\nmotorlab run experiment=arm_lab\n" in readme
     assert "motorlab key experiment=arm_lab" in (proj / ".github" / "workflows" / "ci.yml").read_text()
     # the project's own tests: every config composes, the experiment runs, a rerun is cached
-    t = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider"], cwd=proj,
+    select = [] if full else ["-k", "test_every_config_composes_and_validates"]
+    t = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *select], cwd=proj,
                        env=dict(env, PYTHONPATH=str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")),
                        capture_output=True, text=True, timeout=900)
     assert t.returncode == 0, t.stdout + t.stderr
-    assert "5 passed" in t.stdout.splitlines()[-1], t.stdout
+    assert ("5 passed" if full else "4 passed, 1 deselected") in t.stdout.splitlines()[-1], t.stdout
 
 
 def test_new_refuses_a_non_empty_directory_and_bad_names(tmp_path):

@@ -12,12 +12,17 @@ import pytest
 from tests.reliability.harness import kill_loop, writers
 
 CI_KILLS = 20
+#: the default run's kill loop (each kill is a fresh interpreter); the CI_KILLS loop is ``slow``
+#: (CI's second step, .ci/run), and benchmarks/soak.py does 200
+QUICK_KILLS = 8
 
 
-def test_sigkill_at_random_points_of_commits(tmp_path):
-    stats = kill_loop(tmp_path / "store", CI_KILLS, seed=int(os.environ.get("MOTORLAB_SOAK_SEED", "0")))
+@pytest.mark.parametrize("kills", [pytest.param(QUICK_KILLS, id="quick"),
+                                   pytest.param(CI_KILLS, id="full", marks=pytest.mark.slow)])
+def test_sigkill_at_random_points_of_commits(tmp_path, kills):
+    stats = kill_loop(tmp_path / "store", kills, seed=int(os.environ.get("MOTORLAB_SOAK_SEED", "0")))
     print("kill loop:", stats)
-    assert stats["kills"] >= CI_KILLS
+    assert stats["kills"] >= kills
     assert stats["partial_reads"] == 0
     assert stats["entries_after_rerun"] == 6
     # the kills landed inside the protocol, not only between commits
