@@ -49,14 +49,31 @@ def test_ci_run_passes_an_absolute_venv():
 
 
 def test_ci_run_runs_the_slow_tests_in_a_time_boxed_second_step():
-    """Tests marked `slow` leave the default run (pyproject's addopts), not CI: `.ci/run` runs the
-    README's test command, then the slow tests (but the wall-clock `timing` ones) under `timeout`."""
+    """Tests marked `slow` leave the default run (pyproject's addopts); the full-size versions of
+    checks the default run makes at a quick size (`full`, always also `slow`) still run in CI:
+    `.ci/run` runs the README's test command, then `-m full` under `timeout`."""
     lines = [ln.strip() for ln in (ROOT / ".ci" / "run").read_text().splitlines() if not ln.lstrip().startswith("#")]
     default = lines.index('"$VENV/bin/python" -m pytest -q')
-    slow = [i for i, ln in enumerate(lines) if ln.startswith("timeout ") and ln.endswith("-m pytest -q -m 'slow and not timing'")]
+    slow = [i for i, ln in enumerate(lines) if ln.startswith("timeout ") and ln.endswith("-m pytest -q -m full")]
     assert slow and slow[0] > default, lines
     import tomllib
 
     opts = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["pytest"]["ini_options"]
     assert "-m 'not slow'" in opts["addopts"]
     assert any(m.startswith("slow:") for m in opts["markers"])
+    assert any(m.startswith("full:") for m in opts["markers"])
+
+
+def test_every_full_test_is_also_slow():
+    """A `full` test left in the default run would run twice in CI; one not in `full` would not
+    run in CI at all once its quick version replaced it."""
+    import re
+
+    for path in ROOT.joinpath("tests").rglob("test_*.py"):
+        if path.name == "test_ci_scripts.py":
+            continue
+        for line in path.read_text().splitlines():
+            if "pytest.mark.full" in line:
+                assert "pytest.mark.slow" in line, f"{path.name}: {line.strip()}"
+            if re.search(r'id="full", marks=', line):
+                assert "pytest.mark.full" in line, f"{path.name}: {line.strip()}"

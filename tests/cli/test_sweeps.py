@@ -15,7 +15,7 @@ SWEEP = ["-m", "experiment=toy", "learner=knn,rf"]
 
 @pytest.mark.parametrize("full", [
     pytest.param(False, id="quick"),   # plan and key of the sweep (no stage runs)
-    pytest.param(True, id="full", marks=pytest.mark.slow),   # and run, export, import, plan of the pack
+    pytest.param(True, id="full", marks=[pytest.mark.slow, pytest.mark.full]),   # and run, export, import, plan of the pack
 ])
 def test_plan_key_export_cover_every_job_of_a_sweep(ws, tmp_path, full):
     store, counter, cwd, env = ws
@@ -71,7 +71,7 @@ STUDY = ["-m", "experiment=toy", "hydra/sweeper=optuna", "hydra.sweeper.n_jobs=2
 
 @optuna
 @pytest.mark.parametrize("trials", [pytest.param(3, id="quick"),   # one batch of two trials and one of one
-                                    pytest.param(6, id="full", marks=pytest.mark.slow)])
+                                    pytest.param(6, id="full", marks=[pytest.mark.slow, pytest.mark.full])])
 def test_optuna_study_is_cached_and_tabled(ws, trials):
     store, counter, cwd, env = ws
     study = [*STUDY, f"hydra.sweeper.n_trials={trials}"]

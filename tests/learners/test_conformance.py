@@ -92,7 +92,7 @@ HEAVY = {"kriging", "kriging_inverse", "rf_per_output"}
 
 def _learner_cases():
     for path in LEARNER_FILES:
-        yield pytest.param(path, 300, id=path.stem, marks=[pytest.mark.slow] if path.stem in HEAVY else [])
+        yield pytest.param(path, 300, id=path.stem, marks=[pytest.mark.slow, pytest.mark.full] if path.stem in HEAVY else [])
         if path.stem in HEAVY:
             yield pytest.param(path, 120, id=f"{path.stem}-quick")
 

@@ -13,7 +13,7 @@ from tests.helpers import ROOT, env_for, motorlab
 
 @pytest.mark.parametrize("full", [
     pytest.param(False, id="quick"),   # the project's own tests but its experiment run (4 of 5)
-    pytest.param(True, id="full", marks=pytest.mark.slow),   # all 5: the experiment runs and caches
+    pytest.param(True, id="full", marks=[pytest.mark.slow, pytest.mark.full]),   # all 5: the experiment runs and caches
 ])
 def test_new_writes_a_project_whose_experiment_and_tests_pass(tmp_path, full):
     env = env_for(tmp_path / "store")

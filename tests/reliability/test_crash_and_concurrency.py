@@ -18,7 +18,7 @@ QUICK_KILLS = 8
 
 
 @pytest.mark.parametrize("kills", [pytest.param(QUICK_KILLS, id="quick"),
-                                   pytest.param(CI_KILLS, id="full", marks=pytest.mark.slow)])
+                                   pytest.param(CI_KILLS, id="full", marks=[pytest.mark.slow, pytest.mark.full])])
 def test_sigkill_at_random_points_of_commits(tmp_path, kills):
     stats = kill_loop(tmp_path / "store", kills, seed=int(os.environ.get("MOTORLAB_SOAK_SEED", "0")))
     print("kill loop:", stats)
