@@ -9,6 +9,10 @@ exactly the constructor's arguments. The first read of anything ``_build()`` der
 pre-validation calls to raise a bad value's error before any stage runs (Hydra's compose-time
 check, then scikit-learn's first-use check). ``set_params`` drops what was built, so the next
 use builds from the new parameters — nothing stale survives a change.
+
+A method that writes run state without first reading anything derived (``set_state`` storing the
+given state) must call ``self.check_params()`` first: otherwise the build a later read triggers
+would overwrite that state (``tests/swap/test_conformance.py`` checks every plant option).
 """
 from __future__ import annotations
 

@@ -131,6 +131,7 @@ class ToyPlant(BuiltOnFirstUse, BaseEstimator):
         return self._x.copy()
 
     def set_state(self, state: np.ndarray) -> None:
+        self.check_params()   # build first: the build's reset() must not overwrite this state
         state = np.asarray(state, dtype=float)
         if state.shape != (2 * self.dim,):
             raise ValueError(f"toy state must have shape ({2 * self.dim},), got {state.shape}")

@@ -148,3 +148,25 @@ def test_set_params_drops_what_was_built():
     with pytest.raises(ValueError, match="n_muscles"):
         plant.muscles
     assert set(vars(plant)) == set(plant.get_params())   # a failed build leaves nothing behind
+
+
+@pytest.mark.parametrize("name", PLANTS)
+def test_state_set_before_first_use_survives_the_build(name):
+    """Regression: ``set_state`` on a new (unbuilt) toy plant wrote the state, and the build that
+    the next read triggered reset it (Algorithm 2 then probed from rest, not from the state given).
+    Every plant option: a state set before first use is the state the plant then holds."""
+    node = _config("plant", name)
+    donor = _build(node)
+    donor.reset()
+    s = np.array(donor.get_state(), dtype=float)
+    lo, hi = donor.activation_bounds()
+    if donor.timestep > 0:
+        donor.step(lo + 0.4 * (hi - lo), 0.01)      # a state that is not the initial one
+        s = np.array(donor.get_state(), dtype=float)
+    else:                                           # quasistatic: a displaced pose
+        s = s + 1e-3
+        donor.set_state(s)
+    plant = _build(node)                            # new, not built
+    plant.set_state(s)
+    np.testing.assert_array_equal(plant.get_state(), s)
+    np.testing.assert_array_equal(plant.config(), donor.config())
