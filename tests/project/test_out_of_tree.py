@@ -62,7 +62,8 @@ def test_editing_project_plant_code_invalidates_simulate_and_downstream_only(pro
     assert after_comment == before
 
     # physics: every stage that reaches the plant, and what reads them, recompute; the design does not
-    edit(project / "mylab" / "myplant.py", "self.K = stiffness * np.eye(dim)", "self.K = stiffness * 1.0001 * np.eye(dim)")
+    edit(project / "mylab" / "myplant.py", "self.K = self.stiffness * np.eye(dim)",
+         "self.K = self.stiffness * 1.0001 * np.eye(dim)")
     edited = plan("experiment=mytoy", env=env, cwd=project)
     assert edited["train_design"]["status"] == "cached"
     assert edited["train_design"]["key"] == before["train_design"]["key"]
