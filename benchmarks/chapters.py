@@ -162,13 +162,30 @@ def _finger_tracking_setup(seed: int = 0, scale: str = "bench", muscle_model: st
     return plant, avm, gains, {"u": U, "q": E.q, "converged": E.converged}
 
 
+def _mj_step_ceiling(plant, n: int, dt: float) -> float:
+    """Seconds per control step of the raw MuJoCo steps alone (dt / timestep × mj_step, constant
+    ctrl 0.3 from the reset state, n control steps); the plant is reset afterwards."""
+    import mujoco
+
+    n_sub = max(1, int(round(dt / plant.timestep)))
+    m, d = plant.mj_model, plant.mj_data
+    plant.reset()
+    d.ctrl[:] = 0.3
+    t1 = time.perf_counter()
+    for _ in range(n):
+        for _ in range(n_sub):
+            mujoco.mj_step(m, d)
+    out = (time.perf_counter() - t1) / n
+    plant.reset()
+    return out
+
+
 @bench()
 def tracking_rtf() -> dict[str, Any]:
     """Closed-loop real-time factor of the passive controller on the finger (3-D circle, q1q3;
     Δt = 3 ms) with the benchmark's tables and with thesis-size ones (≈2,700 gains entries),
     best of 10 runs each, vs the ceiling of the MuJoCo steps alone (3 × mj_step), all measured
     interleaved in this process."""
-    import mujoco
 
     from motorlab.pipeline.config.presets import controller as controller_preset  # issue 12: presets are the YAML files
     from motorlab.stages.tracking import track
@@ -193,17 +210,7 @@ def tracking_rtf() -> dict[str, Any]:
             runs[scale].append((t["controller_s"] / n, t["plant_s"] / n, t["real_time_factor"]))
             outs[scale] = out
         # ceiling: the same number of raw mj_step calls per control step, nothing else
-        plant = setups["bench"][0]
-        n_sub = max(1, int(round(dt / plant.timestep)))
-        m, d = plant.mj_model, plant.mj_data
-        plant.reset()
-        d.ctrl[:] = 0.3
-        t1 = time.perf_counter()
-        for _ in range(n):
-            for _ in range(n_sub):
-                mujoco.mj_step(m, d)
-        mj = min(mj, (time.perf_counter() - t1) / n)
-        plant.reset()
+        mj = min(mj, _mj_step_ceiling(setups["bench"][0], n, dt))
     res: dict[str, Any] = {"control_steps": n, "mujoco_alone_us_per_step": mj * 1e6,
                            "mujoco_ceiling_rtf": dt / mj}
     for scale in setups:
@@ -276,20 +283,14 @@ def tracking_rtf_muscles() -> dict[str, Any]:
                     if p == "compiled":
                         compiled_steps[mm] = int(t.get("compiled_steps", 0))
                         acts[mm] = np.asarray(out["activation"])
-                n_sub = max(1, int(round(dt / plant.timestep)))
-                m, d = plant.mj_model, plant.mj_data
-                plant.reset()
-                d.ctrl[:] = 0.3
-                t1 = time.perf_counter()
-                for _ in range(n):
-                    for _ in range(n_sub):
-                        mujoco.mj_step(m, d)
-                ceiling[mm] = min(ceiling[mm], (time.perf_counter() - t1) / n)
+                ceiling[mm] = min(ceiling[mm], _mj_step_ceiling(plant, n, dt))
                 # the same states as the loop's: from the loop's start state, the recorded
                 # activations applied with raw mj_step calls (what the loop's plant.step does,
                 # without its checks and kinematics)
                 initial_state(plant, trajs[mm], equilibria=eq)
                 ids = plant._act_ids
+                n_sub = max(1, int(round(dt / plant.timestep)))
+                m, d = plant.mj_model, plant.mj_data
                 ctrl = d.ctrl
                 t1 = time.perf_counter()
                 for u in acts[mm]:
