@@ -201,6 +201,17 @@ def _own_value(c, axis: str, tabs: dict):
     return _COORD[axis](v or 0)
 
 
+def _floor_under_cap(cand: dict) -> dict:
+    """A candidate whose kd·Δt/2 floor is never above its cap: with both numbers given and
+    ``kd_eff_min`` > ``kd_eff_max`` the floor is lowered to the cap. The controller applies
+    min(floor, cap) anyway (the same run); this keeps the recorded choice what ran (the cap
+    step can try caps below the floor the step before chose)."""
+    lo, hi = cand.get("kd_eff_min"), cand.get("kd_eff_max")
+    if isinstance(lo, (int, float)) and isinstance(hi, (int, float)) and lo > hi:
+        return {**cand, "kd_eff_min": float(hi)}
+    return cand
+
+
 def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
                     controllers: dict | None = None, equilibria: dict | None = None,
                     gains_scale: Sequence[float] = (0.125, 0.25, 0.5, 1.0),
@@ -323,8 +334,8 @@ def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
                                       reverse=True)
 
                     def build(ax, gb=dict(best), axis=axis, top=top):
-                        return [{**gb, axis: _COORD[axis](v)} for v in ax[axis]
-                                if top is None or v <= top]
+                        return [_floor_under_cap({**gb, axis: _COORD[axis](v)})
+                                for v in ax[axis] if top is None or v <= top]
 
                     b, dk = run_k(build({axis: vals}))
                     ext = _extend_edges(run_k, {axis: vals}, build, b, dk,

@@ -382,17 +382,47 @@ def test_schedule_selection_kd_cap_step_is_last_and_resolves_auto(toy, toy_table
     cap = tab[tab["step"] == "kd_eff_max"]
     ch = sel["choices"]["passive"]
     assert sorted(cap["kd_eff_max"]) == [0.05, 0.3, 0.8]        # 0.9 is above the own cap
-    assert (cap["kd_eff_min"] == ch["kd_eff_min"]).all()        # the floor's choice is kept
+    fl = tab[tab["step"] == "kd_eff_min"]
+    floor = fl.loc[fl["avg_error_cm"].idxmin(), "kd_eff_min"]  # the floor step's choice
+    # the floor's choice is kept, lowered to the cap where a cap below it is tried
+    np.testing.assert_array_equal(cap["kd_eff_min"], np.minimum(floor, cap["kd_eff_max"]))
+    assert (tab["kd_eff_min"] <= tab["kd_eff_max"]).all()       # never a floor above the cap
+    assert ch["kd_eff_min"] <= ch["kd_eff_max"]
     assert ch["kd_eff_max"] == cap.loc[cap["avg_error_cm"].idxmin(), "kd_eff_max"]
     # the 0.8 row of the cap step reruns the floor step's choice: the same trial numbers
     same = cap[cap["kd_eff_max"] == 0.8]["avg_error_cm"].iloc[0]
-    fl = tab[tab["step"] == "kd_eff_min"]
-    assert same == fl.loc[fl["kd_eff_min"] == ch["kd_eff_min"], "avg_error_cm"].iloc[0]
+    assert same == fl.loc[fl["kd_eff_min"] == floor, "avg_error_cm"].iloc[0]
     assert tab["kd_eff_max"].max() <= 0.8          # never extended above the own cap
     out = track(controller=pa, task=task, selected_schedule=sel, mcap=False, figures=False, **kw)
     assert out["params"]["kd_eff_max"] == ch["kd_eff_max"]
     kdh = np.asarray(out["kd"]) * pa.dt / 2
     assert kdh.max() <= ch["kd_eff_max"] + 1e-12                # the cap is what was applied
+
+
+def test_a_floor_lowered_to_the_cap_runs_the_same_loop():
+    """What the cap step records for a cap below the floor (floor := cap) is what the
+    controller applied anyway (min(floor, cap)): the same commands."""
+    from motorlab.stages.tracking import _floor_under_cap
+
+    assert _floor_under_cap({"kd_eff_min": 0.5, "kd_eff_max": 0.35}) == {
+        "kd_eff_min": 0.35, "kd_eff_max": 0.35}
+    for c in ({"kd_eff_min": 0.25, "kd_eff_max": 0.5}, {"kd_eff_min": 0.5, "kd_eff_max": None},
+              {"kd_eff_min": None, "kd_eff_max": 0.1}, {"gains_scale": 1.0}):
+        assert _floor_under_cap(c) == c
+    plant = ToyPlant()
+    R = _toy_R(plant)
+    gt = {"q": np.zeros((2, 3)), "qd": np.array([[0.0, 0, 0], [1.0, 0, 0]]),
+          "kp": np.array([5.0, 5.0]), "kd": np.array([0.0, 900.0])}
+    tabs = dict(avm_table={"R_init": R}, gains_table=gt)
+    base = dict(avm="fixed", gains="scheduled")
+    a = HierarchicalController(**base, kd_eff_min=0.5, kd_eff_max=0.35).attach(**tabs)
+    b = HierarchicalController(**base, **_floor_under_cap(
+        {"kd_eff_min": 0.5, "kd_eff_max": 0.35})).attach(**tabs)
+    z = np.zeros(3)
+    for qd in ([0.0, 0, 0], [0.5, 0, 0], [1.0, 0, 0]):
+        sa, sb = (c.compute(z, np.array(qd), z, np.array([0.01, 0, 0])) for c in (a, b))
+        np.testing.assert_array_equal(sa.v_b, sb.v_b)
+        assert sa.kd == sb.kd
 
 
 def test_kd_cap_auto_resolves_to_a_number_the_selection_can_record():
