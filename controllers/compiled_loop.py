@@ -124,7 +124,8 @@ class CompiledLoop:
         I[K.I_OFF_TQD] = put(qd_refs)
         if ctrl.eq_interp_ is not None:
             cache = ctrl._ueq_cache
-            rows = [cache.get(x.tobytes()) for x in q_refs]
+            pts = ctrl.ueq_points(q_refs, qd_refs)  # q_refs itself without a lead
+            rows = [cache.get(x.tobytes()) for x in pts]
             if any(r is None for r in rows):
                 return None
             I[K.I_OFF_UEQ] = put(np.asarray(rows, dtype=float).reshape(T, m))

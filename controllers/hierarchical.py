@@ -142,6 +142,16 @@ class HierarchicalController(BaseEstimator):
         Uncapped, Algorithm 3's kd times the selected kd_scale reached kd·Δt/2 ≈ 2.4
         at hold points where the passive controller chattered bang-bang). The recorded kd is
         the applied one.
+    ueq_lead : float ≥ 0 — seconds of lead in the equilibrium lookup: u_eq is looked up at
+        q_r + ueq_lead·q̇_r instead of q_r (0: at the reference itself, the thesis, which
+        "ignore[s] the target velocity"). Not in the thesis. The passive term and the anchor
+        hold the plant at rest where u_eq puts its equilibrium; under the muscles' activation
+        dynamics and the finger's passive stiffness and damping the plant settles there only
+        after a lag, so along a moving reference the equilibrium looked up at q_r trails the
+        reference and the feedback has to make up the difference (on the 2-D trial circle the
+        passive controller's error grew to 0.076 cm where kp is low). A lead of a few tens of
+        ms puts the equilibrium where the reference will be; at a still target (q̇_r = 0) it
+        changes nothing.
     kd_eff_min : float ≥ 0 or None — floor on the applied kd·Δt/2 (None or 0: none, the thesis;
         never above the cap). Algorithm 3's NNLS fit puts kd at 0 for many table entries (the
         kd ≥ 0 corner; about a third of the 2-D table), kd_scale leaves 0 at 0, and where the
@@ -176,6 +186,7 @@ class HierarchicalController(BaseEstimator):
         "kd_eff_max": [Interval(Real, 0.0, None, closed="neither"), StrOptions({"auto"}), None],
         "ueq_k": [Interval(Integral, 1, 100_000, closed="both")],
         "kd_eff_min": [Interval(Real, 0.0, None, closed="left"), None],
+        "ueq_lead": [Interval(Real, 0.0, 10.0, closed="both")],
     }
 
     def __init__(self, *, avm: str = "variable", avm_k: int = 3, gains: str = "fixed",
@@ -185,7 +196,7 @@ class HierarchicalController(BaseEstimator):
                  alpha: float = 1.0, beta: float = 0.0, gamma: float = 0.0,
                  dt: float = 0.003, regulariser: str = "norm", qp_units: str = "si",
                  model: str = "one_step", kd_eff_max: float | str | None = None,
-                 ueq_k: int = 1, kd_eff_min: float | None = None):
+                 ueq_k: int = 1, kd_eff_min: float | None = None, ueq_lead: float = 0.0):
         self.avm = avm
         self.avm_k = avm_k
         self.gains = gains
@@ -206,6 +217,7 @@ class HierarchicalController(BaseEstimator):
         self.kd_eff_max = kd_eff_max
         self.ueq_k = ueq_k
         self.kd_eff_min = kd_eff_min
+        self.ueq_lead = ueq_lead
 
     # -- parameters: scikit-learn's contract ------------------------------------------------
     # __init__ only stores; get_params / set_params / __repr__ are BaseEstimator's and
@@ -418,9 +430,10 @@ class HierarchicalController(BaseEstimator):
             v_b = kp * (qr - q) + kdh * (qdr - qd)
         u_eq = None
         if self.eq_interp_ is not None:
-            u_eq = self._ueq_cache.get(qr.tobytes())
+            xq = qr if not self.ueq_lead else self._ueq_point(qr, qdr)
+            u_eq = self._ueq_cache.get(xq.tobytes())
             if u_eq is None:
-                u_eq = self.eq_interp_.predict_one(qr)
+                u_eq = self.eq_interp_.predict_one(xq)
         if self.passive:
             # = R @ u_eq; for the interpolated R (a new C-contiguous float64 array) np.dot
             # makes the same BLAS gemv call with less overhead
@@ -452,13 +465,32 @@ class HierarchicalController(BaseEstimator):
             u = qp.solve(R * su, v_qp * su, up, anchor=anchor)
         return _control_step(u, v, v_b, v_p, kp, kd, R)
 
-    def prepare(self, q_refs: np.ndarray) -> "HierarchicalController":
-        """Precompute the passive term's 1-NN equilibrium activations for known targets
-        (T, d) in one batched query — an exact cache, the same values compute() would find."""
+    def _ueq_point(self, q_ref, qd_ref) -> np.ndarray:
+        """Where u_eq is looked up: q_r + ueq_lead·q̇_r (elementwise, so a batch of rows gives
+        each row's value bit for bit); q_r itself without a lead."""
+        q_ref = np.asarray(q_ref, float)
+        if not self.ueq_lead:
+            return q_ref
+        return q_ref + float(self.ueq_lead) * np.asarray(qd_ref, float)
+
+    def ueq_points(self, q_refs: np.ndarray, qd_refs: np.ndarray | None = None) -> np.ndarray:
+        """The u_eq lookup points (T, d) of a trajectory (see ``ueq_lead``)."""
+        if self.ueq_lead and qd_refs is None:
+            raise ValueError("HierarchicalController(ueq_lead > 0): the lookup needs the "
+                             "reference velocities (prepare(q_refs, qd_refs))")
+        return self._ueq_point(q_refs, qd_refs)
+
+    def prepare(self, q_refs: np.ndarray,
+                qd_refs: np.ndarray | None = None) -> "HierarchicalController":
+        """Precompute the passive term's equilibrium activations for known targets (T, d)
+        (and their velocities, needed with ``ueq_lead``) in one batched query — an exact
+        cache, the same values compute() would find."""
         if getattr(self, "eq_interp_", None) is not None:
-            q_refs = np.asarray(q_refs, float)
-            U = self.eq_interp_.predict(q_refs)
-            self._ueq_cache = {q.tobytes(): u for q, u in zip(q_refs, U)}
+            if self.ueq_lead and qd_refs is None:
+                return self  # compute() looks each one up
+            X = self.ueq_points(np.asarray(q_refs, float), qd_refs)
+            U = self.eq_interp_.predict(X)
+            self._ueq_cache = {x.tobytes(): u for x, u in zip(X, U)}
         return self
 
     def compiled_loop(self, q_refs: np.ndarray, qd_refs: np.ndarray, u_prev: np.ndarray,

@@ -89,7 +89,7 @@ def rollout(plant, controller, trajectory, *, rng: np.random.Generator | None = 
     u_prev = initial_state(plant, traj, start=start, equilibria=equilibria,
                            settle_time=settle_time)
     if hasattr(controller, "prepare"):
-        controller.prepare(traj.q)
+        controller.prepare(traj.q, traj.qd)
     T, d, m = len(traj), traj.q.shape[1], lo.size
     dt = traj.dt
     from motorlab.controllers.steps import check_control_step

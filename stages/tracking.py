@@ -183,10 +183,11 @@ def select_smoothing(*, plant, controller, task, avm: dict, gains: dict | None =
 
 
 #: Hyperparameters chosen by :func:`select_schedule` (excluded when matching a controller).
-SCHEDULE_KEYS = ("gains_scale", "kd_scale", "alpha", "beta", "gamma", "ueq_k", "kd_eff_min",
-                 "kd_eff_max")
+SCHEDULE_KEYS = ("gains_scale", "kd_scale", "alpha", "beta", "gamma", "ueq_k", "ueq_lead",
+                 "kd_eff_min", "kd_eff_max")
 #: The coordinate steps' axes (after the grid, in this order) and their value types.
-_COORD = {"ueq_k": lambda v: int(round(float(v))), "kd_eff_min": float, "kd_eff_max": float}
+_COORD = {"ueq_k": lambda v: int(round(float(v))), "ueq_lead": float, "kd_eff_min": float,
+          "kd_eff_max": float}
 
 
 def _own_value(c, axis: str, tabs: dict):
@@ -221,6 +222,7 @@ def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
                     selected_smoothing: dict | None = None, reselect_weights: bool = True,
                     extend_edges: int = 0, trial_hold=None,
                     ueq_k: Sequence[int] | None = None,
+                    ueq_lead: Sequence[float] | None = None,
                     kd_eff_min: Sequence[float] | None = None,
                     kd_eff_max: Sequence[float] | None = None,
                     rng: np.random.Generator | None = None, progress=null_progress) -> dict:
@@ -247,6 +249,13 @@ def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
     its grid choice kept (a coordinate step; with ``extend_edges`` a choice on the list's top
     extends it); the ``table`` rows of that step have ``step`` = ``"ueq_k"``. None: the
     controller's own (the thesis's 1-NN).
+
+    ``ueq_lead`` (seconds ≥ 0, or None): then, the same way, the lead of that lookup
+    (``HierarchicalController.ueq_lead``: u_eq at q_r + lead·q̇_r; 0 = at q_r, the thesis).
+    Why: the passive term and the anchor ask for the equilibrium of the reference, which the
+    plant reaches only after its activation and mechanical lag, so along the circle the held
+    equilibrium trails the reference (the 2-D passive controller's error grew to 0.076 cm in one
+    stretch of the trial circle, kp being low there). At a still target it changes nothing.
 
     ``kd_eff_min`` (values ≥ 0, or None): then, the same way, a floor on the applied velocity
     coefficient kd·Δt/2 (``HierarchicalController.kd_eff_min``; 0 = none). Algorithm 3's NNLS
@@ -315,7 +324,8 @@ def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
                 edges[label], extended[label] = ext["edges"], ext["extended"]
             else:
                 edges[label] = grid_edges(cands, best, keys=["gains_scale", "kd_scale"])
-            steps = [(k, vals) for k, vals in (("ueq_k", ueq_k), ("kd_eff_min", kd_eff_min),
+            steps = [(k, vals) for k, vals in (("ueq_k", ueq_k), ("ueq_lead", ueq_lead),
+                                               ("kd_eff_min", kd_eff_min),
                                                ("kd_eff_max", kd_eff_max)) if vals]
             if steps:  # coordinate steps after the grid, each keeping what came before
                 own = {k: _own_value(c, k, tabs) for k, _ in steps}

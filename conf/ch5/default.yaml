@@ -26,6 +26,15 @@ trial_hold: {_target_: motorlab.tasks.HoldTask, n_points: 3, seed: 1, settle: 0.
 # chatter of 0.165 there, 0.05 with the 2,000 quick-scale pairs); an IDW mean of k of them varies
 # smoothly (k = 30: 0.02 per step). At a still target the lookup does not move (the hold chatter is low).
 ueq_k: [1, 3, 10, 30, 100]
+# then the lead of that lookup (s): u_eq at q_r + lead * qd_r, selected the same way (a coordinate
+# step after ueq_k; 0 = at q_r, the thesis, which ignores the target velocity in v_p). Why: the
+# plant reaches the equilibrium the passive term and the anchor ask for only after the muscles'
+# activation lag and the finger's own (spring-damper) lag, so along the circle the held
+# equilibrium trails the reference; on the 2-D trial circle the passive controller's error grew to
+# 0.076 cm in one stretch where the scheduled kp is low. At a still target (qd_r = 0) it changes
+# nothing. The values: 0 and a ladder from 10 ms (the activation time constant) to
+# 160 ms; a choice on the top extends it (extend_edges).
+ueq_lead: [0.0, 0.01, 0.02, 0.04, 0.06, 0.08, 0.12, 0.16]
 # then a floor on the applied kd*dt/2 (0 = none), selected the same way (a coordinate step after ueq_k).
 # Why: Algorithm 3's NNLS leaves kd = 0 at about a third of the 2-D gains table (the kd >= 0 corner) and
 # kd_scale keeps 0 at 0, so where the lookup averages such entries the velocity loop has no damping.

@@ -14,5 +14,6 @@ trial_hold: null
 schedule_weights: ${params.select.weights}
 kd_eff_max: null
 ueq_k: null        # u_eq by 1-NN (§5.5), not selected
+ueq_lead: null     # u_eq at q_r itself ("we ... ignore the target velocity", §5.5), not selected
 kd_eff_min: null   # no damping floor, not selected
 kd_eff_max_candidates: null   # the cap (kd_eff_max: null above, none) is not selected

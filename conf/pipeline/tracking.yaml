@@ -59,6 +59,7 @@ stages:
            trial_hold: "${oc.select:params.ch5.trial_hold,null}",
            reselect_weights: "${oc.select:params.ch5.reselect_weights,true}",
            ueq_k: "${oc.select:params.ch5.ueq_k,null}",
+           ueq_lead: "${oc.select:params.ch5.ueq_lead,null}",
            kd_eff_min: "${oc.select:params.ch5.kd_eff_min,null}",
            kd_eff_max: "${oc.select:params.ch5.kd_eff_max_candidates,null}",
            extend_edges: "${oc.select:params.ch5.extend_edges,0}"}

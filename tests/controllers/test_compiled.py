@@ -87,8 +87,10 @@ def test_toy_rollouts_identical(toy_setup, name, over):
 
 @pytest.mark.parametrize("over", [dict(model="carry_over"), dict(ueq_k=30, kd_eff_min=0.5),
                                   dict(avm="fixed", qp_units="cm"), dict(kd_eff_max=0.4),
-                                  dict(avm="fixed", regulariser="norm", kd_eff_min=0.3)],
-                         ids=["carry_over", "ueq30-floor", "fixed-cm", "cap", "fixed-floor"])
+                                  dict(avm="fixed", regulariser="norm", kd_eff_min=0.3),
+                                  dict(ueq_k=10, ueq_lead=0.05)],
+                         ids=["carry_over", "ueq30-floor", "fixed-cm", "cap", "fixed-floor",
+                              "ueq-lead"])
 def test_toy_options_identical(toy_setup, over):
     plant, tables, eq = toy_setup
     av = tables["avm_table"]

@@ -309,6 +309,7 @@ def test_ch5_configs_select_ueq_k_by_default_and_not_in_the_thesis():
     default = yaml.safe_load((conf / "default.yaml").read_text())
     thesis = yaml.safe_load((conf / "thesis.yaml").read_text())
     assert thesis["ueq_k"] is None and thesis["kd_eff_min"] is None
+    assert thesis["ueq_lead"] is None and 0.0 in default["ueq_lead"]
     assert 1 in default["ueq_k"] and max(default["ueq_k"]) > 1
     assert 0.0 in default["kd_eff_min"] and max(default["kd_eff_min"]) > 0
 
@@ -397,6 +398,63 @@ def test_schedule_selection_kd_cap_step_is_last_and_resolves_auto(toy, toy_table
     assert out["params"]["kd_eff_max"] == ch["kd_eff_max"]
     kdh = np.asarray(out["kd"]) * pa.dt / 2
     assert kdh.max() <= ch["kd_eff_max"] + 1e-12                # the cap is what was applied
+
+
+def test_ueq_lead_looks_the_equilibrium_up_ahead_of_a_moving_reference_only():
+    """ueq_lead: u_eq (the passive term and the anchor) at q_r + lead·q̇_r; at a still
+    target, or with lead 0, what it was; prepare()'s cache gives what compute() finds."""
+    plant = ToyPlant()
+    eq = _toy_eq(plant)
+    R = _toy_R(plant)
+    base = dict(avm="fixed", gains="fixed", passive=True, kp=20.0, kd=200.0, alpha=0.5,
+                beta=0.5, regulariser="equilibrium", ueq_k=5)
+    tabs = dict(avm_table={"R_init": R}, equilibria=eq)
+    off = HierarchicalController(**base).attach(**tabs)
+    lead = HierarchicalController(**base, ueq_lead=0.1).attach(**tabs)
+    q = np.median(eq["q"], axis=0)
+    qd = np.array([0.02, -0.01, 0.005])
+    z = np.zeros(3)
+    still_a, still_b = off.compute(q, z, q, z), lead.compute(q, z, q, z)
+    np.testing.assert_array_equal(still_a.u, still_b.u)          # q̇_r = 0: no change
+    ahead = lead.compute(q, z, q, qd)
+    np.testing.assert_allclose(ahead.v_p, R @ off.eq_interp_.predict_one(q + 0.1 * qd),
+                               rtol=1e-12)
+    assert np.abs(ahead.v_p - off.compute(q, z, q, qd).v_p).max() > 0
+    # prepare(q_refs, qd_refs): the cache holds the lead points' lookups (the batched query:
+    # equal to the one-at-a-time one up to the last bit of the IDW mean)
+    Q, QD = q + np.outer(np.linspace(0, 1, 7), qd), np.tile(qd, (7, 1))
+    lead.prepare(Q, QD)
+    assert len(lead._ueq_cache) == 7
+    fresh = HierarchicalController(**base, ueq_lead=0.1).attach(**tabs)
+    for x, xd in zip(Q, QD):
+        assert (x + 0.1 * xd).tobytes() in lead._ueq_cache
+        np.testing.assert_allclose(lead.compute(q, z, x, xd).u, fresh.compute(q, z, x, xd).u,
+                                   rtol=0, atol=1e-14)
+    with pytest.raises(ValueError, match="ueq_lead"):
+        HierarchicalController(ueq_lead=-0.1).check_params()
+
+
+def test_schedule_selection_ueq_lead_step_follows_the_ueq_k_step(toy, toy_tables):
+    from motorlab.pipeline.config.presets import controller as controller_preset
+    from motorlab.stages.tracking import select_schedule, track
+    from motorlab.tasks import CircleTask
+
+    kw = dict(plant=toy, avm=toy_tables["avm"], gains=toy_tables["gains"],
+              equilibria=toy_tables["equilibria"])
+    task = CircleTask(plane="q1q3", radius_fraction=0.1, period=1.0, hold=0.1)
+    pa = controller_preset("passive")
+    sel = select_schedule(controllers={"passive": pa}, task=task, gains_scale=[0.25, 1.0],
+                          kd_scale=[1.0], trial_laps=0.5, ueq_k=[1, 10],
+                          ueq_lead=[0.0, 0.05], rng=np.random.default_rng(0), **kw)
+    tab = sel["table"]
+    assert list(tab["step"].unique()) == ["grid", "ueq_k", "ueq_lead"]
+    assert (tab.loc[tab["step"] != "ueq_lead", "ueq_lead"] == 0.0).all()
+    st = tab[tab["step"] == "ueq_lead"]
+    ch = sel["choices"]["passive"]
+    assert sorted(st["ueq_lead"]) == [0.0, 0.05] and (st["ueq_k"] == ch["ueq_k"]).all()
+    assert ch["ueq_lead"] == st.loc[st["avg_error_cm"].idxmin(), "ueq_lead"]
+    out = track(controller=pa, task=task, selected_schedule=sel, mcap=False, figures=False, **kw)
+    assert out["params"]["ueq_lead"] == ch["ueq_lead"]
 
 
 def test_a_floor_lowered_to_the_cap_runs_the_same_loop():
