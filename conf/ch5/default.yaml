@@ -26,15 +26,16 @@ trial_hold: {_target_: motorlab.tasks.HoldTask, n_points: 3, seed: 1, settle: 0.
 # chatter of 0.165 there, 0.05 with the 2,000 quick-scale pairs); an IDW mean of k of them varies
 # smoothly (k = 30: 0.02 per step). At a still target the lookup does not move (the hold chatter is low).
 ueq_k: [1, 3, 10, 30, 100]
-# then the lead of that lookup (s): u_eq at q_r + lead * qd_r, selected the same way (a coordinate
-# step after ueq_k; 0 = at q_r, the thesis, which ignores the target velocity in v_p). Why: the
-# plant reaches the equilibrium the passive term and the anchor ask for only after the muscles'
-# activation lag and the finger's own (spring-damper) lag, so along the circle the held
-# equilibrium trails the reference; on the 2-D trial circle the passive controller's error grew to
-# 0.076 cm in one stretch where the scheduled kp is low. At a still target (qd_r = 0) it changes
-# nothing. The values: 0 and a ladder from 10 ms (the activation time constant) to
-# 160 ms; a choice on the top extends it (extend_edges).
-ueq_lead: [0.0, 0.01, 0.02, 0.04, 0.06, 0.08, 0.12, 0.16]
+# the lead of that lookup (s), an option, not selected by default (null): with a list, a coordinate
+# step after ueq_k selects u_eq at q_r + lead * qd_r on the trial (0 = at q_r, the thesis, which
+# ignores the target velocity in v_p), e.g.
+#   params.ch5.ueq_lead=[0.0,0.01,0.02,0.04,0.06,0.08,0.12,0.16]
+# Why it is not the default: on the 2-D half-lap trial it removes the stretch where the passive
+# controller lags (thesis scale: trial max 0.076 -> 0.018 cm, lead 0.12 s), but on the full
+# evaluation lap the lead moves the finger's posture change (DIP from flexed back to its -15 deg
+# range end) to the last tenth of the lap, which the half-lap trial never sees: evaluation avg / max
+# 0.0107 / 0.0757 -> 0.0131 / 0.0839 cm (README, issue 23).
+ueq_lead: null
 # then a floor on the applied kd*dt/2 (0 = none), selected the same way (a coordinate step after ueq_k).
 # Why: Algorithm 3's NNLS leaves kd = 0 at about a third of the 2-D gains table (the kd >= 0 corner) and
 # kd_scale keeps 0 at 0, so where the lookup averages such entries the velocity loop has no damping.
