@@ -9,7 +9,7 @@ from motorlab.controllers.qp import BoxQP, kkt_residual, solve_qp, solve_qp_cvxp
 from motorlab.controllers.rollout import rollout
 from motorlab.controllers.selection import extend_grid, grid_edges
 from motorlab.plants.toy import ToyPlant
-from motorlab.tasks import HoldTask
+from motorlab.tasks import CircleTask, HoldTask
 
 DT = 0.003
 
@@ -456,6 +456,27 @@ def test_schedule_selection_ueq_lead_step_follows_the_ueq_k_step(toy, toy_tables
     assert ch["ueq_lead"] == st.loc[st["avg_error_cm"].idxmin(), "ueq_lead"]
     out = track(controller=pa, task=task, selected_schedule=sel, mcap=False, figures=False, **kw)
     assert out["params"]["ueq_lead"] == ch["ueq_lead"]
+
+
+def test_schedule_selection_never_records_a_floor_above_the_cap(toy, toy_tables):
+    """Floor candidates above the controller's cap (and the floor grid's extension beyond them)
+    run and are recorded with the floor at the cap."""
+    from motorlab.pipeline.config.presets import controller as controller_preset
+    from motorlab.stages.tracking import select_schedule
+
+    kw = dict(plant=toy, avm=toy_tables["avm"], gains=toy_tables["gains"],
+              equilibria=toy_tables["equilibria"])
+    task = CircleTask(plane="q1q3", radius_fraction=0.1, period=1.0, hold=0.1)
+    pa = controller_preset("passive", kd_eff_max=0.4)
+    sel = select_schedule(controllers={"passive": pa}, task=task, gains_scale=[1.0],
+                          kd_scale=[1.0], trial_laps=0.5, kd_eff_min=[0.0, 0.2, 1.0, 2.0],
+                          kd_eff_max=[0.3], rng=np.random.default_rng(0), extend_edges=2, **kw)
+    tab = sel["table"]
+    assert (tab["kd_eff_min"] <= tab["kd_eff_max"] + 1e-15).all()
+    fl = tab[tab["step"] == "kd_eff_min"]
+    assert sorted(set(fl["kd_eff_min"])) == [0.0, 0.2, 0.4]     # 1 and 2 ran at the cap
+    ch = sel["choices"]["passive"]
+    assert ch["kd_eff_min"] <= ch["kd_eff_max"]
 
 
 def test_a_floor_lowered_to_the_cap_runs_the_same_loop():
