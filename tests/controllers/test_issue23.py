@@ -9,7 +9,7 @@ from motorlab.controllers.qp import BoxQP, kkt_residual, solve_qp, solve_qp_cvxp
 from motorlab.controllers.rollout import rollout
 from motorlab.controllers.selection import extend_grid, grid_edges
 from motorlab.plants.toy import ToyPlant
-from motorlab.tasks import HoldTask
+from motorlab.tasks import CircleTask, HoldTask
 
 DT = 0.003
 
@@ -309,6 +309,8 @@ def test_ch5_configs_select_ueq_k_by_default_and_not_in_the_thesis():
     default = yaml.safe_load((conf / "default.yaml").read_text())
     thesis = yaml.safe_load((conf / "thesis.yaml").read_text())
     assert thesis["ueq_k"] is None and thesis["kd_eff_min"] is None
+    # the lead of the lookup is an option (params.ch5.ueq_lead=[...]), selected in neither
+    assert thesis["ueq_lead"] is None and default["ueq_lead"] is None
     assert 1 in default["ueq_k"] and max(default["ueq_k"]) > 1
     assert 0.0 in default["kd_eff_min"] and max(default["kd_eff_min"]) > 0
 
@@ -382,17 +384,125 @@ def test_schedule_selection_kd_cap_step_is_last_and_resolves_auto(toy, toy_table
     cap = tab[tab["step"] == "kd_eff_max"]
     ch = sel["choices"]["passive"]
     assert sorted(cap["kd_eff_max"]) == [0.05, 0.3, 0.8]        # 0.9 is above the own cap
-    assert (cap["kd_eff_min"] == ch["kd_eff_min"]).all()        # the floor's choice is kept
+    fl = tab[tab["step"] == "kd_eff_min"]
+    floor = fl.loc[fl["avg_error_cm"].idxmin(), "kd_eff_min"]  # the floor step's choice
+    # the floor's choice is kept, lowered to the cap where a cap below it is tried
+    np.testing.assert_array_equal(cap["kd_eff_min"], np.minimum(floor, cap["kd_eff_max"]))
+    assert (tab["kd_eff_min"] <= tab["kd_eff_max"]).all()       # never a floor above the cap
+    assert ch["kd_eff_min"] <= ch["kd_eff_max"]
     assert ch["kd_eff_max"] == cap.loc[cap["avg_error_cm"].idxmin(), "kd_eff_max"]
     # the 0.8 row of the cap step reruns the floor step's choice: the same trial numbers
     same = cap[cap["kd_eff_max"] == 0.8]["avg_error_cm"].iloc[0]
-    fl = tab[tab["step"] == "kd_eff_min"]
-    assert same == fl.loc[fl["kd_eff_min"] == ch["kd_eff_min"], "avg_error_cm"].iloc[0]
+    assert same == fl.loc[fl["kd_eff_min"] == floor, "avg_error_cm"].iloc[0]
     assert tab["kd_eff_max"].max() <= 0.8          # never extended above the own cap
     out = track(controller=pa, task=task, selected_schedule=sel, mcap=False, figures=False, **kw)
     assert out["params"]["kd_eff_max"] == ch["kd_eff_max"]
     kdh = np.asarray(out["kd"]) * pa.dt / 2
     assert kdh.max() <= ch["kd_eff_max"] + 1e-12                # the cap is what was applied
+
+
+def test_ueq_lead_looks_the_equilibrium_up_ahead_of_a_moving_reference_only():
+    """ueq_lead: u_eq (the passive term and the anchor) at q_r + lead·q̇_r; at a still
+    target, or with lead 0, what it was; prepare()'s cache gives what compute() finds."""
+    plant = ToyPlant()
+    eq = _toy_eq(plant)
+    R = _toy_R(plant)
+    base = dict(avm="fixed", gains="fixed", passive=True, kp=20.0, kd=200.0, alpha=0.5,
+                beta=0.5, regulariser="equilibrium", ueq_k=5)
+    tabs = dict(avm_table={"R_init": R}, equilibria=eq)
+    off = HierarchicalController(**base).attach(**tabs)
+    lead = HierarchicalController(**base, ueq_lead=0.1).attach(**tabs)
+    q = np.median(eq["q"], axis=0)
+    qd = np.array([0.02, -0.01, 0.005])
+    z = np.zeros(3)
+    still_a, still_b = off.compute(q, z, q, z), lead.compute(q, z, q, z)
+    np.testing.assert_array_equal(still_a.u, still_b.u)          # q̇_r = 0: no change
+    ahead = lead.compute(q, z, q, qd)
+    np.testing.assert_allclose(ahead.v_p, R @ off.eq_interp_.predict_one(q + 0.1 * qd),
+                               rtol=1e-12)
+    assert np.abs(ahead.v_p - off.compute(q, z, q, qd).v_p).max() > 0
+    # prepare(q_refs, qd_refs): the cache holds the lead points' lookups (the batched query:
+    # equal to the one-at-a-time one up to the last bit of the IDW mean)
+    Q, QD = q + np.outer(np.linspace(0, 1, 7), qd), np.tile(qd, (7, 1))
+    lead.prepare(Q, QD)
+    assert len(lead._ueq_cache) == 7
+    fresh = HierarchicalController(**base, ueq_lead=0.1).attach(**tabs)
+    for x, xd in zip(Q, QD):
+        assert (x + 0.1 * xd).tobytes() in lead._ueq_cache
+        np.testing.assert_allclose(lead.compute(q, z, x, xd).u, fresh.compute(q, z, x, xd).u,
+                                   rtol=0, atol=1e-14)
+    with pytest.raises(ValueError, match="ueq_lead"):
+        HierarchicalController(ueq_lead=-0.1).check_params()
+
+
+def test_schedule_selection_ueq_lead_step_follows_the_ueq_k_step(toy, toy_tables):
+    from motorlab.pipeline.config.presets import controller as controller_preset
+    from motorlab.stages.tracking import select_schedule, track
+    from motorlab.tasks import CircleTask
+
+    kw = dict(plant=toy, avm=toy_tables["avm"], gains=toy_tables["gains"],
+              equilibria=toy_tables["equilibria"])
+    task = CircleTask(plane="q1q3", radius_fraction=0.1, period=1.0, hold=0.1)
+    pa = controller_preset("passive")
+    sel = select_schedule(controllers={"passive": pa}, task=task, gains_scale=[0.25, 1.0],
+                          kd_scale=[1.0], trial_laps=0.5, ueq_k=[1, 10],
+                          ueq_lead=[0.0, 0.05], rng=np.random.default_rng(0), **kw)
+    tab = sel["table"]
+    assert list(tab["step"].unique()) == ["grid", "ueq_k", "ueq_lead"]
+    assert (tab.loc[tab["step"] != "ueq_lead", "ueq_lead"] == 0.0).all()
+    st = tab[tab["step"] == "ueq_lead"]
+    ch = sel["choices"]["passive"]
+    assert sorted(st["ueq_lead"]) == [0.0, 0.05] and (st["ueq_k"] == ch["ueq_k"]).all()
+    assert ch["ueq_lead"] == st.loc[st["avg_error_cm"].idxmin(), "ueq_lead"]
+    out = track(controller=pa, task=task, selected_schedule=sel, mcap=False, figures=False, **kw)
+    assert out["params"]["ueq_lead"] == ch["ueq_lead"]
+
+
+def test_schedule_selection_never_records_a_floor_above_the_cap(toy, toy_tables):
+    """Floor candidates above the controller's cap (and the floor grid's extension beyond them)
+    run and are recorded with the floor at the cap."""
+    from motorlab.pipeline.config.presets import controller as controller_preset
+    from motorlab.stages.tracking import select_schedule
+
+    kw = dict(plant=toy, avm=toy_tables["avm"], gains=toy_tables["gains"],
+              equilibria=toy_tables["equilibria"])
+    task = CircleTask(plane="q1q3", radius_fraction=0.1, period=1.0, hold=0.1)
+    pa = controller_preset("passive", kd_eff_max=0.4)
+    sel = select_schedule(controllers={"passive": pa}, task=task, gains_scale=[1.0],
+                          kd_scale=[1.0], trial_laps=0.5, kd_eff_min=[0.0, 0.2, 1.0, 2.0],
+                          kd_eff_max=[0.3], rng=np.random.default_rng(0), extend_edges=2, **kw)
+    tab = sel["table"]
+    assert (tab["kd_eff_min"] <= tab["kd_eff_max"] + 1e-15).all()
+    fl = tab[tab["step"] == "kd_eff_min"]
+    assert sorted(set(fl["kd_eff_min"])) == [0.0, 0.2, 0.4]     # 1 and 2 ran at the cap
+    ch = sel["choices"]["passive"]
+    assert ch["kd_eff_min"] <= ch["kd_eff_max"]
+
+
+def test_a_floor_lowered_to_the_cap_runs_the_same_loop():
+    """What the cap step records for a cap below the floor (floor := cap) is what the
+    controller applied anyway (min(floor, cap)): the same commands."""
+    from motorlab.stages.tracking import _floor_under_cap
+
+    assert _floor_under_cap({"kd_eff_min": 0.5, "kd_eff_max": 0.35}) == {
+        "kd_eff_min": 0.35, "kd_eff_max": 0.35}
+    for c in ({"kd_eff_min": 0.25, "kd_eff_max": 0.5}, {"kd_eff_min": 0.5, "kd_eff_max": None},
+              {"kd_eff_min": None, "kd_eff_max": 0.1}, {"gains_scale": 1.0}):
+        assert _floor_under_cap(c) == c
+    plant = ToyPlant()
+    R = _toy_R(plant)
+    gt = {"q": np.zeros((2, 3)), "qd": np.array([[0.0, 0, 0], [1.0, 0, 0]]),
+          "kp": np.array([5.0, 5.0]), "kd": np.array([0.0, 900.0])}
+    tabs = dict(avm_table={"R_init": R}, gains_table=gt)
+    base = dict(avm="fixed", gains="scheduled")
+    a = HierarchicalController(**base, kd_eff_min=0.5, kd_eff_max=0.35).attach(**tabs)
+    b = HierarchicalController(**base, **_floor_under_cap(
+        {"kd_eff_min": 0.5, "kd_eff_max": 0.35})).attach(**tabs)
+    z = np.zeros(3)
+    for qd in ([0.0, 0, 0], [0.5, 0, 0], [1.0, 0, 0]):
+        sa, sb = (c.compute(z, np.array(qd), z, np.array([0.01, 0, 0])) for c in (a, b))
+        np.testing.assert_array_equal(sa.v_b, sb.v_b)
+        assert sa.kd == sb.kd
 
 
 def test_kd_cap_auto_resolves_to_a_number_the_selection_can_record():
