@@ -1,7 +1,7 @@
 # Motorlab root config. Groups are the swap points; experiments (conf/experiment/) are override files.
 defaults:
   - plant: toy
-  - muscles: mujoco   # finger muscle model (conf/muscles/): sets plant.muscle_model
+  - muscles: mujoco   # finger muscle model (conf/muscles/): the finger plants merge it (plant.muscle_model)
   - design: uniform
   - learner: knn
   - scale: quick

@@ -1,6 +1,8 @@
 # The MuJoCo index finger (plants/finger/): 4 DoF, six muscles DI, EDC, FDP, FDS, LU, PI; q = fingertip (m).
+defaults:
+  - _self_
+  - /muscles@_here_: ${muscles}   # muscle_model from the `muscles` group (conf/muscles/; mujoco sets none)
 _target_: motorlab.plants.finger.Finger
-# muscle_model: from the `muscles` group (conf/muscles/; default mujoco = Finger's default)
 variant: free
 speed_tol: 5.0e-4
 act_tol: 1.0e-3

@@ -95,23 +95,6 @@ def part_spec(entry: Any) -> tuple[str, str, list[str]]:
                      "{name: <letters, digits, _ . ->, experiment: <name>, overrides: [key=value, ...]}")
 
 
-# -- muscles group: a composite passes `muscles=` to its finger parts only -------
-def _finger_parts_only(plain: dict[str, Any]) -> dict[str, Any]:
-    """Drop ``plant.muscle_model`` (set by ``muscles=``) where the plant takes no such parameter
-    (returns a new dict then, else ``plain`` itself): a composite's own plant, or a non-finger part
-    (which is recomposed without ``muscles=``). Run alone, such a config is refused."""
-    import inspect
-
-    from motorlab.pipeline.config.schema import _import_target
-
-    plant = plain.get("plant")
-    if isinstance(plant, dict) and "muscle_model" in plant and "_target_" in plant:
-        target = _import_target(plant["_target_"], "plant")
-        if "muscle_model" not in inspect.signature(target).parameters:
-            plain = {**plain, "plant": {k: v for k, v in plant.items() if k != "muscle_model"}}
-    return plain
-
-
 #: builds pre-validation made in this process, for its Hydra job to take (one use each): the
 #: CLI composes and validates every job before Hydra starts; the job's own config is the same
 #: (same command line, same process, same working directory), so it need not be built twice.
@@ -147,8 +130,6 @@ def build(plain: dict[str, Any], overrides: list[str] | None = None,
     graphs: keys are those of the parts run alone, so the thesis and the single tables share
     every artifact.
     """
-    if isinstance(plain.get("pipeline"), dict) and plain["pipeline"].get("parts"):
-        plain = _finger_parts_only(plain)
     store = make_store(plain)
     stamps = store.root / "validated"
     new_stamps = validate(plain, stamps if stamps.is_dir() else None)
@@ -165,8 +146,6 @@ def build(plain: dict[str, Any], overrides: list[str] | None = None,
             part, exp, extra = part_spec(entry)
             sub_ov = _part_overrides(overrides or [], exp, (plain.get("scale") or {}).get("name")) + extra
             sub = compose_plain(sub_ov, source)   # from the memo while nothing changed
-            if _finger_parts_only(sub) is not sub:  # compose it without muscles=
-                sub = compose_plain([o for o in sub_ov if o.lstrip("+~").split("=")[0] != "muscles"], source)
             g, _, _ = build(sub, source=source)
             parts[part] = g
         pipe = {k: v for k, v in pipe.items() if k != "parts"}

@@ -60,6 +60,7 @@ ROOT_KEYS = {
     "logger": "config group (logger=mlflow: MLflow tracking; null: none)",
     "diagnostics": "workspace diagnostics (mapping: strict, max_at_limit, min_settled)",
     "remote": "remote store: name/url, pull/push as a run-cache (mapping)",
+    "muscles": "config group (the finger muscle model; the finger plants merge it)",
 }
 
 
@@ -337,7 +338,7 @@ def derive(cfg: dict[str, Any]) -> None:
 # -- overrides the selected pipeline does not read -----------------------------------------------
 #: Root keys whose overrides must be read by a stage of the selected pipeline (``executor`` is
 #: read by the engine, the others are the run's own settings).
-CHECKED_ROOTS = ("plant", "design", "learner", "controller", "task", "scale", "params")
+CHECKED_ROOTS = ("plant", "design", "learner", "controller", "task", "scale", "params", "muscles")
 
 _INTERP = re.compile(r"\$\{([A-Za-z_][\w.]*)\}")
 _SELECT = re.compile(r"oc\.select:\s*([A-Za-z_][\w.]*)")
@@ -360,10 +361,12 @@ def _subtree(raw: dict[str, Any], path: str) -> Any:
     return node
 
 
-def pipeline_reads(raw: dict[str, Any]) -> set[str]:
+def pipeline_reads(raw: dict[str, Any], choices: dict[str, Any] | None = None) -> set[str]:
     """The config paths the stages of ``raw``'s pipeline read (unresolved config): every
     interpolation in the stage graph, then, transitively, every interpolation in what those
-    name (``task.plane: ${oc.select:params.plane,…}`` makes ``params.plane`` read)."""
+    name (``task.plane: ${oc.select:params.plane,…}`` makes ``params.plane`` read). With Hydra's
+    group ``choices``, a group merged into a node that is read counts as read too: the finger
+    plants pull the ``muscles`` group into their own node (choice ``muscles@plant``)."""
     todo = [s for s in _strings(raw.get("pipeline")) if "${" in s]
     reads: set[str] = set()
     while todo:
@@ -373,6 +376,10 @@ def pipeline_reads(raw: dict[str, Any]) -> set[str]:
                 continue
             reads.add(path)
             todo.extend(x for x in _strings(_subtree(raw, path)) if "${" in x)
+    for key, choice in (choices or {}).items():
+        group, at, package = str(key).partition("@")
+        if at and choice is not None and _is_read(package, reads):
+            reads.add(group)
     return reads
 
 
@@ -380,25 +387,29 @@ def _is_read(key: str, reads: set[str]) -> bool:
     return any(key == r or key.startswith(r + ".") or r.startswith(key + ".") for r in reads)
 
 
-def _raw(overrides: list[str]) -> dict[str, Any]:
+def _raw(overrides: list[str]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The unresolved config of ``overrides`` and Hydra's group choices (``{"plant": "finger",
+    "muscles@plant": "thesis", …}``)."""
     from omegaconf import OmegaConf
 
-    from motorlab.pipeline.config.compose import compose
+    from motorlab.pipeline.config.compose import compose, job_config
 
-    raw = OmegaConf.to_container(compose(overrides, resolve=False), resolve=False)
-    assert isinstance(raw, dict)
-    return cast(dict[str, Any], raw)
+    cfg = compose(overrides, with_hydra=True)
+    choices = OmegaConf.to_container(cfg.hydra.runtime.choices)
+    raw = OmegaConf.to_container(job_config(cfg, resolve=False), resolve=False)
+    assert isinstance(raw, dict) and isinstance(choices, dict)
+    return cast(dict[str, Any], raw), cast(dict[str, Any], choices)
 
 
 @lru_cache(maxsize=None)
 def _experiment_reads(path: str, mtime: float) -> frozenset[str] | None:
     try:
-        raw = _raw([f"experiment={Path(path).stem}"])
+        raw, choices = _raw([f"experiment={Path(path).stem}"])
     except Exception:
         return None
     if (raw.get("pipeline") or {}).get("parts"):
         return None
-    return frozenset(pipeline_reads(raw))
+    return frozenset(pipeline_reads(raw, choices))
 
 
 def experiments_reading(key: str) -> list[str]:
@@ -429,7 +440,7 @@ def check_overrides(plain: dict[str, Any], overrides: list[str] | None) -> None:
         keys.append(k)
     if not keys:
         return
-    reads = pipeline_reads(_raw(list(overrides)))
+    reads = pipeline_reads(*_raw(list(overrides)))
     for k in keys:
         if _is_read(k, reads):
             continue
@@ -454,7 +465,7 @@ def _nearest_sibling(plain: dict[str, Any], key: str) -> str:
     node: Any = plain
     for part in head.split(".") if head else []:
         node = node.get(part) if isinstance(node, dict) else None
-    if not isinstance(node, dict):
+    if not isinstance(node, dict) or leaf in node:   # a key the config has is no near miss
         return ""
     others = [str(k) for k in node if str(k) != leaf]
     m = nearest(leaf, others)

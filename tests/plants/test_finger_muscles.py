@@ -227,7 +227,8 @@ def test_muscles_override_on_an_experiment_without_a_finger_is_refused(tmp_path,
         assert main(["run", f"experiment={exp}", "muscles=thesis"]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1, err
-        assert "plant.muscle_model: unknown parameter of motorlab.plants." in err[0], err[0]
+        assert "muscles: the config group 'muscles' is not read by any stage" in err[0], err[0]
+        assert "table_5_2" in err[0], err[0]   # names the experiments that read it
     assert not (tmp_path / "store").exists() or not any((tmp_path / "store").rglob("*.npy"))
     with pytest.raises(ValueError, match=r"muscle_model.*must be a str among.*'mujoco'.*Got 'hill'"):
         from motorlab.pipeline.cli.app import build
