@@ -1,4 +1,5 @@
 # Plain random Latin hypercube (thesis §5.4: "500 activations in a Latin hypercube").
+_target_: motorlab.stages.design.Design
 kind: lhs
 centered: false
 # Design range (every kind): low / high in actuator control units, a number or one per actuator;

@@ -1,5 +1,6 @@
 # One uniform random point in each of n equal cells of a grid (levels: null -> ceil(n^(1/dim))
 # per axis; if that grid has more than n cells, n distinct cells are drawn at random).
+_target_: motorlab.stages.design.Design
 kind: stratified
 levels: null
 # Design range (every kind): low / high in actuator control units, a number or one per actuator;

@@ -1,4 +1,5 @@
 # Independent uniform random activations (simple random sample; thesis ch. 3 test points).
+_target_: motorlab.stages.design.Design
 kind: uniform
 # Design range (every kind): low / high in actuator control units, a number or one per actuator;
 # null = the plant's default (plant.design_low / design_high), else the ctrlrange. high: auto

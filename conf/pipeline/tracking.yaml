@@ -7,7 +7,7 @@ stages:
     with: ["${design}", {n: "${scale.n_train}", dim: "${motorlab_actuators:${plant}}"}]
   design_range:          # the box every design here draws in (design.low / design.high, auto: a pilot search)
     run: motorlab.stages.design.ranges
-    with: {plant: "${plant}", design: "${design}"}
+    with: {plant: "${plant}", design: "${motorlab_params:${design}}"}
   train_data:
     run: motorlab.stages.simulate.equilibria
     inputs: {design: train_design, bounds: design_range}

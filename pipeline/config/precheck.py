@@ -61,13 +61,14 @@ def annotations_of(path: str) -> dict[str, str]:
 
 
 def _merged_with(spec: Any) -> dict[str, Any]:
-    if isinstance(spec, dict):
-        return spec
-    out: dict[str, Any] = {}
-    for part in spec if isinstance(spec, list) else []:
-        if isinstance(part, dict):
-            out.update(part)
-    return out
+    """A stage's ``with`` as the graph merges it (:func:`motorlab.pipeline.engine.graph.merge_with`);
+    a malformed one is left to the graph's own error."""
+    from motorlab.pipeline.engine.graph import GraphError, merge_with
+
+    try:
+        return merge_with(spec, "")
+    except GraphError:
+        return {}
 
 
 def _check_arg(stage: str, k: str, ann: str | None, v: Any) -> None:

@@ -64,9 +64,6 @@ ROOT_KEYS = {
 }
 
 
-#: Config groups whose options have no ``_target_``: the class holding their contract.
-GROUP_CONTRACTS = {"design": "motorlab.stages.design.Design"}
-
 
 def _check_root(cfg: dict[str, Any]) -> None:
     unknown = [k for k in cfg if k not in ROOT_KEYS]
@@ -214,10 +211,6 @@ def validate(cfg: dict[str, Any], stamps: "Path | None" = None) -> list[str]:
     check_finite(cfg)        # NaN / inf anywhere is one line naming the key
     _check_root(cfg)
     found: list[tuple[str, dict]] = []
-    for group, target in GROUP_CONTRACTS.items():   # groups whose options carry no _target_
-        node = cfg.get(group)
-        if isinstance(node, dict) and "_target_" not in node:
-            found.append((group, {"_target_": target, **node}))
     for group in ("plant", "learner", "controller", "task", "design", "executor", "params"):
         if cfg.get(group) is not None:
             _walk_targets(cfg[group], group, found)

@@ -8,6 +8,7 @@ A pipeline config looks like::
       train_design:
         run: motorlab.stages.design.sample          # module.function
         with: [${design}, {n: ${scale.n_train}, dim: 6}]   # kwargs: a mapping or a list merged in order
+                                           # (a component's config in the list: its parameters)
       train_data:
         run: motorlab.stages.simulate.equilibria
         inputs: {design: train_design}     # kwarg name -> upstream stage
@@ -119,7 +120,11 @@ def resolve_function(path: str, stage: str) -> Callable[..., Any]:
     return fn
 
 
-def _merge_with(spec: Any, stage: str) -> dict[str, Any]:
+def merge_with(spec: Any, stage: str) -> dict[str, Any]:
+    """A stage's ``with``: a mapping, or a list of mappings merged in order. A list item that is
+    a component's config (``with: ["${design}", {n: …}]``: the design group's option) gives the
+    stage its parameters as keywords; its ``_target_`` names the class whose contract they follow
+    (checked when the config is composed) and is not a keyword."""
     if spec is None:
         return {}
     if isinstance(spec, dict):
@@ -131,7 +136,7 @@ def _merge_with(spec: Any, stage: str) -> dict[str, Any]:
                 continue
             if not isinstance(part, dict):
                 raise GraphError(f"stage {stage!r}: every item of 'with' must be a mapping")
-            out.update(part)
+            out.update((k, v) for k, v in part.items() if k != "_target_")
         return out
     raise GraphError(f"stage {stage!r}: 'with' must be a mapping or a list of mappings")
 
@@ -286,7 +291,7 @@ def _stage_parts(base: str, s: dict[str, Any]) -> tuple[dict[str, Any], dict[str
     """A stage's config kwargs, inputs and the Node fields every variant shares, checked against
     its function's signature (and its shard spec)."""
     sig = {p.name: p for p in signature_of(str(s["run"]), base)}
-    params = _merge_with(s.get("with"), base)
+    params = merge_with(s.get("with"), base)
     inputs = _inputs_of(s, base)
     accepts_any = any(p.kind == "var_keyword" for p in sig.values())
     for kw in list(params) + list(inputs):

@@ -99,10 +99,7 @@ def _cases():
         if cfg is None:
             continue
         found: list = []
-        for group, target in schema.GROUP_CONTRACTS.items():   # the design group has no _target_
-            if isinstance(cfg.get(group), dict) and "_target_" not in cfg[group]:
-                found.append((group, {"_target_": target, **cfg[group]}))
-        for group in ("plant", "learner", "controller", "task", "params"):
+        for group in ("plant", "design", "learner", "controller", "task", "params"):
             if cfg.get(group) is not None:
                 schema._walk_targets(cfg[group], group, found)
         for where, node in found:

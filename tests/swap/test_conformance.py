@@ -11,7 +11,7 @@ from sklearn.base import BaseEstimator, clone
 from sklearn.utils._param_validation import generate_invalid_param_val, make_constraint
 
 from motorlab.pipeline.config.presets import component_config, options
-from motorlab.pipeline.config.schema import GROUP_CONTRACTS, ConfigError, _import_target, check_target, strip_meta
+from motorlab.pipeline.config.schema import ConfigError, _import_target, check_target, strip_meta
 
 #: what a group option needs to compose (mandatory values a user gives on the command line)
 EXTRA = {("plant", "mjcf"): ("plant.model=tests/models/chain3_general.xml", "plant.site=tip"),
@@ -21,8 +21,7 @@ CASES = [(g, o) for g in ("plant", "controller", "task", "design", "learner") fo
 
 def _config(group: str, name: str) -> dict:
     node = strip_meta(component_config(group, name, *EXTRA.get((group, name), ())))
-    if "_target_" not in node:
-        node = {"_target_": GROUP_CONTRACTS[group], **node}
+    assert "_target_" in node, f"{group}={name}: every option of a config group names its class"
     return node
 
 
