@@ -75,20 +75,16 @@ class Settling:
         return self._thread_data[: self.n_threads]
 
     def _settle_rows(self, ro, U, rows, Q, conv, steps, final, bar, reason=None) -> None:
-        m = self._m
         dt = self.timestep
         cap = max(1, int(round(self.max_time / dt)))
         chunk = max(1, int(round(self.chunk_time / dt)))
         hold = max(1, int(round(self.hold_time / dt)))
         kmin = int(math.ceil(self.min_time / dt - 1e-9))
         a0, na = self._offsets[int(mujoco.mjtState.mjSTATE_ACT)]
-        sv, sp = self._sens_vel, self._sens_pos
+        sp = self._sens_pos
         # why-unsettled window: per chunk, the site's start position, end position, path length
-        W = max(1, int(math.ceil(OSCILLATION_WINDOW / max(chunk * dt, 1e-12) - 1e-9)))
-        w_start = np.zeros((len(rows), W, 3))
-        w_end = np.zeros((len(rows), W, 3))
-        w_path = np.zeros((len(rows), W))
-        n_chunks = 0
+        window = _MotionWindow(len(rows), max(1, int(math.ceil(
+            OSCILLATION_WINDOW / max(chunk * dt, 1e-12) - 1e-9))))
         ctrl_all = self._ctrl(U)  # (r, nu)
         ctrl_watch = ctrl_all[:, self._act_watch]
         act_cols = a0 + self._act_adr
@@ -100,40 +96,10 @@ class Settling:
         datas = self._data_pool()[: max(1, ro.nthread)]
         while active.size and k0 < cap:
             T = min(chunk, cap - k0)
-            before = [_warning_counts(d) for d in datas]
-            st, sd = ro.rollout(
-                m, datas, state[active], ctrl_all[active][:, None, :], nstep=T,
-                initial_warmstart=np.zeros((active.size, m.nv)))
-            delta = sum((_warning_counts(d) - b for d, b in zip(datas, before)),
-                        np.zeros_like(before[0]))
-            bad = ~np.all(np.isfinite(st), axis=(1, 2))
-            if delta.any() or bad.any():
-                self._raise_unstable(U, rows, active, state, ctrl_all, T, delta, bad)
-            # sensordata of step j is computed at the start of that step, i.e. for the state
-            # before it: sd[:, j] describes st[:, j - 1]. Shift by one; the state after the
-            # chunk's last step is not sensed yet, so its speed is computed directly.
-            speed = np.linalg.norm(sd[:, 1:, sv:sv + 3], axis=2)  # (a, T - 1)
-            q_state = np.empty((active.size, T), dtype=bool)
-            q_state[:, :-1] = speed < self.speed_tol
-            q_state[:, -1] = self._speed_quiet(st[:, -1, :])
-            if act_cols.size:
-                q_state &= np.all(np.abs(st[:, :, act_cols] - ctrl_watch[active][:, None, :])
-                                  < self.act_tol, axis=2)
-            pos = sd[:, :, sp:sp + 3]   # site position of the state before each step
-            c = n_chunks % W
-            w_start[active, c] = pos[:, 0]
-            w_end[active, c] = pos[:, -1]
-            w_path[active, c] = (np.linalg.norm(np.diff(pos, axis=1), axis=2).sum(axis=1)
-                                 if T > 1 else 0.0)
-            n_chunks += 1
-            done_at = np.full(active.size, -1)
-            run = quiet_run[active].copy()
-            for j in range(T):
-                run = np.where(q_state[:, j], run + 1, 0)
-                k = k0 + j + 1
-                hit = (done_at < 0) & (run >= hold) & (k >= kmin)
-                done_at[hit] = j
-            quiet_run[active] = run
+            st, sd = self._rollout_chunk(ro, datas, U, rows, active, state, ctrl_all, T)
+            q_state = self._quiet_steps(st, sd, ctrl_watch[active], act_cols)
+            window.record(active, sd[:, :, sp:sp + 3], T)
+            done_at, quiet_run[active] = _first_hold(q_state, quiet_run[active], k0, hold, kmin)
             finished = done_at >= 0
             last = T - 1
             idx = np.where(finished, done_at, last)
@@ -149,18 +115,48 @@ class Settling:
                 reason[g[finished]] = SETTLE_REASONS.index("settled")
                 capped = ~finished & (k0 >= cap)
                 if capped.any():
-                    loc = active[capped]
-                    used = min(n_chunks, W)
-                    first = (n_chunks - used) % W
-                    path = w_path[loc].sum(axis=1)
-                    disp = np.linalg.norm(w_end[loc, c] - w_start[loc, first], axis=1)
-                    osc = (path > 0) & (disp < OSCILLATION_RATIO * path)
-                    reason[g[capped]] = np.where(osc, SETTLE_REASONS.index("oscillating"),
+                    reason[g[capped]] = np.where(window.oscillating(active[capped]),
+                                                 SETTLE_REASONS.index("oscillating"),
                                                  SETTLE_REASONS.index("moving"))
             if ended.any():
                 Q[g[ended]] = self._site_positions(fin_state[ended])
                 bar.update(int(ended.sum()))
             active = active[~finished]
+
+    def _rollout_chunk(self, ro, datas, U, rows, active, state, ctrl_all, T: int
+                       ) -> tuple[np.ndarray, np.ndarray]:
+        """``T`` steps of the rows still running (``active``) from ``state``: states
+        ``(a, T, nstate)`` and sensor data ``(a, T, nsensordata)``. A MuJoCo warning or a
+        non-finite state raises (:meth:`_raise_unstable`)."""
+        m = self._m
+        before = [_warning_counts(d) for d in datas]
+        st, sd = ro.rollout(
+            m, datas, state[active], ctrl_all[active][:, None, :], nstep=T,
+            initial_warmstart=np.zeros((active.size, m.nv)))
+        delta = sum((_warning_counts(d) - b for d, b in zip(datas, before)),
+                    np.zeros_like(before[0]))
+        bad = ~np.all(np.isfinite(st), axis=(1, 2))
+        if delta.any() or bad.any():
+            self._raise_unstable(U, rows, active, state, ctrl_all, T, delta, bad)
+        return st, sd
+
+    def _quiet_steps(self, st: np.ndarray, sd: np.ndarray, ctrl_watch: np.ndarray,
+                     act_cols: np.ndarray) -> np.ndarray:
+        """``(a, T)`` bool: after each step of the chunk, the site slower than ``speed_tol`` and
+        every watched activation state within ``act_tol`` of its control."""
+        sv = self._sens_vel
+        T = st.shape[1]
+        # sensordata of step j is computed at the start of that step, i.e. for the state
+        # before it: sd[:, j] describes st[:, j - 1]. Shift by one; the state after the
+        # chunk's last step is not sensed yet, so its speed is computed directly.
+        speed = np.linalg.norm(sd[:, 1:, sv:sv + 3], axis=2)  # (a, T - 1)
+        q_state = np.empty((st.shape[0], T), dtype=bool)
+        q_state[:, :-1] = speed < self.speed_tol
+        q_state[:, -1] = self._speed_quiet(st[:, -1, :])
+        if act_cols.size:
+            q_state &= np.all(np.abs(st[:, :, act_cols] - ctrl_watch[:, None, :])
+                              < self.act_tol, axis=2)
+        return q_state
 
     def _speed_quiet(self, states: np.ndarray) -> np.ndarray:
         """(n,) bool: site speed below ``speed_tol`` for full-physics states (exact)."""
@@ -207,3 +203,49 @@ class Settling:
             f"first activation: {first}")
         err.rows = culprits  # type: ignore[attr-defined]
         raise err
+
+
+def _first_hold(q_state: np.ndarray, run: np.ndarray, k0: int, hold: int, kmin: int
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Per row, the index in the chunk of the first step (overall step ``k0 + j + 1``) that
+    ends ``hold`` quiet steps in a row at or after step ``kmin`` (-1: none), and the rows'
+    quiet-run lengths after the chunk (``run``: the lengths before it)."""
+    done_at = np.full(len(run), -1)
+    run = run.copy()
+    for j in range(q_state.shape[1]):
+        run = np.where(q_state[:, j], run + 1, 0)
+        k = k0 + j + 1
+        hit = (done_at < 0) & (run >= hold) & (k >= kmin)
+        done_at[hit] = j
+    return done_at, run
+
+
+class _MotionWindow:
+    """The site's start and end position and path length over each of the last ``W`` chunks,
+    per row: a row still moving at the cap is ``oscillating`` when its net displacement over
+    the window is below :data:`OSCILLATION_RATIO` of its path, else ``moving``."""
+
+    def __init__(self, n: int, W: int):
+        self.W = W
+        self.start = np.zeros((n, W, 3))
+        self.end = np.zeros((n, W, 3))
+        self.path = np.zeros((n, W))
+        self.n_chunks = 0
+
+    def record(self, active: np.ndarray, pos: np.ndarray, T: int) -> None:
+        """One chunk's site positions ``pos`` ``(a, T, 3)`` of the rows ``active``."""
+        c = self.n_chunks % self.W
+        self.start[active, c] = pos[:, 0]
+        self.end[active, c] = pos[:, -1]
+        self.path[active, c] = (np.linalg.norm(np.diff(pos, axis=1), axis=2).sum(axis=1)
+                                if T > 1 else 0.0)
+        self.n_chunks += 1
+
+    def oscillating(self, loc: np.ndarray) -> np.ndarray:
+        """(len(loc),) bool over the chunks recorded so far (at most ``W``)."""
+        used = min(self.n_chunks, self.W)
+        first = (self.n_chunks - used) % self.W
+        last = (self.n_chunks - 1) % self.W
+        path = self.path[loc].sum(axis=1)
+        disp = np.linalg.norm(self.end[loc, last] - self.start[loc, first], axis=1)
+        return (path > 0) & (disp < OSCILLATION_RATIO * path)

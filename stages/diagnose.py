@@ -87,6 +87,29 @@ def _fmt_list(v: np.ndarray) -> str:
     return "[" + ",".join(f"{x:.3g}" for x in np.asarray(v, dtype=float)) + "]"
 
 
+def _degeneracy_warning(u: np.ndarray, ok: np.ndarray, lim: np.ndarray | None, counts: dict,
+                        bounds: dict | None, max_at_limit: float, min_settled: float) -> str:
+    """The one-line warning for a degenerate design ("" when it is not): too many settled
+    samples on a joint limit (``lim``: None when the plant reports none), or too few settled,
+    each with the fix to try."""
+    n, n_ok = len(ok), int(ok.sum())
+    settled = n_ok / n if n else 0.0
+    problems, fixes = [], []
+    if lim is not None and n_ok:
+        at_limit = float(lim[ok].mean())
+        if at_limit > max_at_limit:
+            problems.append(f"{100 * at_limit:.0f} % of the {n_ok} settled samples rest on a joint limit "
+                            f"(> {100 * max_at_limit:.0f} %)")
+            fixes.append(_at_limit_fix(u, ok & ~lim, bounds))
+    if n and settled < min_settled:
+        why = ", ".join(f"{counts[r]} {r}" for r in ("moving", "oscillating") if counts[r])
+        problems.append(f"only {100 * settled:.0f} % of {n} samples settle (< {100 * min_settled:.0f} %; "
+                        f"unsettled: {why or 'none'})")
+        fixes.append(_unsettled_fix(counts))
+    return ("degenerate design: " + "; ".join(problems) + "; try " + " and ".join(fixes)
+            if problems else "")
+
+
 def workspace(*, data: dict, bounds: dict | None = None, max_at_limit: float = 0.5,
               min_settled: float = 0.9) -> dict:
     """Summarise a simulate stage's output ``data`` (see the module docstring).
@@ -124,19 +147,9 @@ def workspace(*, data: dict, bounds: dict | None = None, max_at_limit: float = 0
     names = list((bounds or {}).get("info", {}).get("actuators") or [f"u{j}" for j in range(u.shape[1])])
     dead = [names[j] for j in range(len(exc)) if exc[j] < max(NO_EFFECT_ABS, NO_EFFECT_REL * extent)]
 
-    problems, fixes = [], []
-    if has_limit and n_ok and at_limit > max_at_limit:
-        problems.append(f"{100 * at_limit:.0f} % of the {n_ok} settled samples rest on a joint limit "
-                        f"(> {100 * max_at_limit:.0f} %)")
-        fixes.append(_at_limit_fix(u, ok & ~lim, bounds))
-    if n and settled < min_settled:
-        why = ", ".join(f"{counts[r]} {r}" for r in ("moving", "oscillating") if counts[r])
-        problems.append(f"only {100 * settled:.0f} % of {n} samples settle (< {100 * min_settled:.0f} %; "
-                        f"unsettled: {why or 'none'})")
-        fixes.append(_unsettled_fix(counts))
-    degenerate = bool(problems)
-    warning = ("degenerate design: " + "; ".join(problems) + "; try " + " and ".join(fixes)
-               if degenerate else "")
+    warning = _degeneracy_warning(u, ok, lim if has_limit else None, counts, bounds,
+                                  max_at_limit, min_settled)
+    degenerate = bool(warning)
 
     summary, rows = _summary_rows(n, n_ok, settled, at_limit if has_limit else None, counts, widths,
                                   span, extent, names, exc, dead, degenerate)

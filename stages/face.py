@@ -243,13 +243,6 @@ def local_search(*, plant, targets: dict, pose_range: dict, rng: np.random.Gener
     r, moving = pose_range["range"], pose_range["moving"]
     U0 = _start_policies(starts, inverse_model, P_true[:n], U_true.shape[1], rng)
     rows, hv, ha = [], [], []
-
-    def pose_fn(u):
-        return plant.pose(u)
-
-    def pose_batch_fn(W):
-        return plant.pose_batch(W)
-
     with progress(total=n, desc=f"local search ({starts})") as bar:
         for i in range(n):
             target = P_true[i]
@@ -258,21 +251,10 @@ def local_search(*, plant, targets: dict, pose_range: dict, rng: np.random.Gener
                 a, m = pose_errors(pose, target, r, moving)
                 return float(a), float(m)
 
-            res = ctrl.run(U0[i], pose_fn=pose_fn, error_fn=error_fn, rng=rng,
-                           pose_batch_fn=pose_batch_fn)
-            a, m = error_fn(plant.pose(res.u))
-            ae = float(activation_error(res.u, U_true[i]))
-            row = {"case": labels[i], "start": starts, "activation_error": ae,
-                   "avg_pose_error": a, "max_pose_error": m, "value": res.value,
-                   "iterations": res.iterations, "evaluations": res.evaluations,
-                   "wall_s": res.wall_s,
-                   "exact": bool(np.max(np.abs(res.u - U_true[i])) < exact_tol),
-                   "stopped_by": res.stopped_by}
-            for j, name in enumerate(plant.muscles):
-                row[f"u0_{name}"] = float(U0[i, j])
-            for j, name in enumerate(plant.muscles):
-                row[f"u_hat_{name}"] = float(res.u[j])
-            rows.append(row)
+            res = ctrl.run(U0[i], pose_fn=plant.pose, error_fn=error_fn, rng=rng,
+                           pose_batch_fn=plant.pose_batch)
+            rows.append(_search_row(plant.muscles, labels[i], starts, U0[i], res, U_true[i],
+                                    error_fn(plant.pose(res.u)), exact_tol))
             hv.append(res.value_history.tolist())
             ha.append(activation_error(res.u_history, U_true[i][None]).tolist())
             bar.update(1)
@@ -280,6 +262,22 @@ def local_search(*, plant, targets: dict, pose_range: dict, rng: np.random.Gener
     summary = pd.DataFrame([_means_row(table, f"local search ({starts} starts)", n)])
     return {"table": table, "summary": summary,
             "histories": {"value": hv, "activation_error": ha, "case": labels[:n]}}
+
+
+def _search_row(muscles, label: str, starts: str, u0: np.ndarray, res, u_true: np.ndarray,
+                errors: tuple[float, float], exact_tol: float) -> dict:
+    """One case's row of :func:`local_search`'s table, from the search result ``res`` and the
+    (avg, max) pose ``errors`` of its policy."""
+    a, m = errors
+    row = {"case": label, "start": starts, "activation_error": float(activation_error(res.u, u_true)),
+           "avg_pose_error": a, "max_pose_error": m, "value": res.value,
+           "iterations": res.iterations, "evaluations": res.evaluations,
+           "wall_s": res.wall_s,
+           "exact": bool(np.max(np.abs(res.u - u_true)) < exact_tol),
+           "stopped_by": res.stopped_by}
+    row.update({f"u0_{name}": float(u0[j]) for j, name in enumerate(muscles)})
+    row.update({f"u_hat_{name}": float(res.u[j]) for j, name in enumerate(muscles)})
+    return row
 
 
 def _start_policies(starts: str, inverse_model: dict | None, poses: np.ndarray, d: int,

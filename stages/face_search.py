@@ -117,6 +117,13 @@ class KohlStoneLocalSearch(BaseEstimator):
         return D
 
     # -- run -------------------------------------------------------------------------------------
+    def _improves(self, cand: np.ndarray, Vc: float, U: np.ndarray, V: float) -> bool:
+        """Whether the candidate policy ``cand`` (value ``Vc``) replaces ``U`` (value ``V``). A
+        step that clipping reduced to nothing is not an update (else a policy at a corner would
+        "accept" the null step forever, since ties are accepted)."""
+        better = (Vc >= V) if self.accept_ties else (Vc > V)
+        return bool(better) and not np.array_equal(cand, U)
+
     def run(self, u0: np.ndarray, *, pose_fn: Callable[[np.ndarray], np.ndarray],
             error_fn: Callable[[np.ndarray], tuple[float, float]], rng: np.random.Generator,
             pose_batch_fn: Callable[[np.ndarray], np.ndarray] | None = None,
@@ -132,11 +139,6 @@ class KohlStoneLocalSearch(BaseEstimator):
         """
         self._validate_params()   # on use, as scikit-learn's fit (the config was checked at compose)
         t0 = time.perf_counter()
-
-        def value(pose) -> float:
-            e_avg, e_max = error_fn(pose)
-            return float(-0.5 * (e_avg + e_max))
-
         U = np.clip(np.asarray(u0, dtype=float), 0.0, 1.0)
         errors = tuple(error_fn(pose_fn(U)))      # (avg, max) of the current policy's pose
         V = float(-0.5 * (errors[0] + errors[1]))
@@ -147,14 +149,7 @@ class KohlStoneLocalSearch(BaseEstimator):
         while n_iter < self.max_iter and n_fails < self.max_fails:
             delta = self.perturbations(U, rng)
             W = U[None] + delta
-            if pose_near_fn is not None:
-                poses = pose_near_fn(W, U)
-                vals = np.array([value(p) for p in poses])
-            elif pose_batch_fn is not None:
-                poses = pose_batch_fn(W)
-                vals = np.array([value(p) for p in poses])
-            else:
-                vals = np.array([value(pose_fn(w)) for w in W])
+            vals = _perturbation_values(W, U, error_fn, pose_fn, pose_batch_fn, pose_near_fn)
             evals += len(W)
             D = self.adjustment(delta, vals, V)
             norm = float(np.linalg.norm(D))
@@ -166,10 +161,7 @@ class KohlStoneLocalSearch(BaseEstimator):
                                     else pose_fn(cand)))
                 Vc = float(-0.5 * (ec[0] + ec[1]))
                 evals += 1
-                # a step that clipping reduced to nothing is not an update (else a policy at a
-                # corner would "accept" the null step forever, since ties are accepted)
-                better = (Vc >= V) if self.accept_ties else (Vc > V)
-                accepted = bool(better) and not np.array_equal(cand, U)
+                accepted = self._improves(cand, Vc, U, V)
             if accepted:
                 U, V, errors = cand, Vc, ec
                 n_fails = 0
@@ -189,3 +181,22 @@ class KohlStoneLocalSearch(BaseEstimator):
             stopped_by="max_fails" if n_fails >= self.max_fails else "max_iter",
             value_history=np.array(vh), u_history=np.array(uh), eta_history=np.array(eh),
             accepted=np.array(acc, dtype=bool), extra={"errors": errors})
+
+
+def _perturbation_values(W: np.ndarray, U: np.ndarray,
+                         error_fn: Callable[[np.ndarray], tuple[float, float]],
+                         pose_fn: Callable[[np.ndarray], np.ndarray],
+                         pose_batch_fn: Callable[[np.ndarray], np.ndarray] | None,
+                         pose_near_fn: Callable[[np.ndarray, np.ndarray], np.ndarray] | None
+                         ) -> np.ndarray:
+    """(t,) values V = −½ (avg + max error) of the perturbed policies ``W`` (t, d): warm-started
+    from ``U`` when the simulator can (``pose_near_fn``), else in one batch, else one by one."""
+    def value(pose) -> float:
+        e_avg, e_max = error_fn(pose)
+        return float(-0.5 * (e_avg + e_max))
+
+    if pose_near_fn is not None:
+        return np.array([value(p) for p in pose_near_fn(W, U)])
+    if pose_batch_fn is not None:
+        return np.array([value(p) for p in pose_batch_fn(W)])
+    return np.array([value(pose_fn(w)) for w in W])

@@ -334,50 +334,17 @@ def thesis_report(*, tables: list, labels: list[dict] | None = None, claims: lis
     checked = [check_claim(c, dfs) for c in (claims or [])]
     claim_rows = _claim_rows(checked, scale, _thesis_scale_verdicts(thesis_scale_claims))
     ref_col = bool(frame["indicative"])
-    md += [f"## Claims of the thesis{frame['title']}", "",
-           "| claim | table | holds here |" + (" at thesis scale |" if ref_col else "") + " detail |",
-           "|---|---|---|" + ("---|" if ref_col else "") + "---|"]
-    for r in claim_rows:
-        md.append(f"| {r['claim']} | {r['part']} | {r['word']} |"
-                  + (f" {r['thesis_scale']} |" if ref_col else "") + f" {r['detail']} |")
-    md.append("")
+    md += _claims_markdown(claim_rows, frame["title"], ref_col)
     page_parts = []
     for part, t in parts.items():
         title = part_title(part) + frame["title"]
         md += [f"## {part}{frame['title']}", ""]
-        ptables, pfigs, rollouts, notes = [], [], [], []
-        for k, v in t.items():
-            if isinstance(v, pd.DataFrame):
-                d = with_differences(v)
-                collapsed = k != "table" and ("selection" in k or len(d) > COLLAPSE_ROWS)
-                ptables.append(table_data(d, heading="" if k == "table" else k, collapsed=collapsed,
-                                          caption=f"{title}: {k.replace('table_', '').replace('_', ' ')}"))
-                md.append(d.to_markdown(index=False, floatfmt=".4g") if _has_tabulate() else d.to_csv(index=False))
-                md.append("")
-                if k == "table":
-                    lab = _label_col(v)
-                    for _, row in v.iterrows():
-                        for c in v.columns:
-                            if c == lab or str(c).startswith("thesis_"):
-                                continue
-                            val = pd.to_numeric(pd.Series([row[c]]), errors="coerce").iloc[0]
-                            if pd.isna(val):
-                                continue
-                            ref = row.get(f"thesis_{c}")
-                            ref = float(ref) if ref is not None and not pd.isna(ref) else float("nan")
-                            long_rows.append({"part": part, "row": str(row[lab]), "metric": str(c),
-                                              "ours": float(val), "thesis": ref, "diff": float(val) - ref,
-                                              "scale": scale or ""})
-        figs = [(k, v) for k, v in t.items() if isinstance(v, (bytes, bytearray))]
-        for k, v in figs:
-            name = f"{part}__{k}"
-            out[name] = bytes(v)
-            if v[:5] == b"\x89MCAP":
-                rollouts.append({"href": f"rollouts/{name}.mcap", "name": k})
-                continue
-            ext = "png" if v[:4] == b"\x89PNG" else "svg"
-            pfigs.append({"src": f"figures/{name}.{ext}", "alt": f"{part}: {k}", "caption": figure_caption(part, k)})
-            md.append(f"![{figure_caption(part, k)}](figures/{name}.{ext})")
+        notes: list[str] = []
+        ptables, table_md, rows = _part_tables(part, t, title, scale)
+        md += table_md
+        long_rows += rows
+        pfigs, rollouts, fig_md = _part_figures(part, t, out)
+        md += fig_md
         for k, v in t.items():
             if k == "notes" and isinstance(v, (list, str)):
                 notes = [str(n) for n in (v if isinstance(v, list) else [v])]
@@ -395,6 +362,73 @@ def thesis_report(*, tables: list, labels: list[dict] | None = None, claims: lis
     out["table"] = pd.DataFrame(long_rows, columns=["part", "row", "metric", "ours", "thesis", "diff", "scale"])
     out["claims"] = [{k: v for k, v in c.items()} for c in checked]
     return out
+
+
+def _claims_markdown(claim_rows: list[dict], title: str, ref_col: bool) -> list[str]:
+    """The claims section of ``thesis.md`` (a column "at thesis scale" when ``ref_col``)."""
+    md = [f"## Claims of the thesis{title}", "",
+          "| claim | table | holds here |" + (" at thesis scale |" if ref_col else "") + " detail |",
+          "|---|---|---|" + ("---|" if ref_col else "") + "---|"]
+    for r in claim_rows:
+        md.append(f"| {r['claim']} | {r['part']} | {r['word']} |"
+                  + (f" {r['thesis_scale']} |" if ref_col else "") + f" {r['detail']} |")
+    md.append("")
+    return md
+
+
+def _part_tables(part: str, t: dict, title: str, scale: str | None
+                 ) -> tuple[list[dict], list[str], list[dict]]:
+    """A part's tables: for the page (with differences), for ``thesis.md``, and the main
+    table's rows of the long ``thesis.csv``."""
+    ptables, md, long_rows = [], [], []
+    for k, v in t.items():
+        if isinstance(v, pd.DataFrame):
+            d = with_differences(v)
+            collapsed = k != "table" and ("selection" in k or len(d) > COLLAPSE_ROWS)
+            ptables.append(table_data(d, heading="" if k == "table" else k, collapsed=collapsed,
+                                      caption=f"{title}: {k.replace('table_', '').replace('_', ' ')}"))
+            md.append(d.to_markdown(index=False, floatfmt=".4g") if _has_tabulate() else d.to_csv(index=False))
+            md.append("")
+            if k == "table":
+                long_rows += _long_rows(part, v, scale)
+    return ptables, md, long_rows
+
+
+def _long_rows(part: str, v: pd.DataFrame, scale: str | None) -> list[dict]:
+    """One row per numeric cell of a part's table: part, row, metric, ours, thesis, diff, scale."""
+    rows = []
+    lab = _label_col(v)
+    for _, row in v.iterrows():
+        for c in v.columns:
+            if c == lab or str(c).startswith("thesis_"):
+                continue
+            val = pd.to_numeric(pd.Series([row[c]]), errors="coerce").iloc[0]
+            if pd.isna(val):
+                continue
+            ref = row.get(f"thesis_{c}")
+            ref = float(ref) if ref is not None and not pd.isna(ref) else float("nan")
+            rows.append({"part": part, "row": str(row[lab]), "metric": str(c),
+                         "ours": float(val), "thesis": ref, "diff": float(val) - ref,
+                         "scale": scale or ""})
+    return rows
+
+
+def _part_figures(part: str, t: dict, out: dict[str, Any]) -> tuple[list[dict], list[dict], list[str]]:
+    """A part's figures (``out[<part>__<name>]``): images for the page, MCAP rollouts, and the
+    image lines of ``thesis.md``."""
+    pfigs, rollouts, md = [], [], []
+    for k, v in t.items():
+        if not isinstance(v, (bytes, bytearray)):
+            continue
+        name = f"{part}__{k}"
+        out[name] = bytes(v)
+        if v[:5] == b"\x89MCAP":
+            rollouts.append({"href": f"rollouts/{name}.mcap", "name": k})
+            continue
+        ext = "png" if v[:4] == b"\x89PNG" else "svg"
+        pfigs.append({"src": f"figures/{name}.{ext}", "alt": f"{part}: {k}", "caption": figure_caption(part, k)})
+        md.append(f"![{figure_caption(part, k)}](figures/{name}.{ext})")
+    return pfigs, rollouts, md
 
 
 def _has_tabulate() -> bool:

@@ -51,8 +51,6 @@ def face_search_report(*, plant, targets: dict, regression: dict, random_search:
                        thesis_extra: dict | None = None) -> dict:
     """Table 3.2 (28 boundary poses: regression only, local search from random starts,
     regression + local search) and the §3.2.3 / §3.3.2 figures and numbers."""
-    from motorlab.stages.face import local_search_history_figure, pose_overlay_figure
-
     thesis = thesis or {}
     reg = regression["table"].iloc[0].to_dict()
     rows = [{"method": "regression only", "activation_error": reg["activation_error"],
@@ -69,36 +67,55 @@ def face_search_report(*, plant, targets: dict, regression: dict, random_search:
         for c, v in (thesis.get(r["method"]) or {}).items():
             r[f"thesis_{c}"] = v
     out: dict[str, Any] = {"table": pd.DataFrame(rows)}
+    ks = kriging_search["summary"].iloc[0].to_dict()
+    rs = random_search["summary"].iloc[0].to_dict()
+    out["table_search_details"] = _search_details(reg, ks, rs, random_inverse, inverse_model,
+                                                  thesis_extra or {})
+    out.update(_boundary_figures(plant, targets, regression, kriging_search))
+    out["notes"] = [f"Local search: {int(ks['n_exact'])} of {int(ks['n_cases'])} boundary cases converge exactly "
+                    f"from kriging starts, {int(rs['n_exact'])} from random starts (thesis: 20 of 28)."]
+    return out
+
+
+def _search_details(reg: dict, ks: dict, rs: dict, random_inverse: dict | None,
+                    inverse_model: dict | None, thesis_extra: dict) -> pd.DataFrame:
+    """Table 3.2's companion numbers (quantity, ours, thesis): inverse kriging's errors on random
+    and boundary poses, exact convergences, iterations and wall time per case of both searches."""
     extra = []
     if random_inverse is not None:
         ri = random_inverse["table"].iloc[0].to_dict()
         extra.append({"quantity": "inverse kriging on random test poses: activation error",
-                      "ours": ri["activation_error"], "thesis": (thesis_extra or {}).get("random_activation_error")})
+                      "ours": ri["activation_error"], "thesis": thesis_extra.get("random_activation_error")})
         extra.append({"quantity": "inverse kriging on random test poses: avg pose error",
-                      "ours": ri["avg_pose_error"], "thesis": (thesis_extra or {}).get("random_avg_pose_error")})
+                      "ours": ri["avg_pose_error"], "thesis": thesis_extra.get("random_avg_pose_error")})
         extra.append({"quantity": "inverse kriging on random test poses: max pose error",
-                      "ours": ri["max_pose_error"], "thesis": (thesis_extra or {}).get("random_max_pose_error")})
+                      "ours": ri["max_pose_error"], "thesis": thesis_extra.get("random_max_pose_error")})
     extra.append({"quantity": "inverse kriging on the 28 boundary poses: activation error",
-                  "ours": reg["activation_error"], "thesis": (thesis_extra or {}).get("boundary_activation_error")})
-    ks = kriging_search["summary"].iloc[0].to_dict()
-    rs = random_search["summary"].iloc[0].to_dict()
+                  "ours": reg["activation_error"], "thesis": thesis_extra.get("boundary_activation_error")})
     extra.append({"quantity": f"exact convergences of regression + local search (of {int(ks['n_cases'])})",
-                  "ours": float(ks["n_exact"]), "thesis": (thesis_extra or {}).get("n_exact")})
+                  "ours": float(ks["n_exact"]), "thesis": thesis_extra.get("n_exact")})
     extra.append({"quantity": "local-search iterations per case, random starts", "ours": rs["iterations"],
-                  "thesis": (thesis_extra or {}).get("iterations_random")})
+                  "thesis": thesis_extra.get("iterations_random")})
     extra.append({"quantity": "local-search iterations per case, kriging starts", "ours": ks["iterations"],
-                  "thesis": (thesis_extra or {}).get("iterations_kriging")})
+                  "thesis": thesis_extra.get("iterations_kriging")})
     extra.append({"quantity": "wall time per case (s), random starts", "ours": rs["wall_s"],
-                  "thesis": (thesis_extra or {}).get("wall_s_random")})
+                  "thesis": thesis_extra.get("wall_s_random")})
     extra.append({"quantity": "wall time per case (s), kriging starts", "ours": ks["wall_s"],
-                  "thesis": (thesis_extra or {}).get("wall_s_kriging")})
+                  "thesis": thesis_extra.get("wall_s_kriging")})
     if inverse_model is not None and "build_time_s" in inverse_model:
         extra.append({"quantity": "inverse kriging build time (s)", "ours": float(inverse_model["build_time_s"]),
                       "thesis": None})
     df = pd.DataFrame(extra)
     df["thesis"] = pd.to_numeric(df["thesis"], errors="coerce")
-    out["table_search_details"] = df
-    # figures: a boundary case, regression vs regression + local search (Fig. 3.5), history (Fig. 3.6)
+    return df
+
+
+def _boundary_figures(plant, targets: dict, regression: dict, kriging_search: dict) -> dict[str, bytes]:
+    """The worst boundary case (by regression's average pose error): regression only vs
+    regression + local search (Fig. 3.5), and the local search's history (Fig. 3.6)."""
+    from motorlab.stages.face import local_search_history_figure, pose_overlay_figure
+
+    out: dict[str, bytes] = {}
     P = np.asarray(targets["poses"])
     n_searched = len(kriging_search["table"])
     per = regression.get("per_case")
@@ -118,6 +135,4 @@ def face_search_report(*, plant, targets: dict, regression: dict, random_search:
         out["local_search_history"] = local_search_history_figure(search=kriging_search, case=worst)["fig_local_search"]
     except Exception:
         pass
-    out["notes"] = [f"Local search: {int(ks['n_exact'])} of {int(ks['n_cases'])} boundary cases converge exactly "
-                    f"from kriging starts, {int(rs['n_exact'])} from random starts (thesis: 20 of 28)."]
     return out
