@@ -370,12 +370,12 @@ AUTO_TARGET = 0.2   #: design.auto_target default: at most 20 % of the pilot at 
 AUTO_PILOT = 64     #: design.auto_pilot default: pilot samples per bisection step
 
 
-def ranges(*, plant, design: "dict | Design | None" = None, rng: np.random.Generator) -> dict:
+def ranges(*, plant, design: dict | None = None, rng: np.random.Generator) -> dict:
     """The ``design_range`` stage: the box every design of the pipeline draws in.
 
     ``design``: the ``design`` group's options (``kind`` and its options, ``low``, ``high``,
-    ``auto_target``, ``auto_pilot``; the pipelines pass ``${motorlab_params:${design}}``), or a
-    :class:`Design`. ``low`` / ``high`` ``None``: the plant's ``design_low`` /
+    ``auto_target``, ``auto_pilot``: ``${motorlab_params:${design}}``, the option without its
+    ``_target_``). ``low`` / ``high`` ``None``: the plant's ``design_low`` /
     ``design_high`` when it has them, else the actuators' ctrlrange. ``high="auto"``: the
     largest per-actuator upper bounds found by :func:`auto_high` on a pilot of ``auto_pilot``
     points of the same design kind and options.
@@ -384,7 +384,7 @@ def ranges(*, plant, design: "dict | Design | None" = None, rng: np.random.Gener
     and ``info`` (JSON: ``actuators``, ``auto`` (bool), and for ``auto`` the ``target``, the
     pilot size, the number of pilot evaluations, the at-limit fraction of the chosen box).
     """
-    design = design.get_params() if isinstance(design, Design) else dict(design or {})
+    design = dict(design or {})
     low, high = design.get("low"), design.get("high")
     names = tuple(plant.muscles)
     clo, chi = (np.asarray(b, dtype=float) for b in plant.activation_bounds())

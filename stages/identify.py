@@ -189,7 +189,8 @@ def location_figures(*, avm: dict, gains: dict | None = None) -> dict:
 
 
 def step_response_figure(*, avm: dict) -> dict:
-    """Issue 23: the plant's velocity response to a one-step pulse of each muscle (at the AVM
+    """Whether a step's velocity change persists, as the thesis's AVM assumes: the plant's
+    velocity response to a one-step pulse of each muscle (at the AVM
     location nearest the table's median) against what the two one-step models identified from
     the same probes predict one step ahead: q̇_{k+1} = q̇_k (the thesis's, A = I: a step's change
     persists unchanged) and q̇_{k+1} = A q̇_k (carry-over), each from the plant's q̇_k; step 1 is
