@@ -1,6 +1,10 @@
 """The Hydra edge: build a composed config's graph and engine, Hydra's task function, the sweep
-callback. Composition itself is :mod:`motorlab.pipeline.config.compose`; these, ``motorlab.pipeline.cli.main`` and
-``motorlab.pipeline.engine.instantiate`` are the only modules that touch Hydra or OmegaConf. Report files live in
+callback. Hydra and OmegaConf stay inside ``pipeline/`` (stages and domain code receive plain
+objects): configs are composed in one place, :mod:`motorlab.pipeline.config.compose` (which
+every caller uses: pre-validation, this app, run records' defaults); ``_target_`` subtrees are
+built by :mod:`motorlab.pipeline.engine.instantiate` (and, to check them at plan time, by
+:mod:`motorlab.pipeline.config.components`); the other modules of ``config/`` and ``cli/`` read
+composed configs, parse overrides or list config groups. Report files live in
 :mod:`motorlab.pipeline.results.report_files`, job records and sweep tables in :mod:`motorlab.pipeline.results.records`; their
 names (and the composition functions) are re-exported here for existing callers.
 """

@@ -91,16 +91,10 @@ def _not_in_defaults(e: BaseException) -> str | None:
 
 
 def group_option_names(group: str) -> list[str]:
-    from hydra import initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
+    from motorlab.pipeline.config.compose import group_options
 
-    from motorlab.pipeline.core.paths import conf_dir
-
-    if GlobalHydra.instance().is_initialized():
-        return []
     try:
-        with initialize_config_dir(config_dir=str(conf_dir()), version_base=None, job_name="motorlab"):
-            return sorted(GlobalHydra.instance().config_loader().get_group_options(group))
+        return group_options(group)
     except Exception:
         return []
 

@@ -125,20 +125,13 @@ class Defaults:
     @staticmethod
     def _compose(exp: str, groups: tuple[str, ...] = ()) -> tuple[dict[str, Any], dict[str, Any]] | None:
         try:
-            from hydra import compose, initialize_config_dir
-            from hydra.core.global_hydra import GlobalHydra
             from omegaconf import OmegaConf
 
-            from motorlab.pipeline.core.paths import conf_dir
+            from motorlab.pipeline.config.compose import compose, job_config
 
-            if GlobalHydra.instance().is_initialized():
-                GlobalHydra.instance().clear()
-            with initialize_config_dir(config_dir=str(conf_dir()), version_base=None, job_name="motorlab"):
-                cfg = compose(config_name="config", overrides=([f"experiment={exp}"] if exp else []) + list(groups),
-                              return_hydra_config=True)
+            cfg = compose(([f"experiment={exp}"] if exp else []) + list(groups), with_hydra=True)
             choices = cast(dict[str, Any], OmegaConf.to_container(cfg.hydra.runtime.choices, resolve=False) or {})
-            plain = cast(dict[str, Any], OmegaConf.to_container(cfg, resolve=False))
-            plain.pop("hydra", None)
+            plain = cast(dict[str, Any], OmegaConf.to_container(job_config(cfg, resolve=False), resolve=False))
             return plain, choices
         except Exception:  # an experiment this checkout no longer has: keep every override
             return None
