@@ -20,16 +20,10 @@ def repo_root() -> Path:
 
 def resolve_model_path(model: str | Path) -> Path:
     """Absolute path of an MJCF: absolute as given; relative against the repo root, then the
-    user's project root (``$MOTORLAB_PROJECT_ROOT``, set when a project is found, so commands
-    work from any subdirectory of it), then cwd."""
-    import os
+    user's project root, then cwd (:func:`motorlab._paths.file_candidates`)."""
+    from motorlab._paths import file_candidates
 
-    p = Path(model)
-    if p.is_absolute():
-        candidates = [p]
-    else:
-        project = os.environ.get("MOTORLAB_PROJECT_ROOT")
-        candidates = [repo_root() / p] + ([Path(project) / p] if project else []) + [Path.cwd() / p]
+    candidates = file_candidates(model)
     for c in candidates:
         if c.is_file():
             return c.resolve()

@@ -303,12 +303,11 @@ def _mjcf_refs(path: Path) -> list[Path]:
 
 def model_file_candidates(v: str) -> list[Path]:
     """Where a model file named in a config is looked for: as given if absolute, else against
-    the project root, then the working directory (the order plants resolve it in)."""
-    p = Path(v)
-    if p.is_absolute():
-        return [p]
-    project = os.environ.get("MOTORLAB_PROJECT_ROOT")   # the user's project (core.project.activate)
-    return [project_root() / p] + ([Path(project) / p] if project else []) + [Path.cwd() / p]
+    the package root, the project root, then the working directory (the order plants resolve it
+    in: :func:`motorlab._paths.file_candidates`)."""
+    from motorlab._paths import file_candidates
+
+    return file_candidates(v)
 
 
 def resolve_model_file(v: str) -> Path | None:
