@@ -358,8 +358,7 @@ def pipeline_reads(raw: dict[str, Any], choices: dict[str, Any] | None = None) -
     """The config paths the stages of ``raw``'s pipeline read (unresolved config): every
     interpolation in the stage graph, then, transitively, every interpolation in what those
     name (``task.plane: ${oc.select:params.plane,…}`` makes ``params.plane`` read). With Hydra's
-    group ``choices``, a group merged into a node that is read counts as read too: the finger
-    plants pull the ``muscles`` group into their own node (choice ``muscles@plant``)."""
+    group ``choices``, also the groups merged into a node that is read (:func:`_merged_groups`)."""
     todo = [s for s in _strings(raw.get("pipeline")) if "${" in s]
     reads: set[str] = set()
     while todo:
@@ -369,11 +368,32 @@ def pipeline_reads(raw: dict[str, Any], choices: dict[str, Any] | None = None) -
                 continue
             reads.add(path)
             todo.extend(x for x in _strings(_subtree(raw, path)) if "${" in x)
-    for key, choice in (choices or {}).items():
+    return reads | _merged_groups(choices or {}, reads)
+
+
+def _merged_groups(choices: dict[str, Any], reads: set[str]) -> set[str]:
+    """Groups whose chosen option is also merged into a node the stages read: Hydra's choice
+    ``G@P`` (P read) equal to ``G``'s own — the finger plants pull the ``muscles`` choice into
+    their node (``- /muscles@_here_: ${muscles}``, choice ``muscles@plant``)."""
+    out = set()
+    for key, choice in choices.items():
         group, at, package = str(key).partition("@")
-        if at and choice is not None and _is_read(package, reads):
-            reads.add(group)
-    return reads
+        if at and choice is not None and choice == choices.get(group) and _is_read(package, reads):
+            out.add(group)
+    return out
+
+
+def _follows(group: str, overrides: list[str], choices: dict[str, Any], reads: set[str]) -> bool:
+    """Whether the merged entries of ``group`` follow its choice (rather than naming the same
+    option by chance): under another option of the group they change with it."""
+    from motorlab.pipeline.config.compose import group_options
+
+    other = next((o for o in group_options(group) if o != choices.get(group)), None)
+    if other is None:
+        return True
+    _, moved = _raw(list(overrides) + [f"{group}={other}"])
+    return any(str(k).startswith(group + "@") and v == choices.get(group) and moved.get(k) == other
+               and _is_read(str(k).partition("@")[2], reads) for k, v in choices.items())
 
 
 def _is_read(key: str, reads: set[str]) -> bool:
@@ -433,9 +453,11 @@ def check_overrides(plain: dict[str, Any], overrides: list[str] | None) -> None:
         keys.append(k)
     if not keys:
         return
-    reads = pipeline_reads(*_raw(list(overrides)))
+    raw, choices = _raw(list(overrides))
+    reads = pipeline_reads(raw)
+    merged = _merged_groups(choices, reads)
     for k in keys:
-        if _is_read(k, reads):
+        if _is_read(k, reads) or (k in merged and _follows(k, overrides, choices, reads)):
             continue
         users = experiments_reading(k)
         name = plain.get("name") or "?"

@@ -10,6 +10,7 @@ import pytest
 from omegaconf import OmegaConf
 from scipy.spatial.distance import pdist
 
+from motorlab.pipeline.engine.graph import merge_with
 from motorlab.stages import design
 
 DESIGN_FILES = sorted((Path(__file__).resolve().parents[2] / "conf" / "design").glob("*.yaml"))
@@ -28,8 +29,11 @@ def is_latin(X: np.ndarray, lower=0.0, upper=1.0) -> bool:
 
 @pytest.mark.parametrize("path", DESIGN_FILES, ids=lambda p: p.stem)
 def test_every_design_option(path: Path) -> None:
-    """Each conf/design option, passed as keyword arguments the way the engine does."""
-    opts = OmegaConf.to_container(OmegaConf.load(path), resolve=True)
+    """Each conf/design option, passed as keyword arguments the way the engine does (a stage's
+    ``with: ["${design}", …]``: the option's parameters, not its ``_target_``)."""
+    node = OmegaConf.to_container(OmegaConf.load(path), resolve=True)
+    assert node["_target_"] == "motorlab.stages.design.Design"
+    opts = merge_with([node], "train_design")
     assert "_target_" not in opts and opts["kind"] in design.KINDS
     lo, hi = np.array([0.0, 0.1, 0.2, 0.0]), np.array([1.0, 0.5, 0.9, 2.0])
     X = design.sample(**opts, n=81, dim=4, rng=rng(), lower=lo, upper=hi)

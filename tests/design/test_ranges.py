@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
+from motorlab.pipeline.engine.graph import merge_with
 from motorlab.stages import design
 
 ARM = dict(model="tests/models/arm2_muscles.xml", site="hand", keyframe="mid", speed_tol=2e-3)
@@ -16,7 +17,8 @@ DESIGN_FILES = sorted((Path(__file__).resolve().parents[2] / "conf" / "design").
 
 
 def _opts(path: Path, **kw) -> dict:
-    return {**OmegaConf.to_container(OmegaConf.load(path), resolve=True), **kw}
+    """The option's parameters as a stage receives them (``with: ["${design}", …]``)."""
+    return merge_with([OmegaConf.to_container(OmegaConf.load(path), resolve=True), kw], "train_design")
 
 
 @pytest.mark.parametrize("path", DESIGN_FILES, ids=lambda p: p.stem)
