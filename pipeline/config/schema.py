@@ -480,7 +480,7 @@ def _nearest_sibling(plain: dict[str, Any], key: str) -> str:
     node: Any = plain
     for part in head.split(".") if head else []:
         node = node.get(part) if isinstance(node, dict) else None
-    if not isinstance(node, dict) or leaf in node:   # a key the config has is no near miss
+    if not head or not isinstance(node, dict):   # a group override (muscles=…) is no near miss
         return ""
     others = [str(k) for k in node if str(k) != leaf]
     m = nearest(leaf, others)
