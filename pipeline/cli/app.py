@@ -1,6 +1,10 @@
 """The Hydra edge: build a composed config's graph and engine, Hydra's task function, the sweep
-callback. Composition itself is :mod:`motorlab.pipeline.config.compose`; these, ``motorlab.pipeline.cli.main`` and
-``motorlab.pipeline.engine.instantiate`` are the only modules that touch Hydra or OmegaConf. Report files live in
+callback. Hydra and OmegaConf stay inside ``pipeline/`` (stages and domain code receive plain
+objects): configs are composed in one place, :mod:`motorlab.pipeline.config.compose` (which
+every caller uses: pre-validation, this app, run records' defaults); ``_target_`` subtrees are
+built by :mod:`motorlab.pipeline.engine.instantiate` (and, to check them at plan time, by
+:mod:`motorlab.pipeline.config.components`); the other modules of ``config/`` and ``cli/`` read
+composed configs, parse overrides or list config groups. Report files live in
 :mod:`motorlab.pipeline.results.report_files`, job records and sweep tables in :mod:`motorlab.pipeline.results.records`; their
 names (and the composition functions) are re-exported here for existing callers.
 """
@@ -95,23 +99,6 @@ def part_spec(entry: Any) -> tuple[str, str, list[str]]:
                      "{name: <letters, digits, _ . ->, experiment: <name>, overrides: [key=value, ...]}")
 
 
-# -- muscles group: a composite passes `muscles=` to its finger parts only -------
-def _finger_parts_only(plain: dict[str, Any]) -> dict[str, Any]:
-    """Drop ``plant.muscle_model`` (set by ``muscles=``) where the plant takes no such parameter
-    (returns a new dict then, else ``plain`` itself): a composite's own plant, or a non-finger part
-    (which is recomposed without ``muscles=``). Run alone, such a config is refused."""
-    import inspect
-
-    from motorlab.pipeline.config.schema import _import_target
-
-    plant = plain.get("plant")
-    if isinstance(plant, dict) and "muscle_model" in plant and "_target_" in plant:
-        target = _import_target(plant["_target_"], "plant")
-        if "muscle_model" not in inspect.signature(target).parameters:
-            plain = {**plain, "plant": {k: v for k, v in plant.items() if k != "muscle_model"}}
-    return plain
-
-
 #: builds pre-validation made in this process, for its Hydra job to take (one use each): the
 #: CLI composes and validates every job before Hydra starts; the job's own config is the same
 #: (same command line, same process, same working directory), so it need not be built twice.
@@ -147,8 +134,6 @@ def build(plain: dict[str, Any], overrides: list[str] | None = None,
     graphs: keys are those of the parts run alone, so the thesis and the single tables share
     every artifact.
     """
-    if isinstance(plain.get("pipeline"), dict) and plain["pipeline"].get("parts"):
-        plain = _finger_parts_only(plain)
     store = make_store(plain)
     stamps = store.root / "validated"
     new_stamps = validate(plain, stamps if stamps.is_dir() else None)
@@ -165,8 +150,6 @@ def build(plain: dict[str, Any], overrides: list[str] | None = None,
             part, exp, extra = part_spec(entry)
             sub_ov = _part_overrides(overrides or [], exp, (plain.get("scale") or {}).get("name")) + extra
             sub = compose_plain(sub_ov, source)   # from the memo while nothing changed
-            if _finger_parts_only(sub) is not sub:  # compose it without muscles=
-                sub = compose_plain([o for o in sub_ov if o.lstrip("+~").split("=")[0] != "muscles"], source)
             g, _, _ = build(sub, source=source)
             parts[part] = g
         pipe = {k: v for k, v in pipe.items() if k != "parts"}

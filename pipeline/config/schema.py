@@ -60,11 +60,9 @@ ROOT_KEYS = {
     "logger": "config group (logger=mlflow: MLflow tracking; null: none)",
     "diagnostics": "workspace diagnostics (mapping: strict, max_at_limit, min_settled)",
     "remote": "remote store: name/url, pull/push as a run-cache (mapping)",
+    "muscles": "config group (the finger muscle model; the finger plants merge it)",
 }
 
-
-#: Config groups whose options have no ``_target_``: the class holding their contract.
-GROUP_CONTRACTS = {"design": "motorlab.stages.design.Design"}
 
 
 def _check_root(cfg: dict[str, Any]) -> None:
@@ -213,10 +211,6 @@ def validate(cfg: dict[str, Any], stamps: "Path | None" = None) -> list[str]:
     check_finite(cfg)        # NaN / inf anywhere is one line naming the key
     _check_root(cfg)
     found: list[tuple[str, dict]] = []
-    for group, target in GROUP_CONTRACTS.items():   # groups whose options carry no _target_
-        node = cfg.get(group)
-        if isinstance(node, dict) and "_target_" not in node:
-            found.append((group, {"_target_": target, **node}))
     for group in ("plant", "learner", "controller", "task", "design", "executor", "params"):
         if cfg.get(group) is not None:
             _walk_targets(cfg[group], group, found)
@@ -337,7 +331,7 @@ def derive(cfg: dict[str, Any]) -> None:
 # -- overrides the selected pipeline does not read -----------------------------------------------
 #: Root keys whose overrides must be read by a stage of the selected pipeline (``executor`` is
 #: read by the engine, the others are the run's own settings).
-CHECKED_ROOTS = ("plant", "design", "learner", "controller", "task", "scale", "params")
+CHECKED_ROOTS = ("plant", "design", "learner", "controller", "task", "scale", "params", "muscles")
 
 _INTERP = re.compile(r"\$\{([A-Za-z_][\w.]*)\}")
 _SELECT = re.compile(r"oc\.select:\s*([A-Za-z_][\w.]*)")
@@ -360,10 +354,11 @@ def _subtree(raw: dict[str, Any], path: str) -> Any:
     return node
 
 
-def pipeline_reads(raw: dict[str, Any]) -> set[str]:
+def pipeline_reads(raw: dict[str, Any], choices: dict[str, Any] | None = None) -> set[str]:
     """The config paths the stages of ``raw``'s pipeline read (unresolved config): every
     interpolation in the stage graph, then, transitively, every interpolation in what those
-    name (``task.plane: ${oc.select:params.plane,…}`` makes ``params.plane`` read)."""
+    name (``task.plane: ${oc.select:params.plane,…}`` makes ``params.plane`` read). With Hydra's
+    group ``choices``, also the groups merged into a node that is read (:func:`_merged_groups`)."""
     todo = [s for s in _strings(raw.get("pipeline")) if "${" in s]
     reads: set[str] = set()
     while todo:
@@ -373,32 +368,61 @@ def pipeline_reads(raw: dict[str, Any]) -> set[str]:
                 continue
             reads.add(path)
             todo.extend(x for x in _strings(_subtree(raw, path)) if "${" in x)
-    return reads
+    return reads | _merged_groups(choices or {}, reads)
+
+
+def _merged_groups(choices: dict[str, Any], reads: set[str]) -> set[str]:
+    """Groups whose chosen option is also merged into a node the stages read: Hydra's choice
+    ``G@P`` (P read) equal to ``G``'s own — the finger plants pull the ``muscles`` choice into
+    their node (``- /muscles@_here_: ${muscles}``, choice ``muscles@plant``)."""
+    out = set()
+    for key, choice in choices.items():
+        group, at, package = str(key).partition("@")
+        if at and choice is not None and choice == choices.get(group) and _is_read(package, reads):
+            out.add(group)
+    return out
+
+
+def _follows(group: str, overrides: list[str], choices: dict[str, Any], reads: set[str]) -> bool:
+    """Whether the merged entries of ``group`` follow its choice (rather than naming the same
+    option by chance): under another option of the group they change with it."""
+    from motorlab.pipeline.config.compose import group_options
+
+    other = next((o for o in group_options(group) if o != choices.get(group)), None)
+    if other is None:
+        return True
+    _, moved = _raw(list(overrides) + [f"{group}={other}"])
+    return any(str(k).startswith(group + "@") and v == choices.get(group) and moved.get(k) == other
+               and _is_read(str(k).partition("@")[2], reads) for k, v in choices.items())
 
 
 def _is_read(key: str, reads: set[str]) -> bool:
     return any(key == r or key.startswith(r + ".") or r.startswith(key + ".") for r in reads)
 
 
-def _raw(overrides: list[str]) -> dict[str, Any]:
+def _raw(overrides: list[str]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The unresolved config of ``overrides`` and Hydra's group choices (``{"plant": "finger",
+    "muscles@plant": "thesis", …}``)."""
     from omegaconf import OmegaConf
 
-    from motorlab.pipeline.config.compose import compose
+    from motorlab.pipeline.config.compose import compose, job_config
 
-    raw = OmegaConf.to_container(compose(overrides, resolve=False), resolve=False)
-    assert isinstance(raw, dict)
-    return cast(dict[str, Any], raw)
+    cfg = compose(overrides, with_hydra=True)
+    choices = OmegaConf.to_container(cfg.hydra.runtime.choices)
+    raw = OmegaConf.to_container(job_config(cfg, resolve=False), resolve=False)
+    assert isinstance(raw, dict) and isinstance(choices, dict)
+    return cast(dict[str, Any], raw), cast(dict[str, Any], choices)
 
 
 @lru_cache(maxsize=None)
 def _experiment_reads(path: str, mtime: float) -> frozenset[str] | None:
     try:
-        raw = _raw([f"experiment={Path(path).stem}"])
+        raw, choices = _raw([f"experiment={Path(path).stem}"])
     except Exception:
         return None
     if (raw.get("pipeline") or {}).get("parts"):
         return None
-    return frozenset(pipeline_reads(raw))
+    return frozenset(pipeline_reads(raw, choices))
 
 
 def experiments_reading(key: str) -> list[str]:
@@ -429,9 +453,11 @@ def check_overrides(plain: dict[str, Any], overrides: list[str] | None) -> None:
         keys.append(k)
     if not keys:
         return
-    reads = pipeline_reads(_raw(list(overrides)))
+    raw, choices = _raw(list(overrides))
+    reads = pipeline_reads(raw)
+    merged = _merged_groups(choices, reads)
     for k in keys:
-        if _is_read(k, reads):
+        if _is_read(k, reads) or (k in merged and _follows(k, overrides, choices, reads)):
             continue
         users = experiments_reading(k)
         name = plain.get("name") or "?"
@@ -454,7 +480,7 @@ def _nearest_sibling(plain: dict[str, Any], key: str) -> str:
     node: Any = plain
     for part in head.split(".") if head else []:
         node = node.get(part) if isinstance(node, dict) else None
-    if not isinstance(node, dict):
+    if not head or not isinstance(node, dict):   # a group override (muscles=…) is no near miss
         return ""
     others = [str(k) for k in node if str(k) != leaf]
     m = nearest(leaf, others)
