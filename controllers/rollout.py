@@ -102,32 +102,55 @@ def rollout(plant, controller, trajectory, *, rng: np.random.Generator | None = 
     delay = int(round(dist.sensory_delay_ms / 1000.0 / dt))
     buf: deque = deque(maxlen=delay + 1)
     sigma = dist.sensory_noise_cm / 100.0
-    t_ctrl = t_plant = 0.0
-    diverged = False
-    n_done = 0
-    # loop-invariant lookups hoisted (the loop body runs once per control step)
-    r_tip, r_vel, r_obs = rec["fingertip"], rec["velocity"], rec["observed"]
-    r_cmd, r_act = rec["command"], rec["activation"]
-    r_vc, r_pc, r_kp, r_kd = (rec["velocity_command"], rec["passive_command"], rec["kp"],
-                              rec["kd"])
-    tq, tqd = traj.q, traj.qd
-    motor = dist.motor_noise
     # MuJoCo plants: every body's world pose at t_k (for the MCAP's foxglove.FrameTransform)
     mj_d = getattr(plant, "mj_data", None)
     nb = int(mj_d.xpos.shape[0]) - 1 if mj_d is not None else 0
     body_pos, body_quat = np.full((T, nb, 3), np.nan), np.full((T, nb, 4), np.nan)
-    compute, step_plant, clock = controller.compute, plant.step, time.perf_counter
+    motor, clock = dist.motor_noise, time.perf_counter
     loop = None
     if compiled is not False and hasattr(controller, "compiled_loop"):
-        loop = controller.compiled_loop(tq, tqd, u_prev, compiled)
+        loop = controller.compiled_loop(traj.q, traj.qd, u_prev, compiled)
     wall0 = clock()
     if loop is not None:
         n_done, diverged, t_ctrl, t_plant = _compiled_rollout(
-            loop, plant, T, d, m, dt, delay, sigma, motor, rng, lo, hi, r_tip, r_vel, r_obs,
-            r_act, nb, mj_d, body_pos, body_quat)
+            loop, plant, T, d, m, dt, delay, sigma, motor, rng, lo, hi, rec["fingertip"],
+            rec["velocity"], rec["observed"], rec["activation"], nb, mj_d, body_pos, body_quat)
         for key, col in loop.cols.items():
             rec[key] = np.ascontiguousarray(col)
-    for k in range(T if loop is None else 0):
+    else:
+        n_done, diverged, t_ctrl, t_plant = _python_rollout(
+            controller.compute, plant.step, plant, traj, u_prev, buf, sigma, motor, rng, lo, hi,
+            rec, nb, mj_d, body_pos, body_quat)
+    wall = clock() - wall0
+    out = _outputs(plant, traj, rec, n_done, diverged, nb, body_pos, body_quat)
+    sim = n_done * dt
+    # None (JSON null) where a ratio is undefined: stage outputs must stay finite.
+    out["timing"] = {"wall_s": wall, "sim_s": sim, "controller_s": t_ctrl, "plant_s": t_plant,
+                     "real_time_factor": sim / wall if wall > 0 else None,
+                     "plant_real_time_factor": sim / t_plant if t_plant > 0 else None,
+                     "controller_us_per_step": 1e6 * t_ctrl / max(n_done, 1),
+                     # steps the compiled control step computed (the rest: compute())
+                     "compiled_steps": 0 if loop is None else n_done - loop.n_fallback}
+    out["metrics"] = metrics(out)
+    return out
+
+
+def _python_rollout(compute, step_plant, plant, traj, u_prev, buf, sigma, motor, rng, lo, hi,
+                    rec, nb, mj_d, body_pos, body_quat) -> tuple[int, bool, float, float]:
+    """The control loop with the controller's Python ``compute`` at every step (the reference
+    the compiled loop is compared against): fills ``rec`` row by row; returns (steps done,
+    diverged, controller seconds, plant seconds)."""
+    T, d, m, dt = len(traj), traj.q.shape[1], lo.size, traj.dt
+    tq, tqd = traj.q, traj.qd
+    r_tip, r_vel, r_obs = rec["fingertip"], rec["velocity"], rec["observed"]
+    r_cmd, r_act = rec["command"], rec["activation"]
+    r_vc, r_pc, r_kp, r_kd = (rec["velocity_command"], rec["passive_command"], rec["kp"],
+                              rec["kd"])
+    clock = time.perf_counter
+    t_ctrl = t_plant = 0.0
+    diverged = False
+    n_done = 0
+    for k in range(T):
         q = np.array(plant.config(), dtype=float)
         qd = np.array(plant.config_velocity(), dtype=float)
         r_tip[k] = q
@@ -163,7 +186,12 @@ def rollout(plant, controller, trajectory, *, rng: np.random.Generator | None = 
         t_ctrl += c1 - c0
         u_prev = u
         n_done = k + 1
-    wall = clock() - wall0
+    return n_done, diverged, t_ctrl, t_plant
+
+
+def _outputs(plant, traj, rec, n_done, diverged, nb, body_pos, body_quat) -> dict:
+    """The record's first ``n_done`` rows with the trajectory's, the error and the names."""
+    d, m, dt = traj.q.shape[1], rec["activation"].shape[1], traj.dt
     sl = slice(0, n_done)
     out = {k: v[sl] for k, v in rec.items()}
     out["t"] = traj.t[sl].copy()
@@ -179,15 +207,6 @@ def rollout(plant, controller, trajectory, *, rng: np.random.Generator | None = 
         m_ = plant.mj_model
         out["body_names"] = [m_.body(i).name or f"body{i}" for i in range(1, nb + 1)]
         out["body_pos"], out["body_quat"] = body_pos[sl], body_quat[sl]
-    sim = n_done * dt
-    # None (JSON null) where a ratio is undefined: stage outputs must stay finite.
-    out["timing"] = {"wall_s": wall, "sim_s": sim, "controller_s": t_ctrl, "plant_s": t_plant,
-                     "real_time_factor": sim / wall if wall > 0 else None,
-                     "plant_real_time_factor": sim / t_plant if t_plant > 0 else None,
-                     "controller_us_per_step": 1e6 * t_ctrl / max(n_done, 1),
-                     # steps the compiled control step computed (the rest: compute())
-                     "compiled_steps": 0 if loop is None else n_done - loop.n_fallback}
-    out["metrics"] = metrics(out)
     return out
 
 

@@ -243,6 +243,93 @@ def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
     ``selected_smoothing`` (the §5.3.1 choice, applied to every candidate here and, by
     :func:`track`, to the run) and only the gains' level and damping are selected.
 
+    ``ueq_k``, ``ueq_lead``, ``kd_eff_min``, ``kd_eff_max`` (lists, or None): after the grid,
+    one coordinate step each, in that order, on the same trial with what came before kept
+    (:func:`_coordinate_steps` says what each selects and why).
+
+    Returns
+    -------
+    dict — ``choices`` {label: {gains_scale, kd_scale[, alpha, beta, gamma]}}; ``params``
+    {label: the controller's other hyperparameters} (what :func:`track` matches a controller
+    by); ``best`` = the first controller's choice; ``table`` DataFrame (controller, the
+    candidate's values, metrics, rank within its controller).
+    """
+    import pandas as pd
+
+    ctrls = _schedule_controllers(controller, controllers, reselect_weights, selected_smoothing)
+    if not reselect_weights:
+        weights = None
+    cands = schedule_candidates(gains_scale, kd_scale, weights)
+    traj = _with(task, laps=trial_laps).trajectory(equilibria)
+    htraj = _hold_traj(trial_hold, equilibria)
+    tabs = _tables(plant, avm, gains, equilibria)
+    choices, params, tables, edges, extended = {}, {}, [], {}, {}
+    with progress(total=len(cands) * len(ctrls), desc="schedule selection") as bar:
+        for label, c in ctrls.items():
+            def run(cs, c=c, **kw):
+                return select_parameters(plant=plant, controller=c, trajectory=traj,
+                                         candidates=cs, tables=tabs,
+                                         equilibria=equilibria, rng=rng, start=start,
+                                         hold_trajectory=htraj, **kw)
+            best, df = run(cands, progress=bar.update)
+            if extend_edges and not weights:
+                ext = _extend_edges(run, {"gains_scale": gains_scale, "kd_scale": kd_scale},
+                                    lambda ax: schedule_candidates(ax["gains_scale"],
+                                                                   ax["kd_scale"]),
+                                    best, df, max_extend=extend_edges)
+                best, df = ext["best"], ext["table"]
+                edges[label], extended[label] = ext["edges"], ext["extended"]
+            else:
+                edges[label] = grid_edges(cands, best, keys=["gains_scale", "kd_scale"])
+            steps = [(k, vals) for k, vals in (("ueq_k", ueq_k), ("ueq_lead", ueq_lead),
+                                               ("kd_eff_min", kd_eff_min),
+                                               ("kd_eff_max", kd_eff_max)) if vals]
+            if steps:
+                best, df = _coordinate_steps(run, c, tabs, best, df, steps, extend_edges,
+                                             edges.setdefault(label, {}),
+                                             extended.setdefault(label, {}))
+                if not extended[label] and not (extend_edges and not weights):
+                    del extended[label]
+            choices[label] = best
+            params[label] = {k: (v.item() if hasattr(v, "item") else v)
+                             for k, v in c.get_params().items() if k not in SCHEDULE_KEYS}
+            tables.append(df.assign(controller=label))
+    table = pd.concat(tables, ignore_index=True)
+    table = table[["controller"] + [c for c in table.columns if c != "controller"]]
+    first = next(iter(choices))
+    return {"best": choices[first], "choices": choices, "params": params, "table": table,
+            "edges": edges, "extended": extended}
+
+
+def _schedule_controllers(controller, controllers: dict | None, reselect_weights: bool,
+                          selected_smoothing: dict | None) -> dict:
+    """{label: controller} of :func:`select_schedule`, each checked to schedule its gains;
+    without ``reselect_weights``, a smoothing controller carries ``selected_smoothing``'s
+    weights (the thesis's way: α, β, γ kept "for the remaining demonstrations")."""
+    ctrls = dict(controllers or {})
+    if controller is not None:
+        ctrls.setdefault("controller", controller)
+    if not ctrls:
+        raise ValueError("select_schedule: give controller=... or controllers={label: ...}")
+    for label, c in ctrls.items():
+        if getattr(c, "gains", None) != "scheduled":
+            raise ValueError(f"select_schedule: controller {label!r} must have "
+                             f"gains='scheduled', got gains={getattr(c, 'gains', None)!r}")
+    if not reselect_weights:
+        keep = _best(selected_smoothing)
+        ctrls = {k: (type(c)(**{**c.get_params(), **keep})
+                     if keep and (c.alpha, c.beta, c.gamma) != (1.0, 0.0, 0.0) else c)
+                 for k, c in ctrls.items()}
+    return ctrls
+
+
+def _coordinate_steps(run, c, tabs, best: dict, df, steps, extend_edges: int, edges: dict,
+                      extended: dict):
+    """The coordinate steps of :func:`select_schedule` after its gains grid, each selecting
+    one more option of controller ``c`` on the trial with the choices before it kept; a
+    choice on its list's top extends the list (``extend_edges``). Returns (best, table);
+    ``edges`` and ``extended`` (this controller's) are updated in place.
+
     ``ueq_k`` (neighbour counts, or None): after the grid, the equilibrium lookup's neighbours
     (:class:`~motorlab.controllers.hierarchical.HierarchicalController` ``ueq_k``: the passive
     term's and the anchor's u_eq(q_r)) are selected for each controller on the same trial with
@@ -274,98 +361,31 @@ def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
     that cap and the given values under it, and the grid never extends above it (a choice there
     is reported in ``edges``). The earlier rows of the table carry the cap the controller ran
     with.
-
-    Returns
-    -------
-    dict — ``choices`` {label: {gains_scale, kd_scale[, alpha, beta, gamma]}}; ``params``
-    {label: the controller's other hyperparameters} (what :func:`track` matches a controller
-    by); ``best`` = the first controller's choice; ``table`` DataFrame (controller, the
-    candidate's values, metrics, rank within its controller).
     """
     import pandas as pd
 
-    ctrls = dict(controllers or {})
-    if controller is not None:
-        ctrls.setdefault("controller", controller)
-    if not ctrls:
-        raise ValueError("select_schedule: give controller=... or controllers={label: ...}")
-    for label, c in ctrls.items():
-        if getattr(c, "gains", None) != "scheduled":
-            raise ValueError(f"select_schedule: controller {label!r} must have "
-                             f"gains='scheduled', got gains={getattr(c, 'gains', None)!r}")
-    if not reselect_weights:
-        weights = None
-        keep = _best(selected_smoothing)
-        ctrls = {k: (type(c)(**{**c.get_params(), **keep})
-                     if keep and (c.alpha, c.beta, c.gamma) != (1.0, 0.0, 0.0) else c)
-                 for k, c in ctrls.items()}
-    cands = schedule_candidates(gains_scale, kd_scale, weights)
-    traj = _with(task, laps=trial_laps).trajectory(equilibria)
-    htraj = _hold_traj(trial_hold, equilibria)
-    tabs = _tables(plant, avm, gains, equilibria)
-    choices, params, tables, edges, extended = {}, {}, [], {}, {}
-    with progress(total=len(cands) * len(ctrls), desc="schedule selection") as bar:
-        for label, c in ctrls.items():
-            best, df = select_parameters(plant=plant, controller=c, trajectory=traj,
-                                         candidates=cands, tables=tabs,
-                                         equilibria=equilibria, rng=rng, start=start,
-                                         progress=bar.update, hold_trajectory=htraj)
-            if extend_edges and not weights:
-                def run(cs, c=c):
-                    return select_parameters(plant=plant, controller=c, trajectory=traj,
-                                             candidates=cs, tables=tabs,
-                                             equilibria=equilibria, rng=rng, start=start,
-                                             hold_trajectory=htraj)
-                ext = _extend_edges(run, {"gains_scale": gains_scale, "kd_scale": kd_scale},
-                                    lambda ax: schedule_candidates(ax["gains_scale"],
-                                                                   ax["kd_scale"]),
-                                    best, df, max_extend=extend_edges)
-                best, df = ext["best"], ext["table"]
-                edges[label], extended[label] = ext["edges"], ext["extended"]
-            else:
-                edges[label] = grid_edges(cands, best, keys=["gains_scale", "kd_scale"])
-            steps = [(k, vals) for k, vals in (("ueq_k", ueq_k), ("ueq_lead", ueq_lead),
-                                               ("kd_eff_min", kd_eff_min),
-                                               ("kd_eff_max", kd_eff_max)) if vals]
-            if steps:  # coordinate steps after the grid, each keeping what came before
-                own = {k: _own_value(c, k, tabs) for k, _ in steps}
-                best = {**best, **own}
-                df = df.assign(step="grid", **own)
+    own = {k: _own_value(c, k, tabs) for k, _ in steps}
+    best = {**best, **own}
+    df = df.assign(step="grid", **own)
+    for axis, vals in steps:
+        top = own[axis] if axis == "kd_eff_max" else None
+        if top is not None:  # the cap only goes down from the controller's own
+            vals = sorted({float(top), *(float(v) for v in vals if v < top)}, reverse=True)
 
-                def run_k(cs, c=c):
-                    return select_parameters(plant=plant, controller=c, trajectory=traj,
-                                             candidates=cs, tables=tabs,
-                                             equilibria=equilibria, rng=rng, start=start,
-                                             hold_trajectory=htraj)
-                for axis, vals in steps:
-                    top = own[axis] if axis == "kd_eff_max" else None
-                    if top is not None:  # the cap only goes down from the controller's own
-                        vals = sorted({float(top), *(float(v) for v in vals if v < top)},
-                                      reverse=True)
+        def build(ax, gb=dict(best), axis=axis, top=top):
+            return [_floor_under_cap({**gb, axis: _COORD[axis](v)})
+                    for v in ax[axis] if top is None or v <= top]
 
-                    def build(ax, gb=dict(best), axis=axis, top=top):
-                        return [_floor_under_cap({**gb, axis: _COORD[axis](v)})
-                                for v in ax[axis] if top is None or v <= top]
-
-                    b, dk = run_k(build({axis: vals}))
-                    ext = _extend_edges(run_k, {axis: vals}, build, b, dk,
-                                        max_extend=extend_edges,
-                                        floors={axis: 1.0 if axis == "ueq_k" else 0.0})
-                    best = ext["best"]
-                    df = df.assign(selected=False)
-                    df = pd.concat([df, ext["table"].assign(step=axis)], ignore_index=True)
-                    edges[label] = {**edges[label], **ext["edges"]}
-                    if ext["extended"]:
-                        extended.setdefault(label, {}).update(ext["extended"])
-            choices[label] = best
-            params[label] = {k: (v.item() if hasattr(v, "item") else v)
-                             for k, v in c.get_params().items() if k not in SCHEDULE_KEYS}
-            tables.append(df.assign(controller=label))
-    table = pd.concat(tables, ignore_index=True)
-    table = table[["controller"] + [c for c in table.columns if c != "controller"]]
-    first = next(iter(choices))
-    return {"best": choices[first], "choices": choices, "params": params, "table": table,
-            "edges": edges, "extended": extended}
+        b, dk = run(build({axis: vals}))
+        ext = _extend_edges(run, {axis: vals}, build, b, dk, max_extend=extend_edges,
+                            floors={axis: 1.0 if axis == "ueq_k" else 0.0})
+        best = ext["best"]
+        df = df.assign(selected=False)
+        df = pd.concat([df, ext["table"].assign(step=axis)], ignore_index=True)
+        edges.update(ext["edges"])
+        if ext["extended"]:
+            extended.update(ext["extended"])
+    return best, df
 
 
 def _schedule_for(own: dict, selected: dict | None) -> dict:
