@@ -35,7 +35,7 @@ from functools import partial
 
 import numpy as np
 
-__all__ = ["solve_qp", "BoxQP", "solve_qp_cvxpy", "CvxpyQP", "qp_objective", "kkt_residual"]
+__all__ = ["solve_qp", "BoxQP", "solve_qp_cvxpy", "CvxpyQP", "qp_objective", "kkt_residual"]  # noqa: F822 (the last two: __getattr__)
 
 
 def qp_objective(R, v, u, alpha, beta, gamma, u_prev, anchor=None) -> float:
@@ -365,42 +365,65 @@ def _solve_general(R: np.ndarray, v: np.ndarray, *, alpha: float = 1.0, beta: fl
     scale = max(float(np.abs(H).max()), 1e-300)
     pd = (beta + gamma) > 1e-9 * scale
     tol = 1e-12 * scale * (1.0 + float((hi - lo).max()))
+    face_step = _face_step(R, v, H, g, pd)
+    warm = u_prev is not None and warm_start
+    eq = lo >= hi
+    if try_bpp and not eq.any():
+        u = _bpp_warm(R, v, H, g, lo, hi, up, warm, pd, tol, face_step)
+        if u is not None:
+            return u
+    u, W, at_face_min = _primal_start(face_step, lo, hi, up, eq, warm)
+    u = _primal_active_set(H, g, lo, hi, u, W, eq, at_face_min, tol, face_step, max_iter)
+    if u is not None:
+        return u
+    # Cycling safeguard (never observed in tests): finish with BVLS on the stacked form.
+    from scipy.optimize import lsq_linear
+
+    A, b = _stacked(R, v, alpha, beta, gamma, up, anchor)
+    return lsq_linear(A, b, bounds=(lo, hi), method="bvls", tol=1e-14).x
+
+
+def _face_step(R, v, H, g, pd: bool):
+    """The minimiser of the objective over the free coordinates F, as a step from u."""
     solve = np.linalg.solve
 
     def face_step(F, u):
-        # Minimiser of the objective over the free coordinates F, as a step from u.
         if pd:
             return solve(H[F][:, F], -(H[F] @ u + g[F]))
         # β = γ = 0: min ‖R_F p − (v − R u)‖ with minimum ‖p‖ (exact for rank-deficient R_F).
         return _min_norm_lstsq(R[:, F], v - R @ u)
+    return face_step
 
-    eq = lo >= hi
-    if try_bpp and not eq.any():
-        # Block principal pivoting, warm-started from u_prev's active set; it returns only a
-        # verified KKT point (else None → the primal active-set method below).
-        if u_prev is not None and warm_start:
-            W0 = np.zeros(m, dtype=np.int8)
-            W0[up <= lo] = -1
-            W0[up >= hi] = 1
-        else:
-            z = face_step(np.arange(m), np.zeros(m))
-            W0 = np.where(z <= lo, -1, np.where(z >= hi, 1, 0)).astype(np.int8)
-        if pd:
-            def face_solve(F, B, uB):
-                rhs = -g[F]
-                if B:
-                    rhs -= H[np.ix_(F, B)] @ uB
-                return solve(H[np.ix_(F, F)], rhs)
-        else:
-            def face_solve(F, B, uB):
-                r = v - R[:, B] @ uB if B else v
-                return _min_norm_lstsq(R[:, F], r)
-        u = _bpp(H, g, lo, hi, W0, tol, face_solve, max_iter=50 if pd else 12)
-        if u is not None:
-            return u
-    u = None
-    at_face_min = False
-    if u_prev is not None and warm_start:
+
+def _bpp_warm(R, v, H, g, lo, hi, up, warm: bool, pd: bool, tol: float, face_step):
+    """Block principal pivoting, warm-started from u_prev's active set (or the unconstrained
+    minimiser's); only a verified KKT point, else None (→ the primal active-set method)."""
+    m = lo.size
+    solve = np.linalg.solve
+    if warm:
+        W0 = np.zeros(m, dtype=np.int8)
+        W0[up <= lo] = -1
+        W0[up >= hi] = 1
+    else:
+        z = face_step(np.arange(m), np.zeros(m))
+        W0 = np.where(z <= lo, -1, np.where(z >= hi, 1, 0)).astype(np.int8)
+    if pd:
+        def face_solve(F, B, uB):
+            rhs = -g[F]
+            if B:
+                rhs -= H[np.ix_(F, B)] @ uB
+            return solve(H[np.ix_(F, F)], rhs)
+    else:
+        def face_solve(F, B, uB):
+            r = v - R[:, B] @ uB if B else v
+            return _min_norm_lstsq(R[:, F], r)
+    return _bpp(H, g, lo, hi, W0, tol, face_solve, max_iter=50 if pd else 12)
+
+
+def _primal_start(face_step, lo, hi, up, eq, warm: bool):
+    """(u, working set W, at a face's minimiser) to start the primal active-set method from."""
+    m = lo.size
+    if warm:
         # Warm start: guess the previous activation's active set and jump to that face's
         # minimiser; accept it as the (feasible) start point if it lies inside the box.
         W = np.zeros(m, dtype=np.int8)
@@ -413,15 +436,19 @@ def _solve_general(R: np.ndarray, v: np.ndarray, *, alpha: float = 1.0, beta: fl
         if F.size:
             cand[F] += face_step(F, base)
         if (cand >= lo).all() and (cand <= hi).all():
-            u = cand
-            at_face_min = True  # exact minimiser on this face: go straight to the multipliers
-    if u is None:
-        u = np.clip(face_step(np.arange(m), np.zeros(m)), lo, hi)
-        W = np.zeros(m, dtype=np.int8)  # -1 at lower bound, +1 at upper bound, 0 free
-        W[u <= lo] = -1
-        W[u >= hi] = 1
-        W[eq] = -1
+            return cand, W, True  # exact minimiser on this face: straight to the multipliers
+    u = np.clip(face_step(np.arange(m), np.zeros(m)), lo, hi)
+    W = np.zeros(m, dtype=np.int8)  # -1 at lower bound, +1 at upper bound, 0 free
+    W[u <= lo] = -1
+    W[u >= hi] = 1
+    W[eq] = -1
+    return u, W, False
 
+
+def _primal_active_set(H, g, lo, hi, u, W, eq, at_face_min: bool, tol: float, face_step,
+                       max_iter: int):
+    """The primal active-set iterations from (u, W); the KKT point, or None after
+    ``max_iter`` (cycling)."""
     for _ in range(max_iter):
         F = np.flatnonzero(W == 0)
         if at_face_min:
@@ -459,12 +486,7 @@ def _solve_general(R: np.ndarray, v: np.ndarray, *, alpha: float = 1.0, beta: fl
         else:
             u[F] = uF + p
         np.clip(u, lo, hi, out=u)
-
-    # Cycling safeguard (never observed in tests): finish with BVLS on the stacked form.
-    from scipy.optimize import lsq_linear
-
-    A, b = _stacked(R, v, alpha, beta, gamma, up, anchor)
-    return lsq_linear(A, b, bounds=(lo, hi), method="bvls", tol=1e-14).x
+    return None
 
 
 def _min_norm_lstsq(A: np.ndarray, r: np.ndarray) -> np.ndarray:
@@ -552,59 +574,10 @@ def _stacked(R, v, alpha, beta, gamma, u_prev, anchor=None):
     return A, b
 
 
-class CvxpyQP:
-    """Reference cvxpy formulation, compiled once per (d, m) and re-solved with new data.
+def __getattr__(name: str):
+    # the cvxpy reference formulation lives in qp_reference.py (imported on first use)
+    if name in ("CvxpyQP", "solve_qp_cvxpy"):
+        from motorlab.controllers import qp_reference  # motorlab: unkeyed (tests, benchmarks)
 
-    The problem is DPP (parameters A, b, lo, hi), so repeated solves skip canonicalisation.
-    """
-
-    def __init__(self, d: int, m: int, solver: str = "CLARABEL"):
-        import cvxpy as cp  # motorlab: unkeyed (a reference solver for tests and benchmarks)
-
-        self.d, self.m, self.solver = d, m, solver
-        self._u = cp.Variable(m)
-        self._A = cp.Parameter((d + 2 * m, m))
-        self._b = cp.Parameter(d + 2 * m)
-        self._lo = cp.Parameter(m)
-        self._hi = cp.Parameter(m)
-        self._prob = cp.Problem(cp.Minimize(cp.sum_squares(self._A @ self._u - self._b)),
-                                [self._u >= self._lo, self._u <= self._hi])
-
-    def solve(self, R, v, *, alpha=1.0, beta=0.0, gamma=0.0, u_prev=None, lo=0.0, hi=1.0,
-              polish: bool = False, anchor=None):
-        """Solve; with ``polish`` the interior-point answer is refined by an exact solve on the
-        face of bounds it identifies as active (|u − bound| < 1e-6), as OSQP's polishing does.
-        """
-        m = self.m
-        up = np.zeros(m) if u_prev is None else np.asarray(u_prev, dtype=float)
-        A, b = _stacked(np.asarray(R, float), np.asarray(v, float), alpha, beta, gamma, up,
-                        anchor)
-        self._A.value, self._b.value = A, b
-        self._lo.value = np.broadcast_to(np.asarray(lo, float), (m,)).copy()
-        self._hi.value = np.broadcast_to(np.asarray(hi, float), (m,)).copy()
-        opts = {}
-        if self.solver == "CLARABEL":
-            opts = dict(tol_gap_abs=1e-11, tol_gap_rel=1e-11, tol_feas=1e-11,
-                        tol_ktratio=1e-9, max_iter=400)
-        self._prob.solve(solver=self.solver, **opts)
-        lo_, hi_ = self._lo.value, self._hi.value
-        u = np.clip(np.asarray(self._u.value, dtype=float), lo_, hi_)
-        if polish:
-            at_lo, at_hi = u - lo_ < 1e-6, hi_ - u < 1e-6
-            u = np.where(at_lo, lo_, np.where(at_hi, hi_, u))
-            F = np.flatnonzero(~(at_lo | at_hi))
-            if F.size:
-                fixed = np.setdiff1d(np.arange(m), F)
-                z = np.linalg.lstsq(A[:, F], b - A[:, fixed] @ u[fixed], rcond=None)[0]
-                if np.all(z >= lo_[F]) and np.all(z <= hi_[F]):
-                    u[F] = z
-        return u
-
-
-def solve_qp_cvxpy(R, v, *, alpha=1.0, beta=0.0, gamma=0.0, u_prev=None, lo=0.0, hi=1.0,
-                   solver: str = "CLARABEL", polish: bool = False, anchor=None) -> np.ndarray:
-    """One-off reference solve of eq. 5.4 with cvxpy (see :class:`CvxpyQP`)."""
-    R = np.asarray(R, dtype=float)
-    return CvxpyQP(R.shape[0], R.shape[1], solver).solve(
-        R, v, alpha=alpha, beta=beta, gamma=gamma, u_prev=u_prev, lo=lo, hi=hi, polish=polish,
-        anchor=anchor)
+        return getattr(qp_reference, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
