@@ -279,6 +279,23 @@ class HierarchicalController(BaseEstimator):
         if tables is None:
             return
         at, gt, eq = tables["avm_table"], tables["gains_table"], tables["equilibria"]
+        self._avm_lookups(at)
+        self._gains_lookup(gt)
+        self._equilibrium_lookup(eq)
+        self._units = {"si": 1.0, "cm": 100.0}.get(self.qp_units)  # None: relative
+        self._kd_cap = self._kd_cap_value(at)
+        #: the applied cap on kd·Δt/2 ("auto" resolved; None: no cap)
+        self.kd_eff_cap_ = None if self._kd_cap is None else float(self._kd_cap)
+        self._half_dt = self.dt / 2.0
+        self._zeros_m = np.zeros(self.n_muscles_)
+        self._lo_l, self._hi_l = self.lo_.tolist(), self.hi_.tolist()
+        self._qp = BoxQP(self.n_muscles_, alpha=self.alpha, beta=self.beta, gamma=self.gamma,
+                         lo=self.lo_, hi=self.hi_)
+        # compute()'s quick "u_prev inside the box" test: the interval common to all muscles
+        self._lo_max, self._hi_min = max(self._lo_l), min(self._hi_l)
+
+    def _avm_lookups(self, at: dict) -> None:
+        """R(q) (fixed, or the IDW lookup of the AVM table) and, for the carry-over model, A(q)."""
         if self.avm == "fixed":
             R = at.get("R_init")
             if R is None:
@@ -305,6 +322,9 @@ class HierarchicalController(BaseEstimator):
                 self.A_fixed_ = np.asarray(at["A_init"], dtype=float)
             else:
                 self.a_interp_ = IDWInterpolator(k=self.avm_k).fit(at["q"], at["A"])
+
+    def _gains_lookup(self, gt: dict | None) -> None:
+        """The gains schedule's IDW lookup over [q, q̇·s] (``gains='scheduled'``), else None."""
         if self.gains == "scheduled":
             if gt is None:
                 raise ValueError("HierarchicalController(gains='scheduled') needs a gains_table "
@@ -315,6 +335,9 @@ class HierarchicalController(BaseEstimator):
             self.gains_interp_ = IDWInterpolator(k=self.gains_k).fit(X, Y)
         else:
             self.gains_interp_ = None
+
+    def _equilibrium_lookup(self, eq: dict | None) -> None:
+        """u_eq(q): the equilibrium table's IDW lookup, for the passive term and the anchor."""
         self._anchored = self.regulariser == "equilibrium" and self.beta > 0
         if self.passive or self._anchored:
             if eq is None:
@@ -332,8 +355,10 @@ class HierarchicalController(BaseEstimator):
                 qe[ok], np.asarray(eq["u"], float)[ok])
         else:
             self.eq_interp_ = None
-        self._units = {"si": 1.0, "cm": 100.0}.get(self.qp_units)  # None: relative
-        self._kd_cap = self.kd_eff_max
+
+    def _kd_cap_value(self, at: dict):
+        """The cap on kd·Δt/2: a number, None, or ``auto`` = min(1, 1/ā) of the carry-over."""
+        cap = self.kd_eff_max
         if self.kd_eff_max == "auto":
             A = at.get("A", at.get("A_init"))
             if A is None:
@@ -342,16 +367,8 @@ class HierarchicalController(BaseEstimator):
                                  "carry_over=True)); or give a number")
             A = np.asarray(A, dtype=float).reshape(-1, *np.shape(A)[-2:])
             a_bar = float(np.mean(np.trace(A, axis1=1, axis2=2))) / A.shape[-1]
-            self._kd_cap = min(1.0, 1.0 / a_bar) if a_bar > 0 else 1.0
-        #: the applied cap on kd·Δt/2 ("auto" resolved; None: no cap)
-        self.kd_eff_cap_ = None if self._kd_cap is None else float(self._kd_cap)
-        self._half_dt = self.dt / 2.0
-        self._zeros_m = np.zeros(self.n_muscles_)
-        self._lo_l, self._hi_l = self.lo_.tolist(), self.hi_.tolist()
-        self._qp = BoxQP(self.n_muscles_, alpha=self.alpha, beta=self.beta, gamma=self.gamma,
-                         lo=self.lo_, hi=self.hi_)
-        # compute()'s quick "u_prev inside the box" test: the interval common to all muscles
-        self._lo_max, self._hi_min = max(self._lo_l), min(self._hi_l)
+            cap = min(1.0, 1.0 / a_bar) if a_bar > 0 else 1.0
+        return cap
 
     def _gains_features(self, q, qd) -> np.ndarray:
         """Gains-lookup features [q, q̇·s] (…, 2d), s = ``_feat_h`` (see ``gains_metric``)."""
@@ -399,30 +416,10 @@ class HierarchicalController(BaseEstimator):
         # operations in the same order as the numpy expressions they replace (identical
         # values), without numpy's per-call overhead.
         small = qr.shape == q.shape == qdr.shape == qd.shape and q.ndim == 1
-        h = self._half_dt
-        if small:
-            ql, qdl = q.tolist(), qd.tolist()
+        ql, qdl = (q.tolist(), qd.tolist()) if small else (None, None)
         ai = self.avm_interp_
         R = self.R_fixed_ if ai is None else ai.predict_one(q)
-        gi = self.gains_interp_
-        if gi is None:
-            kp, kd = float(self.kp), float(self.kd)
-        else:
-            # self._gains_features(q, qd), inlined
-            fh = self._feat_h
-            f = np.array(ql + [x * fh for x in qdl]) if small else np.concatenate((q, qd * fh))
-            kp, kd = gi.predict_one(f).tolist()
-            kp *= self.gains_scale
-            kd *= self.gains_scale * self.kd_scale
-        kdh = kd * h
-        cap = self._kd_cap
-        if cap is not None and kdh > cap:
-            kdh = float(cap)
-            kd = kdh / h
-        floor = self.kd_eff_min
-        if floor is not None and kdh < floor:
-            kdh = float(floor) if cap is None else min(float(floor), float(cap))
-            kd = kdh / h
+        kp, kd, kdh = self._feedback_gains(q, qd, ql, qdl)
         if small:  # v_b = kp (q_r − q) + kd·Δt/2 (q̇_r − q̇)
             v_b = np.array([kp * (a - b) + kdh * (c - e)
                             for a, b, c, e in zip(qr.tolist(), ql, qdr.tolist(), qdl)])
@@ -446,6 +443,38 @@ class HierarchicalController(BaseEstimator):
             v_qp = v - (A @ qd - qd)
         else:
             v_qp = v
+        u = self._solve(qp, R, v_qp, u_prev, u_eq)
+        return _control_step(u, v, v_b, v_p, kp, kd, R)
+
+    def _feedback_gains(self, q, qd, ql, qdl) -> tuple[float, float, float]:
+        """(kp, kd, kd·Δt/2) at the observed state: fixed or scheduled, kd·Δt/2 capped and
+        floored; ``ql``, ``qdl``: q and q̇ as lists (d-vectors), else None."""
+        small = ql is not None
+        h = self._half_dt
+        gi = self.gains_interp_
+        if gi is None:
+            kp, kd = float(self.kp), float(self.kd)
+        else:
+            # self._gains_features(q, qd), inlined
+            fh = self._feat_h
+            f = np.array(ql + [x * fh for x in qdl]) if small else np.concatenate((q, qd * fh))
+            kp, kd = gi.predict_one(f).tolist()
+            kp *= self.gains_scale
+            kd *= self.gains_scale * self.kd_scale
+        kdh = kd * h
+        cap = self._kd_cap
+        if cap is not None and kdh > cap:
+            kdh = float(cap)
+            kd = kdh / h
+        floor = self.kd_eff_min
+        if floor is not None and kdh < floor:
+            kdh = float(floor) if cap is None else min(float(floor), float(cap))
+            kd = kdh / h
+        return kp, kd, kdh
+
+    def _solve(self, qp, R, v_qp, u_prev, u_eq) -> np.ndarray:
+        """The QP of eq. 5.4 / 5.7 at this step: u_prev clipped into the box, the anchor (with
+        the equilibrium regulariser) and the units of β, γ."""
         up = self._zeros_m if u_prev is None else np.asarray(u_prev, float)
         upl = up.tolist()
         # all of u_prev in [max lo, min hi] ⇒ each entry in its [lo_i, hi_i]: the quick test;
@@ -463,7 +492,7 @@ class HierarchicalController(BaseEstimator):
                  else qp.solve(R, v_qp, up))
         else:
             u = qp.solve(R * su, v_qp * su, up, anchor=anchor)
-        return _control_step(u, v, v_b, v_p, kp, kd, R)
+        return u
 
     def _ueq_point(self, q_ref, qd_ref) -> np.ndarray:
         """Where u_eq is looked up: q_r + ueq_lead·q̇_r (elementwise, so a batch of rows gives
