@@ -93,21 +93,8 @@ class CompiledLoop:
 
         I = np.zeros(K.I_LEN, dtype=np.int64)
         I[K.I_LK_A + 6] = -1
-        for slot, it in lookups:
-            n, p = it.X_.shape
-            k = it.k_
-            mode = K.MODE_TREE if it._use_tree else K.MODE_BRUTE
-            if k > K.MAX_K:
-                return None
-            if mode == K.MODE_BRUTE and 1 < k < n and not K.argpartition_sorts(n, k):
-                return None
-            if it._yshape != it.Y_.shape[1:] or it._Yflat.shape[0] != n:
-                return None
-            probes = it._probes()
-            if not K.formula_agrees(it.X_, mode, probes):
-                return None
-            I[slot:slot + K.LK_LEN] = (put(it.X_), put(it._Yflat), n, p, it._Yflat.shape[1],
-                                       k, mode)
+        if not _pack_lookups(K, lookups, I, put):
+            return None
         if ctrl.avm_interp_ is None:
             R = ctrl.R_fixed_
             if not (R.dtype == np.float64 and R.flags.c_contiguous and R.shape == (d, m)):
@@ -135,34 +122,8 @@ class CompiledLoop:
             if u_prev is not None else np.zeros(m)
         # u_prev as given (compute() clips a copy; the kernel does the same with its slot)
         I[K.I_OFF_UPREV] = put(np.asarray(u_prev, float) if u_prev is not None else up)
-        cap, floor = ctrl._kd_cap, ctrl.kd_eff_min
-        su = ctrl._units
-        P = np.zeros(K.P_LEN)
-        P[[K.P_ALPHA, K.P_BETA, K.P_GAMMA, K.P_C]] = qp.alpha, qp.beta, qp.gamma, qp._c
-        P[K.P_KP], P[K.P_KD] = float(ctrl.kp), float(ctrl.kd)
-        P[K.P_GSCALE], P[K.P_KDSCALE] = ctrl.gains_scale, ctrl.kd_scale
-        P[K.P_FEATH] = getattr(ctrl, "_feat_h", 0.0)
-        P[K.P_HALFDT] = ctrl._half_dt
-        P[K.P_CAP] = 0.0 if cap is None else float(cap)
-        P[K.P_FLOOR] = 0.0 if floor is None else float(floor)
-        P[K.P_UNITS] = 1.0 if su is None else float(su)
-        for slot, tol_slot in ((K.I_LK_AVM, K.P_TOL_AVM), (K.I_LK_GAINS, K.P_TOL_GAINS),
-                               (K.I_LK_A, K.P_TOL_A)):
-            it = {K.I_LK_AVM: ctrl.avm_interp_, K.I_LK_GAINS: ctrl.gains_interp_,
-                  K.I_LK_A: ctrl.a_interp_}[slot]
-            P[tol_slot] = 0.0 if it is None else float(it.exact_tol)
-        P[K.P_SPAN], P[K.P_TOLU] = qp._span, qp._tol_u
-        I[K.I_OFF_P] = put(P)
-        I[K.I_D], I[K.I_M] = d, m
-        I[K.I_AVM_VAR] = ctrl.avm_interp_ is not None
-        I[K.I_GAINS_SCHED] = ctrl.gains_interp_ is not None
-        I[K.I_PASSIVE] = bool(ctrl.passive)
-        I[K.I_ANCHORED] = bool(ctrl._anchored)
-        I[K.I_CARRY] = ctrl.model == "carry_over"
-        I[K.I_UNITS] = su is None
-        I[K.I_HAS_CAP] = cap is not None
-        I[K.I_HAS_FLOOR] = floor is not None
-        I[K.I_HAS_UEQ] = ctrl.eq_interp_ is not None
+        I[K.I_OFF_P] = put(_param_vector(K, ctrl, qp))
+        _set_flags(K, I, ctrl, d, m)
         self = cls()
         self.ctrl = ctrl
         self.F = np.concatenate(segs) if segs else np.zeros(1)
@@ -196,3 +157,60 @@ class CompiledLoop:
         row[m + 2 * d] = s.kp
         row[m + 2 * d + 1] = s.kd
         self.u_prev[:] = s.u
+
+
+def _pack_lookups(K, lookups, I, put) -> bool:
+    """Each IDW lookup's points and values into the kernel's arrays (``put``) and its slot of
+    ``I``; False where the kernel would not give the Python lookup's values bit for bit."""
+    for slot, it in lookups:
+        n, p = it.X_.shape
+        k = it.k_
+        mode = K.MODE_TREE if it._use_tree else K.MODE_BRUTE
+        if k > K.MAX_K:
+            return False
+        if mode == K.MODE_BRUTE and 1 < k < n and not K.argpartition_sorts(n, k):
+            return False
+        if it._yshape != it.Y_.shape[1:] or it._Yflat.shape[0] != n:
+            return False
+        probes = it._probes()
+        if not K.formula_agrees(it.X_, mode, probes):
+            return False
+        I[slot:slot + K.LK_LEN] = (put(it.X_), put(it._Yflat), n, p, it._Yflat.shape[1],
+                                   k, mode)
+    return True
+
+
+def _param_vector(K, ctrl, qp) -> np.ndarray:
+    """The controller's and the QP's scalars, at the kernel's ``P_*`` slots."""
+    cap, floor = ctrl._kd_cap, ctrl.kd_eff_min
+    su = ctrl._units
+    P = np.zeros(K.P_LEN)
+    P[[K.P_ALPHA, K.P_BETA, K.P_GAMMA, K.P_C]] = qp.alpha, qp.beta, qp.gamma, qp._c
+    P[K.P_KP], P[K.P_KD] = float(ctrl.kp), float(ctrl.kd)
+    P[K.P_GSCALE], P[K.P_KDSCALE] = ctrl.gains_scale, ctrl.kd_scale
+    P[K.P_FEATH] = getattr(ctrl, "_feat_h", 0.0)
+    P[K.P_HALFDT] = ctrl._half_dt
+    P[K.P_CAP] = 0.0 if cap is None else float(cap)
+    P[K.P_FLOOR] = 0.0 if floor is None else float(floor)
+    P[K.P_UNITS] = 1.0 if su is None else float(su)
+    for slot, tol_slot in ((K.I_LK_AVM, K.P_TOL_AVM), (K.I_LK_GAINS, K.P_TOL_GAINS),
+                           (K.I_LK_A, K.P_TOL_A)):
+        it = {K.I_LK_AVM: ctrl.avm_interp_, K.I_LK_GAINS: ctrl.gains_interp_,
+              K.I_LK_A: ctrl.a_interp_}[slot]
+        P[tol_slot] = 0.0 if it is None else float(it.exact_tol)
+    P[K.P_SPAN], P[K.P_TOLU] = qp._span, qp._tol_u
+    return P
+
+
+def _set_flags(K, I, ctrl, d: int, m: int) -> None:
+    """Sizes and the controller's options, at the kernel's ``I_*`` flag slots."""
+    I[K.I_D], I[K.I_M] = d, m
+    I[K.I_AVM_VAR] = ctrl.avm_interp_ is not None
+    I[K.I_GAINS_SCHED] = ctrl.gains_interp_ is not None
+    I[K.I_PASSIVE] = bool(ctrl.passive)
+    I[K.I_ANCHORED] = bool(ctrl._anchored)
+    I[K.I_CARRY] = ctrl.model == "carry_over"
+    I[K.I_UNITS] = ctrl._units is None
+    I[K.I_HAS_CAP] = ctrl._kd_cap is not None
+    I[K.I_HAS_FLOOR] = ctrl.kd_eff_min is not None
+    I[K.I_HAS_UEQ] = ctrl.eq_interp_ is not None
