@@ -1,3 +1,7 @@
-# Sharded stages run their chunks in local worker processes (workers: 1 = in-process).
+# Independent stages run at the same time in `stages` worker processes (auto: the CPUs this
+# process may use, at most 4; 1: one after another in the run's own process). Sharded stages run
+# their chunks in `workers` local processes when stages run one after another (workers: 1 =
+# in-process), else as tasks of the same stage workers. Both are execution-only: never in a key.
 kind: local
 workers: 2
+stages: auto

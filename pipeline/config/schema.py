@@ -110,7 +110,7 @@ def _check_root(cfg: dict[str, Any]) -> None:
 
 
 #: executor kinds and their keys (pipeline/engine/executors.py reads these).
-EXECUTOR_KEYS = {"local": {"kind", "workers"}, "ray": {"kind", "address", "num_cpus"}}
+EXECUTOR_KEYS = {"local": {"kind", "workers", "stages"}, "ray": {"kind", "address", "num_cpus"}}
 
 
 def _check_executor(ex: Any) -> None:

@@ -134,8 +134,9 @@ class RunProgress:
     12 s)``. The run's ETA sums the recorded compute times of the remaining stages (see
     :meth:`eta`)."""
 
-    def __init__(self, engine: Any, needed: list[str], cached: dict[str, bool]):
+    def __init__(self, engine: Any, needed: list[str], cached: dict[str, bool], parallel: int = 1):
         self.engine, self.needed, self.cached = engine, needed, cached
+        self.parallel = max(1, int(parallel))   # stages computed at once (executor.stages)
         self.n_cached = sum(cached.values())
         self.todo = [n for n in needed if not cached[n]]
         self.prior = {n: engine.previous_compute_s(n) for n in self.todo}
@@ -161,12 +162,18 @@ class RunProgress:
         unknown = len(remaining) - len(known)
         if not known:
             return "? (no earlier run of these stages in this store)"
-        t = _dur(sum(known))
+        # n stages at a time: the sum spread over them, never less than the longest stage
+        t = _dur(max(sum(known) / min(self.parallel, len(remaining)), max(known)))
         return t if not unknown else f"{t} + {unknown} stage{'s' if unknown > 1 else ''} never timed here"
 
-    def start(self, name: str) -> None:
+    def start(self, name: str, remaining: list[str] | None = None) -> None:
+        """Log the run's line as ``name`` starts. ``remaining``: the stages not finished yet
+        (concurrent runs; default: those after ``name`` in run order)."""
         i = self.needed.index(name) + 1
-        rest = self.todo[self.todo.index(name):] if name in self.todo else []
+        if remaining is None:
+            rest = self.todo[self.todo.index(name):] if name in self.todo else []
+        else:
+            rest = remaining
         own = self.prior.get(name)
         log.info("stage %d/%d %s, %d cached, ETA %s%s", i, len(self.needed), name, self.n_cached,
                  self.eta(rest), f" (this stage {_dur(own)})" if own is not None and len(rest) > 1 else "")
