@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import hashlib
 import logging
-import os
 import socket
 import time
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -514,6 +514,10 @@ class Engine:
             run.release_all()
 
 
+#: the warnings registry of stage arguments built in workers ("default" filters: once per place)
+_EARLY_WARNINGS: dict[Any, Any] = {}
+
+
 class _ConcurrentRun:
     """The state of one concurrent :meth:`Engine.run`: what is pending, in flight, waiting for
     another job's lease, done (by key), failed."""
@@ -680,10 +684,8 @@ class _ConcurrentRun:
             return
         t1 = time.perf_counter()
         log.info("%s: running (key %s)", name, key[:12])
-        import warnings as _w
-
-        with _w.catch_warnings(record=True) as caught:
-            _w.simplefilter("always")
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
             try:
                 st = e._shard_begin(node, kwargs)
             except Exception as err:
@@ -766,7 +768,9 @@ class _ConcurrentRun:
                 return
             self._fail(name, StageFailed(name, err))
             return
-        reissue(info["early"])
+        for category, message, filename, lineno in info["early"]:   # (building its arguments: not counted,
+            warnings.warn_explicit(message, category, filename, lineno,   # shown as they would be here)
+                                   registry=_EARLY_WARNINGS)
         with StageWarnings(name):   # counted in one line; the full text goes to the job log
             reissue(info["warnings"])
         e.executed.append(name)

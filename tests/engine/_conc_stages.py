@@ -26,6 +26,9 @@ def transform(x: np.ndarray, scale: float, rng: np.random.Generator) -> dict[str
 
 
 def counted(x: np.ndarray, progress) -> dict[str, float]:
+    import logging
+
+    logging.getLogger("motorlab").info("counted: hello from process %d", os.getpid())
     with progress(total=len(x), desc="rows") as bar:
         s = 0.0
         for row in np.asarray(x):
