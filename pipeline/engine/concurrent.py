@@ -37,10 +37,12 @@ import os
 import pickle
 import signal
 import time
+import sys
 import traceback
 import warnings
+from contextlib import contextmanager
 from multiprocessing.connection import Connection, wait
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 log = logging.getLogger("motorlab")
 
@@ -264,14 +266,35 @@ def _chunk_task(p: tuple, stores: dict[tuple, Any]) -> Any:
 
 
 # -- the main-process side -------------------------------------------------------------------------
+@contextmanager
+def _main_not_reimported(keep: bool) -> Iterator[None]:
+    """Spawn a worker without re-importing this process's ``__main__`` there (multiprocessing's
+    default: for ``motorlab``, the whole CLI and Hydra, ~1 s per worker): the worker's code is
+    in this module. Kept (``keep``) when a stage function is defined in ``__main__``."""
+    main = sys.modules.get("__main__")
+    if keep or main is None:
+        yield
+        return
+    saved = {k: main.__dict__[k] for k in ("__spec__", "__file__") if k in main.__dict__}
+    try:
+        main.__spec__ = None
+        main.__dict__.pop("__file__", None)
+        yield
+    finally:
+        main.__dict__.update(saved)
+        if "__spec__" not in saved:
+            main.__dict__.pop("__spec__", None)
+
+
 class StagePool:
     """Up to ``n`` spawned worker processes (started when first needed), each with its own pipe
     (tasks in; log records and results out, in the order the worker sent them). :meth:`poll`
     returns what arrived; a worker that died is reported as ``("died", tid, exitcode)`` for the
     task it held."""
 
-    def __init__(self, n: int):
+    def __init__(self, n: int, keep_main: bool = False):
         self.n = max(1, int(n))
+        self.keep_main = keep_main   # a stage function lives in __main__: workers import it
         self._ctx = mp.get_context("spawn")
         self._levels = {"": logging.getLogger().level}
         for name, lg in logging.root.manager.loggerDict.items():
@@ -286,7 +309,8 @@ class StagePool:
         here, there = self._ctx.Pipe(duplex=True)
         p = self._ctx.Process(target=_worker, args=(os.getpid(), there, self._levels), daemon=False,
                               name="motorlab-stage-worker")
-        p.start()
+        with _main_not_reimported(self.keep_main):
+            p.start()
         there.close()
         self.procs.append(p)
         self.conns.append(here)

@@ -489,7 +489,8 @@ class Engine:
         order = {n: i for i, n in enumerate(todo)}
         rank = self._rank(todo, progress)
         pending = sorted(todo, key=lambda n: (-rank[n], order[n]))
-        run = _ConcurrentRun(self, progress, pending, StagePool(workers))
+        in_main = any(self.graph.nodes[n].func_path.startswith("__main__.") for n in todo)
+        run = _ConcurrentRun(self, progress, pending, StagePool(workers, keep_main=in_main))
         log.info("computing %d stage(s), up to %d at once (executor.stages=%s)", len(todo), workers,
                  (self.executor_cfg or {}).get("stages", "auto"))
         try:

@@ -1,6 +1,6 @@
 """Issue 27, item 4: keys only for what changes results.
 
-Execution-only parameters (threads, scikit-learn's n_jobs, the executor's workers, the logger,
+Execution-only parameters (threads, scikit-learn's n_jobs, the executor's workers and stages, the logger,
 progress output) leave every key unchanged — and the outputs are identical with either value (the
 real simulator and the real learner, run both ways). Model files are hashed in a canonical form:
 an XML comment or re-indentation leaves the keys unchanged, a changed value changes them."""
@@ -31,7 +31,8 @@ BASE = ("experiment=table_4_1", "scale=quick", "learner=rf")
 
 
 @pytest.mark.parametrize("change", ["plant.n_threads=1", "plant.n_threads=7", "+learner.verbose=1",
-                                    "executor.workers=1", "logger=mlflow"])
+                                    "executor.workers=1", "executor.stages=1", "executor.stages=2",
+                                    "logger=mlflow"])
 def test_execution_only_changes_leave_every_key_unchanged(change):
     before = _keys(*BASE)
     after = _keys(*BASE, change)
