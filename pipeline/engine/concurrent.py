@@ -175,7 +175,7 @@ def _worker(ppid: int, conn: Connection, levels: dict[str, int]) -> None:
             return
         tid, kind, payload = task
         try:
-            out = (_stage_task if kind == "stage" else _chunk_task)(payload, stores)
+            out = _stage_task(payload, stores) if kind == "stage" else _chunk_task(payload, stores)
             msg: tuple = ("done", tid, out)
             try:
                 fwd.send(msg)

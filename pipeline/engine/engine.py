@@ -454,6 +454,10 @@ class Engine:
         the stages' plain data can be sent to a worker."""
         if self.stages <= 1 or len(todo) < 2:
             return 1
+        import multiprocessing as mp
+
+        if mp.current_process().daemon:   # a daemonic process may not start workers
+            return 1
         distinct = len({self.key(n) for n in todo})
         if distinct < 2 or not self.store.writable:
             return 1
