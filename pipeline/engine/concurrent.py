@@ -36,8 +36,8 @@ import multiprocessing as mp
 import os
 import pickle
 import signal
-import time
 import sys
+import time
 import traceback
 import warnings
 from contextlib import contextmanager
