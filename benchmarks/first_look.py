@@ -65,6 +65,10 @@ def cold_run(checkout: Path, python: str, tmp: Path, label: str, extra: tuple[st
     module = "motorlab.pipeline" if (checkout / "motorlab").is_dir() else "pipeline"   # before 0.2: pipeline
     cmd = [python, "-m", module, *COMMAND, *extra, f"hydra.run.dir={out}"]
     before = load()
+    try:
+        triple = list(os.getloadavg())   # what `uptime` prints: 1, 5, 15 minutes
+    except OSError:
+        triple = []
     t = time.perf_counter()
     p = subprocess.run(cmd, env=env, cwd=tmp, capture_output=True, text=True)
     wall = time.perf_counter() - t
@@ -72,7 +76,8 @@ def cold_run(checkout: Path, python: str, tmp: Path, label: str, extra: tuple[st
     if p.returncode:
         print(p.stderr[-2000:], file=sys.stderr)
     return {"wall_s": wall, "exit": p.returncode, "load_before": before, "load_after": load(),
-            "checkout": str(checkout), "overrides": list(extra), "report": str(out / "report")}
+            "checkout": str(checkout), "overrides": list(extra), "report": str(out / "report"),
+            "uptime_load_before": triple}
 
 
 #: report rows that time something (they differ between any two runs)
