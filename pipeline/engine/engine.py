@@ -458,6 +458,11 @@ class Engine:
 
         if mp.current_process().daemon:   # a daemonic process may not start workers
             return 1
+        if mp.get_start_method(allow_none=True) not in (None, "spawn", "fork", "forkserver"):
+            # a job of a parallel sweep launcher (joblib's loky workers): the sweep's jobs are the
+            # parallelism, and a spawned worker could not start under loky's start method
+            log.debug("stages run one after another in a %s worker", mp.get_start_method(allow_none=True))
+            return 1
         distinct = len({self.key(n) for n in todo})
         if distinct < 2 or not self.store.writable:
             return 1
