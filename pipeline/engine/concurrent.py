@@ -37,6 +37,7 @@ import os
 import pickle
 import signal
 import sys
+import threading
 import time
 import traceback
 import warnings
@@ -135,6 +136,7 @@ class _Forward(logging.Handler):
     def __init__(self, conn: Connection):
         super().__init__()
         self.conn = conn
+        self._send = threading.Lock()   # a record and a result never interleave on the pipe
 
     def emit(self, record: logging.LogRecord) -> None:
         try:
@@ -144,12 +146,13 @@ class _Forward(logging.Handler):
                 d["exc_text"] = record.exc_text or logging.Formatter().formatException(record.exc_info)
             d["exc_info"] = None
             d.pop("message", None)
-            self.conn.send(("log", d))
+            with self._send:
+                self.conn.send(("log", d))
         except Exception:
             pass
 
     def send(self, msg: Any) -> None:
-        with self.lock:   # the same lock as emit: a record and a result never interleave
+        with self._send:
             self.conn.send(msg)
 
 
@@ -275,7 +278,7 @@ def _main_not_reimported(keep: bool) -> Iterator[None]:
     if keep or main is None:
         yield
         return
-    saved = {k: main.__dict__[k] for k in ("__spec__", "__file__") if k in main.__dict__}
+    saved: dict[str, Any] = {k: main.__dict__[k] for k in ("__spec__", "__file__") if k in main.__dict__}
     try:
         main.__spec__ = None
         main.__dict__.pop("__file__", None)

@@ -806,8 +806,11 @@ class _ConcurrentRun:
         if st is None:   # its stage failed already
             return
         if what != "done":
-            err: BaseException = RuntimeError(f"its worker process died (exit code {info})") \
-                if what == "died" else rebuild_exc(*info["exc"], 0)
+            if what == "died":
+                err: BaseException = RuntimeError(f"its worker process died (exit code {info})")
+            else:
+                data, text, tb = info["exc"]
+                err = rebuild_exc(data, text, tb, info.get("pid", 0))
             self.shards.pop(name)
             st["bar_cm"].__exit__(None, None, None)
             self.chunk_queue = [c for c in self.chunk_queue if c[0] != name]
