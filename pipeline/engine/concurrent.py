@@ -47,6 +47,12 @@ from typing import Any, Callable, Iterator
 
 log = logging.getLogger("motorlab")
 
+#: ``executor.stages: auto`` starts workers only when at least this many distinct stages are to be
+#: computed: a pool's start-up (fresh interpreters importing NumPy, scikit-learn, MuJoCo: ~3 s
+#: measured on the 2-core machine, `experiment=toy` 4.0 s one at a time vs 7.5 s with two
+#: workers) is paid back only by a run with many stages (the thesis quick: 201, 178 s → 101 s).
+#: An explicit number always uses workers.
+AUTO_MIN_STAGES = 16
 #: ``executor.stages: auto`` uses at most this many worker processes
 MAX_AUTO = 4
 

@@ -466,6 +466,10 @@ class Engine:
         distinct = len({self.key(n) for n in todo})
         if distinct < 2 or not self.store.writable:
             return 1
+        from motorlab.pipeline.engine.concurrent import AUTO_MIN_STAGES
+
+        if (self.executor_cfg or {}).get("stages", "auto") == "auto" and distinct < AUTO_MIN_STAGES:
+            return 1   # a small run: the workers' start-up would cost more than they save
         try:
             import pickle
 

@@ -192,3 +192,15 @@ def test_cli_toy_concurrent_equals_sequential(ws):
     # the setting is in no key: the other value plans everything cached
     env = env_for(tmp / "store1")
     assert all(s["status"] == "cached" for s in plan("experiment=toy", "executor.stages=2", env=env, cwd=cwd).values())
+
+
+def test_auto_runs_a_small_run_in_process_and_a_number_always_uses_workers(tmp_path):
+    """``auto`` starts no workers for a run of fewer than AUTO_MIN_STAGES distinct stages (their
+    start-up costs more than they save); an explicit number uses them whatever the size."""
+    from motorlab.pipeline.engine.concurrent import AUTO_MIN_STAGES
+
+    eng = _engine(tmp_path / "a", "auto")
+    todo = list(eng.graph.needed(list(eng.graph.nodes)))
+    assert 2 <= len({eng.key(n) for n in todo}) < AUTO_MIN_STAGES
+    assert eng._stage_workers(todo) == 1
+    assert _engine(tmp_path / "b", 2)._stage_workers(todo) == 2
