@@ -285,11 +285,11 @@ def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
                                                ("kd_eff_min", kd_eff_min),
                                                ("kd_eff_max", kd_eff_max)) if vals]
             if steps:
+                grown: dict = {}
                 best, df = _coordinate_steps(run, c, tabs, best, df, steps, extend_edges,
-                                             edges.setdefault(label, {}),
-                                             extended.setdefault(label, {}))
-                if not extended[label] and not (extend_edges and not weights):
-                    del extended[label]
+                                             edges[label], grown)
+                if grown:
+                    extended.setdefault(label, {}).update(grown)
             choices[label] = best
             params[label] = {k: (v.item() if hasattr(v, "item") else v)
                              for k, v in c.get_params().items() if k not in SCHEDULE_KEYS}

@@ -690,11 +690,8 @@ class _ConcurrentRun:
         t0 = time.perf_counter()
         try:
             kwargs = e._kwargs(node)
-        except StageFailed as err:
-            self._fail(name, err)
-            return
         except Exception as err:
-            self._fail(name, StageFailed(name, err))
+            self._fail(name, err if isinstance(err, StageFailed) else StageFailed(name, err))
             return
         t1 = time.perf_counter()
         log.info("%s: running (key %s)", name, key[:12])
@@ -728,11 +725,8 @@ class _ConcurrentRun:
             kind, parts = encode(value, allow_nonfinite=node.allow_nonfinite)
             t2 = time.perf_counter()
             e.values[name] = e._commit_result(name, kind, parts, st["t1"] - st["t0"], t2 - st["t1"], chunk_keys)
-        except StageFailed as err:
-            self._fail(name, err)
-            return
         except Exception as err:
-            self._fail(name, StageFailed(name, err))
+            self._fail(name, err if isinstance(err, StageFailed) else StageFailed(name, err))
             return
         self._after_inline(name, e.key(name))
 
