@@ -5,6 +5,28 @@ import pytest
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 
+def pytest_configure(config):
+    """The per-user memo (pipeline/core/memo.py) of a test run is its own: a directory made for
+    the run, shared by its xdist workers (they inherit the environment) and removed after it, so
+    that what other checkouts and earlier runs memoised cannot reach a test (CI's home directory
+    is not a fresh one). ``MOTORLAB_CACHE`` set by the caller is kept."""
+    if hasattr(config, "workerinput") or "MOTORLAB_CACHE" in os.environ:
+        return
+    import tempfile
+
+    config._motorlab_cache = tempfile.mkdtemp(prefix="motorlab-test-cache-")
+    os.environ["MOTORLAB_CACHE"] = config._motorlab_cache
+
+
+def pytest_unconfigure(config):
+    d = getattr(config, "_motorlab_cache", None)
+    if d:
+        import shutil
+
+        shutil.rmtree(d, ignore_errors=True)
+        os.environ.pop("MOTORLAB_CACHE", None)
+
+
 #: modules whose every test asserts a speed (also marked ``slow``): marked ``timing`` here, which
 #: .ci/run's slow step leaves out (``-m 'slow and not timing'``): wall clock is not a CI check
 TIMING_MODULES = {"tests.controllers.test_benchmarks"}

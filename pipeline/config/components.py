@@ -144,7 +144,7 @@ def built_memo_key(where: str, node: dict[str, Any]) -> tuple[str, str]:
     """(memo key, code stamp) of building a component config at plan time."""
     import json
 
-    return (f"built|{where}|{json.dumps(node, sort_keys=True, default=str)}",
+    return (f"built|{where}|{json.dumps(node, sort_keys=True, default=str)}|{json.dumps(_named_files(node))}",
             code_stamp(str(node["_target_"])))
 
 
@@ -160,14 +160,25 @@ def remember_pass(key: str, stamp: str, node: Any) -> None:
         _FACTS.put(key, stamp, {"idents": idents})
 
 
-@lru_cache(maxsize=16)
 def _plant_info(target: str, params_json: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """(actuator names, model files) of a plant config, by the plant's ``check_config``
     classmethod if it has one (see :class:`motorlab.plants.base.Plant`), else by building it (for MJCF
     plants that compiles the model: no simulation). Memoised per user while the plant's code and
-    every model file it names (MJCF includes too) are unchanged."""
+    every model file it names (MJCF includes too) are unchanged, and while the files the config
+    names resolve to the same paths (a relative name can resolve elsewhere when a file appears in
+    a place looked at first: :func:`motorlab._paths.file_candidates`)."""
+    import json
+
+    return _plant_info_at(target, params_json, tuple(_named_files(json.loads(params_json))))
+
+
+@lru_cache(maxsize=16)
+def _plant_info_at(target: str, params_json: str,
+                   resolved: tuple[str, ...]) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    import json
+
     stamp = code_stamp(target)
-    key = f"plant|{target}|{params_json}"
+    key = f"plant|{target}|{params_json}|{json.dumps(list(resolved))}"
     hit = _FACTS.get(key, stamp)
     if isinstance(hit, dict) and _files_unchanged(hit.get("idents")):
         return tuple(hit["names"]), tuple(hit["files"])

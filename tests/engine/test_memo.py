@@ -90,19 +90,19 @@ def test_plant_info_follows_model_file_and_code(cache, tmp_path, monkeypatch):
     model = tmp_path / "arm.txt"
     model.write_text("m1 m2")
     params = json.dumps({"model": str(model)})
-    components._plant_info.cache_clear()
+    components._plant_info_at.cache_clear()
     assert components._plant_info("memo_plant_mod.P", params)[0] == ("m1", "m2")
     assert (cache / "components.json").exists() or components._FACTS._dirty
     # the model file changes: the memo must not answer
     time.sleep(0.01)
     model.write_text("m1 m2 m3")
-    components._plant_info.cache_clear()
+    components._plant_info_at.cache_clear()
     assert components._plant_info("memo_plant_mod.P", params)[0] == ("m1", "m2", "m3")
     # the code changes (another answer for the same file): the memo must not answer
     _plant_module(pkg, PLANT.replace("split()", "split()[:1]"))
     sys.modules.pop("memo_plant_mod", None)
     fingerprint.clear_caches()
-    components._plant_info.cache_clear()
+    components._plant_info_at.cache_clear()
     assert components._plant_info("memo_plant_mod.P", params)[0] == ("m1",)
 
 
@@ -245,10 +245,47 @@ def test_memo_answers_for_the_checkout_it_was_learnt_in(cache, tmp_path, monkeyp
         monkeypatch.syspath_prepend(str(tmp_path / d))
         sys.modules.pop("memo_located_mod", None)
         fingerprint.clear_caches()
-        components._plant_info.cache_clear()
+        components._plant_info_at.cache_clear()
         got.append(components._plant_info("memo_located_mod.P", "{}")[1])
     assert got[0] == (str(tmp_path / "one" / "model.xml"),)
     assert got[1] == (str(tmp_path / "two" / "model.xml"),)
+
+
+RESOLVING = '''
+from motorlab._paths import file_candidates
+
+class P:
+    def settle(self): ...
+    def activation_bounds(self): ...
+    def model_files(self): ...
+
+    @classmethod
+    def check_config(cls, model):
+        path = next(c for c in file_candidates(model) if c.is_file()).resolve()
+        return path.read_text().split(), [str(path)]
+'''
+
+
+def test_memo_follows_where_a_relative_model_name_resolves(cache, tmp_path, monkeypatch):
+    """A relative model name resolves against the project root before the working directory: a
+    file appearing there changes which file the config names, with every file the memo recorded
+    unchanged. The memo must not answer with the other file (regression: it did, and the plant's
+    ``_files_`` then came from a copy elsewhere and changed the stage's key: CI of 9ed742f)."""
+    pkg, proj, work = (tmp_path / d for d in ("code", "proj", "work"))
+    for d in (pkg, proj, work):
+        d.mkdir()
+    (pkg / "memo_resolving_mod.py").write_text(RESOLVING)
+    monkeypatch.syspath_prepend(str(pkg))
+    monkeypatch.chdir(work)
+    monkeypatch.setenv("MOTORLAB_PROJECT_ROOT", str(proj))
+    (work / "arm.xml").write_text("w1 w2")
+    params = json.dumps({"model": "arm.xml"})
+    fingerprint.clear_caches()
+    components._plant_info_at.cache_clear()
+    assert components._plant_info("memo_resolving_mod.P", params) == (("w1", "w2"), (str(work / "arm.xml"),))
+    (proj / "arm.xml").write_text("p1")             # now found first
+    components._plant_info_at.cache_clear()           # another process
+    assert components._plant_info("memo_resolving_mod.P", params) == (("p1",), (str(proj / "arm.xml"),))
 
 
 def test_composed_config_from_the_memo_keeps_key_order(cache, tmp_path):
