@@ -26,7 +26,7 @@ from motorlab.pipeline.core.memo import Memo, identity, settled
 _COMPOSED = Memo("composed")
 
 #: interpolation calls whose value depends only on the config itself (and the plant, recorded)
-_PURE = re.compile(r"^(oc\.select|oc\.decode|oc\.create|oc\.dict\.keys|oc\.dict\.values|motorlab_actuators"
+_PURE = re.compile(r"^(oc\.select|oc\.decode|oc\.create|oc\.dict\.keys|oc\.dict\.values|motorlab_actuators|motorlab_params"
                    r"|hydra:(job\.config_name|job\.name|runtime\.choices\b.*))$")
 _CALL = re.compile(r"\$\{\s*([A-Za-z_][\w.]*)\s*:([\w.]*)")
 

@@ -304,3 +304,25 @@ def test_composed_config_from_the_memo_keeps_key_order(cache, tmp_path):
     assert list(first) == list(again) == ["zeta", "alpha", "mid"]
     assert list(again["alpha"]) == ["passive", "baseline"]
     assert compose_memo._COMPOSED.get(compose_memo._key([], src), compose_memo._path_ident()) is not None
+
+
+EXPERIMENTS = sorted(p.stem for p in (ROOT / "conf" / "experiment").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("experiment", EXPERIMENTS)
+def test_every_shipped_experiment_is_composed_from_the_memo(experiment):
+    """Every interpolation call in a shipped experiment is one the composed-config memo trusts,
+    so a cached rerun composes none of its parts again (regression: ``${motorlab_params:…}``, the
+    design_range stage's, was not in the list, and every experiment with that stage — the
+    thesis's chapter 4 and 5 parts, bench10 — was composed by Hydra in every process)."""
+    from omegaconf import OmegaConf
+
+    from motorlab.pipeline.config import compose_memo
+    from motorlab.pipeline.config.compose import Source, compose
+
+    full = compose([f"experiment={experiment}"], Source(), with_hydra=True)
+    if not compose_memo._pure(full):
+        node = OmegaConf.to_container(full, resolve=False)
+        node.pop("hydra", None)
+        calls = sorted({c for _, c in compose_memo._CALL.findall(json.dumps(node))})
+        pytest.fail(f"experiment={experiment}: an interpolation the memo does not trust, among {calls}")
