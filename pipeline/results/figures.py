@@ -12,6 +12,8 @@ import math
 from typing import Any, Iterable
 
 NON_PARAMS = {"job", "status", "error", "objective"}
+#: stage-graph drawings kept in the per-user cache (:func:`graph_png`)
+KEEP_DRAWINGS = 500
 
 
 def _pyplot():
@@ -104,13 +106,62 @@ def _layers(order: list[str], ups: dict[str, list[str]]) -> dict[str, int]:
 def graph_png(sub, items: Iterable[Any] = (), title: str = "") -> bytes:
     """A stage graph (``sub.order`` names, ``sub.nodes[n].inputs``) as a PNG: one column per
     depth, one box per stage coloured by its mark (``items``: plan items or marks with
-    ``stage``/``status``)."""
-    from matplotlib.patches import FancyBboxPatch
-
-    plt = _pyplot()
+    ``stage``/``status``). A drawing is kept in the per-user cache (pipeline/core/memo.py) under
+    the digest of what it shows, this module's code and matplotlib's version, so a rerun with
+    the same graph and marks (a fully cached rerun) copies it instead of importing matplotlib."""
     status = {i.stage: i.status for i in items}
     order = list(sub.order)
     ups = {n: [u for us in sub.nodes[n].inputs.values() for u in us if u in sub.nodes] for n in order}
+    return _drawn_once({"graph": [order, ups, status, title]},
+                       lambda: _draw_graph(order, ups, status, title))
+
+
+def _drawn_once(shows: dict[str, Any], draw) -> bytes:
+    """``draw()``'s PNG, from the per-user cache when one was drawn for the same ``shows``."""
+    import hashlib
+    import json
+    import os
+    import tempfile
+    from importlib.metadata import PackageNotFoundError, version
+    from pathlib import Path
+
+    from motorlab.pipeline.core.memo import cache_dir
+
+    d = cache_dir()
+    if d is None:
+        return draw()
+    try:
+        mpl = version("matplotlib")
+    except PackageNotFoundError:
+        mpl = "?"
+    digest = hashlib.sha256(json.dumps({**shows, "matplotlib": mpl, "code": hashlib.sha256(
+        Path(__file__).read_bytes()).hexdigest()}, sort_keys=True, default=str).encode()).hexdigest()
+    f = d / "figures" / f"{digest}.png"
+    try:
+        data = f.read_bytes()
+        if data.startswith(b"\x89PNG"):
+            return data
+    except OSError:
+        pass
+    data = draw()
+    try:   # written whole or not at all: a concurrent reader sees the old state or the new file
+        f.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=f.parent, prefix=".png.", suffix=".tmp")
+        with os.fdopen(fd, "wb") as out:
+            out.write(data)
+        os.replace(tmp, f)
+        kept = sorted(f.parent.glob("*.png"), key=lambda p: p.stat().st_mtime)
+        for old in kept[:-KEEP_DRAWINGS]:   # the oldest go first
+            old.unlink(missing_ok=True)
+    except OSError:
+        pass
+    return data
+
+
+def _draw_graph(order: list[str], ups: dict[str, list[str]], status: dict[str, str], title: str) -> bytes:
+    from matplotlib.patches import FancyBboxPatch
+
+    plt = _pyplot()
     depth = _layers(order, ups)
     cols: dict[int, list[str]] = {}
     for n in order:

@@ -326,3 +326,26 @@ def test_every_shipped_experiment_is_composed_from_the_memo(experiment):
         node.pop("hydra", None)
         calls = sorted({c for _, c in compose_memo._CALL.findall(json.dumps(node))})
         pytest.fail(f"experiment={experiment}: an interpolation the memo does not trust, among {calls}")
+
+
+def test_stage_graph_drawn_once_per_graph_and_marks(cache, monkeypatch):
+    """A fully cached rerun's report shows the same stage graphs: their PNGs come from the
+    per-user cache, without matplotlib (regression: ten graphs redrawn in every cached rerun of
+    the thesis, a quarter of its time); other marks or another graph are drawn."""
+    from types import SimpleNamespace
+
+    from motorlab.pipeline.results import figures
+
+    node = lambda *ups: SimpleNamespace(inputs={"x": list(ups)} if ups else {})   # noqa: E731
+    sub = SimpleNamespace(order=["a", "b"], nodes={"a": node(), "b": node("a")})
+    marks = [SimpleNamespace(stage="a", status="cached"), SimpleNamespace(stage="b", status="run")]
+    first = figures.graph_png(sub, marks)
+    assert first.startswith(b"\x89PNG")
+    drawn = []
+    real = figures._draw_graph
+    monkeypatch.setattr(figures, "_draw_graph", lambda *a: drawn.append(a) or real(*a))
+    assert figures.graph_png(sub, marks) == first and drawn == []
+    other = figures.graph_png(sub, [SimpleNamespace(stage="a", status="cached"), SimpleNamespace(stage="b", status="cached")])
+    assert len(drawn) == 1 and other != first
+    monkeypatch.setenv("MOTORLAB_CACHE", "off")
+    assert figures.graph_png(sub, marks) == first and len(drawn) == 2   # memo off: drawn, the same picture
