@@ -6,44 +6,22 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 
 def pytest_configure(config):
-    """The per-user memo (pipeline/core/memo.py) of a test run is its own: a directory made for
+    """The checkout's modules byte-compiled (tests.helpers.compile_checkout), and the per-user
+    memo (pipeline/core/memo.py) of a test run its own: a directory made for
     the run, shared by its xdist workers (they inherit the environment) and removed after it, so
     that what other checkouts and earlier runs memoised cannot reach a test (CI's home directory
     is not a fresh one). ``MOTORLAB_CACHE`` set by the caller is kept."""
     if hasattr(config, "workerinput"):
         return
-    _compile_first_party()
+    from tests.helpers import compile_checkout
+
+    compile_checkout()
     if "MOTORLAB_CACHE" in os.environ:
         return
     import tempfile
 
     config._motorlab_cache = tempfile.mkdtemp(prefix="motorlab-test-cache-")
     os.environ["MOTORLAB_CACHE"] = config._motorlab_cache
-
-
-#: the first-party packages of the checkout (pyproject's packages)
-FIRST_PARTY = ("motorlab", "pipeline", "stages", "plants", "learners", "controllers", "tasks")
-
-
-def _compile_first_party() -> None:
-    """With ``PYTHONDONTWRITEBYTECODE`` set (as on these machines), no process writes ``.pyc`` files,
-    so every one of the suite's ~450 CLI subprocesses compiled the checkout's modules from source
-    (about 0.3 s of CPU each). Byte-compiled once here, they are read as usual (the flag only stops
-    writing); a stale one is recompiled in memory by Python as always. An installed wheel has its
-    ``.pyc`` from pip already."""
-    import sys
-
-    if not sys.flags.dont_write_bytecode:
-        return
-    import compileall
-    import re
-    from pathlib import Path
-
-    root = Path(__file__).resolve().parent
-    for name in FIRST_PARTY:
-        if (root / name).is_dir():
-            # not the project scaffold's files (pipeline/templates/): `motorlab new` copies that tree
-            compileall.compile_dir(root / name, quiet=1, workers=0, rx=re.compile(r"[/\\]templates[/\\]"))
 
 
 def pytest_unconfigure(config):

@@ -181,6 +181,9 @@ def cached_vs_dvc() -> dict[str, Any]:
     if dvc is None:
         return {"skipped": "dvc not installed (pip install dvc, or DVC=/path/to/dvc)", "ok": True}
     reps = int(os.environ.get("BENCH_REPEAT", "7"))
+    from tests.helpers import compile_checkout
+
+    compile_checkout()   # as pip byte-compiles DVC's modules at install (PYTHONDONTWRITEBYTECODE here)
     with tempfile.TemporaryDirectory() as d:
         d = Path(d)
         env = _env(d / "store")

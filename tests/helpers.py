@@ -14,6 +14,27 @@ from tests import forkrun
 ROOT = Path(__file__).resolve().parent.parent
 
 
+#: the first-party packages of the checkout (pyproject's package-dir)
+FIRST_PARTY = ("motorlab", "pipeline", "stages", "plants", "learners", "controllers", "tasks")
+
+
+def compile_checkout(root: Path = ROOT) -> None:
+    """With ``PYTHONDONTWRITEBYTECODE`` set (as on these machines), no process writes ``.pyc``
+    files, so every CLI subprocess of the suite (and every timed command of a benchmark) compiled
+    the checkout's modules from source, about 0.3 s of CPU each, where an installed library has
+    pip's ``.pyc``. Byte-compiled once here, they are read as usual (the flag only stops writing),
+    and a stale one is recompiled in memory by Python as always. The project scaffold's files
+    (``pipeline/templates/``: ``motorlab new`` copies that tree) are left alone."""
+    if not sys.flags.dont_write_bytecode:
+        return
+    import compileall
+    import re
+
+    for name in FIRST_PARTY:
+        if (root / name).is_dir():
+            compileall.compile_dir(root / name, quiet=1, workers=0, rx=re.compile(r"[/\\]templates[/\\]"))
+
+
 def env_for(store: Path, counter: Path | None = None, **extra: str) -> dict[str, str]:
     env = dict(os.environ)
     env["MOTORLAB_STORE"] = str(store)
