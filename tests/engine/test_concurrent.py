@@ -47,10 +47,10 @@ def _digests(store: Store, keys: dict[str, str]) -> dict[str, list]:
 
 
 def test_concurrent_equals_sequential_keys_and_bits(tmp_path, monkeypatch):
-    monkeypatch.setenv("MOTORLAB_TEST_STAMPS", str(tmp_path))   # the meet stages overlap
     targets = ["g", "all"]
     seq, par = _engine(tmp_path / "seq", 1), _engine(tmp_path / "par", 2)
-    out_s = seq.run(targets)
+    out_s = seq.run(targets)   # without stamps: a meet stage run alone would wait 60 s in vain
+    monkeypatch.setenv("MOTORLAB_TEST_STAMPS", str(tmp_path))   # the meet stages overlap
     out_p = par.run(targets)
     names = seq.graph.needed(targets)
     keys = {n: seq.key(n) for n in names}
