@@ -45,19 +45,7 @@ from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from motorlab._sklearn import Interval, StrOptions
-
-_TPC = None
-
-
-def _one_thread():
-    """Limit BLAS/OpenMP pools to one thread (the controller is built once)."""
-    global _TPC
-    if _TPC is None:
-        from threadpoolctl import ThreadpoolController
-
-        _TPC = ThreadpoolController()
-    return _TPC.limit(limits=1)
-
+from motorlab._threads import one_thread as _one_thread
 
 #: threads for the shared-θ power sums (None: min(2, the CPUs this process may use)); a thread
 #: count, not a hyperparameter — results do not depend on it

@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from motorlab._sklearn import Interval
+from motorlab._threads import one_thread as _one_thread
 from motorlab.plants.base import ConvergenceError, Equilibria
 from motorlab.plants.face.membrane import fibre_law, skin_tangent, skin_terms
 from motorlab.plants.face.mesh import MUSCLES
@@ -46,22 +47,8 @@ _DEFAULTS = dict(shear_modulus=1.0, lame_lambda=2.0, fibre_stiffness=20.0, fibre
                  lid_tether=0.3, saturation=3.0, ftol=1e-5, anchor_levels=2, max_iter=60)
 
 
-_TPC = None
-
-
 def _logistic(x):
     return 0.5 * (1.0 + np.tanh(0.5 * np.asarray(x, float)))
-
-
-def _one_thread():
-    """A context limiting BLAS/OpenMP pools to one thread (the controller is built once: scanning
-    the loaded libraries costs milliseconds)."""
-    global _TPC
-    if _TPC is None:
-        from threadpoolctl import ThreadpoolController
-
-        _TPC = ThreadpoolController()
-    return _TPC.limit(limits=1)
 
 
 class CoupledFacePlant(BatchedNewton, FacePlant):

@@ -26,6 +26,7 @@ from sklearn.base import BaseEstimator
 
 from motorlab._component import BuiltOnFirstUse
 from motorlab._sklearn import Interval
+from motorlab._threads import one_thread
 from motorlab.plants.base import ConvergenceError, Equilibria
 from motorlab.plants.face.membrane import element_operators, element_terms, fibre_law
 from motorlab.plants.face.mesh import MUSCLES, FaceMesh, build_face_mesh
@@ -331,8 +332,9 @@ class FacePlant(BuiltOnFirstUse, BaseEstimator):
         return self._anchors[key]
 
     def _solve_pose(self, u: np.ndarray) -> tuple[np.ndarray, int]:
-        a, za, S = self._anchor(u)
-        z, iters = self._newton(u, za + S @ (u - a))
+        with one_thread():   # small banded solves: BLAS threads only wait on each other (motorlab/_threads.py)
+            a, za, S = self._anchor(u)
+            z, iters = self._newton(u, za + S @ (u - a))
         pose = self._full(z).reshape(self.n_nodes, 2)
         if not np.all(np.isfinite(pose)):
             raise ConvergenceError(f"face solve produced non-finite positions for u={u.tolist()}")

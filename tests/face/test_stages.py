@@ -164,3 +164,23 @@ def test_sharded_pose_range_equals_pose_range(setup):
         assert got["range"].tobytes() == pr["range"].tobytes()
         np.testing.assert_array_equal(got["moving"], pr["moving"])
         assert (got["n_moving"], got["n_samples"]) == (pr["n_moving"], 60)
+
+
+def test_face_solves_run_with_one_blas_thread(monkeypatch):
+    """The plain face's Newton solves (small banded Cholesky factorisations) run with one BLAS
+    thread: with two, OpenBLAS's threads waited on each other whenever the other core was busy
+    (regression: this module's fixture took 28-97 s instead of 5 s under pytest-xdist; results
+    are bit-identical either way)."""
+    from threadpoolctl import threadpool_info
+
+    def blas_threads() -> int:
+        return max((i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"), default=1)
+
+    if blas_threads() == 1:
+        pytest.skip("BLAS runs one thread here already")
+    seen = []
+    real = FacePlant._newton
+    monkeypatch.setattr(FacePlant, "_newton", lambda self, *a: seen.append(blas_threads()) or real(self, *a))
+    FacePlant().pose(np.full(7, 0.3))
+    assert seen and set(seen) == {1}, seen
+    assert blas_threads() > 1   # restored after the solve
