@@ -183,6 +183,8 @@ class CircleTask(BaseEstimator):
     radius : float (m) or None → ``radius_fraction`` × smaller extent along the plane axes.
     radius_fraction : float in (0, 0.5].
     period : s per lap. laps : number of laps. phase : start angle (rad, 0 = +first axis).
+    direction : +1 (default: counter-clockwise, from the first plane axis towards the second)
+        or -1 (clockwise: the same circle traced the other way).
     dt : controller step (s). hold : s holding the start point first (not scored).
     sensory_noise_cm, sensory_delay_ms, motor_noise : see :class:`Disturbances`.
     """
@@ -197,6 +199,7 @@ class CircleTask(BaseEstimator):
         "period": [Interval(Real, 1e-3, 1e4, closed="both")],
         "laps": [Interval(Real, 1e-3, 1e3, closed="both")],
         "phase": [Interval(Real, -1e3, 1e3, closed="both")],
+        "direction": [Interval(Integral, -1, 1, closed="both")],   # 0 refused in check_params
         **_COMMON_CONSTRAINTS,
     }
 
@@ -205,7 +208,7 @@ class CircleTask(BaseEstimator):
                  placement: str = "reachable", n_candidates: int = 2000,
                  period: float = 2.0, laps: float = 1.0, phase: float = 0.0,
                  dt: float = 0.003, hold: float = 0.3, sensory_noise_cm: float = 0.0,
-                 sensory_delay_ms: float = 0.0, motor_noise: float = 0.0):
+                 sensory_delay_ms: float = 0.0, motor_noise: float = 0.0, direction: int = 1):
         self.plane = plane
         self.centre = centre
         self.radius = radius
@@ -220,11 +223,14 @@ class CircleTask(BaseEstimator):
         self.sensory_noise_cm = sensory_noise_cm
         self.sensory_delay_ms = sensory_delay_ms
         self.motor_noise = motor_noise
+        self.direction = direction
 
     def check_params(self) -> "CircleTask":
         """The parameters against their constraints (on use, as scikit-learn's ``fit``; the
         config was checked at compose time already); returns self."""
         self._validate_params()
+        if self.direction == 0:
+            raise ValueError("CircleTask: direction must be +1 or -1, got 0")
         return self
 
     def geometry(self, equilibria: dict | None = None, dim: int | None = None):
@@ -253,7 +259,7 @@ class CircleTask(BaseEstimator):
         n_hold = int(round(self.hold / self.dt))
         n_move = int(round(self.laps * self.period / self.dt)) + 1
         tm = np.arange(n_move) * self.dt
-        w = 2 * np.pi / self.period
+        w = int(self.direction) * 2 * np.pi / self.period
         th = self.phase + w * tm
         q = np.tile(centre, (n_move, 1))
         qd = np.zeros_like(q)
