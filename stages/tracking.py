@@ -48,6 +48,124 @@ def _with(task, **over):
     return type(task)(**{**own, **{k: v for k, v in over.items() if v is not None and k in own}})
 
 
+#: The fields of a trial spec (the selections' ``trial_laps`` given as a mapping; :func:`trial_task`).
+TRIAL_FIELDS = ("laps", "radius_scale", "centre_shift", "direction", "phase")
+
+
+def trial_task(task, trial=None, equilibria: dict | None = None):
+    """The selections' trial task derived from the evaluation task ``task``.
+
+    ``trial``: None → ``task`` as it is; a number → that many laps of ``task`` from its own start
+    (0.5: the first half-lap, the trial of before); a mapping with any of :data:`TRIAL_FIELDS`,
+    for a :class:`~motorlab.tasks.CircleTask` a neighbouring circle:
+
+    * ``laps`` — laps of the trial circle (default: the task's);
+    * ``radius_scale`` — the trial radius over the evaluation's (default 1);
+    * ``centre_shift`` — the trial centre moved by these fractions of the evaluation radius along
+      the plane's two axes (a number: along the first axis; default 0);
+    * ``direction`` — +1 the evaluation's sense of rotation, −1 the opposite (default +1);
+    * ``phase`` — radians added to the evaluation's start angle (default 0).
+
+    The evaluation's centre and radius are resolved first (``equilibria``: the workspace a null
+    centre / radius is placed in), so the trial is a neighbour of the circle actually scored.
+    A task that is not a circle (a waypoint or hold task) takes only ``laps`` where it has it.
+
+    Raises ValueError when the trial would be the evaluation circle itself: the same centre,
+    radius and direction for at least the evaluation's laps (whatever the phase) — every
+    selection is made on the trial task, never on the evaluation task.
+    """
+    from motorlab.tasks import CircleTask
+
+    if trial is None:
+        return task
+    if isinstance(trial, (int, float)) and not isinstance(trial, bool):
+        trial = {"laps": float(trial)}
+    trial = dict(trial)
+    unknown = set(trial) - set(TRIAL_FIELDS)
+    if unknown:
+        raise ValueError(f"trial: unknown field(s) {sorted(unknown)}; known: {list(TRIAL_FIELDS)}")
+    laps = trial.get("laps")
+    if not isinstance(task, CircleTask):
+        return _with(task, laps=laps)
+    scale = float(trial.get("radius_scale", 1.0) if trial.get("radius_scale") is not None else 1.0)
+    shift = trial.get("centre_shift") or 0.0
+    shift = (np.r_[float(shift), 0.0] if np.ndim(shift) == 0
+             else np.asarray([float(x) for x in shift], float))
+    if shift.shape != (2,):
+        raise ValueError(f"trial.centre_shift: a number or two numbers, got {trial['centre_shift']!r}")
+    direction = int(trial.get("direction") or 1)
+    if direction not in (-1, 1):
+        raise ValueError(f"trial.direction: +1 or -1, got {direction}")
+    if scale <= 0:
+        raise ValueError(f"trial.radius_scale: > 0, got {scale}")
+    dphase = float(trial.get("phase") or 0.0)
+    if scale == 1.0 and not shift.any() and direction == 1 and dphase == 0.0:
+        out = _with(task, laps=laps)   # the evaluation's own start (no geometry resolved)
+    else:
+        centre, r, (a, b) = task.geometry(equilibria)
+        centre = centre.copy()
+        centre[a] += shift[0] * r
+        centre[b] += shift[1] * r
+        out = _with(task, centre=[float(x) for x in centre], radius=float(scale * r),
+                    laps=laps, phase=float(task.phase) + dphase,
+                    direction=int(task.direction) * direction)
+    check_trial(task, out, equilibria)
+    return out
+
+
+def trial_trajectory(task, trial=None, equilibria: dict | None = None):
+    """The selections' trial :class:`~motorlab.tasks.Trajectory`: :func:`trial_task`'s, or with
+    ``trial`` a list of specs, their trajectories one after the other (e.g. the circles of radius
+    0.9 and 1.1 × the evaluation's, one lap each: every posture on both sides of the evaluation
+    circle). Each later part begins with its own unscored hold, the target moving there from
+    where the part before ended by a cosine ramp over the first half of that hold (as
+    :class:`~motorlab.tasks.HoldTask` moves between its points)."""
+    from motorlab.tasks import Trajectory
+
+    if trial is None or isinstance(trial, (int, float, dict)) or hasattr(trial, "keys"):
+        return trial_task(task, trial, equilibria).trajectory(equilibria)
+    parts = [trial_task(task, t, equilibria).trajectory(equilibria) for t in trial]
+    if not parts:
+        raise ValueError("trial: an empty list")
+    qs, qds, sc = [parts[0].q], [parts[0].qd], [parts[0].scored]
+    for prev, tr in zip(parts, parts[1:]):
+        q, qd = tr.q.copy(), tr.qd.copy()
+        n_hold = int(np.argmax(tr.scored)) if tr.scored.any() else len(q)
+        n_ramp = n_hold // 2
+        if n_ramp > 0:
+            a, b = prev.q[-1], q[0]
+            x = np.arange(n_ramp) / n_ramp
+            w = 0.5 - 0.5 * np.cos(np.pi * x)
+            wd = 0.5 * np.pi * np.sin(np.pi * x) / (n_ramp * tr.dt)
+            q[:n_ramp] = a + w[:, None] * (b - a)
+            qd[:n_ramp] = wd[:, None] * (b - a)
+        qs.append(q)
+        qds.append(qd)
+        sc.append(tr.scored)
+    q = np.vstack(qs)
+    return Trajectory(t=np.arange(len(q)) * parts[0].dt, q=q, qd=np.vstack(qds),
+                      scored=np.concatenate(sc), dt=parts[0].dt,
+                      name="+".join(p.name for p in parts), disturbances=parts[0].disturbances)
+
+
+def check_trial(task, trial, equilibria: dict | None = None) -> None:
+    """ValueError when the circle ``trial`` covers the evaluation circle ``task``: the same centre,
+    radius and sense of rotation for at least as many laps (any phase)."""
+    from motorlab.tasks import CircleTask
+
+    if not (isinstance(task, CircleTask) and isinstance(trial, CircleTask)):
+        return
+    if trial.plane != task.plane or trial.laps < task.laps or trial.direction != task.direction:
+        return
+    c0, r0, _ = task.geometry(equilibria)
+    c1, r1, _ = trial.geometry(equilibria)
+    if np.allclose(c0, c1, rtol=0, atol=1e-9) and np.isclose(r0, r1, rtol=1e-9, atol=0):
+        raise ValueError(
+            f"the trial task is the evaluation circle itself (centre, radius and direction equal, "
+            f"{trial.laps} ≥ {task.laps} laps): the selections would score the evaluation task; "
+            "give the trial fewer laps, another radius or centre, or the other direction")
+
+
 def _best(sel: dict | None) -> dict:
     if sel is None:
         return {}
@@ -62,7 +180,7 @@ def _select(plant, controller, task, avm, gains, equilibria, cands, trial_laps, 
             progress, desc: str, tolerance: float = 0.0, trial_hold=None) -> dict:
     """Run every candidate on the trial task (and, with ``trial_hold``, the trial hold task);
     the best by average error and the full table."""
-    traj = _with(task, laps=trial_laps).trajectory(equilibria)
+    traj = trial_trajectory(task, trial_laps, equilibria)
     with progress(total=len(cands), desc=desc) as bar:
         best, df = select_parameters(plant=plant, controller=controller, trajectory=traj,
                                      candidates=cands,
@@ -123,7 +241,7 @@ def _extend_edges(run, axes: dict, build, best: dict, df, *, max_extend: int,
 
 def select_gains(*, plant, controller, task, avm: dict, gains: dict | None = None,
                  equilibria: dict | None = None, kp: Sequence[float] = (1.0, 1.9, 4.0),
-                 kd: Sequence[float] = (3.8, 7.6, 15.2), trial_laps: float | None = None,
+                 kd: Sequence[float] = (3.8, 7.6, 15.2), trial_laps: float | dict | list | None = None,
                  start: str = "equilibrium", rng: np.random.Generator | None = None,
                  extend_edges: int = 0, trial_hold=None, progress=null_progress) -> dict:
     """§5.1.1: choose (kp, kd) from the grid kp × kd by average error on a trial task.
@@ -161,7 +279,7 @@ def select_smoothing(*, plant, controller, task, avm: dict, gains: dict | None =
                                                            (0.984, 0.014, 0.002),
                                                            (0.95, 0.04, 0.01),
                                                            (0.9, 0.05, 0.05)),
-                     selected_gains: dict | None = None, trial_laps: float | None = None,
+                     selected_gains: dict | None = None, trial_laps: float | dict | list | None = None,
                      tolerance: float = 0.0, start: str = "equilibrium",
                      rng: np.random.Generator | None = None, trial_hold=None,
                      progress=null_progress) -> dict:
@@ -218,7 +336,7 @@ def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
                     gains_scale: Sequence[float] = (0.125, 0.25, 0.5, 1.0),
                     kd_scale: Sequence[float] = (1.0, 2.0, 4.0, 8.0),
                     weights: Sequence[Sequence[float]] | None = None,
-                    trial_laps: float | None = None, start: str = "equilibrium",
+                    trial_laps: float | dict | list | None = None, start: str = "equilibrium",
                     selected_smoothing: dict | None = None, reselect_weights: bool = True,
                     extend_edges: int = 0, trial_hold=None,
                     ueq_k: Sequence[int] | None = None,
@@ -260,7 +378,7 @@ def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
     if not reselect_weights:
         weights = None
     cands = schedule_candidates(gains_scale, kd_scale, weights)
-    traj = _with(task, laps=trial_laps).trajectory(equilibria)
+    traj = trial_trajectory(task, trial_laps, equilibria)
     htraj = _hold_traj(trial_hold, equilibria)
     tabs = _tables(plant, avm, gains, equilibria)
     choices, params, tables, edges, extended = {}, {}, [], {}, {}

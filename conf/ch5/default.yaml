@@ -16,6 +16,13 @@ extend_edges: 2            # a selected kp / kd / gains_scale / kd_scale on its 
 # strongly the null space is held at u_eq relative to one muscle's tracking term (0.05 ... 4)
 weights: [[1.0, 0.0, 0.0], [0.95, 0.05, 0.0], [0.8, 0.2, 0.0], [0.5, 0.5, 0.0], [0.2, 0.8, 0.0],
           [0.78, 0.2, 0.02]]
+# the selections' trial task (stages/tracking.py trial_task / trial_trajectory; the experiments'
+# params.select.trial_laps): a number = that many laps of the evaluation circle from its start (0.5,
+# the first half-lap), or a neighbouring circle {laps, radius_scale, centre_shift: [da, db]
+# (fractions of the radius), direction: +1 | -1, phase (rad, added)}, or a list of those (run one
+# after the other); never the evaluation circle itself (trial_task refuses it), e.g.
+#   params.ch5.trial=[{laps:1.0,radius_scale:0.9},{laps:1.0,radius_scale:1.1}]
+trial: 0.5
 # the selections' trial also holds three still targets (other equilibria than the evaluation's hold
 # points: seed 1 vs the tables' seed 0); score = trial circle error + trial hold error. null: the circle only.
 trial_hold: {_target_: motorlab.tasks.HoldTask, n_points: 3, seed: 1, settle: 0.2, duration: 0.2, dt: "${params.dt}"}

@@ -11,6 +11,7 @@ reselect_weights: true
 extend_edges: 0
 weights: ${params.select.weights}
 trial_hold: null
+trial: 0.5         # the first half-lap of the evaluation circle (as before the trial option)
 schedule_weights: ${params.select.weights}
 kd_eff_max: null
 ueq_k: null        # u_eq by 1-NN (§5.5), not selected

@@ -18,7 +18,7 @@ params:
   plane: q1q3             # task=waypoints: the plane of the figures
   avm_probe_steps: 1   # Algorithm 2 probe length in controller steps (1 = the thesis; see controllers/identify.py)
   durations_ms: [50, 100, 200, 300, 400, 600, 800, 1000, 1300, 1600, 2000]
-  select:                       # §5.1.1 / §5.3.1 automatic selection on a half-lap trial
+  select:                       # §5.1.1 / §5.3.1 automatic selection on the trial task (params.ch5.trial)
     kp: [1.9, 30, 60, 100, 200, 300, 600]          # the thesis's 1.9 / 7.6 are candidates
     kd: [7.6, 30, 100, 300, 600, 1000, 1500]       # kd before x dt/2
     # (alpha, beta, gamma): the thesis's choice and milder ones; beta = 0 rows smooth by rate only
@@ -27,7 +27,7 @@ params:
     smoothing_tolerance: 0.1   # smoothing: the smoothest weights within 10 % of the best average error
     gains_scale: [0.0625, 0.125, 0.25, 0.5, 1.0]   # level of Algorithm 3's gains (1 = as is)
     kd_scale: [1.0, 2.0, 4.0, 8.0, 16.0, 32.0]     # extra damping on Algorithm 3's kd
-    trial_laps: 0.5
+    trial_laps: ${oc.select:params.ch5.trial,0.5}   # a number (laps of the evaluation circle) or a trial spec
   hold_task:                    # the tables' hold_* columns (tasks.HoldTask; conf/task/hold.yaml)
     _target_: motorlab.tasks.HoldTask
     n_points: 3                 # equilibria of the training data, inside the workspace's 20-80 % box
