@@ -5,8 +5,8 @@ folders (plants/, learners/), which may not import each other.
 Why: OpenBLAS parallelises even a small banded Cholesky, and on a two-core machine whose other
 core is busy (a second stage worker, pytest-xdist, another user) its threads wait on each other:
 the plain face's pose range took 19 s instead of 0.9 s for 60 poses once scikit-learn was
-imported (measured with ``OPENBLAS_NUM_THREADS`` unset and set to 1). Results are unchanged:
-these calls are small enough that OpenBLAS's threaded path splits no sum."""
+imported (measured with ``OPENBLAS_NUM_THREADS`` unset and set to 1). The results checked were
+bit-identical with one thread and with two (that pose range; chapter 3's quick tables)."""
 from __future__ import annotations
 
 from typing import Any
