@@ -120,7 +120,7 @@ def trial_trajectory(task, trial=None, equilibria: dict | None = None):
     circle). Each later part begins with its own unscored hold, the target moving there from
     where the part before ended by a cosine ramp over the first half of that hold (as
     :class:`~motorlab.tasks.HoldTask` moves between its points)."""
-    from motorlab.tasks import Trajectory
+    from motorlab.tasks import Trajectory, cosine_ramp
 
     if trial is None or isinstance(trial, (int, float, dict)) or hasattr(trial, "keys"):
         return trial_task(task, trial, equilibria).trajectory(equilibria)
@@ -133,12 +133,7 @@ def trial_trajectory(task, trial=None, equilibria: dict | None = None):
         n_hold = int(np.argmax(tr.scored)) if tr.scored.any() else len(q)
         n_ramp = n_hold // 2
         if n_ramp > 0:
-            a, b = prev.q[-1], q[0]
-            x = np.arange(n_ramp) / n_ramp
-            w = 0.5 - 0.5 * np.cos(np.pi * x)
-            wd = 0.5 * np.pi * np.sin(np.pi * x) / (n_ramp * tr.dt)
-            q[:n_ramp] = a + w[:, None] * (b - a)
-            qd[:n_ramp] = wd[:, None] * (b - a)
+            q[:n_ramp], qd[:n_ramp] = cosine_ramp(prev.q[-1], q[0], n_ramp, tr.dt)
         qs.append(q)
         qds.append(qd)
         sc.append(tr.scored)

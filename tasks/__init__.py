@@ -449,6 +449,15 @@ def hold_points(equilibria: dict | None, n: int, seed: int = 0,
     return q[np.sort(idx)].copy()
 
 
+def cosine_ramp(a: np.ndarray, b: np.ndarray, n: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` steps (positions, velocities) of a cosine ramp from ``a`` towards ``b``: zero
+    velocity at its start, the last step just short of ``b``."""
+    s = np.arange(n) / n
+    w = 0.5 - 0.5 * np.cos(np.pi * s)
+    wd = 0.5 * np.pi * np.sin(np.pi * s) / (n * dt)
+    return a + w[:, None] * (b - a), wd[:, None] * (b - a)
+
+
 class HoldTask(BaseEstimator):
     """Holding still targets (beyond the thesis): the target jumps to each point of
     ``points`` in turn — or to ``n_points`` sampled equilibria of the workspace
@@ -536,11 +545,7 @@ class HoldTask(BaseEstimator):
             seg = np.tile(p, (n_set + n_hold, 1))
             vel = np.zeros_like(seg)
             if n_ramp > 0 and not np.array_equal(p, prev):
-                s = np.arange(n_ramp) / n_ramp            # cosine ramp prev → p
-                w = 0.5 - 0.5 * np.cos(np.pi * s)
-                wd = 0.5 * np.pi * np.sin(np.pi * s) / (n_ramp * self.dt)
-                seg[:n_ramp] = prev + w[:, None] * (p - prev)
-                vel[:n_ramp] = wd[:, None] * (p - prev)
+                seg[:n_ramp], vel[:n_ramp] = cosine_ramp(prev, p, n_ramp, self.dt)
             qs.append(seg)
             qds.append(vel)
             sc.append(np.r_[np.zeros(n_set, bool), np.ones(n_hold, bool)])

@@ -210,7 +210,8 @@ def _plant_info_checked(where: str, node: dict[str, Any]) -> tuple[tuple[str, ..
 
     params = {k: v for k, v in strip_meta(node).items() if k != "_target_"}
     try:
-        return _plant_info(node["_target_"], json.dumps(params, sort_keys=True, default=str))
+        return _plant_info_at(node["_target_"], json.dumps(params, sort_keys=True, default=str),
+                              tuple(_named_files(params)))
     except ConfigError:
         raise
     except Exception as e:

@@ -652,13 +652,16 @@ class _ConcurrentRun:
             return False
         if self.e._cached(key, name):   # committed while we waited
             lease.release()
-            self.pending.remove(name)
-            self.progress.start(name, remaining=self._remaining() + [name])
-            log.info("%s: cached %s (committed by another job)", name, key[:12])
-            self.done.add(key)
+            self._cached_by_another_job(name, key)
             return False
         self.leases[key] = lease
         return True
+
+    def _cached_by_another_job(self, name: str, key: str) -> None:
+        self.pending.remove(name)
+        self.progress.start(name, remaining=self._remaining() + [name])
+        log.info("%s: cached %s (committed by another job)", name, key[:12])
+        self.done.add(key)
 
     def _submit(self, worker: int, kind: str, name: str, index: Any, payload: Any) -> None:
         self._tid += 1
@@ -809,9 +812,7 @@ class _ConcurrentRun:
             else:
                 data, text, tb = info["exc"]
                 err = rebuild_exc(data, text, tb, info.get("pid", 0))
-            self.shards.pop(name)
-            st["bar_cm"].__exit__(None, None, None)
-            self.chunk_queue = [c for c in self.chunk_queue if c[0] != name]
+            self._drop_shard(name)
             self._fail(name, StageFailed(name, err))
             return
         value, caught = info
@@ -819,12 +820,18 @@ class _ConcurrentRun:
         try:
             self.e._shard_chunk_done(self.e.graph.nodes[name], st, i, value)
         except Exception as err:
-            self.shards.pop(name)
+            self._drop_shard(name)
             self._fail(name, StageFailed(name, err))
             return
         st["left"] -= 1
         if st["left"] == 0:
             self._finish_sharded(name)
+
+    def _drop_shard(self, name: str) -> None:
+        """A sharded stage that failed: its progress bar closed, its queued chunks not started."""
+        st = self.shards.pop(name)
+        st["bar_cm"].__exit__(None, None, None)
+        self.chunk_queue = [c for c in self.chunk_queue if c[0] != name]
 
     # -- another job's leases --------------------------------------------------------------------
     def check_waiting(self) -> None:
@@ -835,10 +842,7 @@ class _ConcurrentRun:
             key = self.e.key(name)
             if self.e._cached(key, name):
                 del self.waiting[name]
-                self.pending.remove(name)
-                self.progress.start(name, remaining=self._remaining() + [name])
-                log.info("%s: cached %s (committed by another job)", name, key[:12])
-                self.done.add(key)
+                self._cached_by_another_job(name, key)
             elif not self.e.store.lease_holder_alive(key):
                 del self.waiting[name]     # the holder died: dispatch takes the lease now
             else:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import io
 import math
+from functools import lru_cache
 from typing import Any, Iterable
 
 NON_PARAMS = {"job", "status", "error", "objective"}
@@ -123,7 +124,6 @@ def _drawn_once(shows: dict[str, Any], draw) -> bytes:
     import os
     import tempfile
     from importlib.metadata import PackageNotFoundError, version
-    from pathlib import Path
 
     from motorlab.pipeline.core.memo import cache_dir
 
@@ -134,8 +134,8 @@ def _drawn_once(shows: dict[str, Any], draw) -> bytes:
         mpl = version("matplotlib")
     except PackageNotFoundError:
         mpl = "?"
-    digest = hashlib.sha256(json.dumps({**shows, "matplotlib": mpl, "code": hashlib.sha256(
-        Path(__file__).read_bytes()).hexdigest()}, sort_keys=True, default=str).encode()).hexdigest()
+    digest = hashlib.sha256(json.dumps({**shows, "matplotlib": mpl, "code": _code_digest()},
+                                       sort_keys=True, default=str).encode()).hexdigest()
     f = d / "figures" / f"{digest}.png"
     try:
         data = f.read_bytes()
@@ -156,6 +156,15 @@ def _drawn_once(shows: dict[str, Any], draw) -> bytes:
     except OSError:
         pass
     return data
+
+
+@lru_cache(maxsize=1)
+def _code_digest() -> str:
+    """This module's source digest (the drawings' code), read once per process."""
+    import hashlib
+    from pathlib import Path
+
+    return hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
 
 
 def _draw_graph(order: list[str], ups: dict[str, list[str]], status: dict[str, str], title: str) -> bytes:

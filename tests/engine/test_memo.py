@@ -66,19 +66,17 @@ def _plant_module(dirpath: Path, body: str) -> None:
     (dirpath / "memo_plant_mod.py").write_text(textwrap.dedent(body))
 
 
-PLANT = '''
-from pathlib import Path
+def _plant_source(check_config: str, imports: str = "from pathlib import Path") -> str:
+    """A stand-in plant class ``P`` (the facts plan reads: settle, activation_bounds,
+    model_files) whose ``check_config`` classmethod is ``check_config`` (indented source)."""
+    return (f"{imports}\n\nclass P:\n    def settle(self): ...\n    def activation_bounds(self): ...\n"
+            f"    def model_files(self): ...\n\n    @classmethod\n{check_config}")
 
-class P:
-    def settle(self): ...
-    def activation_bounds(self): ...
-    def model_files(self): ...
 
-    @classmethod
-    def check_config(cls, model):
+PLANT = _plant_source('''    def check_config(cls, model):
         names = Path(model).read_text().split()
         return names, [str(Path(model).resolve())]
-'''
+''')
 
 
 def test_plant_info_follows_model_file_and_code(cache, tmp_path, monkeypatch):
@@ -217,19 +215,10 @@ def test_time_dependent_config_is_not_memoised(cache, tmp_path, monkeypatch):
     assert len(calls) == 2
 
 
-LOCATED = '''
-from pathlib import Path
-
-class P:
-    def settle(self): ...
-    def activation_bounds(self): ...
-    def model_files(self): ...
-
-    @classmethod
-    def check_config(cls):
+LOCATED = _plant_source('''    def check_config(cls):
         here = Path(__file__).resolve().parent
         return ["a"], [str(here / "model.xml")]
-'''
+''')
 
 
 def test_memo_answers_for_the_checkout_it_was_learnt_in(cache, tmp_path, monkeypatch):
@@ -251,19 +240,10 @@ def test_memo_answers_for_the_checkout_it_was_learnt_in(cache, tmp_path, monkeyp
     assert got[1] == (str(tmp_path / "two" / "model.xml"),)
 
 
-RESOLVING = '''
-from motorlab._paths import file_candidates
-
-class P:
-    def settle(self): ...
-    def activation_bounds(self): ...
-    def model_files(self): ...
-
-    @classmethod
-    def check_config(cls, model):
+RESOLVING = _plant_source('''    def check_config(cls, model):
         path = next(c for c in file_candidates(model) if c.is_file()).resolve()
         return path.read_text().split(), [str(path)]
-'''
+''', imports="from motorlab._paths import file_candidates")
 
 
 def test_memo_follows_where_a_relative_model_name_resolves(cache, tmp_path, monkeypatch):
