@@ -4,6 +4,7 @@
 # one muscle's |R e_i|^2 (unit-free), the smoothing weights selected once (smoothed, §5.3.1) and kept
 # for the later controllers, selected values on a grid edge extend the grid.
 #   ch5=thesis   -> the thesis-literal configuration (the tables as before the hold task, the anchored regulariser and the kd cap)
+#   ch5=half_lap -> this one with the trial of before (the half-lap of the evaluation circle, no lookup lead)
 regulariser: equilibrium   # beta*||u - u_eq(q_r)||^2 (equilibrium) or beta*||u||^2 (norm, eq. 5.7)
 qp_units: relative         # relative (R / rms column norm) | si (m/s) | cm (the thesis's cm/s)
 model: one_step            # one_step (thesis eq. 5.1) | carry_over (qd' = A qd + R u; QP and Algorithm 3)
@@ -17,12 +18,15 @@ extend_edges: 2            # a selected kp / kd / gains_scale / kd_scale on its 
 weights: [[1.0, 0.0, 0.0], [0.95, 0.05, 0.0], [0.8, 0.2, 0.0], [0.5, 0.5, 0.0], [0.2, 0.8, 0.0],
           [0.78, 0.2, 0.02]]
 # the selections' trial task (stages/tracking.py trial_task / trial_trajectory; the experiments'
-# params.select.trial_laps): a number = that many laps of the evaluation circle from its start (0.5,
-# the first half-lap), or a neighbouring circle {laps, radius_scale, centre_shift: [da, db]
-# (fractions of the radius), direction: +1 | -1, phase (rad, added)}, or a list of those (run one
-# after the other); never the evaluation circle itself (trial_task refuses it), e.g.
-#   params.ch5.trial=[{laps:1.0,radius_scale:0.9},{laps:1.0,radius_scale:1.1}]
-trial: 0.5
+# params.select.trial_laps): a number = that many laps of the evaluation circle from its start, or a
+# neighbouring circle {laps, radius_scale, centre_shift: [da, db] (fractions of the radius),
+# direction: +1 | -1, phase (rad, added)}, or a list of those (run one after the other); never the
+# evaluation circle itself (trial_task refuses it). The default: one lap each of the circles of 0.9
+# and 1.1 x the evaluation radius about its centre — every posture of the lap, from both sides,
+# without the evaluation circle. Why: the half-lap of before (the evaluation circle's first half,
+# ch5=half_lap) never saw the 2-D posture change in the lap's last tenth, so the lookup lead below,
+# selected there, made the evaluation worse (README, issue 23).
+trial: [{laps: 1.0, radius_scale: 0.9}, {laps: 1.0, radius_scale: 1.1}]
 # the selections' trial also holds three still targets (other equilibria than the evaluation's hold
 # points: seed 1 vs the tables' seed 0); score = trial circle error + trial hold error. null: the circle only.
 trial_hold: {_target_: motorlab.tasks.HoldTask, n_points: 3, seed: 1, settle: 0.2, duration: 0.2, dt: "${params.dt}"}
@@ -33,16 +37,15 @@ trial_hold: {_target_: motorlab.tasks.HoldTask, n_points: 3, seed: 1, settle: 0.
 # chatter of 0.165 there, 0.05 with the 2,000 quick-scale pairs); an IDW mean of k of them varies
 # smoothly (k = 30: 0.02 per step). At a still target the lookup does not move (the hold chatter is low).
 ueq_k: [1, 3, 10, 30, 100]
-# the lead of that lookup (s), an option, not selected by default (null): with a list, a coordinate
-# step after ueq_k selects u_eq at q_r + lead * qd_r on the trial (0 = at q_r, the thesis, which
-# ignores the target velocity in v_p), e.g.
-#   params.ch5.ueq_lead=[0.0,0.01,0.02,0.04,0.06,0.08,0.12,0.16]
-# Why it is not the default: on the 2-D half-lap trial it removes the stretch where the passive
-# controller lags (thesis scale: trial max 0.076 -> 0.018 cm, lead 0.12 s), but on the full
-# evaluation lap the lead moves the finger's posture change (DIP from flexed back to its -15 deg
-# range end) to the last tenth of the lap, which the half-lap trial never sees: evaluation avg / max
-# 0.0107 / 0.0757 -> 0.0131 / 0.0839 cm (README, issue 23).
-ueq_lead: null
+# the lead of that lookup (s): a coordinate step after ueq_k selects u_eq at q_r + lead * qd_r on the
+# trial (0 = at q_r, the thesis, which ignores the target velocity in v_p). Why: the passive term and
+# the anchor hold the finger at the equilibrium of q_r, which it reaches only after its activation
+# and mechanical lag; where the lap asks for a change of the unobserved posture (2-D: DIP from its
+# -15 deg range end) the lag peaks. Selected on the half-lap trial it made the 2-D evaluation worse
+# (0.0107 / 0.0757 -> 0.0131 / 0.0839 cm: the trial never saw the last tenth of the lap); on the
+# full-lap neighbouring circles above it lowers it (thesis scale 0.0107 / 0.0757 -> 0.0080 / 0.0595,
+# 3-D 0.0224 / 0.1047 -> 0.0186 / 0.1005; README). null: no lead (ch5=half_lap, ch5=thesis).
+ueq_lead: [0.0, 0.01, 0.02, 0.04, 0.06, 0.08, 0.12, 0.16]
 # then a floor on the applied kd*dt/2 (0 = none), selected the same way (a coordinate step after ueq_k).
 # Why: Algorithm 3's NNLS leaves kd = 0 at about a third of the 2-D gains table (the kd >= 0 corner) and
 # kd_scale keeps 0 at 0, so where the lookup averages such entries the velocity loop has no damping.

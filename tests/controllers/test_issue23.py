@@ -309,8 +309,9 @@ def test_ch5_configs_select_ueq_k_by_default_and_not_in_the_thesis():
     default = yaml.safe_load((conf / "default.yaml").read_text())
     thesis = yaml.safe_load((conf / "thesis.yaml").read_text())
     assert thesis["ueq_k"] is None and thesis["kd_eff_min"] is None
-    # the lead of the lookup is an option (params.ch5.ueq_lead=[...]), selected in neither
-    assert thesis["ueq_lead"] is None and default["ueq_lead"] is None
+    # the lead of the lookup: selected by default (on the full-lap trial), not in the thesis
+    assert thesis["ueq_lead"] is None and 0.0 in default["ueq_lead"]
+    assert isinstance(default["trial"], list) and thesis["trial"] == 0.5
     assert 1 in default["ueq_k"] and max(default["ueq_k"]) > 1
     assert 0.0 in default["kd_eff_min"] and max(default["kd_eff_min"]) > 0
 

@@ -128,7 +128,75 @@ def test_trial_trajectory_runs_the_listed_circles_one_after_the_other():
     assert trial_trajectory(ev, 0.5).q.shape == trial_task(ev, 0.5).trajectory().q.shape
 
 
-# -- the option reaches the select_* stages --------------------------------------------------------
+# -- the configs: the trial is never the evaluation task, and it reaches the select_* stages -----
+def _compose(overrides):
+    from motorlab.pipeline.cli.app import compose, to_plain
+
+    return to_plain(compose(overrides))
+
+
+_SELECT = ("select_gains", "select_smoothing", "select_schedule")
+
+
+@pytest.mark.parametrize("exp", ["table_5_1", "table_5_2", "track_2d", "table_5_1_probe"])
+def test_default_trial_is_never_the_evaluation_circle(exp):
+    """Every point the default trial scores is off the evaluation circle (radius 0.9 or 1.1 of
+    it): a trial that were the evaluation circle, or any part of it, fails here."""
+    from hydra.utils import instantiate
+
+    from motorlab.stages.tracking import trial_trajectory
+
+    cfg = _compose([f"experiment={exp}"])
+    spec = cfg["params"]["select"]["trial_laps"]
+    assert spec == cfg["params"]["ch5"]["trial"] and isinstance(spec, list)
+    task = instantiate(cfg["task"])
+    eq = _fake_equilibria()
+    centre, r, axes = task.geometry(eq)
+    ev = task.trajectory(eq)
+
+    def off_the_evaluation_circle(tr):
+        d = np.linalg.norm(tr.q[tr.scored][:, None, :] - ev.q[ev.scored][None, ::7, :], axis=2)
+        return np.abs(_radii(tr, centre, axes) - r).min() > 0.05 * r and d.min() > 0.05 * r
+
+    tr = trial_trajectory(task, spec, eq)
+    assert off_the_evaluation_circle(tr)
+    # the check catches a trial on the evaluation circle (the half lap of before)
+    assert not off_the_evaluation_circle(trial_trajectory(task, 0.5, eq))
+    # ... and it covers every angle of the lap (both circles, a full lap each)
+    q = tr.q[tr.scored]
+    ang = np.arctan2(q[:, axes[1]] - centre[axes[1]], q[:, axes[0]] - centre[axes[0]])
+    assert np.histogram(ang, bins=36, range=(-np.pi, np.pi))[0].min() > 0
+
+
+@pytest.mark.parametrize("exp", ["table_5_1", "table_5_2"])
+@pytest.mark.parametrize("ch5,want", [(None, "default"), ("half_lap", 0.5), ("thesis", 0.5)])
+def test_trial_option_reaches_every_selection_stage(exp, ch5, want):
+    cfg = _compose([f"experiment={exp}"] + ([f"ch5={ch5}"] if ch5 else []))
+    expect = cfg["params"]["ch5"]["trial"] if want == "default" else want
+    if want == "default":
+        assert expect == [{"laps": 1.0, "radius_scale": 0.9}, {"laps": 1.0, "radius_scale": 1.1}]
+    for st in _SELECT:
+        assert cfg["pipeline"]["stages"][st]["with"]["trial_laps"] == expect, st
+    # the old trial is one override away, with the lookup lead it was measured without
+    sched = cfg["pipeline"]["stages"]["select_schedule"]["with"]
+    if ch5:
+        assert sched["ueq_lead"] is None
+    else:
+        assert sched["ueq_lead"] and 0.0 in sched["ueq_lead"]
+
+
+def test_half_lap_is_the_default_but_for_the_trial_and_the_lead():
+    d, h = _compose(["experiment=table_5_1"]), _compose(["experiment=table_5_1", "ch5=half_lap"])
+    for c in (d, h):
+        c["params"]["ch5"].pop("trial")
+        c["params"]["ch5"].pop("ueq_lead")
+        c["params"]["select"].pop("trial_laps")
+        for st in _SELECT:
+            c["pipeline"]["stages"][st]["with"].pop("trial_laps")
+        c["pipeline"]["stages"]["select_schedule"]["with"].pop("ueq_lead")
+    assert d == h
+
+
 def test_select_stages_score_the_trial_trajectory(toy, toy_tables, monkeypatch):
     """select_gains / select_smoothing / select_schedule run their candidates on
     trial_trajectory(task, trial_laps) — the neighbouring circles, not the task."""
