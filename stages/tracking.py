@@ -22,6 +22,7 @@ from motorlab.controllers.selection import (
     smoothing_candidates,
 )
 from motorlab.stages.common import fig_to_png, null_progress
+from motorlab.stages.trial_spec import check_trial_spec
 from motorlab.tasks import PLANES
 
 __all__ = ["select_gains", "select_smoothing", "select_schedule", "track", "track_table",
@@ -48,15 +49,16 @@ def _with(task, **over):
     return type(task)(**{**own, **{k: v for k, v in over.items() if v is not None and k in own}})
 
 
-#: The fields of a trial spec (the selections' ``trial_laps`` given as a mapping; :func:`trial_task`).
-TRIAL_FIELDS = ("laps", "radius_scale", "centre_shift", "direction", "phase")
+#: Plan-time checks of stage arguments (read from this source by the plan, which imports the named
+#: light functions only; motorlab.pipeline.config.precheck): the selections' trial spec.
+PLAN_CHECKS = {"trial_laps": "motorlab.stages.trial_spec.check_trial_spec"}
 
 
 def trial_task(task, trial=None, equilibria: dict | None = None):
     """The selections' trial task derived from the evaluation task ``task``.
 
     ``trial``: None → ``task`` as it is; a number → that many laps of ``task`` from its own start
-    (0.5: the first half-lap, the trial of before); a mapping with any of :data:`TRIAL_FIELDS`,
+    (0.5: the first half-lap, the trial of before); a mapping with any of :data:`~motorlab.stages.trial_spec.TRIAL_FIELDS`,
     for a :class:`~motorlab.tasks.CircleTask` a neighbouring circle:
 
     * ``laps`` — laps of the trial circle (default: the task's);
@@ -78,12 +80,12 @@ def trial_task(task, trial=None, equilibria: dict | None = None):
 
     if trial is None:
         return task
+    if isinstance(trial, (list, tuple)):
+        raise ValueError("trial_task: one trial spec, not a list (trial_trajectory runs a list)")
+    check_trial_spec(trial)
     if isinstance(trial, (int, float)) and not isinstance(trial, bool):
         trial = {"laps": float(trial)}
     trial = dict(trial)
-    unknown = set(trial) - set(TRIAL_FIELDS)
-    if unknown:
-        raise ValueError(f"trial: unknown field(s) {sorted(unknown)}; known: {list(TRIAL_FIELDS)}")
     laps = trial.get("laps")
     if not isinstance(task, CircleTask):
         return _with(task, laps=laps)
@@ -124,9 +126,8 @@ def trial_trajectory(task, trial=None, equilibria: dict | None = None):
 
     if trial is None or isinstance(trial, (int, float, dict)) or hasattr(trial, "keys"):
         return trial_task(task, trial, equilibria).trajectory(equilibria)
+    check_trial_spec(trial)   # a non-empty list of specs, each named by its index when it is wrong
     parts = [trial_task(task, t, equilibria).trajectory(equilibria) for t in trial]
-    if not parts:
-        raise ValueError("trial: an empty list")
     qs, qds, sc = [parts[0].q], [parts[0].qd], [parts[0].scored]
     for prev, tr in zip(parts, parts[1:]):
         q, qd = tr.q.copy(), tr.qd.copy()

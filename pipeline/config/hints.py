@@ -12,6 +12,8 @@ from typing import Iterable
 
 _MISSING = re.compile(r"Could not find '([^']+)'")
 _OVERRIDE = re.compile(r"Could not override '([^']+)'")
+_MERGE_KIND = re.compile(r"Error merging override (\S+?)=(.*?)\n\s*Cannot merge (DictConfig|ListConfig) with "
+                         r"(DictConfig|ListConfig)", re.S)
 _NOT_IN_DEFAULTS = re.compile(r"Could not override '([^']+)'\. No match in the defaults list\.\s*"
                               r"(?:To append to your default list use \+\S+?=(\S*))?")
 
@@ -90,6 +92,20 @@ def _not_in_defaults(e: BaseException) -> str | None:
             f"selects it, or add it with +{group}=<option>")
 
 
+def _merge_kind(e: BaseException) -> str | None:
+    """``key={…}`` over a list (or ``key=[…]`` over a mapping): Hydra merges an override into the
+    node, and a mapping does not merge into a list. Name both kinds and the two ways out."""
+    cause = e.__cause__ or e.__context__
+    m = _MERGE_KIND.search(f"{e}\n{cause}" if cause is not None else str(e))
+    if not m:
+        return None
+    key, value, given, node = m.groups()
+    kinds = {"DictConfig": "a mapping", "ListConfig": "a list"}
+    wrap = f" (a list of one: {key}=[{value}])" if given == "DictConfig" else ""
+    return (f"{key}={value}: {kinds[given]} cannot be merged into {key}, which is {kinds[node]}; "
+            f"give {kinds[node]}{wrap}, or replace the node: ~{key} +{key}={value}")
+
+
 def group_option_names(group: str) -> list[str]:
     from motorlab.pipeline.config.compose import group_options
 
@@ -106,7 +122,7 @@ def explain(e: BaseException, groups: Iterable[str] = ()) -> str | None:
     if name == "MissingConfigException":
         return _missing_option(e)
     if name == "ConfigCompositionException":
-        return _not_in_defaults(e) or _unknown_key(e, groups)
+        return _not_in_defaults(e) or _merge_kind(e) or _unknown_key(e, groups)
     return None
 
 

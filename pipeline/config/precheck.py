@@ -6,6 +6,10 @@ any run directory exists:
 * each stage argument against its function's annotation, read from the source (no import):
   an ``int`` argument given a float (``scale.n_train=1e3`` is ``1000.0``) or a ``float``
   argument given a non-number is refused as the stage's own code would refuse it;
+* an argument a stage module names in its ``PLAN_CHECKS`` (a literal ``{argument: "module.function"}``
+  at the module's top level, read from the source): that light function is imported and called
+  with the argument's value; its ValueError / TypeError is one line naming the stage and argument
+  (e.g. the tracking stages' trial spec, ``params.ch5.trial``);
 * the control step: a stage given a plant and a ``dt`` (identification, tracking) and the task's
   ``dt``, checked against the model's timestep by the plant's own ``check_control_step`` (the
   function the controllers call, :func:`motorlab.plants.base.check_control_step`).
@@ -60,6 +64,57 @@ def annotations_of(path: str) -> dict[str, str]:
     return dict(facts["annotations"]) if facts is not None else {}
 
 
+def plan_checks_of(path: str) -> dict[str, str]:
+    """{argument: "module.function"} of a stage function's module (``module.function``): its
+    top-level ``PLAN_CHECKS`` literal read from the source (no import); {} when it has none or
+    it cannot be read."""
+    return _plan_checks_in(path.rpartition(".")[0])
+
+
+@lru_cache(maxsize=64)
+def _plan_checks_in(mod_name: str) -> dict[str, str]:
+    import ast
+
+    from motorlab.pipeline.engine.fingerprint import module_file
+
+    try:
+        f = module_file(mod_name) if mod_name else None
+        tree = ast.parse(f.read_text(encoding="utf-8"), filename=str(f)) if f is not None else None
+    except (OSError, SyntaxError, ValueError, UnicodeDecodeError):
+        return {}
+    for node in tree.body if tree is not None else ():
+        target: ast.expr
+        value: ast.expr | None
+        if isinstance(node, ast.AnnAssign):
+            target, value = node.target, node.value
+        elif isinstance(node, ast.Assign) and len(node.targets) == 1:
+            target, value = node.targets[0], node.value
+        else:
+            continue
+        if isinstance(target, ast.Name) and target.id == "PLAN_CHECKS" and value is not None:
+            try:
+                checks = ast.literal_eval(value)
+            except ValueError:
+                return {}
+            if isinstance(checks, dict):
+                return {str(k): str(v) for k, v in checks.items() if isinstance(v, str)}
+    return {}
+
+
+def _run_plan_check(stage: str, k: str, fn_path: str, v: Any) -> None:
+    import importlib
+
+    mod_name, _, fn_name = fn_path.rpartition(".")
+    try:
+        fn = getattr(importlib.import_module(mod_name), fn_name)
+    except (ImportError, AttributeError):
+        return   # the stage's own code checks at run time
+    try:
+        fn(v)
+    except (ValueError, TypeError) as e:
+        raise ConfigError(f"stage {stage!r} argument {k!r}: {e}") from None
+
+
 def _merged_with(spec: Any) -> dict[str, Any]:
     """A stage's ``with`` as the graph merges it (:func:`motorlab.pipeline.engine.graph.merge_with`);
     a malformed one is left to the graph's own error."""
@@ -87,8 +142,8 @@ def _stages(cfg: dict[str, Any]) -> dict[str, Any]:
 
 
 def check_stage_args(cfg: dict[str, Any]) -> None:
-    """Every stage's arguments against its function's ``int`` / ``float`` annotations, and
-    every (plant, dt) pair against the model's timestep."""
+    """Every stage's arguments against its function's ``int`` / ``float`` annotations and its
+    module's ``PLAN_CHECKS``, and every (plant, dt) pair against the model's timestep."""
     for name, st in _stages(cfg).items():
         if not isinstance(st, dict) or not isinstance(st.get("run"), str):
             continue
@@ -96,6 +151,9 @@ def check_stage_args(cfg: dict[str, Any]) -> None:
         ann = annotations_of(st["run"])
         for k, v in params.items():
             _check_arg(str(name), str(k), ann.get(k), v)
+        for k, fn_path in plan_checks_of(st["run"]).items():
+            if k in params:
+                _run_plan_check(str(name), k, fn_path, params[k])
         if isinstance(params.get("plant"), dict) and isinstance(params.get("dt"), (int, float)):
             _check_step(params["plant"], params["dt"], f"stage {name!r}: the control step (params.dt)")
     task, plant = cfg.get("task"), cfg.get("plant")

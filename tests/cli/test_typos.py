@@ -104,3 +104,40 @@ def test_run_version_names_motorlab_and_hydra(capsys):
     assert main(["run", "--version"]) == 0
     out = capsys.readouterr().out
     assert out.startswith("motorlab ") and "hydra-core" in out
+
+
+# -- a mapping given where the config holds a list (the chapter-5 trial, issue 23) ----------------
+def test_mapping_over_a_list_names_both_kinds_and_the_ways_out(capsys):
+    """``params.ch5.trial`` defaults to a list of two circles; a single mapping cannot merge into
+    it. Hydra says 'Cannot merge DictConfig with ListConfig' over four lines; ours is one line
+    with the two overrides that work, and both do."""
+    bad = "params.ch5.trial={laps:1.0,radius_scale:0.9}"
+    code = main(["plan", "experiment=table_5_1", bad])
+    line = _one_line(capsys)
+    assert code == 2
+    assert "a mapping cannot be merged into params.ch5.trial, which is a list" in line, line
+    as_list = "params.ch5.trial=[{laps:1.0,radius_scale:0.9}]"
+    assert as_list in line and "~params.ch5.trial +params.ch5.trial={laps:1.0,radius_scale:0.9}" in line
+    assert main(["plan", "experiment=table_5_1", as_list]) == 0
+    assert main(["plan", "experiment=table_5_1", "~params.ch5.trial",
+                 "+params.ch5.trial={laps:1.0,radius_scale:0.9}"]) == 0
+
+
+@pytest.mark.parametrize("spec, words", [
+    ("{laps:1.0,radius:0.9}", ["unknown field", "radius", "radius_scale"]),
+    ("[{laps:1.0},{direction:2}]", ["trial[1].direction", "+1 or -1"]),
+    ("abc", ["'abc' is not allowed", "a number of laps"]),
+    ("[]", ["an empty list"]),
+    ("{laps:-1}", ["trial[0].laps", "> 0"]),
+    ("{centre_shift:[0.1,0.2,0.3]}", ["centre_shift", "two numbers"]),
+])
+def test_a_bad_trial_spec_is_refused_at_plan_time(spec, words, capsys):
+    """Regression (found on 8a2a328): a bad ``params.ch5.trial`` passed the plan and failed only
+    when ``select_gains`` ran. Now the plan refuses it in one line naming the stage argument."""
+    over = f"params.ch5.trial={spec}" if spec.startswith("[") or spec == "abc" \
+        else f"params.ch5.trial=[{spec}]"
+    code = main(["plan", "experiment=table_5_1", over])
+    line = _one_line(capsys)
+    assert code == 2, line
+    assert "argument 'trial_laps'" in line, line
+    assert all(w in line for w in words), line

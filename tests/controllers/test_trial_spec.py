@@ -1,0 +1,42 @@
+"""The trial spec's form, checked without a task (stages/trial_spec.py): what the plan refuses
+and what it lets through, the same rules trial_task applies at run time."""
+from __future__ import annotations
+
+import pytest
+
+from motorlab.stages.trial_spec import TRIAL_FIELDS, check_trial_spec
+
+
+@pytest.mark.parametrize("spec", [
+    None, 0.5, 1, {"laps": 1.0}, {"radius_scale": 0.9, "direction": -1, "phase": 1.0},
+    {"centre_shift": 0.1}, {"centre_shift": [0.1, -0.2]},
+    [{"laps": 1.0, "radius_scale": 0.9}, {"laps": 1.0, "radius_scale": 1.1}], [0.5, {"laps": 1.0}],
+])
+def test_good_specs_pass(spec):
+    check_trial_spec(spec)
+
+
+@pytest.mark.parametrize("spec, match", [
+    ("half", "not allowed"), (True, "not allowed"), (0, r"trial\.laps"), (-0.5, r"trial\.laps"),
+    (float("nan"), "not allowed"), ({"lap": 1}, "unknown field"), ({"radius_scale": 0}, "radius_scale"),
+    ({"direction": 0}, "direction"), ({"direction": True}, "direction"),
+    ({"centre_shift": [1, 2, 3]}, "centre_shift"), ({"centre_shift": "x"}, "centre_shift"),
+    ({"phase": "pi"}, "phase"), ([], "empty list"), ([[0.5]], "list inside"),
+    ([0.5, {"laps": "x"}], r"trial\[1\]\.laps"),
+])
+def test_bad_specs_are_named(spec, match):
+    with pytest.raises(ValueError, match=match):
+        check_trial_spec(spec)
+
+
+def test_trial_task_applies_the_same_form_check():
+    from motorlab.stages.tracking import trial_task
+    from motorlab.tasks import CircleTask
+
+    ev = CircleTask(plane="q1q3", centre=[0.0, 0.0, 0.0], radius=0.01, period=1.0, hold=0.1)
+    for bad in ({"phase": "pi"}, 0, {"laps": -1}):
+        with pytest.raises(ValueError):
+            trial_task(ev, bad)
+    with pytest.raises(ValueError, match="not a list"):
+        trial_task(ev, [0.5])
+    assert set(TRIAL_FIELDS) == {"laps", "radius_scale", "centre_shift", "direction", "phase"}
