@@ -128,6 +128,27 @@ def test_trial_trajectory_runs_the_listed_circles_one_after_the_other():
     assert trial_trajectory(ev, 0.5).q.shape == trial_task(ev, 0.5).trajectory().q.shape
 
 
+def test_the_ramp_between_trial_circles_has_the_velocity_of_its_positions():
+    """Regression (found on 1a35da1, the commit that made the pair of circles the default
+    trial): the ramp's end point was read through a view of the positions it overwrote, so the
+    ramp's reference velocity was zero while its positions moved (the selections' thesis-scale
+    numbers measured with that code were not the code's of 8a2a328 on). The reference velocity
+    of every step of the ramp is the derivative of its positions."""
+    from motorlab.stages.tracking import trial_task, trial_trajectory
+
+    ev = _eval()
+    spec = [{"laps": 1.0, "radius_scale": 0.9}, {"laps": 1.0, "radius_scale": 1.1}]
+    a = trial_task(ev, spec[0]).trajectory()
+    tr = trial_trajectory(ev, spec)
+    n_ramp = int(np.argmax(trial_task(ev, spec[1]).trajectory().scored)) // 2
+    ramp = slice(len(a), len(a) + n_ramp)
+    q, qd = tr.q[ramp], tr.qd[ramp]
+    assert np.linalg.norm(q[-1] - q[0]) > 0.1 * R          # the ramp moves ...
+    assert np.abs(qd).max() > 0                            # ... and says so
+    central = (q[2:] - q[:-2]) / (2 * tr.dt)               # its velocity is its positions' derivative
+    np.testing.assert_allclose(qd[1:-1], central, rtol=0, atol=0.02 * np.abs(central).max())
+
+
 # -- the configs: the trial is never the evaluation task, and it reaches the select_* stages -----
 def _compose(overrides):
     from motorlab.pipeline.cli.app import compose, to_plain
