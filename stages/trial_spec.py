@@ -6,6 +6,7 @@ bad spec before anything runs (the tracking stages' ``PLAN_CHECKS``). Where the 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 #: The fields of a trial spec given as a mapping.
@@ -24,11 +25,11 @@ def check_trial_spec(spec: Any) -> None:
     (the evaluation task's own laps)."""
     if spec is None:
         return
-    if isinstance(spec, (list, tuple)):
+    if isinstance(spec, Sequence) and not isinstance(spec, (str, bytes)):
         if not spec:
             raise ValueError(f"trial: an empty list; allowed: {_FORM}")
         for i, part in enumerate(spec):
-            if isinstance(part, (list, tuple)):
+            if isinstance(part, Sequence) and not isinstance(part, (str, bytes)):
                 raise ValueError(f"trial[{i}]: a list inside the list; allowed: {_FORM}")
             try:
                 check_trial_spec(part)
@@ -37,7 +38,7 @@ def check_trial_spec(spec: Any) -> None:
         return
     if _number(spec):
         spec = {"laps": spec}
-    if not isinstance(spec, dict):
+    if not isinstance(spec, Mapping):
         raise ValueError(f"trial: {spec!r} is not allowed; allowed: {_FORM}")
     unknown = sorted(set(spec) - set(TRIAL_FIELDS))
     if unknown:
@@ -50,7 +51,7 @@ def check_trial_spec(spec: Any) -> None:
         raise ValueError(f"trial.radius_scale: > 0, got {scale!r}")
     shift = spec.get("centre_shift")
     if shift is not None and not (_number(shift) or (
-            isinstance(shift, (list, tuple)) and len(shift) == 2 and all(_number(x) for x in shift))):
+            isinstance(shift, Sequence) and not isinstance(shift, str) and len(shift) == 2 and all(_number(x) for x in shift))):
         raise ValueError(f"trial.centre_shift: a number or two numbers, got {shift!r}")
     direction = spec.get("direction")
     if direction is not None and (isinstance(direction, bool) or direction not in (-1, 1)):

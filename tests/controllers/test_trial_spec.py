@@ -40,3 +40,13 @@ def test_trial_task_applies_the_same_form_check():
     with pytest.raises(ValueError, match="not a list"):
         trial_task(ev, [0.5])
     assert set(TRIAL_FIELDS) == {"laps", "radius_scale", "centre_shift", "direction", "phase"}
+
+
+def test_omegaconf_containers_are_specs_too():
+    """A spec handed over as Hydra's containers (ListConfig / DictConfig) is checked as the
+    plain list / dict it stands for."""
+    from omegaconf import OmegaConf
+
+    check_trial_spec(OmegaConf.create([{"laps": 1.0, "radius_scale": 0.9}, {"centre_shift": [0.1, 0.2]}]))
+    with pytest.raises(ValueError, match=r"trial\[0\]\.direction"):
+        check_trial_spec(OmegaConf.create([{"direction": 3}]))
