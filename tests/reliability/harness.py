@@ -1,7 +1,8 @@
 """Reliability harness shared by tests/reliability and benchmarks/soak.py.
 
 Everything here drives *real processes on real files*: children are started with
-``subprocess.Popen`` and killed with SIGKILL; the parent only looks at the store afterwards.
+``subprocess.Popen`` and killed with SIGKILL (the concurrent writers, which are never killed,
+are forks of tests/forkrun.py's warm interpreter); the parent only looks at the store afterwards.
 """
 from __future__ import annotations
 
@@ -196,8 +197,16 @@ from motorlab.pipeline.engine.engine import Engine
 from motorlab.pipeline.engine.graph import Graph
 from motorlab.pipeline.store.store import Store
 
-root, rounds, gate = sys.argv[1], int(sys.argv[2]), Path(sys.argv[3])
-print("ready", flush=True)
+root, rounds, gate, me = sys.argv[1], int(sys.argv[2]), Path(sys.argv[3]), sys.argv[4]
+
+
+def tell(name, text=""):   # a file appears whole (renamed into place): the parent polls for it
+    tmp = gate / f".{name}.tmp"
+    tmp.write_text(text)
+    os.replace(tmp, gate / name)
+
+
+tell(f"ready-{me}")
 for r in range(rounds):
     go = gate / f"go-{r}"
     while not go.exists():
@@ -211,34 +220,72 @@ for r in range(rounds):
     # a fresh reader sees the same bytes
     v2 = Store(root).load(key, full_verify=True)
     assert np.array_equal(v, v2)
-    print(json.dumps({"round": r, "key": key, "value": hashlib.sha256(np.ascontiguousarray(v).tobytes()).hexdigest(),
-                      "manifest": hashlib.sha256(man).hexdigest(), "executed": e.executed}), flush=True)
+    tell(f"result-{r}-{me}", json.dumps({"round": r, "key": key,
+         "value": hashlib.sha256(np.ascontiguousarray(v).tobytes()).hexdigest(),
+         "manifest": hashlib.sha256(man).hexdigest(), "executed": e.executed}))
 """
 
 
+def _await(files: list[Path], procs: list[dict], timeout: float = 300) -> None:
+    """Wait until every file of ``files`` (one per writer of ``procs``) exists; a writer that
+    ended before writing its file fails the wait."""
+    deadline = time.time() + timeout
+    while not all(f.exists() for f in files):
+        for f, p in zip(files, procs):
+            if f.exists():
+                continue
+            if "result" in p:
+                r = p["result"]
+                raise AssertionError(f"writer {p['i']} ended early: exit {r.returncode}\n{r.stderr}")
+            if "error" in p:
+                raise p["error"]
+        if time.time() > deadline:
+            raise AssertionError(f"writers timed out waiting for {[f.name for f in files if not f.exists()]}")
+        time.sleep(0.002)
+
+
 def writers(store_root: Path, n: int, rounds: int, *, locks: bool, gate: Path) -> dict:
-    """``n`` processes compute the same key at once (per round); returns counts and checks."""
+    """``n`` processes compute the same key at once (per round); returns counts and checks.
+
+    The writers are separate processes started together; each is a fork of the warm interpreter
+    of tests/forkrun.py (its own pid, environment and file descriptors; only the third-party
+    libraries are already imported, as ``stages/design.py`` would import them), so that 16 of them
+    do not each spend seconds importing scikit-learn and SciPy before they race. They signal
+    readiness and per-round results through files in ``gate`` (renamed into place)."""
+    import threading
+
     from motorlab.pipeline.store.store import Store
+    from tests import forkrun
 
     gate.mkdir(parents=True, exist_ok=True)
+    script = gate / "writer_child.py"
+    script.write_text(WRITER_CHILD)
     env = child_env({} if locks else {"MOTORLAB_NO_LOCKS": "1"})
-    procs = [subprocess.Popen([sys.executable, "-c", WRITER_CHILD, str(store_root), str(rounds), str(gate)],
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
-             for _ in range(n)]
-    for p in procs:
-        assert p.stdout.readline().strip() == "ready", p.stderr.read()
+    procs: list[dict] = [{"i": i} for i in range(n)]
+
+    def run(p: dict) -> None:
+        try:
+            p["result"] = forkrun.run([sys.executable, str(script), str(store_root), str(rounds), str(gate),
+                                       str(p["i"])], env=env, capture_output=True, text=True, timeout=600)
+        except BaseException as e:  # noqa: BLE001  # reported by the waiting parent
+            p["error"] = e
+
+    threads = [threading.Thread(target=run, args=(p,), daemon=True) for p in procs]
+    for t in threads:
+        t.start()
+    _await([gate / f"ready-{i}" for i in range(n)], procs)
     results: list[list[dict]] = [[] for _ in range(rounds)]
     for r in range(rounds):
         (gate / f"go-{r}").touch()
-        for p in procs:
-            line = p.stdout.readline()
-            if not line:
-                raise AssertionError(f"writer died: {p.wait()} {p.stderr.read()}")
-            results[r].append(json.loads(line))
-    for p in procs:
-        assert p.wait(timeout=120) == 0, p.stderr.read()
-        p.stdout.close()
-        p.stderr.close()
+        files = [gate / f"result-{r}-{i}" for i in range(n)]
+        _await(files, procs)
+        results[r] = [json.loads(f.read_text()) for f in files]
+    for t, p in zip(threads, procs):
+        t.join(timeout=120)
+        assert not t.is_alive(), f"writer {p['i']} did not exit"
+        if "error" in p:
+            raise p["error"]
+        assert p["result"].returncode == 0, p["result"].stderr
     s = Store(store_root)
     executed = 0
     for r, res in enumerate(results):
