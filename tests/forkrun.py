@@ -15,9 +15,10 @@ only commands it can reproduce exactly — ``[sys.executable, "-m", module, ...]
 ``[sys.executable, script.py, ...]`` and a console script whose ``#!`` line is this interpreter —
 and only when the child's environment agrees with the zygote's on everything read while the
 preloaded libraries were imported (locale, thread counts, MuJoCo/Matplotlib backends, ``PYTHON*``
-other than ``PYTHONPATH``, HOME). Anything else goes to ``subprocess.run``. So do tests that are
-about the process itself (signals, SIGKILL, concurrent ``Popen`` children): they call
-``subprocess`` directly. ``MOTORLAB_TEST_FORK=0`` turns forking off everywhere.
+other than ``PYTHONPATH``, HOME). Anything else goes to ``subprocess.run``. ``start(cmd, ...)``
+runs a command in a background thread and returns a handle with ``poll()`` / ``communicate()``
+(several commands at once). Tests that are about the process itself (signals, SIGKILL, its
+start-up) call ``subprocess`` directly. ``MOTORLAB_TEST_FORK=0`` turns forking off everywhere.
 
 What differs from a fresh interpreter, on purpose or unavoidably: the preloaded modules are in
 ``sys.modules`` (a test that looks for *which* libraries a command imports must start a real
@@ -248,6 +249,55 @@ def run(cmd, *, cwd=None, env=None, timeout=None, input=None, capture_output=Tru
     if check:
         p.check_returncode()
     return p
+
+
+class Started:
+    """A command of :func:`run` started in a background thread, to run beside others (several
+    CLI runs at once): ``poll()``, ``wait()``, ``communicate()`` and ``returncode`` as a
+    ``subprocess.Popen`` with ``stdout=PIPE, stderr=PIPE, text=True`` has them. The command is
+    the same separate process ``run`` starts; only its output is read when it ends."""
+
+    def __init__(self, cmd, **kw):
+        self.args = cmd
+        self._result: subprocess.CompletedProcess | None = None
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, args=(cmd, kw), daemon=True)
+        self._thread.start()
+
+    def _run(self, cmd, kw) -> None:
+        try:
+            self._result = run(cmd, **kw)
+        except BaseException as e:  # noqa: BLE001  # raised again in the caller's thread
+            self._error = e
+
+    def _done(self) -> subprocess.CompletedProcess:
+        if self._error is not None:
+            raise self._error
+        assert self._result is not None
+        return self._result
+
+    @property
+    def returncode(self) -> int | None:
+        return None if self._thread.is_alive() else self._done().returncode
+
+    def poll(self) -> int | None:
+        return self.returncode
+
+    def wait(self, timeout: float | None = None) -> int:
+        self._thread.join(timeout)
+        if self._thread.is_alive():
+            raise subprocess.TimeoutExpired(self.args, timeout)
+        return self._done().returncode
+
+    def communicate(self, timeout: float | None = None) -> tuple[str, str]:
+        self.wait(timeout)
+        r = self._done()
+        return r.stdout, r.stderr
+
+
+def start(cmd, *, cwd=None, env=None, timeout=None) -> Started:
+    """``run(cmd, ...)`` in a background thread (see :class:`Started`)."""
+    return Started(cmd, cwd=cwd, env=env, timeout=timeout)
 
 
 # -- server (runs as __zygote__ in the warm interpreter) ----------------------------------------------

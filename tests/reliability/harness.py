@@ -226,19 +226,14 @@ for r in range(rounds):
 """
 
 
-def _await(files: list[Path], procs: list[dict], timeout: float = 300) -> None:
+def _await(files: list[Path], procs: list, timeout: float = 300) -> None:
     """Wait until every file of ``files`` (one per writer of ``procs``) exists; a writer that
     ended before writing its file fails the wait."""
     deadline = time.time() + timeout
     while not all(f.exists() for f in files):
-        for f, p in zip(files, procs):
-            if f.exists():
-                continue
-            if "result" in p:
-                r = p["result"]
-                raise AssertionError(f"writer {p['i']} ended early: exit {r.returncode}\n{r.stderr}")
-            if "error" in p:
-                raise p["error"]
+        for i, (f, p) in enumerate(zip(files, procs)):
+            if not f.exists() and p.poll() is not None:
+                raise AssertionError(f"writer {i} ended early: exit {p.returncode}\n{p.communicate()[1]}")
         if time.time() > deadline:
             raise AssertionError(f"writers timed out waiting for {[f.name for f in files if not f.exists()]}")
         time.sleep(0.002)
@@ -252,8 +247,6 @@ def writers(store_root: Path, n: int, rounds: int, *, locks: bool, gate: Path) -
     libraries are already imported, as ``stages/design.py`` would import them), so that 16 of them
     do not each spend seconds importing scikit-learn and SciPy before they race. They signal
     readiness and per-round results through files in ``gate`` (renamed into place)."""
-    import threading
-
     from motorlab.pipeline.store.store import Store
     from tests import forkrun
 
@@ -261,18 +254,8 @@ def writers(store_root: Path, n: int, rounds: int, *, locks: bool, gate: Path) -
     script = gate / "writer_child.py"
     script.write_text(WRITER_CHILD)
     env = child_env({} if locks else {"MOTORLAB_NO_LOCKS": "1"})
-    procs: list[dict] = [{"i": i} for i in range(n)]
-
-    def run(p: dict) -> None:
-        try:
-            p["result"] = forkrun.run([sys.executable, str(script), str(store_root), str(rounds), str(gate),
-                                       str(p["i"])], env=env, capture_output=True, text=True, timeout=600)
-        except BaseException as e:  # noqa: BLE001  # reported by the waiting parent
-            p["error"] = e
-
-    threads = [threading.Thread(target=run, args=(p,), daemon=True) for p in procs]
-    for t in threads:
-        t.start()
+    procs = [forkrun.start([sys.executable, str(script), str(store_root), str(rounds), str(gate), str(i)],
+                           env=env, timeout=600) for i in range(n)]
     _await([gate / f"ready-{i}" for i in range(n)], procs)
     results: list[list[dict]] = [[] for _ in range(rounds)]
     for r in range(rounds):
@@ -280,12 +263,8 @@ def writers(store_root: Path, n: int, rounds: int, *, locks: bool, gate: Path) -
         files = [gate / f"result-{r}-{i}" for i in range(n)]
         _await(files, procs)
         results[r] = [json.loads(f.read_text()) for f in files]
-    for t, p in zip(threads, procs):
-        t.join(timeout=120)
-        assert not t.is_alive(), f"writer {p['i']} did not exit"
-        if "error" in p:
-            raise p["error"]
-        assert p["result"].returncode == 0, p["result"].stderr
+    for p in procs:
+        assert p.wait(timeout=120) == 0, p.communicate()[1]
     s = Store(store_root)
     executed = 0
     for r, res in enumerate(results):

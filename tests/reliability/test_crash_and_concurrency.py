@@ -9,6 +9,7 @@ import time
 
 import pytest
 
+from tests import forkrun
 from tests.reliability.harness import kill_loop, writers
 
 CI_KILLS = 20
@@ -79,8 +80,9 @@ def test_concurrent_cli_runs_without_locks(ws):
         c = ws.tmp / f"cwd{i}"
         c.mkdir()
         cwds.append(c)
-        procs.append(subprocess.Popen([sys.executable, "-m", "motorlab.pipeline", "run", "experiment=toy", "outputs=[train_data]"],
-                                      cwd=c, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
+        # at once: each a fork of the warm interpreter (tests/forkrun.py), a separate process
+        procs.append(forkrun.start([sys.executable, "-m", "motorlab.pipeline", "run", "experiment=toy",
+                                    "outputs=[train_data]"], cwd=c, env=env, timeout=300))
     for p in procs:
         out, err = p.communicate(timeout=300)
         assert p.returncode == 0, err

@@ -3,11 +3,11 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
 import sys
 import time
 
 from motorlab.pipeline.store.store import Store
+from tests import forkrun
 from tests.helpers import ROOT
 
 
@@ -22,8 +22,8 @@ def _popen(ws, *args, inject=None):
     env = dict(ws.env)
     env["PYTHONPATH"] = str(ws.root) + os.pathsep + env.get("PYTHONPATH", "")
     cmd = ["-m", "motorlab.pipeline"] if inject is None else [str(ROOT / "tests" / "reliability" / "_inject.py"), inject]
-    return subprocess.Popen([sys.executable, *cmd, *args], cwd=ws.cwd, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # a separate process, forked from the warm interpreter (tests/forkrun.py), beside the test
+    return forkrun.start([sys.executable, *cmd, *args], cwd=ws.cwd, env=env, timeout=600)
 
 
 def test_gc_during_a_running_sweep_keeps_what_the_sweep_uses(primed):
