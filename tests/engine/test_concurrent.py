@@ -183,8 +183,9 @@ def test_cli_toy_concurrent_equals_sequential(ws):
         motorlab("run", "experiment=toy", f"executor.stages={stages}", f"hydra.run.dir=out{stages}",
                  env=env, cwd=cwd)
         csv[stages] = pd.read_csv(cwd / f"out{stages}" / "report" / "toy.csv")
-        keys[stages] = {n: s["key"] for n, s in plan("experiment=toy", env=env, cwd=cwd).items()}
-        assert all(s["status"] == "cached" for s in plan("experiment=toy", env=env, cwd=cwd).values())
+        st = plan("experiment=toy", env=env, cwd=cwd)   # one plan: the keys, and everything cached
+        keys[stages] = {n: s["key"] for n, s in st.items()}
+        assert all(s["status"] == "cached" for s in st.values())
         assert sorted(n for n, _ in executions(counter) if "#chunk" not in n) == sorted(keys[stages])
     assert keys["1"] == keys["2"]
     timing = [c for c in csv["1"].columns if c.endswith("_s") or "time" in c]
