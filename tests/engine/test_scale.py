@@ -14,6 +14,7 @@ import pandas as pd
 import pytest
 
 from motorlab.pipeline.store.store import Store
+from tests import forkrun
 from tests.helpers import ROOT, copy_checkout, env_for, executions, motorlab, plan
 
 BIG = ["experiment=toy", "scale.n_train=16000", "scale.chunk=400", "executor.workers=1"]
@@ -170,6 +171,8 @@ def test_submitit_local_dry_run_and_slurm_preset_composes(tmp_path):
             "    c = compose('config', overrides=['experiment=toy', 'hydra/launcher=slurm_partition'],"
             " return_hydra_config=True)\n"
             "    print(c.hydra.launcher._target_, c.hydra.launcher.partition)")
-    p = subprocess.run([sys.executable, "-c", code], env=dict(env, PYTHONPATH=str(ROOT),
-                       MOTORLAB_SLURM_PARTITION="debug"), capture_output=True, text=True, check=True)
+    script = tmp_path / "compose_slurm.py"   # a script, so that it runs forked (tests/forkrun.py)
+    script.write_text(code + "\n")
+    p = forkrun.run([sys.executable, str(script)], env=dict(env, PYTHONPATH=str(ROOT),
+                    MOTORLAB_SLURM_PARTITION="debug"), capture_output=True, text=True, check=True)
     assert "SlurmLauncher" in p.stdout and "debug" in p.stdout
