@@ -43,8 +43,9 @@ ueq_k: [1, 3, 10, 30, 100]
 # and mechanical lag; where the lap asks for a change of the unobserved posture (2-D: DIP from its
 # -15 deg range end) the lag peaks. Selected on the half-lap trial it made the 2-D evaluation worse
 # (0.0107 / 0.0757 -> 0.0131 / 0.0839 cm: the trial never saw the last tenth of the lap); on the
-# full-lap neighbouring circles above it lowers it (thesis scale 0.0107 / 0.0757 -> 0.0080 / 0.0595,
-# 3-D 0.0224 / 0.1047 -> 0.0186 / 0.1005; README). null: no lead (ch5=half_lap, ch5=thesis).
+# full-lap neighbouring circles above the tables are (thesis scale, passive) 2-D 0.0088 / 0.0678
+# (half-lap, no lead: 0.0107 / 0.0757), 3-D 0.0186 / 0.1005 (0.0224 / 0.1047; README). null: no
+# lead (ch5=half_lap, ch5=thesis).
 ueq_lead: [0.0, 0.01, 0.02, 0.04, 0.06, 0.08, 0.12, 0.16]
 # then a floor on the applied kd*dt/2 (0 = none), selected the same way (a coordinate step after ueq_k).
 # Why: Algorithm 3's NNLS leaves kd = 0 at about a third of the 2-D gains table (the kd >= 0 corner) and
