@@ -50,9 +50,10 @@ def check_finite(v: Any, where: str = "") -> None:
 
 
 @lru_cache(maxsize=256)
-def annotations_of(path: str) -> dict[str, str]:
-    """{argument: annotation source} of a first-party stage function (``module.function``),
-    from its source; {} when it cannot be read (then the stage checks at run time)."""
+def _facts_of(path: str) -> dict[str, Any]:
+    """A first-party stage function's facts (``module.function``) read from its source
+    (:func:`~motorlab.pipeline.engine.fingerprint.function_facts`); {} when it cannot be read
+    (then the stage checks at run time)."""
     from motorlab.pipeline.engine.fingerprint import function_facts, module_file
 
     mod_name, _, fn_name = path.rpartition(".")
@@ -61,44 +62,17 @@ def annotations_of(path: str) -> dict[str, str]:
         facts = function_facts(f, fn_name) if f is not None else None
     except (OSError, SyntaxError, ValueError, UnicodeDecodeError):
         return {}
-    return dict(facts["annotations"]) if facts is not None else {}
+    return facts or {}
+
+
+def annotations_of(path: str) -> dict[str, str]:
+    """{argument: annotation source} of a stage function (``module.function``)."""
+    return dict(_facts_of(path).get("annotations", {}))
 
 
 def plan_checks_of(path: str) -> dict[str, str]:
-    """{argument: "module.function"} of a stage function's module (``module.function``): its
-    top-level ``PLAN_CHECKS`` literal read from the source (no import); {} when it has none or
-    it cannot be read."""
-    return _plan_checks_in(path.rpartition(".")[0])
-
-
-@lru_cache(maxsize=64)
-def _plan_checks_in(mod_name: str) -> dict[str, str]:
-    import ast
-
-    from motorlab.pipeline.engine.fingerprint import module_file
-
-    try:
-        f = module_file(mod_name) if mod_name else None
-        tree = ast.parse(f.read_text(encoding="utf-8"), filename=str(f)) if f is not None else None
-    except (OSError, SyntaxError, ValueError, UnicodeDecodeError):
-        return {}
-    for node in tree.body if tree is not None else ():
-        target: ast.expr
-        value: ast.expr | None
-        if isinstance(node, ast.AnnAssign):
-            target, value = node.target, node.value
-        elif isinstance(node, ast.Assign) and len(node.targets) == 1:
-            target, value = node.targets[0], node.value
-        else:
-            continue
-        if isinstance(target, ast.Name) and target.id == "PLAN_CHECKS" and value is not None:
-            try:
-                checks = ast.literal_eval(value)
-            except ValueError:
-                return {}
-            if isinstance(checks, dict):
-                return {str(k): str(v) for k, v in checks.items() if isinstance(v, str)}
-    return {}
+    """{argument: "module.function"}: the ``PLAN_CHECKS`` literal of a stage function's module."""
+    return dict(_facts_of(path).get("plan_checks", {}))
 
 
 def _run_plan_check(stage: str, k: str, fn_path: str, v: Any) -> None:

@@ -122,14 +122,40 @@ def _model_facts(p: Path) -> tuple[str, list[Path]]:
     return d, refs
 
 
-_FUNCTIONS = Memo("functions")   # {file|function: [identity, its parameters]} across processes
+# {file|function: [identity, its parameters]} across processes ("-2": with the module's PLAN_CHECKS)
+_FUNCTIONS = Memo("functions-2")
+
+
+def _plan_checks(tree) -> dict[str, str]:
+    """The module's top-level ``PLAN_CHECKS = {argument: "module.function"}`` literal, or {}."""
+    import ast
+
+    for node in tree.body:
+        target: ast.expr
+        value: ast.expr | None
+        if isinstance(node, ast.AnnAssign):
+            target, value = node.target, node.value
+        elif isinstance(node, ast.Assign) and len(node.targets) == 1:
+            target, value = node.targets[0], node.value
+        else:
+            continue
+        if isinstance(target, ast.Name) and target.id == "PLAN_CHECKS" and value is not None:
+            try:
+                checks = ast.literal_eval(value)
+            except ValueError:
+                return {}
+            if isinstance(checks, dict):
+                return {str(k): v for k, v in checks.items() if isinstance(v, str)}
+    return {}
 
 
 def function_facts(path: Path, name: str) -> dict[str, Any] | None:
     """A top-level function's parameters read from its module's source (no import):
-    ``{"params": [[name, kind], …], "annotations": {name: source}}`` with kind ``keyword``,
-    ``var_positional`` or ``var_keyword``; None if the module has no such function. Memoised per
-    user while the file's identity is unchanged. Raises SyntaxError (and OSError) as ``ast``."""
+    ``{"params": [[name, kind], …], "annotations": {name: source}, "plan_checks": {argument:
+    "module.function"}}`` with kind ``keyword``, ``var_positional`` or ``var_keyword`` and
+    ``plan_checks`` the module's ``PLAN_CHECKS`` literal (the plan's argument checks,
+    ``config/precheck.py``); None if the module has no such function. Memoised per user while
+    the file's identity is unchanged. Raises SyntaxError (and OSError) as ``ast``."""
     import ast
 
     st = path.stat()
@@ -150,7 +176,8 @@ def function_facts(path: Path, name: str) -> dict[str, Any] | None:
             if a.kwarg:
                 params.append([a.kwarg.arg, "var_keyword"])
             out = {"params": params,
-                   "annotations": {x.arg: ast.unparse(x.annotation) for x in args if x.annotation is not None}}
+                   "annotations": {x.arg: ast.unparse(x.annotation) for x in args if x.annotation is not None},
+                   "plan_checks": _plan_checks(tree)}
             break
     if settled(st):
         _FUNCTIONS.put(key, ident, out if out is not None else "none")
