@@ -50,3 +50,22 @@ def test_omegaconf_containers_are_specs_too():
     check_trial_spec(OmegaConf.create([{"laps": 1.0, "radius_scale": 0.9}, {"centre_shift": [0.1, 0.2]}]))
     with pytest.raises(ValueError, match=r"trial\[0\]\.direction"):
         check_trial_spec(OmegaConf.create([{"direction": 3}]))
+
+
+def test_plan_checks_are_found_when_motorlab_is_an_installed_distribution(monkeypatch):
+    """Regression (found on 2841af7 from a project outside the checkout, Motorlab installed from
+    its wheel): an installed distribution's modules have no hashed source file
+    (``locate.module_file`` is None), so the plan found no PLAN_CHECKS and let a bad trial spec
+    through. The plan reads the installed module's file instead."""
+    from motorlab.pipeline.config import precheck
+    from motorlab.pipeline.engine import fingerprint
+
+    monkeypatch.setattr(fingerprint, "module_file", lambda name: None)
+    precheck._facts_of.cache_clear()
+    try:
+        checks = precheck.plan_checks_of("motorlab.stages.tracking.select_gains")
+        ann = precheck.annotations_of("motorlab.stages.tracking.select_gains")
+    finally:
+        precheck._facts_of.cache_clear()
+    assert checks == {"trial_laps": "motorlab.stages.trial_spec.check_trial_spec"}
+    assert "trial_laps" in ann
