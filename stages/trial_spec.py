@@ -1,7 +1,7 @@
 """The selections' trial spec (``params.ch5.trial`` → the select stages' ``trial_laps``), checked
 for its form alone — no task, no workspace, standard library only — so that the plan can refuse a
 bad spec before anything runs (the tracking stages' ``PLAN_CHECKS``). Where the trial lies
-(:func:`motorlab.stages.tracking.trial_task`) is decided at run time, from the evaluation circle.
+(:func:`motorlab.stages.tracking_trial.trial_task`) is decided at run time, from the evaluation circle.
 """
 from __future__ import annotations
 
