@@ -54,7 +54,7 @@ def select_parameters(*, plant, controller, trajectory, candidates: list[dict],
                       rng: np.random.Generator | None = None, start: str = "equilibrium",
                       progress: Callable | None = None,
                       tolerance: float = 0.0,
-                      hold_trajectory=None) -> tuple[dict, pd.DataFrame]:
+                      hold_trajectory=None, memo: dict | None = None) -> tuple[dict, pd.DataFrame]:
     """Evaluate each candidate override on the trial trajectory; return (best, table).
 
     Parameters
@@ -73,6 +73,12 @@ def select_parameters(*, plant, controller, trajectory, candidates: list[dict],
         candidate also runs it, and the score (``avg_error_cm``) is the sum of the two average
         errors (``track_error_cm`` + ``hold_error_cm`` columns): the trial then asks for
         holding as well as tracking. None: the tracking error alone (the thesis).
+    memo : a dict kept by the caller across calls on the same plant, tables, trajectories and
+        start (one selection stage's coordinate steps), or None. A candidate whose controller
+        has the same parameters as one run before (e.g. a coordinate step's current choice) takes
+        that run's metrics instead of running again: a rollout without disturbances is a
+        function of the controller's parameters, so the row is the same bit for bit. With
+        disturbances the common random numbers' seed is part of the entry.
 
     Returns
     -------
@@ -87,8 +93,18 @@ def select_parameters(*, plant, controller, trajectory, candidates: list[dict],
                          f"{tolerance!r}")
     seed = None if rng is None else int(rng.integers(2**63 - 1))
     rows = []
+    noisy = bool(getattr(getattr(trajectory, "disturbances", None), "active", False) or (
+        hold_trajectory is not None
+        and getattr(getattr(hold_trajectory, "disturbances", None), "active", False)))
     for cand in candidates:
-        c = type(controller)(**{**controller.get_params(), **cand}).attach(**tables)
+        params = {**controller.get_params(), **cand}
+        entry = None if memo is None else _memo_entry(type(controller), params, seed if noisy else None)
+        if entry is not None and entry in memo:
+            rows.append({**cand, **memo[entry]})
+            if progress is not None:
+                progress(1)
+            continue
+        c = type(controller)(**params).attach(**tables)
         sub = None if seed is None else np.random.default_rng(seed)
         rec = rollout(plant, c, trajectory, rng=sub, start=start, equilibria=equilibria)
         met = rec["metrics"]
@@ -104,6 +120,8 @@ def select_parameters(*, plant, controller, trajectory, candidates: list[dict],
             row["hold_smoothness"] = hm["smoothness"]
             row["diverged"] = bool(met["diverged"] or hm["diverged"])
         rows.append(row)
+        if entry is not None:
+            memo[entry] = {k: v for k, v in row.items() if k not in cand}
         if progress is not None:
             progress(1)
     df = pd.DataFrame(rows)
@@ -121,6 +139,18 @@ def select_parameters(*, plant, controller, trajectory, candidates: list[dict],
     df["selected"] = np.arange(len(df)) == i
     best = dict(candidates[i])
     return best, df
+
+
+def _memo_entry(cls, params: dict, seed) -> bytes | None:
+    """The memo key of a controller of class ``cls`` with ``params`` (exact: pickled values,
+    so 1 and 1.0 or two float32/float64 arrays are different entries), or None when a value
+    cannot be pickled (then the candidate runs)."""
+    import pickle
+
+    try:
+        return pickle.dumps((cls.__module__, cls.__qualname__, sorted(params.items()), seed))
+    except Exception:
+        return None
 
 
 def grid_edges(candidates: list[dict], best: dict,

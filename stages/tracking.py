@@ -263,13 +263,14 @@ def select_schedule(*, plant, task, avm: dict, gains: dict, controller=None,
     htraj = _hold_traj(trial_hold, equilibria)
     tabs = _tables(plant, avm, gains, equilibria)
     choices, params, tables, edges, extended = {}, {}, [], {}, {}
+    memo: dict = {}   # a coordinate step's current choice was run by the step before (same row)
     with progress(total=len(cands) * len(ctrls), desc="schedule selection") as bar:
         for label, c in ctrls.items():
             def run(cs, c=c, **kw):
                 return select_parameters(plant=plant, controller=c, trajectory=traj,
                                          candidates=cs, tables=tabs,
                                          equilibria=equilibria, rng=rng, start=start,
-                                         hold_trajectory=htraj, **kw)
+                                         hold_trajectory=htraj, memo=memo, **kw)
             best, df = run(cands, progress=bar.update)
             if extend_edges and not weights:
                 ext = _extend_edges(run, {"gains_scale": gains_scale, "kd_scale": kd_scale},
