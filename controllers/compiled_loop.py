@@ -16,7 +16,8 @@ class CompiledLoop:
 
     ``step(k, q, qd)`` runs the kernel for step k of the prepared trajectory from the observed
     (q, q̇): it writes ``rec[k]`` = [u (m), v (d), v_p (d), kp, kd] and keeps u as the next
-    step's u_prev; where the kernel hands over (ties in a lookup, the QP's general path) the
+    step's u_prev; where the kernel hands over (ties in a lookup; in the QP the primal active set,
+    lstsq, a near-singular Gram matrix, non-finite values) the
     controller's own :meth:`~HierarchicalController.compute` runs that step instead and its
     values are written the same way. Returns u (a view of rec[k, :m]). ``n_fallback`` counts
     the steps the Python path ran."""
@@ -64,8 +65,8 @@ class CompiledLoop:
         if mode == "auto" and CompiledLoop._python_steps < cls.AUTO_AFTER_STEPS:
             CompiledLoop._python_steps += len(q_refs)
             return None
-        if not (qp._box_ok and qp._c > 0):
-            return None  # every step would take the general path
+        if not qp._box_ok:
+            return None  # fixed variables (lo = hi): every step takes the general path
         q_refs = np.ascontiguousarray(q_refs, dtype=float)
         qd_refs = np.ascontiguousarray(qd_refs, dtype=float)
         T, d = q_refs.shape
@@ -124,6 +125,9 @@ class CompiledLoop:
         I[K.I_OFF_UPREV] = put(np.asarray(u_prev, float) if u_prev is not None else up)
         I[K.I_OFF_P] = put(_param_vector(K, ctrl, qp))
         _set_flags(K, I, ctrl, d, m)
+        # β + γ ≈ 0 (every step, or where the scale makes it so): the semidefinite pivoting,
+        # once it has been seen to give numpy's values here
+        I[K.I_SEMIDEF] = K.semidefinite_agrees(d, m, qp.lo, qp.hi)
         self = cls()
         self.ctrl = ctrl
         self.F = np.concatenate(segs) if segs else np.zeros(1)

@@ -527,8 +527,8 @@ class HierarchicalController(BaseEstimator):
         """The compiled per-step path for a rollout along (q_refs, qd_refs) (T, d) starting from
         activation ``u_prev``: a :class:`CompiledLoop` whose :meth:`CompiledLoop.step` computes
         what :meth:`compute` computes, bit for bit (``controllers/_compiled.py``), or None where
-        it does not apply — numba missing or disabled (``MOTORLAB_COMPILED=0``), a QP without
-        its strictly convex pivoting (β + γ = 0, lo ≥ hi somewhere), a lookup whose neighbour
+        it does not apply — numba missing or disabled (``MOTORLAB_COMPILED=0``), fixed variables in
+        the QP (lo ≥ hi somewhere), a lookup whose neighbour
         order numpy does not give sorted here, or distance formulas that do not reproduce
         numpy's on these tables. ``compiled``: True always, False never, None by
         ``MOTORLAB_COMPILED`` (default: automatic, :data:`CompiledLoop.AUTO_AFTER_STEPS`). Call

@@ -397,7 +397,12 @@ def _face_step(R, v, H, g, pd: bool):
 
 def _bpp_warm(R, v, H, g, lo, hi, up, warm: bool, pd: bool, tol: float, face_step):
     """Block principal pivoting, warm-started from u_prev's active set (or the unconstrained
-    minimiser's); only a verified KKT point, else None (→ the primal active-set method)."""
+    minimiser's); only a verified KKT point, else None (→ the primal active-set method).
+
+    With pd=False (and u_prev, lo < hi) this, :func:`_bpp` and :func:`_min_norm_lstsq` are
+    mirrored operation by operation by the compiled control step
+    (``controllers/_compiled.py``: ``qp_semidefinite``): a change here must be made there too
+    (tests/controllers/test_compiled.py compares them bit for bit)."""
     m = lo.size
     solve = np.linalg.solve
     if warm:

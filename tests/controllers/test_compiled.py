@@ -3,7 +3,8 @@
 Tolerance: none. The kernel performs the same floating-point operations as
 ``HierarchicalController.compute`` (the same BLAS / LAPACK calls with the same operands, the
 same elementwise operations and reduction orders), and hands a step back to ``compute`` where
-the two could choose differently (ties in a lookup, the QP's general path). So whole closed-loop
+the two could choose differently (ties in a lookup; in the QP the primal active set, lstsq, a
+near-singular Gram matrix). So whole closed-loop
 rollouts — toy plant and MuJoCo finger, every chapter-5 preset, default and thesis-literal
 chapter-5 options — must agree bit for bit: trajectories, activations, commands and gains.
 A looser tolerance would hide exactly what matters here: a closed loop amplifies one ulp into
@@ -30,6 +31,7 @@ THESIS = dict(regulariser="norm", qp_units="si", model="one_step", kd_eff_max=No
 RECORD = ("fingertip", "velocity", "observed", "activation", "command", "velocity_command",
           "passive_command", "kp", "kd", "error")
 STRICTLY_CONVEX = ("smoothed", "gain_scheduled", "passive")  # β + γ > 0: the kernel's QP
+SEMIDEFINITE = ("baseline", "variable_avm")  # β = γ = 0: the general path's pivoting
 
 
 def _both(plant, tables, eq, traj, name, seed=0, **over):
@@ -78,11 +80,10 @@ def test_toy_rollouts_identical(toy_setup, name, over):
     traj = CircleTask(plane="q1q2", period=1.0).trajectory(eq)
     a, b = _both(plant, tables, eq, traj, name, **over)
     _assert_same(a, b, name)
-    if name in STRICTLY_CONVEX:  # the kernel ran (nearly) every step
-        assert b["timing"]["compiled_steps"] >= 0.9 * len(b["t"]), b["timing"]
-        assert a["timing"]["compiled_steps"] == 0
-    else:  # β = γ = 0: the QP's general path, Python throughout
-        assert b["timing"]["compiled_steps"] == 0
+    # the kernel ran (nearly) every step: β + γ > 0 (the strictly convex pivoting) and
+    # β = γ = 0 (the semidefinite one, Gram-matrix face solves) alike
+    assert b["timing"]["compiled_steps"] >= 0.9 * len(b["t"]), b["timing"]
+    assert a["timing"]["compiled_steps"] == 0
 
 
 @pytest.mark.parametrize("over", [dict(model="carry_over"), dict(ueq_k=30, kd_eff_min=0.5),
@@ -93,16 +94,60 @@ def test_toy_rollouts_identical(toy_setup, name, over):
                               "ueq-lead"])
 def test_toy_options_identical(toy_setup, over):
     plant, tables, eq = toy_setup
-    av = tables["avm_table"]
     if over.get("model") == "carry_over":  # the carry-over matrices, as identify gives them
-        d = len(av["q"][0])
-        rng = np.random.default_rng(5)
-        A = np.eye(d) + 0.05 * rng.standard_normal((len(av["q"]), d, d))
-        tables = {**tables, "avm_table": {**av, "A": A, "A_init": A[0]}}
+        tables = _with_carry_over(tables)
     traj = CircleTask(plane="q1q2", period=1.0).trajectory(eq)
     a, b = _both(plant, tables, eq, traj, "passive", **over)
     _assert_same(a, b, str(over))
     assert b["timing"]["compiled_steps"] >= 0.9 * len(b["t"])
+
+
+def _with_carry_over(tables):
+    """The tables with carry-over matrices A (as identify gives them) in the avm table."""
+    av = tables["avm_table"]
+    d = len(av["q"][0])
+    rng = np.random.default_rng(5)
+    A = np.eye(d) + 0.05 * rng.standard_normal((len(av["q"]), d, d))
+    return {**tables, "avm_table": {**av, "A": A, "A_init": A[0]}}
+
+
+#: β = γ = 0 (and β + γ ≤ 1e-9·scale) with the controller's options: (preset, overrides)
+SEMIDEFINITE_CASES = [
+    ("variable_avm", dict(gains="scheduled")),
+    ("variable_avm", dict(passive=True)),
+    ("variable_avm", dict(gains="scheduled", passive=True)),
+    ("baseline", dict(gains="scheduled", qp_units="cm")),
+    ("variable_avm", dict(model="carry_over", passive=True)),
+    ("baseline", dict(model="carry_over", kd_eff_min=0.3)),
+    ("variable_avm", dict(passive=True, ueq_k=10, ueq_lead=0.05, kd_eff_max=0.4)),
+    ("baseline", dict(qp_units="si", passive=True)),
+    # β + γ > 0 but below 1e-9 of the Hessian's scale: still the general path (the γ u_prev
+    # term in the gradient, the anchor β u_eq, c on the diagonal)
+    ("variable_avm", dict(alpha=1 - 2e-12, beta=1e-12, gamma=1e-12, passive=True)),
+]
+SEMIDEFINITE_IDS = ["sched", "passive", "sched-passive", "fixed-sched-cm", "carry-passive",
+                    "fixed-carry-floor", "ueq-lead-cap", "fixed-si-passive", "tiny-weights"]
+
+
+def _semidefinite_share(over: dict) -> float:
+    """The share of steps the kernel must run for a β = γ = 0 rollout: scheduled gains saturate
+    the activations more often, and then the Python path more often leaves the Gram-matrix
+    pivoting (iteration cap → primal active set; rank-deficient faces → lstsq): those steps
+    are handed over (on the toy plant, whose AVM has rank-deficient faces, about 1 in 4)."""
+    return 0.6 if over.get("gains") == "scheduled" else 0.9
+
+
+@pytest.mark.parametrize("name, over", SEMIDEFINITE_CASES, ids=SEMIDEFINITE_IDS)
+def test_toy_semidefinite_rollouts_identical(toy_setup, name, over):
+    """β = γ = 0 (the QP of eq. 5.4 without activation or smoothness penalty): compiled, the
+    same rollout bit for bit as the Python path (which main ran for every step)."""
+    plant, tables, eq = toy_setup
+    if over.get("model") == "carry_over":
+        tables = _with_carry_over(tables)
+    traj = CircleTask(plane="q1q2", period=1.0).trajectory(eq)
+    a, b = _both(plant, tables, eq, traj, name, **over)
+    _assert_same(a, b, f"{name} {over}")
+    assert b["timing"]["compiled_steps"] >= _semidefinite_share(over) * len(b["t"]), b["timing"]
 
 
 def test_toy_disturbances_and_hold_identical(toy_setup):
@@ -158,8 +203,18 @@ def test_finger_rollouts_identical(finger_setup, name, over):
     plant, tables, eq, traj = finger_setup
     a, b = _both(plant, tables, eq, traj, name, **over)
     _assert_same(a, b, name)
-    if name in STRICTLY_CONVEX:
-        assert b["timing"]["compiled_steps"] >= 0.9 * len(b["t"]), b["timing"]
+    assert b["timing"]["compiled_steps"] >= 0.9 * len(b["t"]), b["timing"]
+
+
+@pytest.mark.parametrize("name, over", [c for c in SEMIDEFINITE_CASES
+                                        if c[1].get("model") != "carry_over"],
+                         ids=[i for i, c in zip(SEMIDEFINITE_IDS, SEMIDEFINITE_CASES)
+                              if c[1].get("model") != "carry_over"])
+def test_finger_semidefinite_rollouts_identical(finger_setup, name, over):
+    plant, tables, eq, traj = finger_setup
+    a, b = _both(plant, tables, eq, traj, name, **over)
+    _assert_same(a, b, f"{name} {over}")
+    assert b["timing"]["compiled_steps"] >= _semidefinite_share(over) * len(b["t"]), b["timing"]
 
 
 # -- the kernel's parts against numpy / scipy / the Python classes -----------------------------
@@ -275,3 +330,168 @@ def test_reachable_centre_is_the_exhaustive_search():
         axes = [(0, 1), (0, 2), (1, 2)][t % 3]
         np.testing.assert_array_equal(_reachable_centre(q, near, r, axes, 2000, 120),
                                       exhaustive(q, near, r, axes))
+
+
+# -- the semidefinite QP (β + γ ≤ 1e-9·scale) against qp._solve_general ---------------------------
+@pytest.fixture
+def python_path_events(monkeypatch):
+    """Where qp's general path leaves the Gram-matrix pivoting, as a list filled while it runs:
+    "lstsq" (np.linalg.lstsq, the SVD), "cap" (_bpp's iteration cap → the primal active set),
+    "near-singular" (a face's Gram matrix the kernel does not factorise, _gram_regular)."""
+    from motorlab.controllers import qp as Q
+
+    events: list[str] = []
+    lstsq, bpp, min_norm = np.linalg.lstsq, Q._bpp, Q._min_norm_lstsq
+
+    def lstsq_(*a, **k):
+        events.append("lstsq")
+        return lstsq(*a, **k)
+
+    def bpp_(*a, **k):
+        u = bpp(*a, **k)
+        if u is None:
+            events.append("cap")
+        return u
+
+    def min_norm_(A, r):
+        G = A @ A.T if A.shape[1] >= A.shape[0] else A.T @ A
+        if not (np.isfinite(G).all() and K._gram_regular(np.ascontiguousarray(G))):
+            events.append("near-singular")
+        return min_norm(A, r)
+
+    monkeypatch.setattr(np.linalg, "lstsq", lstsq_)
+    monkeypatch.setattr(Q, "_bpp", bpp_)
+    monkeypatch.setattr(Q, "_min_norm_lstsq", min_norm_)
+    return events
+
+
+def _boxes(m, rng):
+    yield np.zeros(m), np.ones(m)
+    lo = rng.uniform(-0.5, 0.3, size=m)
+    yield lo, lo + rng.uniform(0.05, 1.5, size=m)
+    yield np.full(m, -1.0), np.full(m, 2.0)
+
+
+@pytest.mark.parametrize("d", [2, 3])
+@pytest.mark.parametrize("weights", [(1.0, 0.0, 0.0), (1.0 - 1e-13, 0.0, 1e-13),
+                                     (1.0 - 2e-13, 1e-13, 1e-13)],
+                         ids=["beta=gamma=0", "tiny-gamma", "tiny-beta-anchored"])
+def test_semidefinite_step_is_solve_general(d, weights, python_path_events):
+    """The kernel's QP where BoxQP.solve takes the general path with pd=False, on random R
+    (d × 6; rank-deficient: a zero column, two equal columns, rank one), v, u_prev and boxes:
+    bit for bit _solve_general's (and BoxQP.solve's) minimiser wherever it does not hand over,
+    and it hands over only where the Python path leaves the Gram-matrix pivoting."""
+    from motorlab.controllers.qp import _solve_general
+
+    alpha, beta, gamma = weights
+    m = 6
+    rng = np.random.default_rng(d)
+    u = np.empty(m)
+    counts = {K.OK: 0, K.FALLBACK: 0, 2: 0}
+    for b_i, (lo, hi) in enumerate(_boxes(m, rng)):
+        qp = BoxQP(m, alpha=alpha, beta=beta, gamma=gamma, lo=lo, hi=hi)
+        for R, v, up in K.semidefinite_problems(d, m, lo, hi, 300, 100 * d + b_i):
+            anchor = lo + (hi - lo) * rng.random(m)
+            anchored = int(beta > 0)
+            del python_path_events[:]
+            st = K.semidefinite_step(R, v, up, anchor, anchored, alpha, beta, gamma, qp._c, lo,
+                                     hi, qp._span, qp._tol_u, u)
+            counts[st] += 1
+            an = anchor if anchored else None
+            ref = qp.solve(R, v, up, anchor=an)
+            if st == K.OK:
+                assert u.tobytes() == ref.tobytes(), (R, v, up, u, ref)
+                gen = _solve_general(R, v, alpha=alpha, beta=beta, gamma=gamma, u_prev=up,
+                                     lo=lo, hi=hi, anchor=an)
+                assert u.tobytes() == gen.tobytes()
+            elif st == K.FALLBACK:
+                assert python_path_events, (R, v, up)  # the kernel handed over needlessly
+    # (2: β + γ > 1e-9·scale — the tiny weights on the problems with R of scale ~1e-3)
+    assert counts[2] <= (0 if beta + gamma == 0 else 0.3) * sum(counts.values()), counts
+    assert counts[K.OK] >= 0.4 * (counts[K.OK] + counts[K.FALLBACK]), counts
+
+
+def test_semidefinite_step_defers_to_the_strictly_convex_path():
+    """β + γ above 1e-9·scale: status 2 — BoxQP.solve's strictly convex pivoting, not this."""
+    R = np.random.default_rng(0).normal(size=(3, 6))
+    st = K.semidefinite_step(R, np.ones(3), np.full(6, 0.5), np.zeros(6), 0, 0.98, 0.01, 0.01,
+                             0.02, np.zeros(6), np.ones(6), 2.0, 2e-13, np.empty(6))
+    assert st == 2
+
+
+@pytest.mark.parametrize("d", [2, 3])
+def test_min_norm_lstsq_is_pythons(d, python_path_events):
+    """min_norm_lstsq(R[:, F]) against qp._min_norm_lstsq on every face size, with zero and
+    negative-zero entries and rank-deficient faces: the same bits where the Gram path is taken,
+    a hand-over where the Python path goes on to lstsq (or the Gram matrix is near singular)."""
+    from motorlab.controllers.qp import _min_norm_lstsq
+
+    rng = np.random.default_rng(10 + d)
+    ok = 0
+    for t in range(3000):
+        R = rng.normal(size=(d, 6)) * 10.0 ** rng.uniform(-3, 2)
+        if t % 3 == 0:
+            R[rng.random(R.shape) < 0.2] = 0.0
+        if t % 5 == 0:
+            R[rng.random(R.shape) < 0.2] *= -0.0
+        if t % 7 == 0:
+            R[:, 1] = R[:, 0]
+        F = sorted(rng.choice(6, int(rng.integers(1, 7)), replace=False).tolist())
+        A = R[:, F]  # F-contiguous, as in _bpp_warm's face_solve
+        r = rng.normal(size=d) * 10.0 ** rng.uniform(-3, 1)
+        x = np.empty(len(F))
+        del python_path_events[:]
+        ref = _min_norm_lstsq(A, r)
+        if K.min_norm_lstsq(np.ascontiguousarray(A.T), r, x):
+            assert x.tobytes() == ref.tobytes(), (A, r)
+            ok += 1
+        else:
+            assert python_path_events, (A, r)
+    assert ok >= 2000
+
+
+def test_matmul_mv_is_numpys_matmul():
+    """_matmul_mv(A, x) against numpy's A @ x (matmul's dot, no-BLAS and gemv cases), for the
+    layouts the pivoting meets: R[:, B] and R[:, F] (F-contiguous), their transposes, H."""
+    rng = np.random.default_rng(3)
+    for _ in range(3000):
+        d = int(rng.integers(2, 4))
+        R = rng.normal(size=(d, 6)) * 10.0 ** rng.uniform(-3, 2)
+        R[rng.random(R.shape) < 0.15] = 0.0
+        R[rng.random(R.shape) < 0.15] *= -0.0
+        F = sorted(rng.choice(6, int(rng.integers(1, 7)), replace=False).tolist())
+        A = R[:, F]
+        x = rng.normal(size=len(F))
+        x[rng.random(len(F)) < 0.3] = 0.0
+        y = rng.normal(size=d)
+        H = np.ascontiguousarray(R.T @ R)
+        u = rng.random(6)
+        for M, z in ((A, x), (A.T, y), (np.ascontiguousarray(A), x), (H, u)):
+            assert K._matmul_mv(M, z).tobytes() == (M @ z).tobytes(), (M, z)
+
+
+def test_solve_or_none_hands_over_on_singular_gram():
+    """No LinAlgError out of the kernel (numba would raise it inside compiled code): exactly
+    or nearly singular Gram matrices, and non-finite ones, are handed over; a regular one is
+    np.linalg.solve's answer."""
+    out = np.empty(2)
+    b = np.array([1.0, 2.0])
+    for G in (np.array([[1.0, 2.0], [2.0, 4.0]]), np.zeros((2, 2)),
+              np.array([[1.0, 1.0], [1.0, 1.0 + 1e-13]]), np.array([[1.0, np.nan], [0, 1]]),
+              np.array([[np.inf, 0.0], [0.0, 1.0]])):
+        assert not K._solve_or_none(G, b, out)
+    with pytest.raises(np.linalg.LinAlgError):
+        np.linalg.solve(np.array([[1.0, 2.0], [2.0, 4.0]]), b)
+    assert not K._solve_or_none(np.zeros((1, 1)), np.ones(1), np.empty(1))
+    G = np.array([[2.0, 0.3], [0.3, 1.0]])
+    assert K._solve_or_none(G, b, out)
+    assert out.tobytes() == np.linalg.solve(G, b).tobytes()
+    G3 = np.array([[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [3.0, 6.0, 9.0]])  # rank one
+    assert not K._solve_or_none(G3, np.ones(3), np.empty(3))
+
+
+def test_semidefinite_agrees_here():
+    """The once-per-process check CompiledLoop.build runs before the kernel solves the
+    semidefinite QP (I_SEMIDEF) passes on this machine's BLAS."""
+    for d in (2, 3):
+        assert K.semidefinite_agrees(d, 6, np.zeros(6), np.ones(6))
