@@ -1,5 +1,5 @@
 """Chapter 5's β = γ = 0 selection rollouts, compiled against Python (the semidefinite QP in the
-numba kernel, controllers/_compiled.py ``qp_semidefinite``).
+numba kernel, controllers/_compiled_semidefinite.py ``qp_semidefinite``).
 
     python benchmarks/semidefinite_qp.py            # select_gains + a β = γ = 0 schedule grid
     python benchmarks/semidefinite_qp.py --only gains

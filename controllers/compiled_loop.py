@@ -75,70 +75,23 @@ class CompiledLoop:
             return None
         from motorlab.controllers import _compiled as K
 
-        lookups = []  # (I slot, interpolator, value width)
-        if ctrl.avm_interp_ is not None:
-            lookups.append((K.I_LK_AVM, ctrl.avm_interp_))
-        if ctrl.gains_interp_ is not None:
-            lookups.append((K.I_LK_GAINS, ctrl.gains_interp_))
-        if ctrl.a_interp_ is not None:
-            lookups.append((K.I_LK_A, ctrl.a_interp_))
-        segs: list[np.ndarray] = []
-        off = [0]
-
-        def put(a) -> int:
-            a = np.ascontiguousarray(a, dtype=float).ravel()
-            o = off[0]
-            segs.append(a)
-            off[0] += a.size
-            return o
-
-        I = np.zeros(K.I_LEN, dtype=np.int64)
-        I[K.I_LK_A + 6] = -1
-        if not _pack_lookups(K, lookups, I, put):
+        kernel = _kernel(K, wait=mode == "on")
+        if kernel is None:
+            return None   # another process is compiling the kernel: this rollout in Python
+        packed = _buffers(K, ctrl, qp, q_refs, qd_refs, u_prev)
+        if packed is None:
             return None
-        if ctrl.avm_interp_ is None:
-            R = ctrl.R_fixed_
-            if not (R.dtype == np.float64 and R.flags.c_contiguous and R.shape == (d, m)):
-                return None
-            I[K.I_OFF_RFIX] = put(R)
-        if ctrl.model == "carry_over" and ctrl.a_interp_ is None:
-            A = ctrl.A_fixed_
-            if not (A.dtype == np.float64 and A.shape == (d, d)):
-                return None
-            I[K.I_OFF_AFIX] = put(A)
-        I[K.I_OFF_LO] = put(qp.lo)
-        I[K.I_OFF_HI] = put(qp.hi)
-        I[K.I_OFF_TQ] = put(q_refs)
-        I[K.I_OFF_TQD] = put(qd_refs)
-        if ctrl.eq_interp_ is not None:
-            cache = ctrl._ueq_cache
-            pts = ctrl.ueq_points(q_refs, qd_refs)  # q_refs itself without a lead
-            rows = [cache.get(x.tobytes()) for x in pts]
-            if any(r is None for r in rows):
-                return None
-            I[K.I_OFF_UEQ] = put(np.asarray(rows, dtype=float).reshape(T, m))
-        else:
-            I[K.I_OFF_UEQ] = put(np.zeros((T, m)))
-        up = np.minimum(np.maximum(np.asarray(u_prev, float), ctrl.lo_), ctrl.hi_) \
-            if u_prev is not None else np.zeros(m)
-        # u_prev as given (compute() clips a copy; the kernel does the same with its slot)
-        I[K.I_OFF_UPREV] = put(np.asarray(u_prev, float) if u_prev is not None else up)
-        I[K.I_OFF_P] = put(_param_vector(K, ctrl, qp))
-        _set_flags(K, I, ctrl, d, m)
-        # β + γ ≈ 0 (every step, or where the scale makes it so): the semidefinite pivoting,
-        # once it has been seen to give numpy's values here
-        I[K.I_SEMIDEF] = K.semidefinite_agrees(d, m, qp.lo, qp.hi)
         self = cls()
         self.ctrl = ctrl
-        self.F = np.concatenate(segs) if segs else np.zeros(1)
-        self.I = I
+        self.F, self.I = packed
+        I = self.I
         o = int(I[K.I_OFF_UPREV])
         self.u_prev = self.F[o:o + m]  # a view: the kernel's u_prev slot
         self.rec = np.full((T, m + 2 * d + 2), np.nan)
         self.cols = {"command": self.rec[:, :m], "velocity_command": self.rec[:, m:m + d],
                      "passive_command": self.rec[:, m + d:m + 2 * d],
                      "kp": self.rec[:, m + 2 * d], "kd": self.rec[:, m + 2 * d + 1]}
-        self.kernel = K.loaded_control_step()
+        self.kernel = kernel
         self.tq, self.tqd = q_refs, qd_refs
         self.d, self.m = d, m
         self.n_fallback = 0
@@ -161,6 +114,104 @@ class CompiledLoop:
         row[m + 2 * d] = s.kp
         row[m + 2 * d + 1] = s.kd
         self.u_prev[:] = s.u
+
+
+def _kernel(K, wait: bool):
+    """:func:`~motorlab.controllers._compiled.control_step`, compiled for its signature in this
+    process (loaded from numba's cache, or compiled and cached: about 15 s on a machine whose
+    cache is cold — a fresh install). One process of a machine compiles at a time: while another
+    holds the lock (the stage workers of a first run reach the kernel at about the same time),
+    ``wait=False`` returns None at once — the caller runs this rollout in Python (the same
+    values) and asks again at the next — so that the second worker keeps working instead of
+    compiling the same code twice; ``wait=True`` (compiled=True) waits for the lock and then
+    loads what the other process cached."""
+    if K.control_step.signatures:
+        return K.control_step
+    try:
+        import fcntl
+    except ImportError:   # no flock (Windows): each process compiles or loads on its own
+        return K.loaded_control_step()
+    import hashlib
+    import tempfile
+    from pathlib import Path
+
+    where = hashlib.sha256(str(Path(K.__file__).resolve()).encode()).hexdigest()[:16]
+    try:
+        fd = os.open(Path(tempfile.gettempdir()) / f"motorlab-kernel-{where}.lock", os.O_CREAT | os.O_RDWR, 0o666)
+    except OSError:
+        return K.loaded_control_step()
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX if wait else fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return None
+        return K.loaded_control_step()
+    finally:
+        os.close(fd)   # releases the lock
+
+def _buffers(K, ctrl: HierarchicalController, qp, q_refs: np.ndarray, qd_refs: np.ndarray,
+             u_prev) -> tuple[np.ndarray, np.ndarray] | None:
+    """The kernel's buffers (F float64: every table and parameter; I int64: offsets and flags)
+    for a rollout of ``ctrl`` along (q_refs, qd_refs) from ``u_prev``, or None where a table is
+    not in the form the kernel reproduces bit for bit (then the rollout runs in Python)."""
+    T, d = q_refs.shape
+    m = ctrl.n_muscles_
+    lookups = []  # (I slot, interpolator, value width)
+    if ctrl.avm_interp_ is not None:
+        lookups.append((K.I_LK_AVM, ctrl.avm_interp_))
+    if ctrl.gains_interp_ is not None:
+        lookups.append((K.I_LK_GAINS, ctrl.gains_interp_))
+    if ctrl.a_interp_ is not None:
+        lookups.append((K.I_LK_A, ctrl.a_interp_))
+    segs: list[np.ndarray] = []
+    off = [0]
+
+    def put(a) -> int:
+        a = np.ascontiguousarray(a, dtype=float).ravel()
+        o = off[0]
+        segs.append(a)
+        off[0] += a.size
+        return o
+
+    I = np.zeros(K.I_LEN, dtype=np.int64)
+    I[K.I_LK_A + 6] = -1
+    if not _pack_lookups(K, lookups, I, put):
+        return None
+    if ctrl.avm_interp_ is None:
+        R = ctrl.R_fixed_
+        if not (R.dtype == np.float64 and R.flags.c_contiguous and R.shape == (d, m)):
+            return None
+        I[K.I_OFF_RFIX] = put(R)
+    if ctrl.model == "carry_over" and ctrl.a_interp_ is None:
+        A = ctrl.A_fixed_
+        if not (A.dtype == np.float64 and A.shape == (d, d)):
+            return None
+        I[K.I_OFF_AFIX] = put(A)
+    I[K.I_OFF_LO] = put(qp.lo)
+    I[K.I_OFF_HI] = put(qp.hi)
+    I[K.I_OFF_TQ] = put(q_refs)
+    I[K.I_OFF_TQD] = put(qd_refs)
+    if ctrl.eq_interp_ is not None:
+        cache = ctrl._ueq_cache
+        pts = ctrl.ueq_points(q_refs, qd_refs)  # q_refs itself without a lead
+        rows = [cache.get(x.tobytes()) for x in pts]
+        if any(r is None for r in rows):
+            return None
+        I[K.I_OFF_UEQ] = put(np.asarray(rows, dtype=float).reshape(T, m))
+    else:
+        I[K.I_OFF_UEQ] = put(np.zeros((T, m)))
+    up = np.minimum(np.maximum(np.asarray(u_prev, float), ctrl.lo_), ctrl.hi_) \
+        if u_prev is not None else np.zeros(m)
+    # u_prev as given (compute() clips a copy; the kernel does the same with its slot)
+    I[K.I_OFF_UPREV] = put(np.asarray(u_prev, float) if u_prev is not None else up)
+    I[K.I_OFF_P] = put(_param_vector(K, ctrl, qp))
+    _set_flags(K, I, ctrl, d, m)
+    # β + γ ≈ 0 (every step, or where the scale makes it so): the semidefinite pivoting,
+    # once it has been seen to give numpy's values here
+    from motorlab.controllers._compiled_semidefinite import semidefinite_agrees
+
+    I[K.I_SEMIDEF] = semidefinite_agrees(d, m, qp.lo, qp.hi)
+    return (np.concatenate(segs) if segs else np.zeros(1)), I
 
 
 def _pack_lookups(K, lookups, I, put) -> bool:

@@ -17,6 +17,7 @@ import pytest
 pytest.importorskip("numba")
 
 from motorlab.controllers import _compiled as K  # noqa: E402
+from motorlab.controllers import _compiled_semidefinite as SD  # noqa: E402
 from motorlab.controllers.interp import IDWInterpolator  # noqa: E402
 from motorlab.controllers.qp import BoxQP  # noqa: E402
 from motorlab.controllers.rollout import rollout  # noqa: E402
@@ -355,7 +356,7 @@ def python_path_events(monkeypatch):
 
     def min_norm_(A, r):
         G = A @ A.T if A.shape[1] >= A.shape[0] else A.T @ A
-        if not (np.isfinite(G).all() and K._gram_regular(np.ascontiguousarray(G))):
+        if not (np.isfinite(G).all() and SD._gram_regular(np.ascontiguousarray(G))):
             events.append("near-singular")
         return min_norm(A, r)
 
@@ -390,11 +391,11 @@ def test_semidefinite_step_is_solve_general(d, weights, python_path_events):
     counts = {K.OK: 0, K.FALLBACK: 0, 2: 0}
     for b_i, (lo, hi) in enumerate(_boxes(m, rng)):
         qp = BoxQP(m, alpha=alpha, beta=beta, gamma=gamma, lo=lo, hi=hi)
-        for R, v, up in K.semidefinite_problems(d, m, lo, hi, 300, 100 * d + b_i):
+        for R, v, up in SD.semidefinite_problems(d, m, lo, hi, 300, 100 * d + b_i):
             anchor = lo + (hi - lo) * rng.random(m)
             anchored = int(beta > 0)
             del python_path_events[:]
-            st = K.semidefinite_step(R, v, up, anchor, anchored, alpha, beta, gamma, qp._c, lo,
+            st = SD.semidefinite_step(R, v, up, anchor, anchored, alpha, beta, gamma, qp._c, lo,
                                      hi, qp._span, qp._tol_u, u)
             counts[st] += 1
             an = anchor if anchored else None
@@ -414,7 +415,7 @@ def test_semidefinite_step_is_solve_general(d, weights, python_path_events):
 def test_semidefinite_step_defers_to_the_strictly_convex_path():
     """β + γ above 1e-9·scale: status 2 — BoxQP.solve's strictly convex pivoting, not this."""
     R = np.random.default_rng(0).normal(size=(3, 6))
-    st = K.semidefinite_step(R, np.ones(3), np.full(6, 0.5), np.zeros(6), 0, 0.98, 0.01, 0.01,
+    st = SD.semidefinite_step(R, np.ones(3), np.full(6, 0.5), np.zeros(6), 0, 0.98, 0.01, 0.01,
                              0.02, np.zeros(6), np.ones(6), 2.0, 2e-13, np.empty(6))
     assert st == 2
 
@@ -442,7 +443,7 @@ def test_min_norm_lstsq_is_pythons(d, python_path_events):
         x = np.empty(len(F))
         del python_path_events[:]
         ref = _min_norm_lstsq(A, r)
-        if K.min_norm_lstsq(np.ascontiguousarray(A.T), r, x):
+        if SD.min_norm_lstsq(np.ascontiguousarray(A.T), r, x):
             assert x.tobytes() == ref.tobytes(), (A, r)
             ok += 1
         else:
@@ -467,7 +468,7 @@ def test_matmul_mv_is_numpys_matmul():
         H = np.ascontiguousarray(R.T @ R)
         u = rng.random(6)
         for M, z in ((A, x), (A.T, y), (np.ascontiguousarray(A), x), (H, u)):
-            assert K._matmul_mv(M, z).tobytes() == (M @ z).tobytes(), (M, z)
+            assert SD._matmul_mv(M, z).tobytes() == (M @ z).tobytes(), (M, z)
 
 
 def test_solve_or_none_hands_over_on_singular_gram():
@@ -479,19 +480,57 @@ def test_solve_or_none_hands_over_on_singular_gram():
     for G in (np.array([[1.0, 2.0], [2.0, 4.0]]), np.zeros((2, 2)),
               np.array([[1.0, 1.0], [1.0, 1.0 + 1e-13]]), np.array([[1.0, np.nan], [0, 1]]),
               np.array([[np.inf, 0.0], [0.0, 1.0]])):
-        assert not K._solve_or_none(G, b, out)
+        assert not SD._solve_or_none(G, b, out)
     with pytest.raises(np.linalg.LinAlgError):
         np.linalg.solve(np.array([[1.0, 2.0], [2.0, 4.0]]), b)
-    assert not K._solve_or_none(np.zeros((1, 1)), np.ones(1), np.empty(1))
+    assert not SD._solve_or_none(np.zeros((1, 1)), np.ones(1), np.empty(1))
     G = np.array([[2.0, 0.3], [0.3, 1.0]])
-    assert K._solve_or_none(G, b, out)
+    assert SD._solve_or_none(G, b, out)
     assert out.tobytes() == np.linalg.solve(G, b).tobytes()
     G3 = np.array([[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [3.0, 6.0, 9.0]])  # rank one
-    assert not K._solve_or_none(G3, np.ones(3), np.empty(3))
+    assert not SD._solve_or_none(G3, np.ones(3), np.empty(3))
 
 
 def test_semidefinite_agrees_here():
     """The once-per-process check CompiledLoop.build runs before the kernel solves the
     semidefinite QP (I_SEMIDEF) passes on this machine's BLAS."""
     for d in (2, 3):
-        assert K.semidefinite_agrees(d, 6, np.zeros(6), np.ones(6))
+        assert SD.semidefinite_agrees(d, 6, np.zeros(6), np.ones(6))
+
+
+def test_one_process_compiles_the_kernel_at_a_time_and_the_others_carry_on_in_python(tmp_path):
+    """While another process holds the kernel's compile lock, a rollout in automatic mode runs
+    in Python at once (None: no wait, no second compile of the same code); compiled=True waits
+    for the lock, then loads the kernel."""
+    import fcntl
+    import hashlib
+    import os
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    where = hashlib.sha256(str(Path(K.__file__).resolve()).encode()).hexdigest()[:16]
+    lock = Path(tempfile.gettempdir()) / f"motorlab-kernel-{where}.lock"
+    code = ("import sys, time; from motorlab.controllers import _compiled as K; "
+            "from motorlab.controllers.compiled_loop import _kernel; "
+            "t = time.perf_counter(); k = _kernel(K, wait=sys.argv[1] == 'wait'); "
+            "print(k is None, round(time.perf_counter() - t, 2))")
+    fd = os.open(lock, os.O_CREAT | os.O_RDWR, 0o666)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        out = subprocess.run([sys.executable, "-c", code, "nowait"], capture_output=True, text=True,
+                             timeout=120)
+        assert out.returncode == 0, out.stderr
+        assert out.stdout.split()[0] == "True", out.stdout   # not compiled here: Python this time
+        waiter = subprocess.Popen([sys.executable, "-c", code, "wait"], stdout=subprocess.PIPE,
+                                  stderr=subprocess.PIPE, text=True)
+        import time
+
+        time.sleep(3.0)
+        assert waiter.poll() is None   # waiting for the lock
+    finally:
+        os.close(fd)   # releases the lock
+    so, se = waiter.communicate(timeout=300)
+    assert waiter.returncode == 0, se
+    assert so.split()[0] == "False", so   # the kernel, once the lock was free
