@@ -35,7 +35,8 @@ from typing import Any, Callable
 
 from motorlab.pipeline.core.errors import code_error
 
-STAGE_KEYS = {"run", "inputs", "with", "version", "foreach", "gather", "allow_nonfinite", "doc", "shard"}
+STAGE_KEYS = {"run", "inputs", "with", "version", "foreach", "gather", "allow_nonfinite", "doc", "shard",
+              "priority"}
 
 
 class GraphError(ValueError):
@@ -59,6 +60,9 @@ class Node:
     uses_progress: bool = False
     shard: dict[str, Any] | None = None   # {"input": kwarg, "size": rows per chunk}
     param_names: frozenset = frozenset()
+    # execution-only (in no key): among stages ready at the same time, a higher priority starts
+    # first when independent stages run at once (executor.stages > 1), as Snakemake's `priority`
+    priority: float = 0.0
 
     @property
     def func(self) -> Callable[..., Any]:
@@ -309,7 +313,12 @@ def _stage_parts(base: str, s: dict[str, Any]) -> tuple[dict[str, Any], dict[str
                              f"{sorted(inputs)}) and a positive integer 'size'")
         if "rng" in sig:
             raise GraphError(f"stage {base!r}: a sharded stage cannot take rng")
+    priority = s.get("priority", 0)
+    if isinstance(priority, bool) or not isinstance(priority, (int, float)) or priority != priority:
+        raise GraphError(f"stage {base!r}: priority must be a number (among stages ready at the same "
+                         f"time a higher one starts first; default 0), got {priority!r}")
     common = dict(run=str(s["run"]), func_path=str(s["run"]), version=int(s.get("version", 1)),
+                  priority=float(priority),
                   shard=shard, allow_nonfinite=bool(s.get("allow_nonfinite", False)),
                   uses_rng="rng" in sig, uses_progress="progress" in sig,
                   param_names=frozenset(sig))

@@ -25,9 +25,8 @@ log = logging.getLogger("motorlab")
 def run_concurrent(engine: Any, todo: list[str], progress: RunProgress, workers: int) -> None:
     """Compute ``todo`` (in topological order) with up to ``workers`` stages at once in worker
     processes; the plan, leases, log lines and timing records stay in this process."""
-    order = {n: i for i, n in enumerate(todo)}
     rank = engine._rank(todo, progress)
-    pending = sorted(todo, key=lambda n: (-rank[n], order[n]))
+    pending = dispatch_order(engine, todo, rank)
     in_main = any(engine.graph.nodes[n].func_path.startswith("__main__.") for n in todo)
     run = ConcurrentRun(engine, progress, pending, StagePool(workers, keep_main=in_main))
     log.info("computing %d stage(s), up to %d at once (executor.stages=%s)", len(todo), workers,
@@ -52,6 +51,15 @@ def run_concurrent(engine: Any, todo: list[str], progress: RunProgress, workers:
         raise
     finally:
         run.release_all()
+
+
+def dispatch_order(engine: Any, todo: list[str], rank: dict[str, float]) -> list[str]:
+    """The order pending stages are tried in: a stage's ``priority`` (pipeline YAML; higher
+    first), then the longest chain of work from it to the end of the run (recorded compute
+    times, 1 s for a stage never timed — so in a cold store a long chain of short stages would
+    otherwise go before a short chain of long ones), then the plan's topological order."""
+    order = {n: i for i, n in enumerate(todo)}
+    return sorted(todo, key=lambda n: (-engine.graph.nodes[n].priority, -rank[n], order[n]))
 
 
 #: the warnings registry of stage arguments built in workers ("default" filters: once per place)

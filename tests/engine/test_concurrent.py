@@ -205,3 +205,35 @@ def test_auto_runs_a_small_run_in_process_and_a_number_always_uses_workers(tmp_p
     assert 2 <= len({eng.key(n) for n in todo}) < AUTO_MIN_STAGES
     assert eng._stage_workers(todo) == 1
     assert _engine(tmp_path / "b", 2)._stage_workers(todo) == 2
+
+
+# -- priority (pipeline YAML; execution-only) ----------------------------------------------------
+def test_priority_starts_a_ready_stage_first_and_changes_no_key(tmp_path):
+    """Among ready stages a higher ``priority`` goes first, before the longest-chain rank (in a
+    cold store every stage counts 1 s: chapter 4's long chains of short stages went before
+    chapter 5's selections, the longest work of the first look); it is in no key."""
+    from motorlab.pipeline.engine.scheduler import dispatch_order
+
+    eng = _engine(tmp_path / "store", 2)
+    todo = list(eng.graph.order)
+    rank = {n: 1.0 for n in todo}
+    rank["t[s=0.5]"] = 5.0   # a long chain behind it
+    plain = dispatch_order(eng, todo, rank)
+    assert plain[0] == "t[s=0.5]"
+    spec = json.loads(json.dumps(SPEC))
+    spec["stages"]["mb"]["priority"] = 2
+    spec["stages"]["c"]["priority"] = 1
+    hi = _engine(tmp_path / "store", 2, spec)
+    first = dispatch_order(hi, todo, rank)
+    assert first[:3] == ["mb", "c", "t[s=0.5]"], first
+    assert {n: hi.key(n) for n in todo} == {n: eng.key(n) for n in todo}
+
+
+@pytest.mark.parametrize("bad", ["high", True, None, float("nan"), [1]])
+def test_a_bad_priority_is_one_line(bad):
+    from motorlab.pipeline.engine.graph import GraphError
+
+    spec = json.loads(json.dumps(SPEC))
+    spec["stages"]["c"]["priority"] = bad
+    with pytest.raises(GraphError, match=r"^stage 'c': priority must be a number"):
+        Graph.from_spec(spec)
