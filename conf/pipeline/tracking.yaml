@@ -36,7 +36,6 @@ stages:
     inputs: {avm: avm}
   select_gains:
     run: motorlab.stages.tracking.select_gains
-    priority: 1   # the selections are chapter 5's long chain: started before shorter ready stages (in no key)
     inputs: {avm: avm, gains: gains, equilibria: train_data}
     with: {plant: "${plant}", controller: "${params.controllers.baseline}", task: "${task}",
            kp: "${params.select.kp}", kd: "${params.select.kd}", trial_laps: "${params.select.trial_laps}",
@@ -44,7 +43,7 @@ stages:
            extend_edges: "${oc.select:params.ch5.extend_edges,0}"}
   select_smoothing:
     run: motorlab.stages.tracking.select_smoothing
-    priority: 1
+    priority: 1   # chapter 5's long chain: before shorter ready stages once the gains are chosen (in no key)
     inputs: {avm: avm, gains: gains, equilibria: train_data, selected_gains: select_gains}
     with: {plant: "${plant}", controller: "${params.controllers.smoothed}", task: "${task}",
            weights: "${oc.select:params.ch5.weights,${params.select.weights}}", trial_laps: "${params.select.trial_laps}",
