@@ -401,7 +401,7 @@ def _bpp_warm(R, v, H, g, lo, hi, up, warm: bool, pd: bool, tol: float, face_ste
 
     With pd=False (and u_prev, lo < hi) this, :func:`_bpp` and :func:`_min_norm_lstsq` are
     mirrored operation by operation by the compiled control step
-    (``controllers/_compiled.py``: ``qp_semidefinite``): a change here must be made there too
+    (``controllers/_compiled_semidefinite.py``: ``qp_semidefinite``): a change here must be made there too
     (tests/controllers/test_compiled.py compares them bit for bit)."""
     m = lo.size
     solve = np.linalg.solve
