@@ -118,7 +118,7 @@ class CompiledLoop:
 
 def _kernel(K, wait: bool):
     """:func:`~motorlab.controllers._compiled.control_step`, compiled for its signature in this
-    process (loaded from numba's cache, or compiled and cached: about 15 s on a machine whose
+    process (loaded from numba's cache, or compiled and cached: about 19 s on a machine whose
     cache is cold — a fresh install). One process of a machine compiles at a time: while another
     holds the lock (the stage workers of a first run reach the kernel at about the same time),
     ``wait=False`` returns None at once — the caller runs this rollout in Python (the same
@@ -148,6 +148,7 @@ def _kernel(K, wait: bool):
         return K.loaded_control_step()
     finally:
         os.close(fd)   # releases the lock
+
 
 def _buffers(K, ctrl: HierarchicalController, qp, q_refs: np.ndarray, qd_refs: np.ndarray,
              u_prev) -> tuple[np.ndarray, np.ndarray] | None:
