@@ -50,7 +50,14 @@ import math
 import numba as nb
 import numpy as np
 
-from motorlab.controllers._compiled_semidefinite import FALLBACK, OK, _hessian_scale, qp_semidefinite
+from motorlab.controllers._compiled_semidefinite import (
+    FALLBACK,
+    OK,
+    _hessian_scale,
+    partition,
+    qp_semidefinite,
+    warm_partition,
+)
 
 # -- I (int64) slots -------------------------------------------------------------------------
 I_D, I_M = 0, 1
@@ -72,7 +79,6 @@ MODE_BRUTE, MODE_TREE = 0, 1
 #: relative gap between the k-th and (k+1)-th squared distance below which the Python path
 #: would leave the screened search for the tree (interp._NEAR_TIE): the kernel hands over
 NEAR_TIE = 1e-9
-
 
 
 @nb.njit(cache=True, nogil=True)
@@ -274,24 +280,8 @@ def bpp_pd(H, gneg, lo, hi, W, tol, tol_u, u):
     bad_i = np.empty(m, np.int64)
     bad_w = np.empty(m, np.int64)
     for _ in range(50):
-        nf = 0
-        nb_ = 0
-        for i in range(m):
-            if W[i] == 0:
-                nf += 1
-            else:
-                nb_ += 1
-        Fi = np.empty(nf, np.int64)
-        Bi = np.empty(nb_, np.int64)
-        a = 0
-        b = 0
-        for i in range(m):
-            if W[i] == 0:
-                Fi[a] = i
-                a += 1
-            else:
-                Bi[b] = i
-                b += 1
+        Fi, Bi = partition(W)
+        nf, nb_ = Fi.size, Bi.size
         if nb_ == 0:
             if not np.all(np.isfinite(H)) or not np.all(np.isfinite(gneg)):
                 return False
@@ -509,11 +499,7 @@ def control_step(F, I, rec, q, qd, k):
         if I[I_ANCHORED]:
             for i in range(m):
                 gneg[i] = gneg[i] + beta * ueq[i]
-        W = np.empty(m, np.int64)
-        for i in range(m):
-            x = upc[i]
-            W[i] = -1 if x <= lo[i] else (1 if x >= hi[i] else 0)
-        if not bpp_pd(H, gneg, lo, hi, W, 1e-12 * scale * P[P_SPAN], P[P_TOLU], u):
+        if not bpp_pd(H, gneg, lo, hi, warm_partition(upc, lo, hi), 1e-12 * scale * P[P_SPAN], P[P_TOLU], u):
             return FALLBACK
     else:  # β + γ ≈ 0: the general path's pivoting (semidefinite H)
         if not I[I_SEMIDEF]:

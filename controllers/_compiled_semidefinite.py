@@ -18,6 +18,59 @@ import numpy as np
 OK, FALLBACK = 0, 1
 
 
+@nb.njit(cache=True, nogil=True)
+def _finite_vec(x):
+    """Whether every entry of the vector x is finite."""
+    for i in range(x.size):
+        if not math.isfinite(x[i]):
+            return False
+    return True
+
+
+@nb.njit(cache=True, nogil=True)
+def _finite_mat(M):
+    """Whether every entry of the matrix M (r, c) is finite."""
+    for i in range(M.shape[0]):
+        if not _finite_vec(M[i]):
+            return False
+    return True
+
+
+@nb.njit(cache=True, nogil=True)
+def partition(W):
+    """(free indices, bounded indices) of the pivoting partition W (−1 lower, 0 free, +1
+    upper), each ascending — the F and B lists of both pivotings (qp._bpp, BoxQP._bpp_pd)."""
+    m = W.size
+    nf = 0
+    for i in range(m):
+        if W[i] == 0:
+            nf += 1
+    Fi = np.empty(nf, np.int64)
+    Bi = np.empty(m - nf, np.int64)
+    a = 0
+    b = 0
+    for i in range(m):
+        if W[i] == 0:
+            Fi[a] = i
+            a += 1
+        else:
+            Bi[b] = i
+            b += 1
+    return Fi, Bi
+
+
+@nb.njit(cache=True, nogil=True)
+def warm_partition(up, lo, hi):
+    """The pivoting's start partition from u_prev's active set: −1 at or below lo, +1 at or
+    above hi, else 0 (both pivotings warm-start so)."""
+    m = up.size
+    W = np.empty(m, np.int64)
+    for i in range(m):
+        x = up[i]
+        W[i] = -1 if x <= lo[i] else (1 if x >= hi[i] else 0)
+    return W
+
+
 # -- the semidefinite QP (β + γ ≤ 1e-9·scale): qp._solve_general's pivoting, pd=False ---------
 @nb.njit(cache=True, nogil=True)
 def _matmul_mv(A, x):
@@ -91,12 +144,8 @@ def _solve_or_none(G, b, out):
     exception's memory: the check before the call keeps it from being raised; the try is a
     second guard only.)"""
     n = b.size
-    for i in range(n):
-        if not math.isfinite(b[i]):
-            return False
-        for j in range(n):
-            if not math.isfinite(G[i, j]):
-                return False
+    if not (_finite_vec(b) and _finite_mat(G)):
+        return False
     if not _gram_regular(G):
         return False
     try:
@@ -185,22 +234,8 @@ def bpp_semidefinite(R, v, H, g, lo, hi, W, tol, tol_u, u):
     bad_i = np.empty(m, np.int64)
     bad_w = np.empty(m, np.int64)
     for _ in range(12):
-        nf = 0
-        for i in range(m):
-            if W[i] == 0:
-                nf += 1
-        nb_ = m - nf
-        Fi = np.empty(nf, np.int64)
-        Bi = np.empty(nb_, np.int64)
-        a = 0
-        b = 0
-        for i in range(m):
-            if W[i] == 0:
-                Fi[a] = i
-                a += 1
-            else:
-                Bi[b] = i
-                b += 1
+        Fi, Bi = partition(W)
+        nf, nb_ = Fi.size, Bi.size
         for j in range(nb_):
             i = Bi[j]
             u[i] = lo[i] if W[i] < 0 else hi[i]
@@ -280,16 +315,8 @@ def qp_semidefinite(Rq, vq, H, scale, upc, anchor, anchored, alpha, beta, gamma,
     forms it; then the pivoting of :func:`bpp_semidefinite` from u_prev's active set. u (m,)
     receives the minimiser; False where the Python path must decide (nothing to use in u)."""
     d, m = Rq.shape
-    for i in range(d):
-        if not math.isfinite(vq[i]):
-            return False
-        for j in range(m):
-            if not math.isfinite(Rq[i, j]):
-                return False
-    for i in range(m):
-        for j in range(m):
-            if not math.isfinite(H[i, j]):
-                return False
+    if not (_finite_vec(vq) and _finite_mat(Rq) and _finite_mat(H)):
+        return False
     Rtv = np.dot(Rq.T, vq)  # R.T @ v: gemv
     g = np.empty(m)
     for i in range(m):
@@ -297,11 +324,8 @@ def qp_semidefinite(Rq, vq, H, scale, upc, anchor, anchored, alpha, beta, gamma,
     if anchored:
         for i in range(m):
             g[i] = g[i] - beta * anchor[i]
-    W = np.empty(m, np.int64)
-    for i in range(m):
-        x = upc[i]
-        W[i] = -1 if x <= lo[i] else (1 if x >= hi[i] else 0)
-    return bpp_semidefinite(Rq, vq, H, g, lo, hi, W, 1e-12 * scale * span, tol_u, u)
+    return bpp_semidefinite(Rq, vq, H, g, lo, hi, warm_partition(upc, lo, hi), 1e-12 * scale * span,
+                            tol_u, u)
 
 
 @nb.njit(cache=True, nogil=True)

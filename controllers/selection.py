@@ -93,9 +93,8 @@ def select_parameters(*, plant, controller, trajectory, candidates: list[dict],
                          f"{tolerance!r}")
     seed = None if rng is None else int(rng.integers(2**63 - 1))
     rows = []
-    noisy = bool(getattr(getattr(trajectory, "disturbances", None), "active", False) or (
-        hold_trajectory is not None
-        and getattr(getattr(hold_trajectory, "disturbances", None), "active", False)))
+    noisy = trajectory.disturbances.active or (
+        hold_trajectory is not None and hold_trajectory.disturbances.active)
     for cand in candidates:
         params = {**controller.get_params(), **cand}
         entry = None if memo is None else _memo_entry(type(controller), params, seed if noisy else None)

@@ -19,7 +19,6 @@ from __future__ import annotations
 import json
 import math
 from functools import lru_cache
-from pathlib import Path
 from typing import Any
 
 from motorlab.pipeline.config.components import (
@@ -55,29 +54,16 @@ def _facts_of(path: str) -> dict[str, Any]:
     """A first-party stage function's facts (``module.function``) read from its source
     (:func:`~motorlab.pipeline.engine.fingerprint.function_facts`); {} when it cannot be read
     (then the stage checks at run time)."""
-    from motorlab.pipeline.engine.fingerprint import function_facts, module_file
+    from motorlab.pipeline.engine.fingerprint import function_facts
+    from motorlab.pipeline.engine.locate import source_file
 
     mod_name, _, fn_name = path.rpartition(".")
     try:
-        f = (module_file(mod_name) or _installed_source(mod_name)) if mod_name else None
+        f = source_file(mod_name) if mod_name else None
         facts = function_facts(f, fn_name) if f is not None else None
     except (OSError, SyntaxError, ValueError, UnicodeDecodeError):
         return {}
     return facts or {}
-
-
-def _installed_source(mod_name: str) -> Path | None:
-    """The ``.py`` file of a module of an installed distribution (Motorlab from a wheel, whose
-    code is keyed by its version, so ``module_file`` gives none): found, not imported (only
-    its parent packages are)."""
-    import importlib.util
-
-    try:
-        spec = importlib.util.find_spec(mod_name)
-    except (ImportError, ValueError):
-        return None
-    origin = getattr(spec, "origin", None) if spec is not None else None
-    return Path(origin) if origin and origin.endswith(".py") else None
 
 
 def annotations_of(path: str) -> dict[str, str]:

@@ -210,8 +210,8 @@ def _open_store(spec: tuple, stores: dict[tuple, Any]) -> Any:
 
 
 def _stage_task(p: dict[str, Any], stores: dict[tuple, Any]) -> dict[str, Any]:
-    """Load inputs, run, encode, commit one stage (the sequential path's ``_kwargs`` and
-    ``_execute``, in a worker)."""
+    """Load inputs, run, encode, commit one stage (the sequential path's ``Engine.stage_kwargs`` and
+    ``Engine.execute``, in a worker)."""
     import numpy as np
 
     from motorlab.pipeline.engine.executors import _portable

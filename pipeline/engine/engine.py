@@ -95,7 +95,12 @@ def _count(node: Node, key: str) -> None:
 
 
 class Engine:
-    """Computes keys for a graph, decides what is cached, runs the rest, commits results."""
+    """Computes keys for a graph, decides what is cached, runs the rest, commits results.
+
+    The steps of running one stage — ``is_cached``, ``stage_kwargs``, ``execute``,
+    ``stage_meta``, ``commit_result``, ``record_computed``, ``shard_begin`` /
+    ``shard_chunk_done`` / ``shard_merge``, ``chain_rank`` — are public: the sequential path
+    below and the concurrent one (:mod:`motorlab.pipeline.engine.scheduler`) compose them."""
 
     def __init__(self, graph: Graph, store: Store, *, seed: int = 0, cache_salt: str = "",
                  instantiate=None, executor: dict[str, Any] | None = None, scope: str = "",
@@ -106,7 +111,7 @@ class Engine:
         self.scale = str(scale or "")   # the run's scale name: the ETA of a stage never run here
         self.scope = scope   # the experiment: plan reasons compare with its own last run
         self.graph, self.store, self.seed, self.salt = graph, store, int(seed), str(cache_salt)
-        self._instantiate = instantiate
+        self.instantiate = instantiate
         self._keys: dict[str, str] = {}
         self._components: dict[str, dict[str, Any]] = {}
         self.values: dict[str, Any] = {}
@@ -159,7 +164,7 @@ class Engine:
             self.store.quarantine(key, e.reason)
         log.warning("%s: cached entry %s is bad (%s); recomputing", name, key[:12], e.reason)
 
-    def _cached(self, key: str, name: str) -> bool:
+    def is_cached(self, key: str, name: str) -> bool:
         try:
             return self.store.has(key)
         except CorruptEntry as e:
@@ -171,7 +176,7 @@ class Engine:
         for name in self.graph.needed(targets):
             key = self.key(name)
             comp = self.components(name)
-            if self._cached(key, name):
+            if self.is_cached(key, name):
                 items.append(PlanItem(name, key, "cached", "cached", comp))
             else:
                 prev = (self.store.latest(f"{self.scope}/{name}") if self.scope else None) or self.store.latest(name)
@@ -205,17 +210,17 @@ class Engine:
             v = self.store.load(key)
         except CorruptEntry as e:
             self._bad_entry(key, name, e)
-            v = self._execute(name)
+            v = self.execute(name)
         except KeyError:
             log.warning("%s: entry %s vanished (garbage-collected?); recomputing", name, key[:12])
-            v = self._execute(name)
+            v = self.execute(name)
         self.values[name] = v
         return v
 
-    def _kwargs(self, node: Node) -> dict[str, Any]:
+    def stage_kwargs(self, node: Node) -> dict[str, Any]:
         kwargs: dict[str, Any] = {}
         for kw, v in node.params.items():
-            kwargs[kw] = self._instantiate(v) if self._instantiate is not None else v
+            kwargs[kw] = self.instantiate(v) if self.instantiate is not None else v
         for kw, ups in node.inputs.items():
             vals = [self._load(u) for u in ups]
             kwargs[kw] = vals if kw in node.gathered else vals[0]
@@ -227,12 +232,12 @@ class Engine:
             kwargs["progress"] = tqdm_progress(node.name)
         return kwargs
 
-    def _execute(self, name: str) -> Any:
+    def execute(self, name: str) -> Any:
         node = self.graph.nodes[name]
         key = self.key(name)
         t0 = time.perf_counter()
         try:
-            kwargs = self._kwargs(node)
+            kwargs = self.stage_kwargs(node)
         except StageFailed:
             raise
         except Exception as e:
@@ -250,15 +255,15 @@ class Engine:
         except Exception as e:
             raise StageFailed(name, e) from e
         t2 = time.perf_counter()
-        return self._commit_result(name, kind, parts, t1 - t0, t2 - t1, chunk_keys)
+        return self.commit_result(name, kind, parts, t1 - t0, t2 - t1, chunk_keys)
 
-    def _meta(self, name: str, inputs_s: float, compute_s: float) -> dict[str, Any]:
+    def stage_meta(self, name: str, inputs_s: float, compute_s: float) -> dict[str, Any]:
         return {"stage": name, "index_as": f"{self.scope}/{name}" if self.scope else name,
                 "components": self.components(name), "host": socket.gethostname(),
                 "created": time.time(), "timings": {"inputs_s": inputs_s, "compute_s": compute_s},
                 "libs": library_versions()}
 
-    def _commit_result(self, name: str, kind: str, parts: list, inputs_s: float, compute_s: float,
+    def commit_result(self, name: str, kind: str, parts: list, inputs_s: float, compute_s: float,
                        chunk_keys: list[str]) -> Any:
         """Count, commit (or say why not), time and log a result computed in this process."""
         node = self.graph.nodes[name]
@@ -267,7 +272,7 @@ class Engine:
         self.executed.append(name)
         self.computed_keys[key] = name
         value = decode(kind, [(p.name, p.format, p.data) for p in parts])
-        meta = self._meta(name, inputs_s, compute_s)
+        meta = self.stage_meta(name, inputs_s, compute_s)
         if chunk_keys:
             meta["chunks"] = chunk_keys
         if self.store.writable:
@@ -282,10 +287,10 @@ class Engine:
                 raise StageFailed(name, StoreError(f"store {self.store.root} is read-only and "
                                                    f"{name} is not cached"))
             log.warning("%s: store %s is read-only; result not cached", name, self.store.root)
-        self._computed(name, compute_s)
+        self.record_computed(name, compute_s)
         return value
 
-    def _computed(self, name: str, compute_s: float) -> None:
+    def record_computed(self, name: str, compute_s: float) -> None:
         self.timings[name] = {"compute_s": compute_s, "cached": False}
         if self.store.writable:
             timing_record(self.store, self.graph.nodes[name].run, self.scale, compute_s)
@@ -309,17 +314,17 @@ class Engine:
     def _run_sharded(self, node: Node, kwargs: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
         from motorlab.pipeline.engine.executors import make_executor, reissue, run_chunk
 
-        st = self._shard_begin(node, kwargs)
+        st = self.shard_begin(node, kwargs)
         executor = make_executor(self.executor_cfg)
         try:
             for i, (value, caught) in executor.map(run_chunk, st["jobs"]):
                 reissue(caught)   # counted by the stage's StageWarnings like its own
-                self._shard_chunk_done(node, st, i, value)
+                self.shard_chunk_done(node, st, i, value)
         finally:
             st["bar_cm"].__exit__(None, None, None)
-        return self._shard_merge(st)
+        return self.shard_merge(st)
 
-    def _shard_begin(self, node: Node, kwargs: dict[str, Any]) -> dict[str, Any]:
+    def shard_begin(self, node: Node, kwargs: dict[str, Any]) -> dict[str, Any]:
         """A sharded stage's chunk keys, its cached chunks loaded, the jobs of the others (each
         ``(index, run_chunk's arguments)``), its chunk progress bar opened."""
         kw = node.shard["input"]  # type: ignore[index]
@@ -354,7 +359,7 @@ class Engine:
         return {"arr": arr, "chunks": chunks, "results": results, "jobs": jobs, "bar": bar,
                 "bar_cm": bar_cm}
 
-    def _shard_chunk_done(self, node: Node, st: dict[str, Any], i: int, value: Any) -> None:
+    def shard_chunk_done(self, node: Node, st: dict[str, Any], i: int, value: Any) -> None:
         """Commit one computed chunk and keep its decoded value."""
         chunks, arr = st["chunks"], st["arr"]
         kind, parts = encode(value, allow_nonfinite=node.allow_nonfinite)
@@ -372,7 +377,7 @@ class Engine:
         st["bar"].update(len(arr[chunks[i][0]]))
 
     @staticmethod
-    def _shard_merge(st: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
+    def shard_merge(st: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
         results, chunks = st["results"], st["chunks"]
         names = list(results[0]) if results else []
         merged = {k: np.concatenate([results[i][k] for i in range(len(chunks))]) for k in names}
@@ -384,18 +389,18 @@ class Engine:
             lease = self.store.acquire(key)
             if lease is not None:
                 with lease:
-                    if self._cached(key, name):   # committed while we waited, or earlier in this run
+                    if self.is_cached(key, name):   # committed while we waited, or earlier in this run
                         if key in self.computed_keys:
                             log.info("%s: cached %s (computed earlier in this run by %s)", name, key[:12],
                                      self.computed_keys[key])
                         else:
                             log.info("%s: cached %s (committed by another job)", name, key[:12])
                         return self._load(name)
-                    return self._execute(name)
+                    return self.execute(name)
             log.info("%s: another job is computing %s; waiting", name, key[:12])
-            while self.store.lease_holder_alive(key) and not self._cached(key, name):
+            while self.store.lease_holder_alive(key) and not self.is_cached(key, name):
                 time.sleep(0.2)
-            if self._cached(key, name):
+            if self.is_cached(key, name):
                 log.info("%s: cached %s (committed by another job)", name, key[:12])
                 return self._load(name)
 
@@ -403,7 +408,7 @@ class Engine:
         self.store.clean_tmp()
         needed = self.graph.needed(targets)
         # Decide hits first: only stages that must run (and their missing inputs) are computed.
-        status = {n: self._cached(self.key(n), n) for n in needed}
+        status = {n: self.is_cached(self.key(n), n) for n in needed}
         cache = getattr(self.store, "remote", None)
         if cache is not None and cache.pull_on and not all(status.values()):
             # a missing stage is looked up on the remote before it is computed
@@ -411,7 +416,7 @@ class Engine:
             if self.graph.report in needed and not status[self.graph.report]:
                 want.append(self.render_key())
             if cache.fetch(self.store, want):
-                status = {n: status[n] or self._cached(self.key(n), n) for n in needed}
+                status = {n: status[n] or self.is_cached(self.key(n), n) for n in needed}
         for name in needed:
             if status[name]:
                 log.info("%s: cached %s", name, self.key(name)[:12])
@@ -462,13 +467,13 @@ class Engine:
         try:
             import pickle
 
-            pickle.dumps((self._instantiate, [self.graph.nodes[n] for n in todo]))
+            pickle.dumps((self.instantiate, [self.graph.nodes[n] for n in todo]))
         except Exception as e:   # e.g. a lambda as instantiate: run here
             log.debug("stages run one after another: %s", e)
             return 1
         return min(self.stages, distinct)
 
-    def _rank(self, todo: list[str], progress: RunProgress) -> dict[str, float]:
+    def chain_rank(self, todo: list[str], progress: RunProgress) -> dict[str, float]:
         """The longest chain of work from each stage to the end of the run (recorded compute
         times, 1 s for a stage never timed): stages on long chains start first."""
         users: dict[str, list[str]] = {n: [] for n in todo}

@@ -348,6 +348,19 @@ def module_file(name: str) -> Path | None:
     return loc.file if loc.kind == "source" and loc.module == name else None
 
 
+def source_file(name: str) -> Path | None:
+    """The ``.py`` file of module ``a.b.c`` wherever it is installed — hashed or part of an
+    installed distribution (Motorlab from a wheel, keyed by its version) — found on disk without
+    importing it; None for a namespace, an extension or a name that is not a module."""
+    idx = _idx()
+    parts = name.split(".")
+    spec = idx.top(parts[0]) if parts[0] else None
+    found = _find_file(spec, parts) if spec is not None else None
+    if found is None or found[0] is None or found[1] != name or found[0].suffix != ".py":
+        return None
+    return found[0]
+
+
 _ENV = Memo("environment")   # {sys.path: [identity of its directories, distribution facts]}
 
 

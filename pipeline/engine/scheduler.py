@@ -25,7 +25,7 @@ log = logging.getLogger("motorlab")
 def run_concurrent(engine: Any, todo: list[str], progress: RunProgress, workers: int) -> None:
     """Compute ``todo`` (in topological order) with up to ``workers`` stages at once in worker
     processes; the plan, leases, log lines and timing records stay in this process."""
-    rank = engine._rank(todo, progress)
+    rank = engine.chain_rank(todo, progress)
     pending = dispatch_order(engine, todo, rank)
     in_main = any(engine.graph.nodes[n].func_path.startswith("__main__.") for n in todo)
     run = ConcurrentRun(engine, progress, pending, StagePool(workers, keep_main=in_main))
@@ -165,7 +165,7 @@ class ConcurrentRun:
             self.owner[key] = name
             if inline:        # an input only this process holds (its commit failed): run it here
                 try:
-                    self.e.values[name] = self.e._execute(name)
+                    self.e.values[name] = self.e.execute(name)
                 except StageFailed as err:
                     self._fail(name, err)
                     return False
@@ -184,7 +184,7 @@ class ConcurrentRun:
             log.info("%s: another job is computing %s; waiting", name, key[:12])
             self.waiting[name] = time.monotonic() + 0.2
             return False
-        if self.e._cached(key, name):   # committed while we waited
+        if self.e.is_cached(key, name):   # committed while we waited
             lease.release()
             self._cached_by_another_job(name, key)
             return False
@@ -208,10 +208,10 @@ class ConcurrentRun:
         st = e.store
         payload = {
             "store": (str(st.root), st.strict, st._readonly_mode, st.lease_ttl),
-            "node": node, "key": key, "instantiate": e._instantiate,
+            "node": node, "key": key, "instantiate": e.instantiate,
             "input_keys": {u: e.key(u) for ups in node.inputs.values() for u in ups},
             "seed": stage_seed(e.seed, node.base) if node.uses_rng else None,
-            "meta": e._meta(name, 0.0, 0.0),
+            "meta": e.stage_meta(name, 0.0, 0.0),
         }
         w = self.pool.free()
         assert w is not None
@@ -226,7 +226,7 @@ class ConcurrentRun:
         key = e.key(name)
         t0 = time.perf_counter()
         try:
-            kwargs = e._kwargs(node)
+            kwargs = e.stage_kwargs(node)
         except Exception as err:
             self._fail(name, err if isinstance(err, StageFailed) else StageFailed(name, err))
             return
@@ -235,7 +235,7 @@ class ConcurrentRun:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             try:
-                st = e._shard_begin(node, kwargs)
+                st = e.shard_begin(node, kwargs)
             except Exception as err:
                 self._fail(name, StageFailed(name, err))
                 return
@@ -258,10 +258,10 @@ class ConcurrentRun:
         try:
             with StageWarnings(name):
                 reissue(st["caught"])
-                value, chunk_keys = e._shard_merge(st)
+                value, chunk_keys = e.shard_merge(st)
             kind, parts = encode(value, allow_nonfinite=node.allow_nonfinite)
             t2 = time.perf_counter()
-            e.values[name] = e._commit_result(name, kind, parts, st["t1"] - st["t0"], t2 - st["t1"], chunk_keys)
+            e.values[name] = e.commit_result(name, kind, parts, st["t1"] - st["t0"], t2 - st["t1"], chunk_keys)
         except Exception as err:
             self._fail(name, err if isinstance(err, StageFailed) else StageFailed(name, err))
             return
@@ -269,7 +269,7 @@ class ConcurrentRun:
 
     def _after_inline(self, name: str, key: str) -> None:
         """A result computed in this process: committed, or (commit failed) held in memory."""
-        if not self.e._cached(key, name):
+        if not self.e.is_cached(key, name):
             self.mem_only.add(key)
         self._key_done(key)
 
@@ -305,7 +305,7 @@ class ConcurrentRun:
             if isinstance(err, InputUnavailable):   # a vanished or bad input: this process recomputes it
                 log.warning("%s: %s; running it here", name, err)
                 try:
-                    e.values[name] = e._execute(name)
+                    e.values[name] = e.execute(name)
                 except StageFailed as sf:
                     self._fail(name, sf)
                     return
@@ -331,7 +331,7 @@ class ConcurrentRun:
             self.mem_only.add(key)
         elif e.store.remote is not None:
             e.store.remote.send(e.store, [key])
-        e._computed(name, info["compute_s"])
+        e.record_computed(name, info["compute_s"])
         self._key_done(key)
 
     def _chunk_finished(self, name: str, i: int, what: str, info: Any) -> None:
@@ -352,7 +352,7 @@ class ConcurrentRun:
         value, caught = info
         st["caught"].extend(caught)
         try:
-            self.e._shard_chunk_done(self.e.graph.nodes[name], st, i, value)
+            self.e.shard_chunk_done(self.e.graph.nodes[name], st, i, value)
         except Exception as err:
             self._drop_shard(name)
             self._fail(name, StageFailed(name, err))
@@ -374,7 +374,7 @@ class ConcurrentRun:
             if when > now:
                 continue
             key = self.e.key(name)
-            if self.e._cached(key, name):
+            if self.e.is_cached(key, name):
                 del self.waiting[name]
                 self._cached_by_another_job(name, key)
             elif not self.e.store.lease_holder_alive(key):
